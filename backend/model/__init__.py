@@ -1,5 +1,23 @@
-"""The pure physics of the patient dummy: no I/O, no clock; time and period are passed in."""
+"""The pure physics of the patient dummy: no I/O, no clock; time and period are passed in.
+
+* :mod:`backend.model.params`: the crepitus parameters (J, k_r, T_k, T_smax).
+* :mod:`backend.model.stick_slip`: the paper's stick-slip model, stepped exactly.
+* :mod:`backend.model.actuator`: gear-friction compensation, saturation, torque → current.
+* :mod:`backend.model.estimator`: velocity and acceleration from encoder angles.
+* :mod:`backend.model.drive` and :mod:`backend.model.knee`: the simulated dummy and wearer.
+"""
 
 from backend.model.params import PAPER_BEST, PAPER_REFERENCE, SYMBOLS, UNITS, StickSlipParams
+from backend.model.stick_slip import Phase, StickSlipState, initial_state, step
 
-__all__ = ["PAPER_BEST", "PAPER_REFERENCE", "SYMBOLS", "UNITS", "StickSlipParams"]
+__all__ = [
+    "PAPER_BEST",
+    "PAPER_REFERENCE",
+    "SYMBOLS",
+    "UNITS",
+    "Phase",
+    "StickSlipParams",
+    "StickSlipState",
+    "initial_state",
+    "step",
+]
