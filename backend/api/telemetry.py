@@ -1,0 +1,153 @@
+"""Live telemetry fan-out: one poller per server, one bounded queue per WebSocket client.
+
+A daemon thread polls the controller's :class:`LiveSubscription`, decimates the samples to
+``rate_hz`` and hands each batch to the event loop with ``call_soon_threadsafe``. There it is
+put into every client's queue without waiting: a full queue drops its own oldest batch, so a
+slow or dead client never stalls the poller, the other clients, or the control loop.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import threading
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+
+class SampleLike(Protocol):
+    """What the hub reads from a controller ``LiveSample``."""
+
+    @property
+    def t(self) -> float: ...
+    @property
+    def phi_dot(self) -> float: ...
+    @property
+    def torque(self) -> float: ...
+    @property
+    def phase(self) -> int: ...
+    @property
+    def wall_time(self) -> float: ...
+
+
+class SubscriptionLike(Protocol):
+    def poll(self, timeout_s: float) -> Sequence[SampleLike]: ...
+    def close(self) -> None: ...
+
+
+@dataclass(frozen=True, slots=True)
+class Batch:
+    """Decimated samples, column-wise: t (s), phi_dot (rad/s), torque (N·m), phase, wall_time."""
+
+    t: list[float]
+    phi_dot: list[float]
+    torque: list[float]
+    phase: list[int]
+    wall_time: list[float]
+
+    def as_message(self, dropped: int) -> dict[str, object]:
+        return {
+            "type": "telemetry",
+            "t": self.t,
+            "phi_dot": self.phi_dot,
+            "torque": self.torque,
+            "phase": self.phase,
+            "wall_time": self.wall_time,
+            "dropped": dropped,
+        }
+
+
+@dataclass
+class ClientQueue:
+    """One WebSocket client's backlog; ``dropped`` counts batches it lost by lagging."""
+
+    queue: asyncio.Queue[Batch] = field(default_factory=lambda: asyncio.Queue(32))
+    dropped: int = 0
+
+    def offer(self, batch: Batch) -> None:
+        while True:
+            try:
+                self.queue.put_nowait(batch)
+                return
+            except asyncio.QueueFull:
+                with contextlib.suppress(asyncio.QueueEmpty):
+                    self.queue.get_nowait()
+                    self.dropped += 1
+
+
+class Decimator:
+    """Keeps one sample per ``1/rate_hz`` s of device time."""
+
+    def __init__(self, rate_hz: float) -> None:
+        self.period_s = 1.0 / rate_hz
+        self._next_t: float | None = None
+
+    def __call__(self, samples: Sequence[SampleLike]) -> Batch | None:
+        kept: list[SampleLike] = []
+        for sample in samples:
+            if self._next_t is None or sample.t >= self._next_t or sample.t < self._next_t - 1.0:
+                kept.append(sample)
+                self._next_t = sample.t + self.period_s
+        if not kept:
+            return None
+        return Batch(
+            t=[s.t for s in kept],
+            phi_dot=[float(s.phi_dot) for s in kept],
+            torque=[float(s.torque) for s in kept],
+            phase=[int(s.phase) for s in kept],
+            wall_time=[s.wall_time for s in kept],
+        )
+
+
+class TelemetryHub:
+    """Polls one subscription on a thread and fans batches out to client queues."""
+
+    def __init__(self, subscription: SubscriptionLike, rate_hz: float, queue_batches: int) -> None:
+        self._subscription = subscription
+        self._decimate = Decimator(rate_hz)
+        self._queue_batches = queue_batches
+        self._clients: set[ClientQueue] = set()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def start(self, loop: asyncio.AbstractEventLoop) -> None:
+        self._loop = loop
+        self._thread = threading.Thread(target=self._run, name="telemetry-hub", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        self._subscription.close()
+
+    def connect(self) -> ClientQueue:
+        client = ClientQueue(asyncio.Queue(self._queue_batches))
+        self._clients.add(client)
+        return client
+
+    def disconnect(self, client: ClientQueue) -> None:
+        self._clients.discard(client)
+
+    @property
+    def client_count(self) -> int:
+        return len(self._clients)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                samples = self._subscription.poll(0.05)
+            except Exception:  # a closed subscription ends the poller, nothing else
+                return
+            batch = self._decimate(samples) if samples else None
+            if batch is not None and self._loop is not None and self._clients:
+                try:
+                    self._loop.call_soon_threadsafe(self._fan_out, batch)
+                except RuntimeError:  # loop closed during shutdown
+                    return
+
+    def _fan_out(self, batch: Batch) -> None:
+        for client in list(self._clients):
+            client.offer(batch)

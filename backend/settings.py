@@ -1,0 +1,81 @@
+"""Settings of the lab server (``crepitus serve``), one pydantic-settings class.
+
+Never instantiated at import time: the CLI builds one from its flags (and ``CREPITUS_*``
+environment variables) and hands it to :func:`backend.api.app.create_app`, which exposes it
+through a FastAPI dependency, so tests build their own.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+from pathlib import Path
+from typing import Annotated
+
+from pydantic import Field, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+_REPO = Path(__file__).resolve().parents[1]
+
+
+def _default_data_dir() -> Path:
+    from backend.store.public import default_data_dir
+
+    return default_data_dir()
+
+
+def is_loopback(host: str) -> bool:
+    """True if ``host`` names only this machine (127.0.0.0/8, ::1, ``localhost``)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+class Settings(BaseSettings):
+    """Everything ``crepitus serve`` can be told; environment variables use ``CREPITUS_``."""
+
+    model_config = SettingsConfigDict(env_prefix="CREPITUS_", frozen=True, extra="forbid")
+
+    device: str = Field("sim", description="sim, emulator or serial:PORT (a pyserial URL).")
+    host: str = Field("127.0.0.1", description="Interface to bind; loopback needs no login.")
+    port: Annotated[int, Field(ge=0, le=65535)] = 8000
+    data_dir: Path = Field(default_factory=_default_data_dir, description="Data folder.")
+    experiments_dir: Path = Field(_REPO / "experiments", description="Experiment TOML files.")
+    frontend_dir: Path = Field(_REPO / "frontend" / "dist", description="Built frontend.")
+    trial_seconds: Annotated[float, Field(gt=0.0, le=3600.0)] = Field(
+        60.0, description="Length of a trial in s; the server ends the trial when it runs out."
+    )
+    experimenter_secret: str | None = Field(
+        None, min_length=12, description="Experimenter login; generated at start if needed."
+    )
+    require_auth: bool | None = Field(
+        None, description="Force login on or off; default: on unless bound to loopback."
+    )
+    public_url: str | None = Field(
+        None, description="Base URL the tablets reach, for pairing links and QR codes."
+    )
+    pairing_code_ttl_s: Annotated[float, Field(gt=0.0)] = 600.0
+    participant_token_ttl_s: Annotated[float, Field(gt=0.0)] = 12 * 3600.0
+    pairing_attempts_per_minute: Annotated[int, Field(ge=1)] = 10
+    live_rate_hz: Annotated[float, Field(gt=0.0, le=1000.0)] = Field(
+        200.0, description="Rate of the decimated live telemetry pushed to browsers, in Hz."
+    )
+    client_queue_batches: Annotated[int, Field(ge=1)] = Field(
+        32, description="Batches a WebSocket client may lag before its oldest are dropped."
+    )
+
+    @field_validator("device")
+    @classmethod
+    def _device_spec(cls, value: str) -> str:
+        if value in ("sim", "emulator") or (value.startswith("serial:") and len(value) > 7):
+            return value
+        raise ValueError(f"device must be sim, emulator or serial:PORT, got {value!r}")
+
+    @property
+    def auth_required(self) -> bool:
+        """Whether requests must carry a token: always when bound beyond loopback."""
+        if not is_loopback(self.host):
+            return True
+        return bool(self.require_auth)
