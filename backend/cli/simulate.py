@@ -1,0 +1,162 @@
+"""``crepitus simulate``: run the crepitus rendering offline and write its trace.
+
+    crepitus simulate --params T_k=0.1,T_smax=0.8,J=0.0025,k_r=100 \\
+        --drive constant|sine|hand [--velocity 1.0] [--amplitude 0.6 --frequency 0.5] \\
+        --duration 5 --dt 0.001 --out trace.csv [--plot trace.png]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+from pathlib import Path
+
+from backend.cli import CliError
+from backend.model.drive import ConstantVelocity, Sinusoid, Trajectory, VirtualHand
+from backend.model.params import PAPER_BEST, SYMBOLS, StickSlipParams
+from backend.model.simulation import TRACE_COLUMNS, Trace, simulate
+
+NAME = "simulate"
+HELP = "Simulate the crepitus rendering (prescribed motion or virtual hand) and write a trace CSV."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    best = ",".join(f"{k}={v:g}" for k, v in PAPER_BEST.as_symbols().items())
+    parser.add_argument(
+        "--params",
+        default=best,
+        help=f"model parameters as SYMBOL=VALUE pairs, symbols {', '.join(SYMBOLS)} "
+        f"(default: the paper's best, {best})",
+    )
+    parser.add_argument(
+        "--drive",
+        choices=("constant", "sine", "hand"),
+        default="hand",
+        help="constant/sine: the shaft follows the motion exactly; hand: a virtual therapist "
+        "moves the simulated knee (default: hand)",
+    )
+    parser.add_argument("--velocity", type=float, default=1.0, help="rad/s for --drive constant")
+    parser.add_argument(
+        "--amplitude", type=float, default=0.6, help="rad, for --drive sine and hand"
+    )
+    parser.add_argument(
+        "--frequency", type=float, default=0.5, help="Hz, for --drive sine and hand"
+    )
+    parser.add_argument("--duration", type=float, default=5.0, help="simulated seconds")
+    parser.add_argument("--dt", type=float, default=0.001, help="control period in seconds")
+    parser.add_argument("--out", type=Path, required=True, help="trace CSV to write")
+    parser.add_argument("--plot", type=Path, help="also draw velocity and torque to this PNG")
+
+
+def parse_params(text: str) -> StickSlipParams:
+    """Parse ``T_k=0.1,T_smax=0.8,J=0.0025,k_r=100``; raises CliError with one line."""
+    values: dict[str, float] = {}
+    for item in filter(None, (part.strip() for part in text.split(","))):
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep:
+            raise CliError(f"--params: '{item}' is not SYMBOL=VALUE (e.g. T_k=0.1)")
+        if key not in SYMBOLS:
+            raise CliError(f"--params: unknown symbol '{key}' (accepted: {', '.join(SYMBOLS)})")
+        if key in values:
+            raise CliError(f"--params: {key} given twice")
+        try:
+            values[key] = float(raw)
+        except ValueError:
+            raise CliError(f"--params: {key}={raw!r} is not a number") from None
+    merged = PAPER_BEST.as_symbols() | values
+    try:
+        return StickSlipParams.from_symbols(merged)
+    except ValueError as error:
+        raise CliError(f"--params: {error}") from None
+
+
+def _finite(name: str, value: float, positive: bool = True) -> None:
+    if not math.isfinite(value) or (positive and value <= 0):
+        rule = "a finite number > 0" if positive else "a finite number"
+        raise CliError(f"--{name} must be {rule}, got {value}")
+
+
+def run(args: argparse.Namespace) -> int:
+    params = parse_params(args.params)
+    _finite("duration", args.duration)
+    _finite("dt", args.dt)
+    _finite("velocity", args.velocity, positive=False)
+    _finite("amplitude", args.amplitude)
+    _finite("frequency", args.frequency)
+    if args.dt > args.duration:
+        raise CliError(f"--dt ({args.dt} s) must not exceed --duration ({args.duration} s)")
+    if args.duration / args.dt > 5e7:
+        raise CliError("--duration/--dt asks for more than 50 million steps; use a larger --dt")
+    drive: VirtualHand | Trajectory
+    if args.drive == "constant":
+        drive = ConstantVelocity(velocity=args.velocity)
+    elif args.drive == "sine":
+        drive = Sinusoid(amplitude=args.amplitude, frequency=args.frequency)
+    else:
+        drive = VirtualHand(
+            reference=Sinusoid(amplitude=args.amplitude, frequency=args.frequency, center=0.6)
+        )
+    trace = simulate(params, drive, duration=args.duration, dt=args.dt)
+    try:
+        write_trace_csv(trace, args.out)
+        if args.plot is not None:
+            plot_trace(trace, args.plot, title=_title(params, args.drive))
+    except OSError as error:
+        raise CliError(f"cannot write output: {error}") from None
+    sticks = sum(1 for _, phase in trace.events if phase == 1)
+    print(
+        f"wrote {len(trace)} samples to {args.out} "
+        f"({sticks} stick phases in {args.duration:g} s)"
+    )
+    return 0
+
+
+def write_trace_csv(trace: Trace, path: Path) -> None:
+    """Write the trace with a header row; ``phase`` as the words ``stick``/``slip``."""
+    columns = [trace.columns[name] for name in TRACE_COLUMNS]
+    phase_index = TRACE_COLUMNS.index("phase")
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(TRACE_COLUMNS)
+        for row in zip(*columns, strict=True):
+            cells: list[str] = [f"{value:.9g}" for value in row]
+            cells[phase_index] = "stick" if row[phase_index] else "slip"
+            writer.writerow(cells)
+
+
+def _title(params: StickSlipParams, drive: str) -> str:
+    symbols = params.as_symbols()
+    return (
+        f"T_k={symbols['T_k']:g} N·m, T_smax={symbols['T_smax']:g} N·m, "
+        f"J={symbols['J']:g} kg·m², k_r={symbols['k_r']:g} N·m/rad ({drive})"
+    )
+
+
+def plot_trace(trace: Trace, path: Path, title: str) -> None:
+    """Knee velocity and presented torque against time, sticking phases shaded (Figs. 6, 9)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = trace.columns["t"]
+    stick = trace.columns["phase"] > 0.5
+    fig, (ax_v, ax_t) = plt.subplots(2, 1, sharex=True, figsize=(9, 5), constrained_layout=True)
+    for ax, key, label in (
+        (ax_v, "phi_dot", "knee angular velocity [rad/s]"),
+        (ax_t, "torque", "presented torque [N·m]"),
+    ):
+        ax.plot(t, trace.columns[key], lw=1.0, color="black")
+        ax.fill_between(
+            t, 0, 1, where=stick, transform=ax.get_xaxis_transform(),
+            color="tab:orange", alpha=0.25, lw=0, label="sticking",
+        )
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    ax_t.set_xlabel("time [s]")
+    ax_v.legend(loc="upper right")
+    ax_v.set_title(title, fontsize=9)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -1,0 +1,141 @@
+"""Offline runs of the crepitus rendering: prescribed shaft motion, or the whole simulated dummy.
+
+* **Prescribed motion** (:class:`~backend.model.drive.ConstantVelocity`,
+  :class:`~backend.model.drive.Sinusoid`): the shaft follows the trajectory exactly and the model
+  is fed the true φ, φ̇, φ̈, for checking against the closed form.
+* **Virtual hand** (:class:`~backend.model.drive.VirtualHand`): the full loop the dummy runs —
+  encoder → motion estimate → stick-slip model → actuator chain → motor current → knee physics.
+
+Pure: simulated time only, no clock, no I/O. Each call builds its own state.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from backend.model import stick_slip
+from backend.model.actuator import ActuatorChain
+from backend.model.drive import Trajectory, VirtualHand
+from backend.model.estimator import MotionEstimator
+from backend.model.knee import KneeConfig, KneePlant
+from backend.model.params import StickSlipParams
+
+#: The trace columns, in order (see docs/interfaces.md).
+TRACE_COLUMNS = ("t", "phi", "phi_dot", "theta", "torque", "phase", "command", "hand_torque")
+
+
+@dataclass(frozen=True)
+class Trace:
+    """A simulated trace at the control rate.
+
+    ``columns`` maps each name of :data:`TRACE_COLUMNS` to an array: t [s], φ [rad],
+    φ̇ [rad/s], θ [rad], presented torque T [N·m], phase (1 stick, 0 slip), motor current
+    command [A], hand torque on the leg [N·m] (0 in prescribed mode). ``events`` holds every
+    phase change as (time [s], phase) with its exact in-step instant.
+    """
+
+    columns: dict[str, npt.NDArray[np.float64]]
+    events: tuple[tuple[float, stick_slip.Phase], ...]
+
+    def __len__(self) -> int:
+        return len(self.columns["t"])
+
+
+def simulate(
+    params: StickSlipParams,
+    drive: VirtualHand | Trajectory,
+    duration: float,
+    dt: float = 0.001,
+    knee: KneeConfig | None = None,
+    actuator: ActuatorChain | None = None,
+    estimator: MotionEstimator | None = None,
+) -> Trace:
+    """Run the rendering for ``duration`` [s] at control period ``dt`` [s].
+
+    Args:
+        params: the crepitus parameters.
+        drive: prescribed shaft motion, or a virtual hand moving the simulated knee.
+        duration: simulated time [s], > 0.
+        dt: control period [s], > 0.
+        knee: the simulated dummy's physics (hand mode only).
+        actuator: the compensation/saturation/current chain.
+        estimator: velocity/acceleration estimator for the encoder (hand mode only).
+    """
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be > 0 s, got {duration!r}")
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be > 0 s, got {dt!r}")
+    if dt > duration:
+        raise ValueError(f"dt ({dt} s) must not exceed duration ({duration} s)")
+    chain = actuator if actuator is not None else ActuatorChain()
+    n = round(duration / dt)
+    out: dict[str, list[float]] = {name: [0.0] * (n + 1) for name in TRACE_COLUMNS}
+    events: list[tuple[float, stick_slip.Phase]] = []
+    step_events = stick_slip.step_with_events
+
+    if isinstance(drive, VirtualHand):
+        plant = KneePlant(knee, drive)
+        counts_per_radian = plant.config.counts_per_radian
+        est = estimator if estimator is not None else MotionEstimator()
+        phi = plant.encoder_count / counts_per_radian
+        est.reset(phi)
+        velocity = acceleration = 0.0
+        state = stick_slip.initial_state(phi, 0.0)
+        torque = 0.0
+        command = 0.0
+        hand = 0.0
+        for i in range(n + 1):
+            if i:
+                plant.step(command, dt)
+                phi = plant.encoder_count / counts_per_radian
+                velocity, acceleration = est.update(phi, dt)
+                state, torque, new_events = step_events(
+                    params, state, phi, velocity, acceleration, dt
+                )
+                if new_events:
+                    t0 = (i - 1) * dt
+                    events.extend((t0 + e.offset, e.phase) for e in new_events)
+                command = chain.current(torque, velocity)
+                hand = plant.hand_torque
+            _record(out, i, i * dt, phi, velocity, state, torque, command, hand)
+    else:
+        phi, velocity, acceleration = drive.kinematics(0.0)
+        state = stick_slip.initial_state(phi, velocity)
+        torque = 0.0
+        for i in range(n + 1):
+            if i:
+                phi, velocity, acceleration = drive.kinematics(i * dt)
+                state, torque, new_events = step_events(
+                    params, state, phi, velocity, acceleration, dt
+                )
+                if new_events:
+                    t0 = (i - 1) * dt
+                    events.extend((t0 + e.offset, e.phase) for e in new_events)
+            command = chain.current(torque, velocity)
+            _record(out, i, i * dt, phi, velocity, state, torque, command, 0.0)
+    return Trace({name: np.asarray(values) for name, values in out.items()}, tuple(events))
+
+
+def _record(
+    out: dict[str, list[float]],
+    i: int,
+    t: float,
+    phi: float,
+    velocity: float,
+    state: stick_slip.StickSlipState,
+    torque: float,
+    command: float,
+    hand: float,
+) -> None:
+    out["t"][i] = t
+    out["phi"][i] = phi
+    out["phi_dot"][i] = velocity
+    out["theta"][i] = state.theta
+    out["torque"][i] = torque
+    out["phase"][i] = int(state.phase)
+    out["command"][i] = command
+    out["hand_torque"][i] = hand
