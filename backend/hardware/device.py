@@ -1,0 +1,152 @@
+"""The device boundary: one small Protocol, the sample it yields and the command it takes.
+
+Every device (the simulated knee, the serial link to the real dummy's MCU, the firmware emulator
+reached through a pseudo-terminal) looks the same to the controller through :class:`Device`.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol, runtime_checkable
+
+
+class StatusFlag(enum.IntFlag):
+    """Device status bits carried in every sample (``Sample.status``)."""
+
+    NONE = 0
+    ENABLED = 1 << 0  #: the amplifier output is enabled and follows the setpoint
+    ESTOPPED = 1 << 1  #: an e-stop is latched in the device
+    FAULTED = 1 << 2  #: at least one fault is latched (see ``Sample.faults``)
+    CURRENT_LIMITED = 1 << 3  #: the setpoint was clamped to the device current limit
+    WATCHDOG_ARMED = 1 << 4  #: commands are arriving; the watchdog is counting
+
+
+class DeviceFault(enum.IntFlag):
+    """Latched device fault bits (``Sample.faults``); cleared only by an explicit re-enable."""
+
+    NONE = 0
+    WATCHDOG = 1 << 0  #: no valid command within the watchdog time
+    ESTOP = 1 << 1  #: e-stop requested by the host or the hardware button
+    OVERCURRENT = 1 << 2  #: measured current above the device limit
+    ENCODER = 1 << 3  #: encoder signal lost
+    COMMAND_INVALID = 1 << 4  #: a command with a non-finite setpoint
+    INTERNAL = 1 << 15  #: firmware internal error
+
+
+def fault_names(faults: int) -> tuple[str, ...]:
+    """Lower-case names of the set bits of a :class:`DeviceFault` word, e.g. ``("watchdog",)``."""
+    names = []
+    for member in DeviceFault:
+        if member is not DeviceFault.NONE and faults & member:
+            names.append(str(member.name).lower())
+    unknown = faults & ~sum(int(m) for m in DeviceFault)
+    if unknown:
+        names.append(f"unknown_0x{unknown:04x}")
+    return tuple(names)
+
+
+class Sample(NamedTuple):
+    """The latest measurement of the device.
+
+    Attributes:
+        seq: the device's sample sequence number (wraps at 2³²).
+        device_time_us: the device clock at sampling [µs].
+        encoder_count: raw motor encoder count (signed, before the gear).
+        joint_angle: φ, the knee joint angle [rad], after direction sign and joint zero.
+        current: measured motor current [A].
+        status: :class:`StatusFlag` bits.
+        faults: latched :class:`DeviceFault` bits.
+        last_command_seq: sequence number of the last command the device applied.
+        host_time: ``time.monotonic()`` when the host received the sample [s]; used for
+            staleness checks.
+    """
+
+    seq: int
+    device_time_us: int
+    encoder_count: int
+    joint_angle: float
+    current: float
+    status: int
+    faults: int
+    last_command_seq: int
+    host_time: float
+
+
+class Command(NamedTuple):
+    """What the host asks of the device, once per control period; it is also the heartbeat.
+
+    Attributes:
+        seq: host command sequence number (wraps at 2³²).
+        current_setpoint: motor current setpoint [A]; the device clamps it to its limit.
+        enable: request the amplifier output; False commands zero current.
+        estop: request (and latch) an e-stop.
+        clear_faults: explicit re-enable: clears latched faults and a latched e-stop when
+            ``estop`` is False; the output stays off until a later command with ``enable``.
+        sample_seq: the sample sequence number this command was computed from (for
+            sample-to-command latency measurement).
+    """
+
+    seq: int
+    current_setpoint: float
+    enable: bool
+    estop: bool
+    clear_faults: bool = False
+    sample_seq: int = 0
+
+
+#: A command that asks for nothing: zero current, output disabled.
+SAFE_COMMAND = Command(seq=0, current_setpoint=0.0, enable=False, estop=False)
+
+
+@dataclass(frozen=True, slots=True)
+class DeviceInfo:
+    """What a device reports about itself at the handshake.
+
+    Attributes:
+        device_id: identifier of the unit, e.g. ``"re35-dummy"``.
+        firmware_version: ``"major.minor.patch"``.
+        counts_per_rev: motor encoder counts per motor revolution (quadrature counted).
+        gear_ratio: motor revolutions per joint revolution (RE35: 86).
+        current_limit: device current limit [A].
+        protocol_version: wire protocol version (0 for in-process devices).
+        watchdog_ms: the watchdog time in effect [ms].
+    """
+
+    device_id: str
+    firmware_version: str
+    counts_per_rev: int
+    gear_ratio: float
+    current_limit: float
+    protocol_version: int
+    watchdog_ms: int
+
+
+@runtime_checkable
+class Device(Protocol):
+    """A knee actuator the controller can drive.
+
+    Implementations are used from one control thread for ``read_sample`` / ``write_command``;
+    ``open`` and ``close`` come from the owner's thread before and after the loop.
+    """
+
+    @property
+    def kind(self) -> str:
+        """``"sim"``, ``"emulator"`` or ``"serial"``."""
+        ...
+
+    def open(self) -> DeviceInfo:
+        """Connect (and handshake); the output is disabled afterwards."""
+        ...
+
+    def close(self) -> None:
+        """Command zero current and disconnect. Idempotent."""
+        ...
+
+    def read_sample(self) -> Sample | None:
+        """The latest sample, or None if none has arrived yet. Never blocks for long."""
+        ...
+
+    def write_command(self, command: Command) -> None:
+        """Send one command (the heartbeat)."""
+        ...

@@ -1,0 +1,277 @@
+"""The serial wire protocol: COBS framing, CRC-16, typed messages (see docs/protocol.md).
+
+A frame on the wire is ``COBS(version ‖ type ‖ body ‖ crc16) ‖ 0x00``. The CRC is CRC-16/XMODEM
+(the ``crc`` package) over ``version ‖ type ‖ body``, big-endian. Bodies are little-endian
+``struct`` layouts. :class:`FrameDecoder` accepts arbitrary byte chunks, counts and drops
+corrupted or truncated frames, resynchronises at the next 0x00 and never raises.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import struct
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Final, NamedTuple
+
+from cobs import cobs
+from crc import Calculator, Crc16
+
+PROTOCOL_VERSION: Final = 1
+DELIMITER: Final = b"\x00"
+#: Longest decoded payload accepted; anything longer is a framing error.
+MAX_PAYLOAD: Final = 128
+
+_CRC = Calculator(Crc16.XMODEM.value, optimized=True)
+
+
+class MessageType(enum.IntEnum):
+    """The first byte after the version."""
+
+    HELLO_REQUEST = 0x01  #: host → device: start a session, set the watchdog
+    HELLO = 0x02  #: device → host: handshake reply
+    SAMPLE = 0x10  #: device → host, at the sample rate
+    COMMAND = 0x20  #: host → device, every control period (the heartbeat)
+    FAULT = 0x30  #: device → host, when a fault latches
+
+
+class HelloRequest(NamedTuple):
+    """Host → device. ``watchdog_ms`` 0 keeps the device default (20 ms)."""
+
+    protocol_version: int
+    watchdog_ms: int
+
+
+class Hello(NamedTuple):
+    """Device → host handshake reply."""
+
+    device_id: str
+    firmware_version: tuple[int, int, int]
+    counts_per_rev: int
+    gear_ratio: float
+    current_limit: float
+    protocol_version: int
+    watchdog_ms: int
+
+
+class SampleMessage(NamedTuple):
+    """Device → host measurement. ``current`` in A, ``time_us`` device clock in µs."""
+
+    seq: int
+    time_us: int
+    encoder_count: int
+    current: float
+    status: int
+    faults: int
+    last_command_seq: int
+
+
+class CommandMessage(NamedTuple):
+    """Host → device. ``current_setpoint`` in A; ``flags`` are :class:`CommandFlag` bits."""
+
+    seq: int
+    current_setpoint: float
+    flags: int
+    sample_seq: int
+
+
+class FaultReport(NamedTuple):
+    """Device → host: the fault word after a new fault latched, and a short reason."""
+
+    time_us: int
+    faults: int
+    reason: str
+
+
+class CommandFlag(enum.IntFlag):
+    NONE = 0
+    ENABLE = 1 << 0
+    ESTOP = 1 << 1
+    CLEAR_FAULTS = 1 << 2
+
+
+Message = HelloRequest | Hello | SampleMessage | CommandMessage | FaultReport
+
+_HELLO_REQUEST = struct.Struct("<BH")
+_HELLO = struct.Struct("<16s3BIffBH")
+_SAMPLE = struct.Struct("<IQifHHI")
+_COMMAND = struct.Struct("<IfBI")
+_FAULT_HEAD = struct.Struct("<QH")
+_MAX_REASON = 48
+
+
+class ProtocolError(ValueError):
+    """A payload that is not a valid message (bad CRC, version, type or length)."""
+
+
+def _encode_body(message: Message) -> tuple[MessageType, bytes]:
+    if isinstance(message, HelloRequest):
+        return MessageType.HELLO_REQUEST, _HELLO_REQUEST.pack(
+            message.protocol_version, message.watchdog_ms
+        )
+    if isinstance(message, Hello):
+        ident = message.device_id.encode("ascii")
+        if len(ident) > 16:
+            raise ValueError(f"device_id must be ≤ 16 ASCII bytes, got {message.device_id!r}")
+        return MessageType.HELLO, _HELLO.pack(
+            ident,
+            *message.firmware_version,
+            message.counts_per_rev,
+            message.gear_ratio,
+            message.current_limit,
+            message.protocol_version,
+            message.watchdog_ms,
+        )
+    if isinstance(message, SampleMessage):
+        return MessageType.SAMPLE, _SAMPLE.pack(
+            message.seq & 0xFFFFFFFF,
+            message.time_us,
+            message.encoder_count,
+            message.current,
+            message.status,
+            message.faults,
+            message.last_command_seq & 0xFFFFFFFF,
+        )
+    if isinstance(message, CommandMessage):
+        return MessageType.COMMAND, _COMMAND.pack(
+            message.seq & 0xFFFFFFFF,
+            message.current_setpoint,
+            message.flags,
+            message.sample_seq & 0xFFFFFFFF,
+        )
+    reason = message.reason.encode("ascii", "replace")[:_MAX_REASON]
+    return MessageType.FAULT, _FAULT_HEAD.pack(message.time_us, message.faults) + reason
+
+
+def encode(message: Message) -> bytes:
+    """One complete frame for ``message``, delimiter included."""
+    kind, body = _encode_body(message)
+    payload = bytes((PROTOCOL_VERSION, kind)) + body
+    payload += _CRC.checksum(payload).to_bytes(2, "big")
+    return bytes(cobs.encode(payload)) + DELIMITER
+
+
+def _check(layout: struct.Struct, body: bytes, kind: MessageType) -> None:
+    if len(body) != layout.size:
+        raise ProtocolError(f"{kind.name} body must be {layout.size} bytes, got {len(body)}")
+
+
+def parse_payload(payload: bytes) -> Message:
+    """Decode one COBS-decoded payload; :class:`ProtocolError` if it is not a valid message."""
+    if len(payload) < 4:
+        raise ProtocolError(f"payload of {len(payload)} bytes is shorter than the 4-byte minimum")
+    if _CRC.checksum(payload[:-2]) != int.from_bytes(payload[-2:], "big"):
+        raise ProtocolError("CRC-16 mismatch")
+    if payload[0] != PROTOCOL_VERSION:
+        raise ProtocolError(f"protocol version {payload[0]}, this host speaks {PROTOCOL_VERSION}")
+    try:
+        kind = MessageType(payload[1])
+    except ValueError:
+        raise ProtocolError(f"unknown message type 0x{payload[1]:02x}") from None
+    body = payload[2:-2]
+    if kind is MessageType.HELLO_REQUEST:
+        _check(_HELLO_REQUEST, body, kind)
+        return HelloRequest(*_HELLO_REQUEST.unpack(body))
+    if kind is MessageType.HELLO:
+        _check(_HELLO, body, kind)
+        ident, major, minor, patch, cpr, gear, limit, version, watchdog = _HELLO.unpack(body)
+        return Hello(
+            ident.rstrip(b"\x00").decode("ascii", "replace"),
+            (major, minor, patch),
+            cpr,
+            gear,
+            limit,
+            version,
+            watchdog,
+        )
+    if kind is MessageType.SAMPLE:
+        _check(_SAMPLE, body, kind)
+        return SampleMessage(*_SAMPLE.unpack(body))
+    if kind is MessageType.COMMAND:
+        _check(_COMMAND, body, kind)
+        seq, setpoint, flags, sample_seq = _COMMAND.unpack(body)
+        return CommandMessage(seq, setpoint, flags, sample_seq)
+    if len(body) < _FAULT_HEAD.size or len(body) > _FAULT_HEAD.size + _MAX_REASON:
+        raise ProtocolError(f"FAULT body of {len(body)} bytes is out of range")
+    time_us, faults = _FAULT_HEAD.unpack(body[: _FAULT_HEAD.size])
+    return FaultReport(time_us, faults, body[_FAULT_HEAD.size :].decode("ascii", "replace"))
+
+
+@dataclass
+class DecoderStats:
+    """Counters of a :class:`FrameDecoder` (plain ints; read them from any thread)."""
+
+    frames: int = 0  #: valid messages yielded
+    bad_frames: int = 0  #: frames dropped (COBS, CRC, version, type or length error)
+    crc_errors: int = 0  #: of which CRC mismatches
+    oversize: int = 0  #: of which longer than the maximum frame length
+    bytes_in: int = 0
+
+
+class FrameDecoder:
+    """Splits a byte stream at 0x00 delimiters and parses each frame.
+
+    Feed it arbitrary chunks; it keeps a partial frame between calls. A bad frame is counted and
+    dropped and decoding resumes at the next delimiter: it never raises. Not thread-safe: one
+    reader owns it.
+    """
+
+    def __init__(self) -> None:
+        self.stats = DecoderStats()
+        self._buffer = bytearray()
+        self._discarding = False
+
+    def feed(self, data: bytes) -> Iterator[Message]:
+        """Yield every complete valid message found in ``data`` (plus buffered bytes)."""
+        self.stats.bytes_in += len(data)
+        start = 0
+        while True:
+            end = data.find(DELIMITER, start)
+            if end < 0:
+                self._append(data[start:])
+                return
+            self._append(data[start:end])
+            frame = bytes(self._buffer)
+            discarded = self._discarding
+            self._buffer.clear()
+            self._discarding = False
+            start = end + 1
+            if discarded:
+                continue
+            if not frame:
+                continue  # back-to-back delimiters: an idle line, not an error
+            message = self._parse(frame)
+            if message is not None:
+                self.stats.frames += 1
+                yield message
+
+    def _append(self, chunk: bytes) -> None:
+        if self._discarding or not chunk:
+            return
+        if len(self._buffer) + len(chunk) > MAX_PAYLOAD + MAX_PAYLOAD // 254 + 2:
+            self._buffer.clear()
+            self._discarding = True
+            self.stats.bad_frames += 1
+            self.stats.oversize += 1
+            return
+        self._buffer += chunk
+
+    def _parse(self, frame: bytes) -> Message | None:
+        try:
+            payload = cobs.decode(frame)
+        except cobs.DecodeError:
+            self.stats.bad_frames += 1
+            return None
+        try:
+            return parse_payload(payload)
+        except ProtocolError as error:
+            self.stats.bad_frames += 1
+            if "CRC" in str(error):
+                self.stats.crc_errors += 1
+            return None
+
+
+def finite_or_zero(value: float) -> float:
+    """A non-finite float replaced by 0.0 (for building commands defensively)."""
+    return value if math.isfinite(value) else 0.0

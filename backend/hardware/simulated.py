@@ -1,0 +1,120 @@
+"""The simulated device: the virtual knee and its firmware, in-process, the embedded default.
+
+The physics runs at a fine internal step (250 µs) and is advanced to the wall clock on every
+read and write, so the controller sees a plant moving in real time, not a copy of itself. The
+same :class:`~backend.hardware.firmware.FirmwareCore` as the emulator's provides the watchdog,
+the e-stop latch and the fault latch.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Final
+
+from backend.hardware.device import Command, DeviceInfo, Sample
+from backend.hardware.firmware import FirmwareCore
+from backend.hardware.knee_sim import KneeTruth, build_firmware
+from backend.hardware.profile import DeviceProfile, load_profile
+from backend.hardware.protocol import CommandFlag, CommandMessage, HelloRequest
+from backend.model.drive import Trajectory, VirtualHand
+
+#: Longest stretch of physics run in one catch-up; beyond it simulated time skips [µs].
+MAX_CATCH_UP_US: Final = 20_000
+
+
+class SimulatedDevice:
+    """A :class:`~backend.hardware.device.Device` backed by the simulated knee.
+
+    Args:
+        profile: the dummy's profile (the same file the emulator reads); default profile if None.
+        drive: what moves the leg; a :class:`VirtualHand` by default.
+        truth: where the simulated dummy differs from its profile.
+
+    Thread-safe: a lock guards the physics (the control thread and a status reader may call).
+    """
+
+    def __init__(
+        self,
+        profile: DeviceProfile | None = None,
+        drive: VirtualHand | Trajectory | None = None,
+        truth: KneeTruth | None = None,
+    ) -> None:
+        self.profile = profile if profile is not None else load_profile()
+        self._drive = drive
+        self._truth = truth
+        self.core: FirmwareCore = build_firmware(self.profile, drive, truth)
+        self._lock = threading.Lock()
+        self._t0_ns = 0
+        self._open = False
+
+    @property
+    def kind(self) -> str:
+        return "sim"
+
+    def open(self) -> DeviceInfo:
+        with self._lock:
+            self.core = build_firmware(self.profile, self._drive, self._truth)
+            self._t0_ns = time.monotonic_ns()
+            self._open = True
+            hello = self.core.handle_hello_request(HelloRequest(0, self.profile.watchdog_ms), 0)
+        return DeviceInfo(
+            device_id=hello.device_id,
+            firmware_version=".".join(str(part) for part in hello.firmware_version),
+            counts_per_rev=hello.counts_per_rev,
+            gear_ratio=hello.gear_ratio,
+            current_limit=hello.current_limit,
+            protocol_version=0,
+            watchdog_ms=hello.watchdog_ms,
+        )
+
+    def close(self) -> None:
+        with self._lock:
+            if self._open:
+                self.core.handle_command(CommandMessage(0, 0.0, 0, 0), self._now_us())
+            self._open = False
+
+    def _now_us(self) -> int:
+        return (time.monotonic_ns() - self._t0_ns) // 1000
+
+    def _advance(self) -> int:
+        now_us = self._now_us()
+        core = self.core
+        if now_us - core.time_us > MAX_CATCH_UP_US:
+            core.jump_to(now_us - MAX_CATCH_UP_US)
+        core.advance(now_us)
+        return now_us
+
+    def read_sample(self) -> Sample | None:
+        with self._lock:
+            if not self._open:
+                return None
+            self._advance()
+            message = self.core.sample()
+        return Sample(
+            seq=message.seq,
+            device_time_us=message.time_us,
+            encoder_count=message.encoder_count,
+            joint_angle=self.profile.counts_to_angle(message.encoder_count),
+            current=message.current,
+            status=message.status,
+            faults=message.faults,
+            last_command_seq=message.last_command_seq,
+            host_time=time.monotonic(),
+        )
+
+    def write_command(self, command: Command) -> None:
+        flags = CommandFlag.NONE
+        if command.enable:
+            flags |= CommandFlag.ENABLE
+        if command.estop:
+            flags |= CommandFlag.ESTOP
+        if command.clear_faults:
+            flags |= CommandFlag.CLEAR_FAULTS
+        with self._lock:
+            if not self._open:
+                return
+            now_us = self._advance()
+            self.core.handle_command(
+                CommandMessage(command.seq, command.current_setpoint, int(flags), 0), now_us
+            )
