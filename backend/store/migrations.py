@@ -1,0 +1,124 @@
+"""Versioned schema migrations, tracked in ``PRAGMA user_version``.
+
+Each migration is a tuple of statements applied in one transaction together with the version
+bump, so a crash mid-migration leaves the previous version intact. Migrations are append-only:
+never edit a released one, add the next.
+"""
+
+from __future__ import annotations
+
+import sqlite3
+from typing import Final
+
+from backend.study.errors import StudyError
+
+_V1: Final = (
+    """CREATE TABLE sessions (
+        session_id TEXT PRIMARY KEY,
+        participant TEXT NOT NULL,
+        experiment TEXT NOT NULL,
+        experiment_version TEXT NOT NULL,
+        design_json TEXT NOT NULL,
+        seed INTEGER NOT NULL,
+        state TEXT NOT NULL,
+        paused_from TEXT,
+        created_at TEXT NOT NULL,
+        updated_at TEXT NOT NULL
+    )""",
+    """CREATE TABLE trials (
+        trial_id TEXT PRIMARY KEY,
+        session_id TEXT NOT NULL REFERENCES sessions(session_id),
+        seq REAL NOT NULL,
+        set_number INTEGER NOT NULL,
+        combination INTEGER NOT NULL,
+        params_json TEXT NOT NULL,
+        status TEXT NOT NULL,
+        repeat_of TEXT REFERENCES trials(trial_id),
+        started_at TEXT,
+        ended_at TEXT,
+        reason TEXT,
+        UNIQUE (session_id, seq)
+    )""",
+    "CREATE INDEX trials_by_session ON trials(session_id, seq)",
+    """CREATE TABLE ratings (
+        rating_id INTEGER PRIMARY KEY AUTOINCREMENT,
+        session_id TEXT NOT NULL REFERENCES sessions(session_id),
+        trial_id TEXT NOT NULL UNIQUE REFERENCES trials(trial_id),
+        value REAL NOT NULL,
+        idempotency_key TEXT NOT NULL UNIQUE,
+        actor TEXT NOT NULL,
+        recorded_at TEXT NOT NULL
+    )""",
+    """CREATE TABLE notes (
+        note_id INTEGER PRIMARY KEY AUTOINCREMENT,
+        session_id TEXT NOT NULL REFERENCES sessions(session_id),
+        trial_id TEXT REFERENCES trials(trial_id),
+        text TEXT NOT NULL,
+        actor TEXT NOT NULL,
+        at TEXT NOT NULL
+    )""",
+    """CREATE TABLE telemetry (
+        trial_id TEXT PRIMARY KEY REFERENCES trials(trial_id),
+        path TEXT NOT NULL,
+        row_count INTEGER NOT NULL,
+        saved_at TEXT NOT NULL
+    )""",
+    """CREATE TABLE audit (
+        entry_id INTEGER PRIMARY KEY AUTOINCREMENT,
+        session_id TEXT NOT NULL,
+        at TEXT NOT NULL,
+        actor TEXT NOT NULL,
+        action TEXT NOT NULL,
+        trial_id TEXT,
+        before_json TEXT NOT NULL,
+        after_json TEXT NOT NULL,
+        detail TEXT
+    )""",
+    "CREATE INDEX audit_by_session ON audit(session_id, entry_id)",
+    """CREATE TRIGGER audit_no_update BEFORE UPDATE ON audit
+       BEGIN SELECT RAISE(ABORT, 'the audit log is append-only: updates are refused'); END""",
+    """CREATE TRIGGER audit_no_delete BEFORE DELETE ON audit
+       BEGIN SELECT RAISE(ABORT, 'the audit log is append-only: deletes are refused'); END""",
+    """CREATE TRIGGER ratings_no_delete BEFORE DELETE ON ratings
+       BEGIN SELECT RAISE(ABORT, 'ratings are never deleted; void the trial instead'); END""",
+)
+
+#: Migration ``i`` takes the schema from version ``i`` to ``i + 1``.
+MIGRATIONS: Final[tuple[tuple[str, ...], ...]] = (_V1,)
+SCHEMA_VERSION: Final = len(MIGRATIONS)
+
+
+def schema_version(connection: sqlite3.Connection) -> int:
+    version: int = connection.execute("PRAGMA user_version").fetchone()[0]
+    return version
+
+
+def migrate(connection: sqlite3.Connection) -> int:
+    """Bring the database to :data:`SCHEMA_VERSION`; returns the number of migrations applied.
+
+    The connection must be in autocommit mode (``isolation_level=None``).
+
+    Raises:
+        StudyError: the database was written by newer software.
+    """
+    applied = 0
+    while True:
+        connection.execute("BEGIN IMMEDIATE")
+        try:
+            version = schema_version(connection)
+            if version > SCHEMA_VERSION:
+                raise StudyError(
+                    f"the database schema is version {version}, newer than this software "
+                    f"(which knows versions up to {SCHEMA_VERSION}); upgrade crepitus-lab"
+                )
+            if version == SCHEMA_VERSION:
+                connection.execute("COMMIT")
+                return applied
+            for statement in MIGRATIONS[version]:
+                connection.execute(statement)
+            connection.execute(f"PRAGMA user_version = {version + 1}")
+            connection.execute("COMMIT")
+            applied += 1
+        except BaseException:
+            connection.execute("ROLLBACK")
+            raise

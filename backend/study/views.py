@@ -1,0 +1,130 @@
+"""Frozen views of sessions, trials, ratings and the audit log, as handed to the API.
+
+Timestamps are ISO 8601 strings in UTC with milliseconds (``2026-12-12T09:30:00.123Z``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from backend.model.params import StickSlipParams
+from backend.study.scale import RatingScale
+from backend.study.states import SessionState, TrialStatus
+
+
+@dataclass(frozen=True, slots=True)
+class Note:
+    note_id: int
+    trial_id: str | None
+    text: str
+    actor: str
+    at: str
+
+
+@dataclass(frozen=True, slots=True)
+class TrialView:
+    """One trial (one presentation of one combination) of a session.
+
+    Attributes:
+        overall_index: 1-based position in the session's run order (1..54 for the paper when
+            nothing was interrupted; a re-queued attempt adds a position).
+        set_number / index_in_set: the set (repetition) and the 1-based position within it.
+        combination: index into the design's combination list.
+        params: the presented model (J kg·m², k_r N·m/rad, T_k N·m, T_smax N·m).
+        repeat_of: the trial this attempt repeats (after an interruption or void), if any.
+        reason: why the trial was interrupted or voided.
+    """
+
+    trial_id: str
+    session_id: str
+    overall_index: int
+    set_number: int
+    index_in_set: int
+    combination: int
+    params: StickSlipParams
+    status: TrialStatus
+    rating: float | None
+    rating_time: str | None
+    started_at: str | None
+    ended_at: str | None
+    repeat_of: str | None
+    reason: str | None
+    has_telemetry: bool
+    notes: tuple[Note, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class SessionView:
+    """Everything a UI needs about one session.
+
+    ``current_trial`` is the running trial, the one awaiting its rating, or the next pending one
+    (the first unrated trial); ``None`` once completed.
+    """
+
+    session_id: str
+    participant: str
+    experiment: str
+    experiment_version: str
+    experiment_title: str
+    seed: int
+    state: SessionState
+    paused_from: SessionState | None
+    created_at: str
+    updated_at: str
+    current_trial: TrialView | None
+    rated_count: int
+    remaining_count: int
+    planned_trials: int
+    trial_seconds: float
+    early_end: bool
+    interrupted_policy: str
+    scale: RatingScale
+    trials: tuple[TrialView, ...]
+    notes: tuple[Note, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class RatingReceipt:
+    """Proof that a rating is committed. ``replayed`` is true for a retried submission."""
+
+    rating_id: int
+    session_id: str
+    trial_id: str
+    value: float
+    idempotency_key: str
+    recorded_at: str
+    replayed: bool
+    session_state: SessionState
+
+
+@dataclass(frozen=True, slots=True)
+class AuditEntry:
+    """One append-only audit record: when, who (role), what, state before and after."""
+
+    entry_id: int
+    session_id: str
+    at: str
+    actor: str
+    action: str
+    trial_id: str | None
+    before: dict[str, object]
+    after: dict[str, object]
+    detail: str | None
+
+
+@dataclass(frozen=True, slots=True)
+class ExperimentSummary:
+    name: str
+    version: str
+    title: str
+    description: str
+    source: str
+    factors: dict[str, tuple[float, ...]]
+    fixed: dict[str, float]
+    combination_count: int
+    sets: int
+    planned_trials: int
+    trial_seconds: float
+    early_end: bool
+    interrupted_policy: str
+    scale: RatingScale
