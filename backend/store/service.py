@@ -78,6 +78,9 @@ class SessionService:
         db_path: the database file; its folder also holds ``traces/`` (telemetry .npz files).
         experiments_dir: the folder of experiment definitions (``*.toml``).
         clock: returns the current time (UTC); injectable for tests.
+        recover: mark trials left running by a dead process as interrupted. Only the process
+            that runs sessions may do this; a reader beside a live server (``crepitus export``)
+            passes False so it does not cut a trial in progress.
     """
 
     def __init__(
@@ -85,6 +88,7 @@ class SessionService:
         db_path: Path,
         experiments_dir: Path,
         clock: Callable[[], datetime] = _utc_now,
+        recover: bool = True,
     ) -> None:
         self._db_path = Path(db_path)
         self._data_dir = self._db_path.parent
@@ -94,7 +98,8 @@ class SessionService:
         self._designs: dict[str, ExperimentDesign] = {}
         self._connection = connect(self._db_path)
         migrate(self._connection)
-        self._recover()
+        if recover:
+            self._recover()
 
     @property
     def db_path(self) -> Path:
