@@ -44,8 +44,10 @@ class Settings(BaseSettings):
     data_dir: Path = Field(default_factory=_default_data_dir, description="Data folder.")
     experiments_dir: Path = Field(_REPO / "experiments", description="Experiment TOML files.")
     frontend_dir: Path = Field(_REPO / "frontend" / "dist", description="Built frontend.")
-    trial_seconds: Annotated[float, Field(gt=0.0, le=3600.0)] = Field(
-        60.0, description="Length of a trial in s; the server ends the trial when it runs out."
+    trial_seconds: Annotated[float, Field(gt=0.0, le=3600.0)] | None = Field(
+        None,
+        description="Length of a trial in s (default: the experiment's); the server ends the "
+        "trial when it runs out.",
     )
     experimenter_secret: str | None = Field(
         None, min_length=12, description="Experimenter login; generated at start if needed."

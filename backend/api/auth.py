@@ -91,10 +91,10 @@ class TokenRegistry:
         now = time.time() if now is None else now
         with self._lock:
             principal = self._tokens.get(token)
-            if principal is not None and principal.expires_at is not None:
-                if principal.expires_at <= now:
-                    del self._tokens[token]
-                    principal = None
+            expires_at = principal.expires_at if principal is not None else None
+            if expires_at is not None and expires_at <= now:
+                del self._tokens[token]
+                principal = None
         if principal is None:
             raise AuthError("unknown or expired token: pair again or log in with the secret")
         return principal

@@ -58,7 +58,7 @@ class Batch:
         }
 
 
-@dataclass
+@dataclass(eq=False)
 class ClientQueue:
     """One WebSocket client's backlog; ``dropped`` counts batches it lost by lagging."""
 

@@ -1,0 +1,1 @@
+"""Shared test helpers: app and server factories, browser launch, API clients."""

@@ -1,0 +1,132 @@
+"""The FastAPI application: ``create_app(settings)``.
+
+Startup opens the device (torque zero), starts the controller, opens the store, starts the
+telemetry hub; shutdown reverses it, interrupting a running trial first. Tests may pass their
+own controller and service. The built frontend (``frontend/dist``) is served at ``/``
+(console), ``/participant`` and ``/observe``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import AsyncIterator, Awaitable, Callable
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import FastAPI
+from fastapi.responses import FileResponse, Response
+from fastapi.staticfiles import StaticFiles
+
+from backend.api import errors
+from backend.api.auth import TokenRegistry, new_secret
+from backend.api.models import ErrorOut
+from backend.api.pairing import PairingBook
+from backend.api.routes import (
+    device,
+    experiments,
+    live,
+    meta,
+    pairing,
+    participant,
+    sessions,
+    trials,
+)
+from backend.api.runtime import LabRuntime
+from backend.api.telemetry import TelemetryHub
+from backend.control.controller import Controller
+from backend.hardware import open_device
+from backend.settings import Settings
+from backend.store.public import DB_FILENAME
+from backend.store.service import SessionService
+
+#: Error statuses documented on every route (the body is always :class:`ErrorOut`).
+ERROR_RESPONSES: dict[int | str, dict[str, object]] = {
+    code: {"model": ErrorOut, "description": text}
+    for code, text in {
+        401: "Not logged in, or the token is unknown or expired",
+        403: "The caller's role may not do this",
+        404: "No such session, trial or experiment",
+        409: "Not allowed in the current state (or the device refuses)",
+        422: "The request is not valid: what was wrong and what is accepted",
+        429: "Too many attempts",
+    }.items()
+}
+
+PAGES = {"/": "index.html", "/participant": "participant.html", "/observe": "observer.html"}
+
+
+def create_app(
+    settings: Settings,
+    controller: Controller | None = None,
+    service: SessionService | None = None,
+) -> FastAPI:
+    """The lab server. ``app.state.experimenter_secret`` is the login the CLI prints."""
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        ctrl = controller or Controller(open_device(settings.device))
+        owns_controller = controller is None
+        if owns_controller:
+            await asyncio.to_thread(ctrl.start)
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        store = service
+        if store is None:
+            store = await asyncio.to_thread(
+                SessionService, settings.data_dir / DB_FILENAME, settings.experiments_dir
+            )
+        runtime = LabRuntime(settings, ctrl, store)
+        hub = TelemetryHub(ctrl.subscribe(), settings.live_rate_hz, settings.client_queue_batches)
+        app.state.runtime = runtime
+        app.state.hub = hub
+        await runtime.start()
+        hub.start(asyncio.get_running_loop())
+        try:
+            yield
+        finally:
+            await runtime.stop()
+            hub.stop()
+            if owns_controller:
+                await asyncio.to_thread(ctrl.stop)
+            if service is None:
+                store.close()
+
+    app = FastAPI(
+        title="Crepitus lab",
+        version="0.1.0",
+        summary="Run crepitus rating sessions on the patient dummy: console, tablet, telemetry.",
+        lifespan=lifespan,
+        responses=ERROR_RESPONSES,
+    )
+    secret = settings.experimenter_secret or new_secret()
+    app.state.settings = settings
+    app.state.experimenter_secret = secret
+    app.state.tokens = TokenRegistry(secret, settings.auth_required)
+    app.state.pairing = PairingBook(
+        settings.pairing_code_ttl_s, settings.pairing_attempts_per_minute
+    )
+    errors.install(app)
+    for module in (meta, device, experiments, sessions, trials, pairing, participant, live):
+        app.include_router(module.router)
+    _mount_frontend(app, settings.frontend_dir)
+    return app
+
+
+def _mount_frontend(app: FastAPI, dist: Path) -> None:
+    def page(filename: str) -> Callable[[], Awaitable[Response]]:
+        async def serve() -> Response:
+            path = dist / filename
+            if not path.is_file():
+                return errors.error_response(
+                    503,
+                    "frontend_not_built",
+                    f"{path} is missing",
+                    "build it: cd frontend && npm ci && npm run build (make lab does this)",
+                )
+            return FileResponse(path, headers={"Cache-Control": "no-cache"})
+
+        return serve
+
+    for url, filename in PAGES.items():
+        app.add_api_route(url, page(filename), methods=["GET"], include_in_schema=False)
+    if (dist / "assets").is_dir():
+        app.mount("/assets", StaticFiles(directory=dist / "assets"), name="assets")

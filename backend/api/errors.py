@@ -1,0 +1,110 @@
+"""Every error as JSON ``{"error", "detail", "accepted"}`` with the right status code.
+
+Study errors map to 404/409/422, auth to 401/403, rate limits to 429 with ``Retry-After``,
+validation errors to 422 listing each bad field and what it accepts. Anything unexpected is
+logged and answered with a JSON 500, so the client never gets an HTML page.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from backend.api.auth import AuthError, Forbidden
+from backend.api.pairing import PairingRejected, RateLimited
+from backend.api.runtime import DeviceRefused
+from backend.control.controller import ControllerError
+from backend.study.errors import (
+    DesignError,
+    IdempotencyConflict,
+    InvalidTransition,
+    NotFound,
+    RatingRejected,
+    StudyError,
+)
+
+log = logging.getLogger(__name__)
+
+#: The statuses each error kind is answered with (also listed in the OpenAPI schema).
+STATUS: dict[type[Exception], tuple[int, str]] = {
+    NotFound: (404, "not_found"),
+    InvalidTransition: (409, "invalid_transition"),
+    IdempotencyConflict: (409, "idempotency_conflict"),
+    RatingRejected: (422, "rating_rejected"),
+    DesignError: (422, "design_error"),
+    DeviceRefused: (409, "device_refused"),
+    ControllerError: (409, "device_refused"),
+    AuthError: (401, "unauthorized"),
+    PairingRejected: (401, "pairing_rejected"),
+    Forbidden: (403, "forbidden"),
+    RateLimited: (429, "rate_limited"),
+}
+
+
+def error_response(
+    status: int, kind: str, detail: str, accepted: str | None = None
+) -> JSONResponse:
+    headers: dict[str, str] = {}
+    if status == 401:
+        headers["WWW-Authenticate"] = "Bearer"
+    return JSONResponse(
+        {"error": kind, "detail": detail, "accepted": accepted}, status_code=status, headers=headers
+    )
+
+
+def _known(request: Request, error: Exception) -> JSONResponse:
+    for kind, (status, name) in STATUS.items():
+        if isinstance(error, kind):
+            response = error_response(status, name, str(error))
+            if isinstance(error, RateLimited):
+                response.headers["Retry-After"] = str(max(1, round(error.retry_after_s)))
+            return response
+    return _unexpected(request, error)
+
+
+def _validation(request: Request, error: Exception) -> JSONResponse:
+    assert isinstance(error, RequestValidationError)
+    problems = []
+    accepted = []
+    for item in error.errors():
+        where = ".".join(str(part) for part in item.get("loc", ()))
+        problems.append(f"{where}: {item.get('msg', 'invalid')}")
+        ctx = item.get("ctx")
+        if ctx:
+            accepted.append(f"{where}: {', '.join(f'{k}={v}' for k, v in ctx.items())}")
+    return error_response(
+        422,
+        "invalid_request",
+        "; ".join(problems) or "the request is not valid",
+        "; ".join(accepted) or "see the OpenAPI schema at /openapi.json",
+    )
+
+
+def _http(request: Request, error: Exception) -> JSONResponse:
+    assert isinstance(error, StarletteHTTPException)
+    accepted = None
+    if error.status_code == 405:
+        accepted = error.headers.get("Allow") if error.headers else None
+    response = error_response(error.status_code, "http_error", str(error.detail), accepted)
+    if error.headers:
+        for key, value in error.headers.items():
+            response.headers[key] = value
+    return response
+
+
+def _unexpected(request: Request, error: Exception) -> JSONResponse:
+    log.exception("unexpected error on %s %s", request.method, request.url.path, exc_info=error)
+    return error_response(500, "internal_error", f"unexpected {type(error).__name__}")
+
+
+def install(app: FastAPI) -> None:
+    for kind in (StudyError, DeviceRefused, ControllerError, AuthError, PairingRejected,
+                 Forbidden, RateLimited):
+        app.add_exception_handler(kind, _known)
+    app.add_exception_handler(RequestValidationError, _validation)
+    app.add_exception_handler(StarletteHTTPException, _http)
+    app.add_exception_handler(Exception, _unexpected)

@@ -1,0 +1,196 @@
+"""Typed request and response bodies of the API (they make the OpenAPI schema).
+
+Blinding is structural: the participant's models (:class:`ParticipantState`,
+:class:`RatingAck`, :class:`PairingResult`) have no field that could carry a trial's
+parameters, and forbid extra fields. Only :class:`TrialOut` has ``params``, and routes fill it
+for the experimenter alone.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+Reason = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=500)]
+
+
+class ErrorOut(_Model):
+    """Every error: ``error`` (a kind), ``detail`` (what was wrong), ``accepted`` (what is)."""
+
+    error: str
+    detail: str
+    accepted: str | None = None
+
+
+class Health(_Model):
+    status: Literal["ok"]
+    version: str
+
+
+class WhoAmI(_Model):
+    role: Literal["experimenter", "participant", "observer"]
+    session_id: str | None
+    auth_required: bool
+
+
+class DeviceStatusOut(_Model):
+    """The device panel: mode, link, loop rate (Hz), lateness (ms), faults."""
+
+    device_kind: str
+    connected: bool
+    running: bool
+    torque_enabled: bool
+    estopped: bool
+    faults: list[str]
+    loop_rate_hz: float
+    lateness_p50_ms: float
+    lateness_p99_ms: float
+    lateness_max_ms: float
+    overruns: int
+    in_trial: bool
+
+
+class ClearEstopIn(_Model):
+    confirm: Literal[True] = Field(description="Must be true: clearing the e-stop is deliberate.")
+
+
+class ParamsOut(_Model):
+    """A trial's model: T_k (N·m), T_smax (N·m), J (kg·m²), k_r (N·m/rad)."""
+
+    T_k: float
+    T_smax: float
+    J: float
+    k_r: float
+
+
+class ExperimentOut(_Model):
+    name: str
+    version: str
+    title: str
+    description: str
+    trial_count: int
+    sets: int
+    trial_seconds: float
+
+
+class SessionIn(_Model):
+    experiment: Annotated[str, StringConstraints(min_length=1, max_length=200)]
+    participant: Annotated[
+        str, StringConstraints(strip_whitespace=True, min_length=1, max_length=32)
+    ] = Field(description="A pseudonymous participant code such as P01.")
+
+
+class NoteOut(_Model):
+    text: str
+    actor: str
+    at: str
+
+
+class TrialOut(_Model):
+    id: str
+    overall_index: int
+    set_index: int
+    index_in_set: int
+    status: str
+    rating: float | None
+    started_at: str | None
+    ended_at: str | None
+    reason: str | None
+    params: ParamsOut | None = Field(None, description="Experimenter only.")
+    notes: list[NoteOut]
+
+
+SessionPhase = Literal["idle", "running", "awaiting_rating", "paused", "complete"]
+
+
+class SessionOut(_Model):
+    id: str
+    experiment: str
+    experiment_title: str
+    participant: str
+    status: str
+    phase: SessionPhase
+    total_trials: int
+    done_trials: int
+    set_count: int
+    current_trial: TrialOut | None
+    seconds_left: float | None = Field(description="Of the running trial, in s.")
+    trial_seconds: float
+    trials: list[TrialOut]
+
+
+class ReasonIn(_Model):
+    reason: Reason
+
+
+class NoteIn(_Model):
+    text: Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=2000)]
+
+
+class PairingOut(_Model):
+    """A one-use code for a participant tablet, its link and the link as an SVG QR code."""
+
+    code: str
+    url: str
+    qr_svg: str
+    expires_at: float = Field(description="Unix time in s.")
+
+
+class PairIn(_Model):
+    code: Annotated[str, StringConstraints(min_length=1, max_length=16)]
+
+
+class PairingResult(_Model):
+    token: str
+    session_id: str
+    expires_at: float
+
+
+class ObserverOut(_Model):
+    token: str
+    url: str
+    expires_at: float
+
+
+ParticipantPhase = Literal["waiting", "trial", "rating", "done"]
+
+
+class ParticipantState(_Model):
+    """What the participant's screen shows. Never the trial's parameters."""
+
+    session_id: str
+    phase: ParticipantPhase
+    trial_id: str | None
+    trial_number: int | None
+    total_trials: int
+    seconds_left: float | None
+    saved_rating: float | None = Field(description="The last rating the server committed.")
+
+
+class RatingIn(_Model):
+    trial_id: Annotated[str, StringConstraints(min_length=1, max_length=100)]
+    value: float = Field(description="From 1.00 to 3.00 in steps of 0.05.")
+    idempotency_key: Annotated[str, StringConstraints(min_length=8, max_length=128)]
+
+
+class RatingAck(_Model):
+    """Sent only after the rating is committed."""
+
+    trial_id: str
+    value: float
+    saved: Literal[True]
+    duplicate: bool
+
+
+class AuditOut(_Model):
+    at: str
+    actor: str
+    action: str
+    trial_id: str | None
+    detail: str | None

@@ -1,0 +1,84 @@
+"""Sessions: create, list, view, pause/resume, audit log, CSV export (experimenter only)."""
+
+from __future__ import annotations
+
+import asyncio
+
+from fastapi import APIRouter
+from fastapi.responses import FileResponse
+
+from backend.api.deps import ExperimenterDep, RuntimeDep, ServiceDep, SettingsDep
+from backend.api.models import AuditOut, ReasonIn, SessionIn, SessionOut
+from backend.api.runtime import LabRuntime
+from backend.api.views import session_out
+from backend.study.views import SessionView
+
+router = APIRouter(prefix="/api/sessions", tags=["sessions"])
+
+CSV_RESPONSE: dict[int | str, dict[str, object]] = {
+    200: {"content": {"text/csv": {"schema": {"type": "string"}}}, "description": "CSV file"}
+}
+
+
+def experimenter_view(runtime: LabRuntime, view: SessionView) -> SessionOut:
+    return session_out(
+        view,
+        runtime.seconds_left(view.session_id),
+        runtime.trial_seconds(view),
+        reveal_params=True,
+    )
+
+
+@router.get("", response_model=list[SessionOut])
+async def list_sessions(runtime: RuntimeDep, _: ExperimenterDep) -> list[SessionOut]:
+    views = await asyncio.to_thread(runtime.service.list_sessions)
+    return [experimenter_view(runtime, v) for v in views]
+
+
+@router.post("", response_model=SessionOut, status_code=201)
+async def create_session(body: SessionIn, runtime: RuntimeDep, _: ExperimenterDep) -> SessionOut:
+    view = await asyncio.to_thread(
+        runtime.service.create_session, body.experiment, body.participant, "experimenter"
+    )
+    return experimenter_view(runtime, view)
+
+
+@router.get("/{session_id}", response_model=SessionOut)
+async def get_session(session_id: str, runtime: RuntimeDep, _: ExperimenterDep) -> SessionOut:
+    view = await asyncio.to_thread(runtime.service.get_session, session_id)
+    return experimenter_view(runtime, view)
+
+
+@router.post("/{session_id}/pause", response_model=SessionOut)
+async def pause(
+    session_id: str, runtime: RuntimeDep, _: ExperimenterDep, body: ReasonIn | None = None
+) -> SessionOut:
+    reason = body.reason if body is not None else None
+    view = await asyncio.to_thread(runtime.service.pause, session_id, "experimenter", reason)
+    return experimenter_view(runtime, view)
+
+
+@router.post("/{session_id}/resume", response_model=SessionOut)
+async def resume(session_id: str, runtime: RuntimeDep, _: ExperimenterDep) -> SessionOut:
+    view = await asyncio.to_thread(runtime.service.resume, session_id, "experimenter")
+    return experimenter_view(runtime, view)
+
+
+@router.get("/{session_id}/audit", response_model=list[AuditOut])
+async def audit(session_id: str, service: ServiceDep, _: ExperimenterDep) -> list[AuditOut]:
+    entries = await asyncio.to_thread(service.audit_log, session_id)
+    return [
+        AuditOut(at=e.at, actor=e.actor, action=e.action, trial_id=e.trial_id, detail=e.detail)
+        for e in entries
+    ]
+
+
+@router.get("/{session_id}/export.csv", response_class=FileResponse, responses=CSV_RESPONSE)
+async def export_csv(
+    session_id: str, service: ServiceDep, settings: SettingsDep, _: ExperimenterDep
+) -> FileResponse:
+    """The ratings CSV, one row per trial (written to ``<data>/exports/`` and downloaded)."""
+    path = await asyncio.to_thread(
+        service.export_session_csv, session_id, settings.data_dir / "exports"
+    )
+    return FileResponse(path, media_type="text/csv", filename=path.name)

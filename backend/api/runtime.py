@@ -1,0 +1,214 @@
+"""The running lab: one controller, one session service, at most one trial at a time.
+
+Starting a trial asks the study engine for the next trial (its parameters) and hands them to
+the controller; a countdown ends it after the trial length, unless the experimenter ends or
+interrupts it first. Controller faults and e-stops arrive on the control thread and are moved to
+the event loop at once (no SQL on the control thread). SQL runs on worker threads, never on
+the event loop; telemetry is saved in the background after the trial ends.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import time
+from collections.abc import Coroutine
+from dataclasses import dataclass, field
+from typing import Any
+
+from backend.control.controller import Controller, ControllerError
+from backend.settings import Settings
+from backend.store.service import SessionService
+from backend.study.errors import InvalidTransition, StudyError
+from backend.study.views import SessionView
+
+log = logging.getLogger(__name__)
+
+
+class DeviceRefused(Exception):
+    """The device cannot run a trial now (e-stop latched, fault, not running): 409."""
+
+
+@dataclass(eq=False)
+class ActiveTrial:
+    session_id: str
+    trial_id: str
+    started: float  # time.monotonic() s
+    deadline: float  # time.monotonic() s
+    countdown: asyncio.Task[None] | None = field(default=None, repr=False)
+
+    def seconds_left(self) -> float:
+        return max(0.0, self.deadline - time.monotonic())
+
+
+class LabRuntime:
+    """Glue between the API, the controller and the session service. Event-loop only."""
+
+    def __init__(self, settings: Settings, controller: Controller, service: SessionService) -> None:
+        self.settings = settings
+        self.controller = controller
+        self.service = service
+        self._active: ActiveTrial | None = None
+        self._lock = asyncio.Lock()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._background: set[asyncio.Task[Any]] = set()
+
+    # -- life cycle -------------------------------------------------------------------------
+
+    async def start(self) -> None:
+        self._loop = asyncio.get_running_loop()
+        self.controller.add_fault_listener(self._on_fault_from_control_thread)
+
+    async def stop(self) -> None:
+        async with self._lock:
+            active = self._active
+            if active is not None:
+                await self._abandon(active, "the server stopped during the trial", "system")
+        if self._background:
+            await asyncio.wait(self._background, timeout=10.0)
+
+    # -- queries ----------------------------------------------------------------------------
+
+    @property
+    def active(self) -> ActiveTrial | None:
+        return self._active
+
+    def seconds_left(self, session_id: str) -> float | None:
+        active = self._active
+        if active is None or active.session_id != session_id:
+            return None
+        return active.seconds_left()
+
+    def trial_seconds(self, view: SessionView) -> float:
+        return self.settings.trial_seconds or view.trial_seconds
+
+    # -- trial control ----------------------------------------------------------------------
+
+    async def start_trial(self, session_id: str) -> SessionView:
+        async with self._lock:
+            if self._active is not None:
+                raise InvalidTransition(
+                    f"trial {self._active.trial_id} of session {self._active.session_id} is "
+                    "running; end or interrupt it before starting another"
+                )
+            status = self.controller.status()
+            if status.estopped:
+                raise DeviceRefused("the e-stop is latched; clear it (with confirmation) first")
+            if status.faults:
+                raise DeviceRefused(
+                    f"the device reports faults ({', '.join(status.faults)}); clear them first"
+                )
+            trial = await asyncio.to_thread(self.service.start_trial, session_id, "experimenter")
+            try:
+                self.controller.start_trial(trial.params, trial.trial_id)
+            except ControllerError as error:
+                await asyncio.to_thread(
+                    self.service.interrupt_trial,
+                    session_id,
+                    f"the controller refused the trial: {error}",
+                    "system",
+                )
+                raise DeviceRefused(f"the controller refused the trial: {error}") from error
+            view = await asyncio.to_thread(self.service.get_session, session_id)
+            now = time.monotonic()
+            active = ActiveTrial(session_id, trial.trial_id, now, now + self.trial_seconds(view))
+            active.countdown = asyncio.create_task(self._countdown(active))
+            self._active = active
+            return view
+
+    async def end_trial(self, session_id: str, actor: str) -> SessionView:
+        async with self._lock:
+            active = self._active
+            if active is None or active.session_id != session_id:
+                # No trial of ours runs: let the study engine say what state the session is in.
+                return await asyncio.to_thread(self.service.end_trial, session_id, actor)
+            return await self._finish(active, actor)
+
+    async def interrupt_trial(self, session_id: str, reason: str, actor: str) -> SessionView:
+        async with self._lock:
+            active = self._active
+            if active is None or active.session_id != session_id:
+                return await asyncio.to_thread(
+                    self.service.interrupt_trial, session_id, reason, actor
+                )
+            return await self._abandon(active, reason, actor)
+
+    async def interrupt_active(self, reason: str) -> None:
+        """Interrupt whatever trial runs (e-stop, fault); nothing if none."""
+        async with self._lock:
+            active = self._active
+            if active is not None:
+                try:
+                    await self._abandon(active, reason, "system")
+                except StudyError as error:
+                    log.warning("could not mark trial %s interrupted: %s", active.trial_id, error)
+
+    # -- internals (called with the lock held) -----------------------------------------------
+
+    def _detach(self, active: ActiveTrial) -> None:
+        self._active = None
+        task = active.countdown
+        if task is not None and task is not asyncio.current_task():
+            task.cancel()
+
+    def _stop_controller_trial(self) -> Any:
+        try:
+            return self.controller.end_trial()
+        except ControllerError as error:
+            log.info("controller had no trial to end: %s", error)
+            return None
+
+    async def _finish(self, active: ActiveTrial, actor: str) -> SessionView:
+        self._detach(active)
+        recording = self._stop_controller_trial()  # torque to zero before any bookkeeping
+        view = await asyncio.to_thread(self.service.end_trial, active.session_id, actor)
+        self._save_telemetry_later(active.trial_id, recording)
+        return view
+
+    async def _abandon(self, active: ActiveTrial, reason: str, actor: str) -> SessionView:
+        self._detach(active)
+        recording = self._stop_controller_trial()
+        view = await asyncio.to_thread(
+            self.service.interrupt_trial, active.session_id, reason, actor
+        )
+        self._save_telemetry_later(active.trial_id, recording)
+        return view
+
+    def _save_telemetry_later(self, trial_id: str, recording: Any) -> None:
+        if recording is None:
+            return
+        self._spawn(asyncio.to_thread(self.service.save_telemetry, trial_id, recording.columns))
+
+    def _spawn(self, coroutine: Coroutine[Any, Any, Any]) -> None:
+        task = asyncio.create_task(coroutine)
+        self._background.add(task)
+        task.add_done_callback(self._background_done)
+
+    def _background_done(self, task: asyncio.Task[Any]) -> None:
+        self._background.discard(task)
+        if not task.cancelled() and task.exception() is not None:
+            log.error("background work failed: %r", task.exception())
+
+    async def _countdown(self, active: ActiveTrial) -> None:
+        await asyncio.sleep(active.seconds_left())
+        async with self._lock:
+            if self._active is active:
+                try:
+                    await self._finish(active, "system")
+                except StudyError as error:
+                    log.warning("could not end trial %s on time: %s", active.trial_id, error)
+
+    # -- faults from the control thread ------------------------------------------------------
+
+    def _on_fault_from_control_thread(self, reason: str) -> None:
+        loop = self._loop
+        if loop is None:
+            return
+        with contextlib.suppress(RuntimeError):  # loop already closed at shutdown
+            loop.call_soon_threadsafe(self._on_fault, reason)
+
+    def _on_fault(self, reason: str) -> None:
+        self._spawn(self.interrupt_active(f"cut by the controller: {reason}"))
+
+

@@ -1,0 +1,102 @@
+"""``crepitus serve``: the lab server (experimenter console, participant tablet, live view)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from pydantic import ValidationError
+
+from backend.cli import CliError
+
+if TYPE_CHECKING:
+    from backend.settings import Settings
+
+NAME = "serve"
+HELP = "Run the lab server: experimenter console, participant rating screen, live telemetry."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--device", default=None, help="sim (default), emulator, or serial:PORT (e.g. "
+        "serial:/dev/ttyACM0)"
+    )
+    parser.add_argument("--host", default=None, help="interface to bind (default 127.0.0.1)")
+    parser.add_argument("--port", type=int, default=None, help="TCP port (default 8000; 0: any)")
+    parser.add_argument("--data", type=Path, default=None, help="data folder (default: per user)")
+    parser.add_argument("--experiments", type=Path, default=None, help="experiment files folder")
+    parser.add_argument(
+        "--trial-seconds", type=float, default=None, help="trial length in s (demos, tests)"
+    )
+    parser.add_argument(
+        "--secret", default=None, help="experimenter secret (default: generated at start)"
+    )
+    parser.add_argument(
+        "--require-auth", action="store_true", help="ask for the secret even on loopback"
+    )
+    parser.add_argument("--public-url", default=None, help="base URL for pairing links and QR")
+    parser.add_argument("--log-level", default="warning", help="uvicorn log level")
+
+
+def _settings(args: argparse.Namespace) -> Settings:
+    from backend.settings import Settings
+
+    given = {
+        "device": args.device,
+        "host": args.host,
+        "port": args.port,
+        "data_dir": args.data,
+        "experiments_dir": args.experiments,
+        "trial_seconds": args.trial_seconds,
+        "experimenter_secret": args.secret,
+        "require_auth": True if args.require_auth else None,
+        "public_url": args.public_url,
+    }
+    try:
+        return Settings(**{k: v for k, v in given.items() if v is not None})
+    except ValidationError as error:
+        first = error.errors()[0]
+        where = ".".join(str(p) for p in first["loc"]) or "settings"
+        raise CliError(f"{where}: {first['msg']}") from error
+
+
+def run(args: argparse.Namespace) -> int:
+    import socket
+
+    import uvicorn
+
+    from backend.api.app import create_app
+
+    settings = _settings(args)
+    try:
+        app = create_app(settings)
+    except (OSError, ValueError) as error:
+        raise CliError(str(error)) from error
+    # Bind the socket here so that --port 0 can print the real port before serving.
+    family = socket.AF_INET6 if ":" in settings.host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind((settings.host, settings.port))
+    except OSError as error:
+        raise CliError(f"cannot bind {settings.host}:{settings.port}: {error.strerror}") from error
+    port = sock.getsockname()[1]
+    shown = "127.0.0.1" if settings.host in ("0.0.0.0", "::") else settings.host
+    base = (settings.public_url or f"http://{shown}:{port}").rstrip("/")
+    key = f"#key={app.state.experimenter_secret}" if settings.auth_required else ""
+    print(f"crepitus serve: device {settings.device}, data {settings.data_dir}", flush=True)
+    print(f"  experimenter console: {base}/{key}", flush=True)
+    print(f"  participant tablet:   {base}/participant  (pair with the code on the console)")
+    if settings.auth_required:
+        print(f"  experimenter secret:  {app.state.experimenter_secret}")
+    print(f"  API docs:             {base}/docs", flush=True)
+    sys.stdout.flush()
+    config = uvicorn.Config(app, log_level=args.log_level, ws="websockets-sansio", lifespan="on")
+    server = uvicorn.Server(config)
+    try:
+        server.run(sockets=[sock])
+    finally:
+        sock.close()
+    return 0

@@ -1,0 +1,64 @@
+"""Factories for settings, in-process apps and paired participants."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from fastapi.testclient import TestClient
+
+import tests.utils.imports  # noqa: F401  (before fastapi)
+from backend.api.app import create_app
+from backend.settings import Settings
+
+REPO = Path(__file__).resolve().parents[2]
+EXPERIMENT = "crepitus_rating"
+
+
+def make_settings(data_dir: Path, **overrides: Any) -> Settings:
+    """Settings for a test server: simulated device, short trials, a fixed secret."""
+    values: dict[str, Any] = {
+        "data_dir": data_dir,
+        "trial_seconds": 0.3,
+        "experimenter_secret": "test-secret-0123456789",
+    }
+    values.update(overrides)
+    return Settings(**values)
+
+
+@contextmanager
+def lab_client(data_dir: Path, **overrides: Any) -> Iterator[TestClient]:
+    """A started app (real controller on the simulated device, real store) and its client."""
+    app = create_app(make_settings(data_dir, **overrides))
+    with TestClient(app) as client:
+        yield client
+
+
+def experimenter_headers(client: TestClient) -> dict[str, str]:
+    return {"Authorization": f"Bearer {client.app.state.experimenter_secret}"}  # type: ignore[attr-defined]
+
+
+def create_session(
+    client: TestClient, participant: str = "P01", headers: dict[str, str] | None = None
+) -> dict[str, Any]:
+    response = client.post(
+        "/api/sessions",
+        json={"experiment": EXPERIMENT, "participant": participant},
+        headers=headers or {},
+    )
+    assert response.status_code == 201, response.text
+    body: dict[str, Any] = response.json()
+    return body
+
+
+def pair_participant(
+    client: TestClient, session_id: str, headers: dict[str, str] | None = None
+) -> dict[str, str]:
+    """Pair a participant with ``session_id``; returns its Authorization header."""
+    code = client.post(f"/api/sessions/{session_id}/pairing", headers=headers or {})
+    assert code.status_code == 201, code.text
+    paired = client.post("/api/pair", json={"code": code.json()["code"]})
+    assert paired.status_code == 200, paired.text
+    return {"Authorization": f"Bearer {paired.json()['token']}"}
