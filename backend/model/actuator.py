@@ -131,5 +131,16 @@ class ActuatorChain:
         return self.saturation.apply(-presented_torque + self.compensation.torque(velocity))
 
     def current(self, presented_torque: float, velocity: float) -> float:
-        """Motor current command [A] for the model's presented T [N·m] at φ̇ [rad/s]."""
-        return self.conversion.current(self.joint_torque(presented_torque, velocity))
+        """Motor current command [A] for the model's presented T [N·m] at φ̇ [rad/s].
+
+        Same as ``conversion.current(joint_torque(...))``, written out for the 1 kHz path.
+        """
+        comp = self.compensation
+        torque = -presented_torque + comp.gain * comp.friction_torque * math.tanh(
+            velocity / comp.smoothing_velocity
+        )
+        limit = self.saturation.limit
+        if torque != torque:
+            return 0.0
+        torque = limit if torque > limit else -limit if torque < -limit else torque
+        return torque / self.conversion.joint_torque_per_amp

@@ -159,6 +159,9 @@ class KneePlant:
                 initial_angle = self._prescribed.kinematics(0.0)[0]
             else:
                 initial_angle = self.config.rest_angle
+        self._last_dt = math.nan
+        self._substeps = 1
+        self._h = self._blend = 0.0
         self.time = 0.0
         self.leg_angle = initial_angle
         self.leg_velocity = 0.0
@@ -195,10 +198,13 @@ class KneePlant:
             current_command = 0.0
         limit = cfg.current_limit
         command = limit if current_command > limit else max(current_command, -limit)
-        substeps = max(1, math.ceil(dt / cfg.max_step - 1e-9))
-        h = dt / substeps
-        # Exact first-order lag of the current loop over one substep.
-        blend = 1.0 - math.exp(-2.0 * math.pi * cfg.current_bandwidth_hz * h)
+        if dt != self._last_dt:
+            substeps = max(1, math.ceil(dt / cfg.max_step - 1e-9))
+            h = dt / substeps
+            # Exact first-order lag of the current loop over one substep.
+            blend = 1.0 - math.exp(-2.0 * math.pi * cfg.current_bandwidth_hz * h)
+            self._last_dt, self._substeps, self._h, self._blend = dt, substeps, h, blend
+        substeps, h, blend = self._substeps, self._h, self._blend
         for _ in range(substeps):
             self.motor_current += (command - self.motor_current) * blend
             self._integrate(h)

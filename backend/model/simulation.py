@@ -81,27 +81,34 @@ def simulate(
         plant = KneePlant(knee, drive)
         counts_per_radian = plant.config.counts_per_radian
         est = estimator if estimator is not None else MotionEstimator()
-        phi = plant.encoder_count / counts_per_radian
+        phi = round(plant.link_angle * counts_per_radian) / counts_per_radian
         est.reset(phi)
-        velocity = acceleration = 0.0
         state = stick_slip.initial_state(phi, 0.0)
-        torque = 0.0
+        _record(out, 0, 0.0, phi, 0.0, state, 0.0, 0.0, 0.0)
         command = 0.0
-        hand = 0.0
-        for i in range(n + 1):
-            if i:
-                plant.step(command, dt)
-                phi = plant.encoder_count / counts_per_radian
-                velocity, acceleration = est.update(phi, dt)
-                state, torque, new_events = step_events(
-                    params, state, phi, velocity, acceleration, dt
-                )
-                if new_events:
-                    t0 = (i - 1) * dt
-                    events.extend((t0 + e.offset, e.phase) for e in new_events)
-                command = chain.current(torque, velocity)
-                hand = plant.hand_torque
-            _record(out, i, i * dt, phi, velocity, state, torque, command, hand)
+        current = chain.current
+        plant_step = plant.step
+        update = est.update
+        col_t, col_phi, col_v = out["t"], out["phi"], out["phi_dot"]
+        col_theta, col_torque, col_phase = out["theta"], out["torque"], out["phase"]
+        col_command, col_hand = out["command"], out["hand_torque"]
+        for i in range(1, n + 1):
+            plant_step(command, dt)
+            phi = round(plant.link_angle * counts_per_radian) / counts_per_radian
+            velocity, acceleration = update(phi, dt)
+            state, torque, new_events = step_events(params, state, phi, velocity, acceleration, dt)
+            if new_events:
+                t0 = (i - 1) * dt
+                events.extend((t0 + e.offset, e.phase) for e in new_events)
+            command = current(torque, velocity)
+            col_t[i] = i * dt
+            col_phi[i] = phi
+            col_v[i] = velocity
+            col_theta[i] = state.theta
+            col_torque[i] = torque
+            col_phase[i] = state.phase
+            col_command[i] = command
+            col_hand[i] = plant.hand_torque
     else:
         phi, velocity, acceleration = drive.kinematics(0.0)
         state = stick_slip.initial_state(phi, velocity)

@@ -135,9 +135,14 @@ def _advance(
     dt: float,
     events: list[PhaseEvent] | None,
 ) -> StickSlipState:
-    if not dt > 0.0 or not math.isfinite(dt):
+    if not 0.0 < dt < math.inf:
         raise ValueError(f"dt must be a finite period > 0 s, got {dt!r}")
     k_r = params.rotary_stiffness
+    if state.phase is Phase.STICK:  # fast path: stays stuck through the whole step
+        theta_end = state.theta + (phi - state.phi)
+        friction_end = k_r * theta_end + params.inertia * phi_ddot
+        if -params.max_static_torque < friction_end < params.max_static_torque:
+            return StickSlipState(theta_end, phi_dot, Phase.STICK, 0, phi, phi_dot)
     inertia = params.inertia
     t_smax = params.max_static_torque
     t_k = params.kinetic_torque
@@ -224,19 +229,27 @@ def _slip_end(
     searched instead, which has the same roots for τ > 0 and no root at 0.
     """
 
-    def raw(t: float) -> float:
-        return direction * (
-            v_shaft0 + shaft_accel * t + x0 * omega * math.sin(omega * t)
-            - v_obj0 * math.cos(omega * t)
-        )
-
-    g0 = raw(0.0)
+    g0 = direction * (v_shaft0 - v_obj0)
     slope0 = direction * (shaft_accel + x0 * omega * omega)
     if not onset:
         # A slip that began at the very end of the last step still has zero relative velocity.
         onset = abs(g0) <= 1e-12 * (abs(v_shaft0) + abs(v_obj0) + 1.0) and slope0 > 0.0
         if not onset and g0 <= 0.0:
             return 0.0
+    chunk = (math.pi / 4.0) / omega
+    if span <= chunk:  # the common case at 1 kHz: does the slip go on through this step?
+        g_span = direction * (
+            v_shaft0 + shaft_accel * span + x0 * omega * math.sin(omega * span)
+            - v_obj0 * math.cos(omega * span)
+        )
+        if g_span - (g0 if onset else 0.0) > 0.0:
+            return None
+
+    def raw(t: float) -> float:
+        return direction * (
+            v_shaft0 + shaft_accel * t + x0 * omega * math.sin(omega * t)
+            - v_obj0 * math.cos(omega * t)
+        )
 
     def gap(t: float) -> float:
         if not onset:
@@ -246,7 +259,6 @@ def _slip_end(
         return (raw(t) - g0) / t
 
     # Scan in eighths of the object's period; within one the gap has at most one extremum.
-    chunk = (math.pi / 4.0) / omega
     lo = 0.0
     g_lo = gap(lo)
     while lo < span:

@@ -79,3 +79,13 @@ def test_chain_opposes_the_presented_torque_and_adds_compensation() -> None:
     assert chain.current(0.5, 2.0) == pytest.approx((-0.5 + 0.2) / 1.0, rel=1e-6)
     assert chain.joint_torque(100.0, 0.0) == -5.0
     assert chain.current(math.nan, 0.0) == 0.0
+
+
+def test_fast_current_path_equals_the_composed_stages() -> None:
+    chain = ActuatorChain()
+    for torque in (-2.0, -0.8, -0.1, 0.0, 0.3, 0.8, 5.0):
+        for velocity in (-3.0, -0.01, 0.0, 0.02, 1.0):
+            composed = chain.conversion.current(
+                chain.saturation.apply(-torque + chain.compensation.torque(velocity))
+            )
+            assert chain.current(torque, velocity) == pytest.approx(composed, rel=1e-12)
