@@ -219,6 +219,8 @@ class FrameDecoder:
 
     def __init__(self) -> None:
         self.stats = DecoderStats()
+        #: The COBS-decoded payload of the message yielded last (CRC included), for checks.
+        self.last_payload = b""
         self._buffer = bytearray()
         self._discarding = False
 
@@ -264,12 +266,14 @@ class FrameDecoder:
             self.stats.bad_frames += 1
             return None
         try:
-            return parse_payload(payload)
+            message = parse_payload(payload)
         except ProtocolError as error:
             self.stats.bad_frames += 1
             if "CRC" in str(error):
                 self.stats.crc_errors += 1
             return None
+        self.last_payload = bytes(payload)
+        return message
 
 
 def finite_or_zero(value: float) -> float:
