@@ -118,8 +118,9 @@ def test_watchdog_zeroes_the_current_within_the_watchdog_time(link: Link) -> Non
     assert wait_for(lambda: (s := link.device.read_sample()) is not None and s.current == 0.0)
     assert sample is not None
     assert wait_for(
-        lambda: (s := link.device.read_sample()) is not None
-        and s.faults & DeviceFault.WATCHDOG != 0
+        lambda: (
+            (s := link.device.read_sample()) is not None and s.faults & DeviceFault.WATCHDOG != 0
+        )
     )
     # Latched: enable commands alone do not bring the current back.
     link.heartbeat(0.03, current=0.3)
@@ -136,8 +137,7 @@ def test_estop_reaches_the_device_quickly_and_stays_latched(link: Link) -> None:
     assert core.applied_current == 0.0
     assert latency < 0.1
     assert wait_for(
-        lambda: (s := link.device.read_sample()) is not None
-        and s.status & StatusFlag.ESTOPPED != 0
+        lambda: (s := link.device.read_sample()) is not None and s.status & StatusFlag.ESTOPPED != 0
     )
     link.heartbeat(0.03, current=0.3)
     assert core.applied_current == 0.0

@@ -1,0 +1,61 @@
+"""The controller over the real serial path: SerialDevice ↔ pty ↔ firmware emulator."""
+
+import time
+
+import numpy as np
+import pytest
+
+from backend.control import Controller, ControlSettings
+from backend.hardware.device import DeviceFault
+from backend.hardware.emulated import EmulatedSerialDevice
+from backend.model.params import PAPER_BEST
+from tests.control.devices import relaxed_profile, wait_for
+
+
+def test_crepitus_trial_over_the_pty_produces_stick_slip_at_the_model_torques() -> None:
+    device = EmulatedSerialDevice(relaxed_profile())
+    controller = Controller(device, ControlSettings(stale_sample_ms=150.0))
+    controller.start()
+    try:
+        assert controller.status().device_kind == "emulator"
+        controller.start_trial(PAPER_BEST, "pty-trial")
+        time.sleep(1.0)
+        recording = controller.end_trial()
+        assert controller.status().faults == ()
+    finally:
+        controller.stop()
+    columns = recording.columns
+    phase = columns["phase"]
+    torque = columns["torque"]
+    # Both phases, several switches: the hand moves the knee through stick-slip cycles.
+    assert set(np.unique(phase)) == {0, 1}
+    assert np.count_nonzero(np.diff(phase.astype(int)) != 0) >= 4
+    # Sticking torque builds up to T_smax; slipping presents exactly ±T_k.
+    t_smax, t_k = PAPER_BEST.max_static_torque, PAPER_BEST.kinetic_torque
+    assert np.max(np.abs(torque)) == pytest.approx(t_smax, rel=0.05)
+    assert np.max(np.abs(torque)) <= t_smax + 1e-9
+    np.testing.assert_allclose(np.abs(torque[phase == 0]), t_k, rtol=1e-9)
+    # The command is the model's torque through the actuator chain, nonzero while rendering.
+    assert np.max(np.abs(columns["command"])) > 0.1
+    # The emulator actually applied currents: the serial path carried them.
+    assert device.emulator is None or device.emulator.stats.commands_received > 300
+
+
+def test_controller_stopping_lets_the_emulator_watchdog_zero_the_current() -> None:
+    device = EmulatedSerialDevice(relaxed_profile(watchdog_ms=20))
+    controller = Controller(device, ControlSettings(stale_sample_ms=150.0))
+    controller.start()
+    try:
+        controller.start_trial(PAPER_BEST, "t")
+        emulator = device.emulator
+        assert emulator is not None
+        assert wait_for(lambda: emulator.core.enabled)
+        # Simulate a hung host: the loop thread stops sending without a final zero command.
+        original = device.write_command
+        device.write_command = lambda command: None  # type: ignore[method-assign]
+        assert wait_for(lambda: emulator.core.faults & DeviceFault.WATCHDOG != 0, 1.0)
+        assert emulator.core.applied_current == 0.0
+        device.write_command = original  # type: ignore[method-assign]
+        assert wait_for(lambda: any("watchdog" in f for f in controller.status().faults))
+    finally:
+        controller.stop()
