@@ -39,6 +39,9 @@ class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="CREPITUS_", frozen=True, extra="forbid")
 
     device: str = Field("sim", description="sim, emulator or serial:PORT (a pyserial URL).")
+    device_profile: Path | None = Field(
+        None, description="Device profile TOML (default: the repository's dummy profile)."
+    )
     host: str = Field("127.0.0.1", description="Interface to bind; loopback needs no login.")
     port: Annotated[int, Field(ge=0, le=65535)] = 8000
     data_dir: Path = Field(default_factory=_default_data_dir, description="Data folder.")

@@ -34,7 +34,7 @@ from backend.api.routes import (
 from backend.api.runtime import LabRuntime
 from backend.api.telemetry import TelemetryHub
 from backend.control.controller import Controller
-from backend.hardware import open_device
+from backend.hardware import Device, load_profile, open_device
 from backend.settings import Settings
 from backend.store.public import DB_FILENAME
 from backend.store.service import SessionService
@@ -64,7 +64,7 @@ def create_app(
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        ctrl = controller or Controller(open_device(settings.device))
+        ctrl = controller or Controller(_open_device(settings))
         owns_controller = controller is None
         if owns_controller:
             await asyncio.to_thread(ctrl.start)
@@ -109,6 +109,11 @@ def create_app(
         app.include_router(module.router)
     _mount_frontend(app, settings.frontend_dir)
     return app
+
+
+def _open_device(settings: Settings) -> Device:
+    profile = None if settings.device_profile is None else load_profile(settings.device_profile)
+    return open_device(settings.device, profile)
 
 
 def _mount_frontend(app: FastAPI, dist: Path) -> None:

@@ -134,6 +134,22 @@ class LabRuntime:
                 )
             return await self._abandon(active, reason, actor)
 
+    async def void_trial(
+        self, session_id: str, trial_id: str, reason: str, actor: str
+    ) -> SessionView:
+        """Void a trial; if it is the running one, stop the controller's trial first."""
+        async with self._lock:
+            active = self._active
+            recording = None
+            if active is not None and active.trial_id == trial_id:
+                self._detach(active)
+                recording = self._stop_controller_trial()
+            view = await asyncio.to_thread(
+                self.service.void_trial, session_id, trial_id, reason, actor
+            )
+            self._save_telemetry_later(trial_id, recording)
+            return view
+
     async def interrupt_active(self, reason: str) -> None:
         """Interrupt whatever trial runs (e-stop, fault); nothing if none."""
         async with self._lock:

@@ -23,6 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--device", default=None, help="sim (default), emulator, or serial:PORT (e.g. "
         "serial:/dev/ttyACM0)"
     )
+    parser.add_argument("--profile", type=Path, default=None, help="device profile TOML")
     parser.add_argument("--host", default=None, help="interface to bind (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=None, help="TCP port (default 8000; 0: any)")
     parser.add_argument("--data", type=Path, default=None, help="data folder (default: per user)")
@@ -45,6 +46,7 @@ def _settings(args: argparse.Namespace) -> Settings:
 
     given = {
         "device": args.device,
+        "device_profile": args.profile,
         "host": args.host,
         "port": args.port,
         "data_dir": args.data,
@@ -59,7 +61,23 @@ def _settings(args: argparse.Namespace) -> Settings:
     except ValidationError as error:
         first = error.errors()[0]
         where = ".".join(str(p) for p in first["loc"]) or "settings"
-        raise CliError(f"{where}: {first['msg']}") from error
+        message = str(first["msg"]).removeprefix("Value error, ")
+        raise CliError(f"{where}: {message}") from error
+
+
+def _lan_address() -> str:
+    """This machine's address on the network a tablet would use (no packet is sent)."""
+    import socket
+
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        probe.connect(("192.0.2.1", 9))  # TEST-NET-1: routing lookup only
+        address: str = probe.getsockname()[0]
+        return address
+    except OSError:
+        return "127.0.0.1"
+    finally:
+        probe.close()
 
 
 def run(args: argparse.Namespace) -> int:
@@ -68,11 +86,12 @@ def run(args: argparse.Namespace) -> int:
     import uvicorn
 
     from backend.api.app import create_app
+    from backend.hardware import ProfileError
 
     settings = _settings(args)
     try:
         app = create_app(settings)
-    except (OSError, ValueError) as error:
+    except (OSError, ValueError, ProfileError) as error:
         raise CliError(str(error)) from error
     # Bind the socket here so that --port 0 can print the real port before serving.
     family = socket.AF_INET6 if ":" in settings.host else socket.AF_INET
@@ -83,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     except OSError as error:
         raise CliError(f"cannot bind {settings.host}:{settings.port}: {error.strerror}") from error
     port = sock.getsockname()[1]
-    shown = "127.0.0.1" if settings.host in ("0.0.0.0", "::") else settings.host
+    shown = _lan_address() if settings.host in ("0.0.0.0", "::") else settings.host
     base = (settings.public_url or f"http://{shown}:{port}").rstrip("/")
     key = f"#key={app.state.experimenter_secret}" if settings.auth_required else ""
     print(f"crepitus serve: device {settings.device}, data {settings.data_dir}", flush=True)

@@ -11,15 +11,35 @@ from fastapi.testclient import TestClient
 
 import tests.utils.imports  # noqa: F401  (before fastapi)
 from backend.api.app import create_app
+from backend.hardware.profile import DEFAULT_PROFILE_PATH
 from backend.settings import Settings
 
 REPO = Path(__file__).resolve().parents[2]
 EXPERIMENT = "crepitus_rating"
 
 
+def lenient_profile(folder: Path, watchdog_ms: int = 250) -> Path:
+    """The dummy's profile with a longer device watchdog, written to ``folder``.
+
+    The shared 2-core test machine stalls processes for more than the real 20 ms now and then;
+    the simulated device's watchdog would then (rightly) latch a fault and cut the trial. API
+    tests are about the API, so they give the device more slack.
+    """
+    text = DEFAULT_PROFILE_PATH.read_text(encoding="utf-8")
+    lines = [
+        f"watchdog_ms = {watchdog_ms}" if line.startswith("watchdog_ms") else line
+        for line in text.splitlines()
+    ]
+    assert any(line == f"watchdog_ms = {watchdog_ms}" for line in lines), "profile changed"
+    path = folder / "lenient_profile.toml"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
 def make_settings(data_dir: Path, **overrides: Any) -> Settings:
     """Settings for a test server: simulated device, short trials, a fixed secret."""
     values: dict[str, Any] = {
+        "device_profile": lenient_profile(data_dir),
         "data_dir": data_dir,
         "trial_seconds": 0.3,
         "experimenter_secret": "test-secret-0123456789",

@@ -51,12 +51,7 @@ async def repeat_trial(
 async def void_trial(
     session_id: str, trial_id: str, body: ReasonIn, runtime: RuntimeDep, _: ExperimenterDep
 ) -> SessionOut:
-    active = runtime.active
-    if active is not None and active.trial_id == trial_id:
-        await runtime.interrupt_trial(session_id, f"voided: {body.reason}", "experimenter")
-    view = await asyncio.to_thread(
-        runtime.service.void_trial, session_id, trial_id, body.reason, "experimenter"
-    )
+    view = await runtime.void_trial(session_id, trial_id, body.reason, "experimenter")
     return experimenter_view(runtime, view)
 
 

@@ -1,0 +1,98 @@
+"""Fan-out: decimation, per-client bounded queues, a stuck client never stalls the others."""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+from collections.abc import Sequence
+from typing import NamedTuple
+
+from backend.api.telemetry import Batch, ClientQueue, Decimator, TelemetryHub
+
+
+class FakeSample(NamedTuple):
+    t: float
+    phi_dot: float
+    torque: float
+    phase: int
+    wall_time: float
+
+
+def samples(t0: float, n: int, dt: float = 0.001) -> list[FakeSample]:
+    return [FakeSample(t0 + i * dt, 1.0, 0.5, i % 2, 1000.0 + i) for i in range(n)]
+
+
+def test_decimator_keeps_one_sample_per_period_across_batches() -> None:
+    decimate = Decimator(rate_hz=100.0)
+    first = decimate(samples(0.0, 25))
+    second = decimate(samples(0.025, 25))
+    assert first is not None and second is not None
+    kept = first.t + second.t
+    assert [round(t, 3) for t in kept] == [0.0, 0.01, 0.02, 0.03, 0.04]
+    assert decimate(samples(0.045, 3)) is None  # next one due at 0.05 s
+
+
+def test_decimator_restarts_when_the_device_clock_jumps_back() -> None:
+    decimate = Decimator(rate_hz=100.0)
+    decimate(samples(50.0, 1))
+    restarted = decimate(samples(0.0, 1))
+    assert restarted is not None and restarted.t == [0.0]
+
+
+def _batch(i: int) -> Batch:
+    return Batch([float(i)], [0.0], [0.0], [0], [0.0])
+
+
+def test_a_full_client_queue_drops_its_oldest_batches() -> None:
+    async def scenario() -> tuple[list[float], int]:
+        client = ClientQueue(asyncio.Queue(3))
+        for i in range(10):
+            client.offer(_batch(i))
+        kept = [client.queue.get_nowait().t[0] for _ in range(3)]
+        return kept, client.dropped
+
+    kept, dropped = asyncio.run(scenario())
+    assert kept == [7.0, 8.0, 9.0]
+    assert dropped == 7
+
+
+class ScriptedSubscription:
+    """Hands out numbered batches as fast as the hub polls."""
+
+    def __init__(self) -> None:
+        self.t = 0.0
+        self.closed = threading.Event()
+
+    def poll(self, timeout_s: float) -> Sequence[FakeSample]:
+        if self.closed.is_set():
+            raise RuntimeError("closed")
+        batch = samples(self.t, 10, dt=0.001)
+        self.t += 0.01
+        self.closed.wait(0.002)
+        return batch
+
+    def close(self) -> None:
+        self.closed.set()
+
+
+def test_hub_feeds_a_live_client_while_another_never_reads() -> None:
+    async def scenario() -> tuple[int, int, int]:
+        subscription = ScriptedSubscription()
+        hub = TelemetryHub(subscription, rate_hz=1000.0, queue_batches=4)
+        stuck = hub.connect()
+        live = hub.connect()
+        hub.start(asyncio.get_running_loop())
+        received = 0
+        try:
+            async with asyncio.timeout(20.0):
+                while received < 50:
+                    batch = await live.queue.get()
+                    received += len(batch.t)
+        finally:
+            hub.stop()
+        return received, stuck.queue.qsize(), stuck.dropped
+
+    received, stuck_backlog, stuck_dropped = asyncio.run(scenario())
+    assert received >= 50
+    assert stuck_backlog == 4  # bounded: never more than its queue
+    assert stuck_dropped > 0
