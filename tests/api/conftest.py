@@ -6,9 +6,8 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-
-import tests.utils.imports  # noqa: F401  (before fastapi)
 from fastapi.testclient import TestClient
+
 from tests.utils.factories import lab_client
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import tests.utils.imports  # noqa: F401
 from fastapi.testclient import TestClient
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import time
 
-import tests.utils.imports  # noqa: F401
 from fastapi.testclient import TestClient
+
 from tests.utils.factories import create_session
 
 

@@ -9,7 +9,6 @@ from typing import Any
 
 from fastapi.testclient import TestClient
 
-import tests.utils.imports  # noqa: F401  (before fastapi)
 from backend.api.app import create_app
 from backend.hardware.profile import DEFAULT_PROFILE_PATH
 from backend.settings import Settings

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
+import itertools
 import time
 
 import pytest
+from fastapi.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
-import tests.utils.imports  # noqa: F401
-from fastapi.testclient import TestClient
 from tests.utils.factories import create_session, pair_participant
 
 
@@ -25,7 +25,7 @@ def test_live_batches_carry_velocity_torque_phase_and_wall_time(client: TestClie
         assert abs(message["wall_time"][-1] - time.time()) < 5.0
     times = [t for m in messages for t in m["t"]]
     assert times == sorted(times)
-    gaps = [b - a for a, b in zip(times, times[1:], strict=False)]
+    gaps = [b - a for a, b in itertools.pairwise(times)]
     # Decimated to 200 Hz: no two samples closer than 5 ms of device time (with float slack).
     assert min(gaps) >= 0.005 - 1e-6
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import tests.utils.imports  # noqa: F401
 from fastapi.testclient import TestClient
+
 from tests.utils.factories import create_session, experimenter_headers, lab_client
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import json
 
-import tests.utils.imports  # noqa: F401
 from fastapi.testclient import TestClient
+
 from tests.api.routes.test_trials import wait_for_phase
 from tests.utils.factories import create_session, pair_participant
 

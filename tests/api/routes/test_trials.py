@@ -5,8 +5,8 @@ from __future__ import annotations
 import time
 from typing import Any
 
-import tests.utils.imports  # noqa: F401
 from fastapi.testclient import TestClient
+
 from tests.utils.factories import create_session, pair_participant
 
 
