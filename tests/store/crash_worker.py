@@ -2,8 +2,10 @@
 
 Usage: ``python -m tests.store.crash_worker DB EXPERIMENTS SESSION_ID``. Prints ``READY <id>``
 once the service is open, then ``ACK <trial_id> <value>`` after each ``submit_rating`` returns
-(i.e. after its commit), flushing each line, and ``DONE`` when the session is completed. The
-parent kills it with SIGKILL at random moments and restarts it.
+(i.e. after its commit), flushing each line, ``REPLAY <trial_id>`` after re-submitting the last
+stored rating with its key (a client retry; it must be replayed, not stored again), and ``DONE``
+when the session is completed. The parent kills it with SIGKILL at random moments and restarts
+it.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import sys
 from pathlib import Path
 
 from backend.store.service import SessionService
-from backend.study.states import SessionState
+from backend.study.states import SessionState, TrialStatus
 
 
 def rating_for(trial_id: str) -> float:
@@ -25,6 +27,16 @@ def main() -> int:
     service = SessionService(db_path, experiments)
     view = service.get_session(session_id)
     print(f"READY {view.state.value}", flush=True)
+    rated = [t for t in view.trials if t.status is TrialStatus.RATED]
+    if rated:
+        # A client whose acknowledgement was lost in the crash retries its last submission.
+        last = rated[-1].trial_id
+        retry = service.submit_rating(
+            session_id, last, rating_for(last), f"key-{last}", "participant"
+        )
+        if not retry.replayed or retry.value != rating_for(last):
+            raise RuntimeError(f"retry of {last} was not replayed: {retry}")
+        print(f"REPLAY {last}", flush=True)
     while True:
         view = service.get_session(session_id)
         if view.state is SessionState.COMPLETED:

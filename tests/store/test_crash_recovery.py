@@ -107,6 +107,7 @@ def test_sigkill_at_random_points_loses_and_duplicates_nothing(tmp_path: Path) -
     rng = random.Random(4242)
     acknowledged: dict[str, float] = {}
     kills = 0
+    replays = 0
     for run in range(40):
         worker = Worker(db_path, session.session_id, tmp_path / f"stderr-{run}.txt")
         try:
@@ -131,6 +132,7 @@ def test_sigkill_at_random_points_loses_and_duplicates_nothing(tmp_path: Path) -
             lines = worker.finish()
         if kills <= 8 and worker.process.returncode not in (0, -signal.SIGKILL):
             raise AssertionError(f"worker failed: {worker.stderr_path.read_text()}")
+        replays += sum(line.startswith("REPLAY ") for line in lines)
         for line in lines:
             if line.startswith("ACK "):
                 _, trial_id, value = line.split()
@@ -140,6 +142,7 @@ def test_sigkill_at_random_points_loses_and_duplicates_nothing(tmp_path: Path) -
         if "DONE" in lines:
             break
     assert kills == 8
+    assert replays >= 1
 
     final_service = SessionService(db_path, EXPERIMENTS)
     final = final_service.get_session(session.session_id)

@@ -303,3 +303,34 @@ def test_session_uses_its_stored_design_after_the_file_changes(tmp_path: Path) -
     assert reopened.get_session(view.session_id).trial_seconds == 60.0
     assert reopened.get_session(view.session_id).trials == view.trials
     reopened.close()
+
+
+@pytest.mark.parametrize("experiment", ["crepitus_rating", "crepitus_wide"])
+def test_interrupting_the_very_last_trial_requeues_it(
+    service: SessionService, experiment: str
+) -> None:
+    view = service.create_session(experiment, "P01", "experimenter", seed=4)
+    sid = view.session_id
+    for trial in view.trials[:-1]:
+        service.void_trial(sid, trial.trial_id, "skip", "experimenter")
+    last = service.start_trial(sid, "experimenter")
+    after = service.interrupt_trial(sid, "fault", "system")
+    assert after.state is SessionState.READY
+    assert after.current_trial is not None
+    assert after.current_trial.repeat_of == last.trial_id
+    assert after.trials[-1] == after.current_trial
+    tid = run_to_rating(service, sid)
+    assert service.submit_rating(sid, tid, 1.5, "k", "participant").session_state is (
+        SessionState.COMPLETED
+    )
+
+
+def test_voiding_the_awaited_trial_while_paused_resumes_to_ready(
+    service: SessionService,
+) -> None:
+    view = service.create_session("crepitus_rating", "P01", "experimenter")
+    tid = run_to_rating(service, view.session_id)
+    service.pause(view.session_id, "experimenter")
+    paused = service.void_trial(view.session_id, tid, "bad trial", "experimenter")
+    assert (paused.state, paused.paused_from) == (SessionState.PAUSED, SessionState.READY)
+    assert service.resume(view.session_id, "experimenter").state is SessionState.READY
