@@ -150,9 +150,7 @@ def main() -> int:
         "rating_commit_ms": summary(ratings),
         "baseline_commit_ms": summary(base),
         "ratio_p50": round(statistics.median(ratings) / statistics.median(base), 2),
-        "ratio_p99": round(
-            float(np.percentile(ratings, 99)) / float(np.percentile(base, 99)), 2
-        ),
+        "ratio_p99": round(float(np.percentile(ratings, 99)) / float(np.percentile(base, 99)), 2),
         "rating_during_telemetry_ms": summary(during),
         "telemetry_save_service_ms": summary(save_samples) if save_samples else None,
         "telemetry_write_npz_ms": summary(uncompressed),
