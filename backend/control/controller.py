@@ -39,6 +39,7 @@ from backend.control.telemetry import (
 from backend.control.timing import LoopTiming, TimingSnapshot
 from backend.hardware.device import Command, Device, DeviceFault, DeviceInfo, Sample
 from backend.hardware.profile import DeviceProfile, ProfileError, load_profile
+from backend.hardware.realtime import make_current_thread_realtime
 from backend.model import stick_slip
 from backend.model.actuator import (
     ActuatorChain,
@@ -144,6 +145,8 @@ class Controller:
         self._torque_enabled = False
         self._last_sample: Sample | None = None
         self._previous_switch_interval: float | None = None
+        #: True once the loop thread runs with SCHED_FIFO (see ``realtime_priority``).
+        self.realtime = False
 
     # -- lifecycle ----------------------------------------------------------------------------
 
@@ -314,6 +317,9 @@ class Controller:
                 self._faults = (*self._faults, reason)
 
     def _run(self) -> None:
+        priority = self.settings.realtime_priority
+        if priority is not None:
+            self.realtime = make_current_thread_realtime(priority)
         _LoopBody(self).run()
 
 

@@ -31,6 +31,8 @@ class ControlSettings:
         live_batch: live samples per batch handed to subscribers.
         switch_interval_s: ``sys.setswitchinterval`` applied at start (process-wide) so other
             Python threads hand the GIL back sooner; None leaves the interpreter default (5 ms).
+        realtime_priority: ask for ``SCHED_FIFO`` at this priority for the loop thread
+            (granted to root / CAP_SYS_NICE; silently normal otherwise); None = don't ask.
         profile: the device profile; None = the device's or the default.
     """
 
@@ -48,6 +50,7 @@ class ControlSettings:
     live_rate_hz: float = 100.0
     live_batch: int = 10
     switch_interval_s: float | None = 0.0005
+    realtime_priority: int | None = 60
     profile: DeviceProfile | None = None
 
     def __post_init__(self) -> None:
@@ -77,6 +80,13 @@ class ControlSettings:
         if not isinstance(self.live_batch, int) or self.live_batch < 1:
             raise ValueError(
                 f"ControlSettings.live_batch must be an integer ≥ 1, got {self.live_batch!r}"
+            )
+        if self.realtime_priority is not None and not (
+            isinstance(self.realtime_priority, int) and 1 <= self.realtime_priority <= 99
+        ):
+            raise ValueError(
+                f"ControlSettings.realtime_priority must be an integer 1–99 or None, got "
+                f"{self.realtime_priority!r}"
             )
         if (
             self.joint_min is not None

@@ -32,6 +32,7 @@ from backend.hardware.protocol import (
     HelloRequest,
     encode,
 )
+from backend.hardware.realtime import make_current_thread_realtime
 
 #: Longest physics catch-up after the emulator thread itself was delayed [µs].
 MAX_CATCH_UP_US: Final = 50_000
@@ -73,6 +74,7 @@ class FirmwareEmulator:
         core: the firmware state and physics.
         sample_rate_hz: samples per second (1 kHz).
         injection: byte drop/corruption rates.
+        realtime_priority: SCHED_FIFO priority for the serving thread, if the OS grants it.
 
     ``start()`` returns the slave path; ``stop()`` ends the thread and closes the pty.
     The injection methods may be called from any thread.
@@ -84,12 +86,15 @@ class FirmwareEmulator:
         *,
         sample_rate_hz: float = 1000.0,
         injection: FaultInjection | None = None,
+        realtime_priority: int | None = 70,
     ) -> None:
         if not sample_rate_hz > 0:
             raise ValueError(f"sample_rate_hz must be > 0 Hz, got {sample_rate_hz!r}")
         self.core = core
         self.period_ns = round(1e9 / sample_rate_hz)
         self.injection = injection or FaultInjection()
+        self.realtime_priority = realtime_priority
+        self.realtime = False
         self.stats = EmulatorStats()
         self.decoder = FrameDecoder()
         self._rng = random.Random(self.injection.seed)
@@ -161,6 +166,9 @@ class FirmwareEmulator:
     # -- the firmware loop --------------------------------------------------------------------
 
     def _serve(self) -> None:
+        if self.realtime_priority is not None:
+            # Firmware runs on its own MCU: give the emulator the CPU when it needs it.
+            self.realtime = make_current_thread_realtime(self.realtime_priority)
         core = self.core
         period = self.period_ns
         next_tick = self._t0_ns + period
@@ -216,8 +224,10 @@ class FirmwareEmulator:
         now_us = (now - self._t0_ns) // 1000
         for message in self.decoder.feed(data):
             if isinstance(message, CommandMessage):
-                core.advance(now_us)
+                # Handle before advancing: if this thread itself was late, the command has been
+                # waiting in the pty and must not count as a missed heartbeat.
                 core.handle_command(message, now_us)
+                core.advance(now_us)
                 self.stats.commands_received += 1
                 slot = message.sample_seq % _LATENCY_SLOTS
                 if message.sample_seq and self._sent_seq[slot] == message.sample_seq:

@@ -1,0 +1,149 @@
+"""``crepitus emulate``: the dummy's firmware on a pseudo-terminal.
+
+Prints the pty path, then serves handshake, 1 kHz samples, watchdog, e-stop and fault latching
+with the simulated knee until Ctrl-C (or ``--duration``). Point the server at it with
+``crepitus serve --device serial:/dev/pts/N``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+from backend.cli import CliError
+from backend.hardware.emulator import FaultInjection, FirmwareEmulator
+from backend.hardware.knee_sim import KneeTruth, build_firmware
+from backend.hardware.profile import DEFAULT_PROFILE_PATH, ProfileError, load_profile
+
+NAME = "emulate"
+HELP = "Run the firmware emulator on a pseudo-terminal (prints its path)."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--profile",
+        type=Path,
+        default=DEFAULT_PROFILE_PATH,
+        help="device profile TOML (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--drop-rate",
+        type=float,
+        default=0.0,
+        help="drop this fraction of bytes, both directions (0..1)",
+    )
+    parser.add_argument(
+        "--corrupt-rate",
+        type=float,
+        default=0.0,
+        help="flip a bit in this fraction of bytes, both directions (0..1)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the fault injection")
+    parser.add_argument(
+        "--stall-at",
+        type=float,
+        default=None,
+        metavar="S",
+        help="freeze the firmware S seconds after start",
+    )
+    parser.add_argument(
+        "--stall-ms",
+        type=float,
+        default=100.0,
+        help="how long the stall lasts [ms] (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--disconnect-at",
+        type=float,
+        default=None,
+        metavar="S",
+        help="cut the link S seconds after start",
+    )
+    parser.add_argument(
+        "--disconnect-ms",
+        type=float,
+        default=500.0,
+        help="how long the link stays cut [ms] (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--link-free",
+        action="store_true",
+        help="no leg strapped in: the free link with gravity (for calibrate)",
+    )
+    parser.add_argument(
+        "--gear-friction",
+        type=float,
+        default=None,
+        metavar="NM",
+        help="the emulated dummy's true gear friction [N·m] (default: profile)",
+    )
+    parser.add_argument(
+        "--joint-zero",
+        type=float,
+        default=None,
+        metavar="RAD",
+        help="the emulated dummy's true joint zero [rad] (default: profile)",
+    )
+    parser.add_argument(
+        "--duration", type=float, default=0.0, help="stop after this many seconds (0: until Ctrl-C)"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        profile = load_profile(args.profile)
+    except ProfileError as error:
+        raise CliError(str(error)) from None
+    try:
+        injection = FaultInjection(args.drop_rate, args.corrupt_rate, args.seed)
+    except ValueError as error:
+        raise CliError(str(error)) from None
+    if args.gear_friction is not None and args.gear_friction < 0:
+        raise CliError(f"--gear-friction must be ≥ 0 N·m, got {args.gear_friction}")
+    if args.duration < 0:
+        raise CliError(f"--duration must be ≥ 0 s, got {args.duration}")
+    truth = KneeTruth(
+        gear_friction=args.gear_friction, joint_zero=args.joint_zero, link_free=args.link_free
+    )
+    emulator = FirmwareEmulator(build_firmware(profile, truth=truth), injection=injection)
+    path = emulator.start()
+    print(path, flush=True)
+    print(f"crepitus emulate: {profile.device_id} on {path}; Ctrl-C to stop", file=sys.stderr)
+    start = time.monotonic()
+    stalled = disconnected = False
+    try:
+        while args.duration == 0 or time.monotonic() - start < args.duration:
+            elapsed = time.monotonic() - start
+            if args.stall_at is not None and not stalled and elapsed >= args.stall_at:
+                stalled = True
+                emulator.stall(args.stall_ms / 1000.0)
+            if (
+                args.disconnect_at is not None
+                and not disconnected
+                and (elapsed >= args.disconnect_at)
+            ):
+                disconnected = True
+                emulator.disconnect(args.disconnect_ms / 1000.0)
+            time.sleep(0.01)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        emulator.stop()
+    stats = emulator.stats
+    latencies = stats.latencies_us
+    summary = {
+        "samples_sent": stats.samples_sent,
+        "commands_received": stats.commands_received,
+        "bad_frames_in": emulator.decoder.stats.bad_frames,
+        "bytes_dropped": stats.bytes_dropped,
+        "bytes_corrupted": stats.bytes_corrupted,
+        "late_ticks": stats.late_ticks,
+        "sample_to_command_median_us": statistics.median(latencies) if latencies else None,
+        "faults": emulator.core.faults,
+    }
+    print(json.dumps(summary), file=sys.stderr)
+    return 0

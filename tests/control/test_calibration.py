@@ -1,0 +1,90 @@
+"""Calibration against the firmware emulator over a real pty, with a known friction and zero."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from backend.cli import main
+from backend.control.calibration import CalibrationError, SweepPlan, calibrate
+from backend.hardware.emulated import EmulatedSerialDevice
+from backend.hardware.knee_sim import KneeTruth
+from backend.hardware.profile import DEFAULT_PROFILE_PATH, dump_profile, load_profile
+from tests.control.devices import relaxed_profile
+
+PLAN = SweepPlan(speed=0.5, low=-0.3, high=0.9)
+
+
+def test_sweeps_recover_the_emulators_known_friction_and_zero() -> None:
+    profile = relaxed_profile()
+    truth = KneeTruth(gear_friction=0.31, joint_zero=0.06, link_free=True)
+    device = EmulatedSerialDevice(profile, truth=truth)
+    device.open()
+    try:
+        result = calibrate(device, profile, PLAN)
+    finally:
+        device.close()
+    assert result.gear_friction == pytest.approx(0.31, abs=0.03)
+    assert result.joint_zero == pytest.approx(0.06, abs=0.015)
+    assert result.gravity_torque == pytest.approx(truth.link_gravity, rel=0.1)
+    updated = result.updated(profile)
+    assert updated.gear_friction == pytest.approx(result.gear_friction, abs=1e-4)
+    assert updated.watchdog_ms == profile.watchdog_ms
+
+
+def test_a_link_without_gravity_cannot_give_a_zero() -> None:
+    profile = relaxed_profile()
+    truth = KneeTruth(gear_friction=0.2, link_free=True, link_gravity=0.0)
+    device = EmulatedSerialDevice(profile, truth=truth)
+    device.open()
+    try:
+        with pytest.raises(CalibrationError, match="joint zero cannot be found"):
+            calibrate(device, profile, PLAN)
+    finally:
+        device.close()
+
+
+def test_sweep_outside_the_profile_range_is_refused() -> None:
+    profile = relaxed_profile()
+    with pytest.raises(CalibrationError, match="must lie inside the profile range"):
+        calibrate(EmulatedSerialDevice(profile), profile, SweepPlan(low=-1.0, high=0.5))
+
+
+def test_cli_writes_an_updated_profile(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    source = tmp_path / "dummy.toml"
+    source.write_text(dump_profile(relaxed_profile()))
+    out = tmp_path / "dummy_new.toml"
+    code = main(
+        [
+            "calibrate",
+            "--device",
+            "emulator",
+            "--profile",
+            str(source),
+            "--out",
+            str(out),
+            "--speed",
+            "0.5",
+            "--low",
+            "-0.3",
+            "--high",
+            "0.9",
+            "--emulator-gear-friction",
+            "0.24",
+            "--emulator-joint-zero",
+            "-0.03",
+        ]
+    )
+    assert code == 0
+    printed = json.loads(capsys.readouterr().out)
+    written = load_profile(out)
+    assert written.gear_friction == pytest.approx(0.24, abs=0.03)
+    assert written.joint_zero == pytest.approx(-0.03, abs=0.015)
+    assert printed["gear_friction"] == written.gear_friction
+    assert out.read_text().startswith("# Calibrated by `crepitus calibrate")
+
+
+def test_cli_bad_device_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["calibrate", "--device", "usb", "--profile", str(DEFAULT_PROFILE_PATH)])
+    assert code == 2
+    assert "accepted: sim, emulator, serial:PORT" in capsys.readouterr().err
