@@ -45,6 +45,9 @@ export interface Trial {
   index_in_set: number;
   status: string;
   rating: number | null;
+  started_at: string | null;
+  ended_at: string | null;
+  reason: string | null;
   params: Params | null;
   notes: string[];
 }

@@ -77,6 +77,7 @@ async function refreshDevice(): Promise<void> {
     chip("dev-rate", `${d.loop_rate_hz.toFixed(0)} Hz`, d.loop_rate_hz > 900 ? "ok" : "warn");
     chip("dev-late", `late p99 ${d.lateness_p99_ms.toFixed(2)} ms`, d.lateness_p99_ms < 1 ? "ok" : "warn");
     chip("dev-faults", d.faults.length ? `faults: ${d.faults.join(", ")}` : "no faults", d.faults.length ? "bad" : "ok");
+    byId("clear-faults").hidden = d.faults.length === 0;
     byId("estop-banner").hidden = !d.estopped;
     byId("estop").classList.toggle("latched", d.estopped);
   } catch (error) {
@@ -100,6 +101,13 @@ byId("estop-clear").addEventListener("click", async () => {
   );
   if (answer === null) return;
   await act(() => api.post("/api/device/estop/clear", { confirm: true }));
+  await refreshDevice();
+});
+
+byId("clear-faults").addEventListener("click", async () => {
+  const answer = await confirmDialog("Clear the latched faults? Check the dummy first. Torque stays off until a trial starts.", false);
+  if (answer === null) return;
+  await act(() => api.post("/api/device/faults/clear"));
   await refreshDevice();
 });
 
@@ -130,6 +138,7 @@ async function loadSetup(): Promise<void> {
     }),
   );
   if (!sessions.length) list.append(el("li", { class: "muted" }, "none yet"));
+  byId<HTMLButtonElement>("create").disabled = experiments.length === 0;
 }
 
 byId("create").addEventListener("click", () =>
@@ -231,6 +240,13 @@ function targetTrial(): Trial | null {
   return ran.length ? ran[ran.length - 1] : null;
 }
 
+/** The trial that ended most recently (by its end time), if any. */
+function lastEnded(s: Session): Trial | null {
+  let best: Trial | null = null;
+  for (const t of s.trials) if (t.ended_at && (!best || (best.ended_at ?? "") < t.ended_at)) best = t;
+  return best;
+}
+
 function render(): void {
   if (!session) return;
   const s = session;
@@ -254,8 +270,9 @@ function render(): void {
   if (s.phase === "awaiting_rating") {
     ratingBox.textContent = "Awaiting rating…";
     ratingBox.className = "rating-state waiting";
-  } else if (shown && shown.rating !== null) {
-    ratingBox.textContent = `Trial ${shown.overall_index}: rated ${shown.rating.toFixed(2)}`;
+  } else if (s.phase !== "running" && lastEnded(s)?.rating != null) {
+    const last = lastEnded(s) as Trial;
+    ratingBox.textContent = `Trial ${last.overall_index}: rated ${(last.rating as number).toFixed(2)}`;
     ratingBox.className = "rating-state done";
   } else {
     ratingBox.textContent = s.phase === "running" ? "Trial running" : "–";

@@ -89,9 +89,13 @@ export class LiveChart {
     const options: uPlot.Options = {
       width: Math.max(300, container.clientWidth),
       height: 260,
-      legend: { show: true },
+      legend: { show: false },
       cursor: { show: false },
-      scales: { x: { time: false }, vel: { auto: true }, tq: { auto: true } },
+      scales: {
+        x: { time: false },
+        vel: { range: (_u, min, max) => [Math.min(min, -1), Math.max(max, 1)] },
+        tq: { range: (_u, min, max) => [Math.min(min, -0.2), Math.max(max, 0.2)] },
+      },
       axes: [
         { label: "t (s)" },
         { scale: "vel", label: "knee velocity φ̇ (rad/s)", stroke: "#1f5fbf" },

@@ -17,11 +17,12 @@ REPO = Path(__file__).resolve().parents[2]
 EXPERIMENT = "crepitus_rating"
 
 
-def lenient_profile(folder: Path, watchdog_ms: int = 250) -> Path:
+def lenient_profile(folder: Path, watchdog_ms: int = 1000) -> Path:
     """The dummy's profile with a longer device watchdog, written to ``folder``.
 
     The shared 2-core test machine stalls processes for more than the real 20 ms now and then;
-    the simulated device's watchdog would then (rightly) latch a fault and cut the trial. API
+    the simulated device's watchdog would then (rightly) latch a fault and cut the trial (we
+    measured 150 ms loop stalls at load 5 with Chromium running). API
     tests are about the API, so they give the device more slack.
     """
     text = DEFAULT_PROFILE_PATH.read_text(encoding="utf-8")

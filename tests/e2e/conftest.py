@@ -1,0 +1,30 @@
+"""A real server (subprocess, simulated device, 0.3 s trials) and Chromium for each test."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from playwright.sync_api import Browser, sync_playwright
+
+from tests.utils.browser import launch
+from tests.utils.server import LabServer
+
+DIST = Path(__file__).resolve().parents[2] / "frontend" / "dist" / "index.html"
+
+
+@pytest.fixture
+def server(tmp_path: Path) -> Iterator[LabServer]:
+    if not DIST.exists():
+        raise RuntimeError("frontend not built: cd frontend && npm ci && npm run build")
+    with LabServer(tmp_path, 0.3) as running:
+        yield running
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Browser]:
+    with sync_playwright() as playwright:
+        chromium = launch(playwright)
+        yield chromium
+        chromium.close()

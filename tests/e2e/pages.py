@@ -1,0 +1,64 @@
+"""Page helpers for the two screens, shared by the browser tests."""
+
+from __future__ import annotations
+
+from playwright.sync_api import Browser, Page, expect
+
+from tests.utils.server import SECRET, LabServer
+
+TABLET_LANDSCAPE = {"width": 1180, "height": 820}
+TABLET_PORTRAIT = {"width": 820, "height": 1180}
+
+
+def open_console(browser: Browser, server: LabServer, landscape: bool = True) -> Page:
+    context = browser.new_context(viewport=TABLET_LANDSCAPE if landscape else TABLET_PORTRAIT)
+    page = context.new_page()
+    page.goto(f"{server.url}/#key={SECRET}")
+    expect(page.locator("#dev-conn")).to_have_text("connected", timeout=15_000)
+    return page
+
+
+def create_session(page: Page, participant: str) -> str:
+    """Creates a session on the console; returns the pairing code shown."""
+    page.fill("#participant", participant)
+    page.click("#create")
+    expect(page.locator("#run")).to_be_visible(timeout=15_000)
+    code = page.locator("#pair-code")
+    expect(code).to_have_text(_six_chars(), timeout=15_000)
+    return code.inner_text().replace(" ", "")
+
+
+def _six_chars() -> object:
+    import re
+
+    return re.compile(r"^[A-Z0-9]{3} [A-Z0-9]{3}$")
+
+
+def open_participant(browser: Browser, server: LabServer, code: str) -> Page:
+    context = browser.new_context(viewport=TABLET_PORTRAIT, has_touch=True)
+    page = context.new_page()
+    page.goto(f"{server.url}/participant")
+    expect(page.locator("#pair")).to_be_visible()
+    page.fill("#code", code)
+    page.click("#pair-button")
+    expect(page.locator("#waiting")).to_be_visible(timeout=15_000)
+    return page
+
+
+def start_trial(console: Page) -> None:
+    start = console.locator("#start")
+    expect(start).to_be_enabled(timeout=15_000)
+    start.click()
+
+
+def rate(participant: Page, value: float, nudges: int = 0) -> None:
+    """Move the slider to ``value``, press + ``nudges`` times, submit and confirm."""
+    expect(participant.locator("#rating")).to_be_visible(timeout=15_000)
+    expect(participant.locator("#submit")).to_be_disabled()  # nothing pre-selected
+    expect(participant.locator("#value")).to_have_text("–")
+    participant.locator("#scale").fill(f"{value:.2f}")
+    for _ in range(nudges):
+        participant.click("#plus")
+    participant.click("#submit")
+    expect(participant.locator("#confirm-rating")).to_be_visible()
+    participant.click("#confirm-submit")

@@ -1,0 +1,112 @@
+"""A real ``crepitus serve`` in a subprocess on a free port, ready when /api/health answers."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+from tests.utils.factories import lenient_profile
+
+SECRET = "e2e-secret-0123456789"
+
+
+class LabServer:
+    """``with LabServer(tmp) as server: server.url ...``; stops with SIGINT (graceful)."""
+
+    def __init__(self, data_dir: Path, trial_seconds: float = 0.3, *extra: str) -> None:
+        self.data_dir = data_dir
+        self.args = [
+            sys.executable, "-m", "backend.cli", "serve",
+            "--port", "0",
+            "--data", str(data_dir),
+            "--trial-seconds", str(trial_seconds),
+            "--profile", str(lenient_profile(data_dir)),
+            "--secret", SECRET,
+            *extra,
+        ]  # fmt: skip
+        self.process: subprocess.Popen[str] | None = None
+        self.url = ""
+        self.output: list[str] = []
+
+    def __enter__(self) -> LabServer:
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        self.process = subprocess.Popen(
+            self.args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env
+        )
+        assert self.process.stdout is not None
+        deadline = time.monotonic() + 60.0
+        for line in self.process.stdout:
+            self.output.append(line)
+            found = re.search(r"experimenter console: (http://[^/\s]+)/", line)
+            if found:
+                self.url = found.group(1)
+                break
+            if time.monotonic() > deadline:
+                break
+        if not self.url:
+            self.__exit__(None, None, None)
+            raise RuntimeError("crepitus serve printed no URL:\n" + "".join(self.output))
+        self._wait_ready(deadline)
+        return self
+
+    def _wait_ready(self, deadline: float) -> None:
+        while True:
+            try:
+                if self.get("/api/health")["status"] == "ok":
+                    return
+            except (urllib.error.URLError, ConnectionError):
+                pass
+            if time.monotonic() > deadline or (self.process and self.process.poll() is not None):
+                raise RuntimeError("server never became healthy:\n" + "".join(self.output))
+            time.sleep(0.05)
+
+    def request(self, method: str, path: str, body: object | None = None,
+                token: str | None = None) -> tuple[int, Any]:
+        data = None if body is None else json.dumps(body).encode()
+        request = urllib.request.Request(self.url + path, data=data, method=method)
+        request.add_header("Content-Type", "application/json")
+        if token:
+            request.add_header("Authorization", f"Bearer {token}")
+        try:
+            with urllib.request.urlopen(request, timeout=10) as response:
+                text = response.read().decode()
+                status = response.status
+        except urllib.error.HTTPError as error:
+            text = error.read().decode()
+            status = error.code
+        return status, json.loads(text) if text.startswith(("{", "[")) else text
+
+    def get(self, path: str, token: str | None = None) -> Any:
+        status, body = self.request("GET", path, token=token)
+        assert status == 200, (path, status, body)
+        return body
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        error: BaseException | None,
+        trace: TracebackType | None,
+    ) -> None:
+        process = self.process
+        if process is None:
+            return
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+            try:
+                process.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait(timeout=5)
+        if process.stdout is not None:
+            self.output.extend(process.stdout.readlines())
+            process.stdout.close()
