@@ -143,6 +143,9 @@ def run(args: argparse.Namespace) -> int:
         "bytes_corrupted": stats.bytes_corrupted,
         "late_ticks": stats.late_ticks,
         "sample_to_command_median_us": statistics.median(latencies) if latencies else None,
+        "sample_to_command_p99_us": (
+            sorted(latencies)[int(0.99 * (len(latencies) - 1))] if latencies else None
+        ),
         "faults": emulator.core.faults,
     }
     print(json.dumps(summary), file=sys.stderr)

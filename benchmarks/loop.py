@@ -1,0 +1,252 @@
+"""Timing of the 1 kHz controller loop against the firmware emulator over a real pty.
+
+The emulator runs as its own process (``crepitus emulate``), as the MCU would be its own chip.
+For each configuration the controller runs a crepitus trial for ``--seconds`` while a load runs
+in the same process: a CPU-bound Python thread (holds the GIL) and a WebSocket-like consumer
+that polls the live stream and JSON-encodes every batch. A bare reference loop (the same
+DeadlineScheduler, no work, no load, same scheduling policy) is measured in the same run.
+
+Prints JSON: per configuration the lateness p50/p99/p99.9/max [ms], overruns, loop rate, the
+sample-to-command latency through the pty measured by the emulator (median, p99 [µs]), and the
+ratio of controller p99 to reference p99 (target ≤ 1.5). Sample-to-command target: median
+within one period + 0.2 ms.
+
+    .venv/bin/python benchmarks/loop.py [--seconds 4]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from backend.control import Controller, ControllerError, ControlSettings  # noqa: E402
+from backend.control.scheduler import DeadlineScheduler  # noqa: E402
+from backend.hardware.profile import load_profile  # noqa: E402
+from backend.hardware.realtime import realtime_section  # noqa: E402
+from backend.hardware.serial_device import SerialDevice  # noqa: E402
+from backend.model.params import PAPER_BEST  # noqa: E402
+
+PERIOD_S = 0.001
+
+
+@dataclass(frozen=True)
+class Config:
+    name: str
+    switch_interval_s: float | None
+    realtime_priority: int | None
+    load: bool = True
+
+
+CONFIGS = (
+    Config("default_gil_no_rt", None, None),
+    Config("switch_0.5ms_no_rt", 0.0005, None),
+    Config("switch_0.5ms_rt", 0.0005, 60),
+    Config("switch_0.5ms_rt_no_load", 0.0005, 60, load=False),
+)
+
+
+def lateness_stats(lateness_s: np.ndarray, overruns: int) -> dict[str, float]:
+    ms = lateness_s * 1e3
+    p50, p99, p999 = np.percentile(ms, [50, 99, 99.9])
+    return {
+        "lateness_p50_ms": round(float(p50), 4),
+        "lateness_p99_ms": round(float(p99), 4),
+        "lateness_p999_ms": round(float(p999), 4),
+        "lateness_max_ms": round(float(ms.max()), 4),
+        "overruns": overruns,
+        "ticks": len(ms),
+    }
+
+
+def reference_loop(seconds: float, priority: int | None) -> dict[str, float]:
+    """The same scheduler with no work and no load."""
+    with realtime_section(priority):
+        scheduler = DeadlineScheduler(PERIOD_S)
+        n = round(seconds / PERIOD_S)
+        lateness = np.zeros(n)
+        overruns = 0
+        scheduler.start()
+        for i in range(n):
+            tick = scheduler.wait()
+            lateness[i] = tick.lateness
+            overruns += tick.skipped
+    return lateness_stats(lateness, overruns)
+
+
+def start_emulator() -> tuple[subprocess.Popen[str], str]:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "backend.cli", "emulate"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert proc.stdout is not None
+    path = proc.stdout.readline().strip()
+    if not path.startswith("/dev/"):
+        proc.kill()
+        raise SystemExit(f"emulator did not print a pty path, got {path!r}")
+    return proc, path
+
+
+def stop_emulator(proc: subprocess.Popen[str]) -> dict[str, object]:
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=10)
+    for line in reversed(err.splitlines()):
+        if line.startswith("{"):
+            summary: dict[str, object] = json.loads(line)
+            return summary
+    return {}
+
+
+def cpu_load(stop: threading.Event) -> None:
+    while not stop.is_set():
+        sum(i * i for i in range(20_000))
+
+
+def websocket_like_consumer(
+    controller: Controller, stop: threading.Event, out: dict[str, int]
+) -> None:
+    subscription = controller.subscribe(max_batches=8)
+    received = 0
+    while not stop.is_set():
+        batch = subscription.poll(0.05)
+        if batch:
+            payload = json.dumps([sample._asdict() for sample in batch])
+            received += len(batch)
+            out["bytes"] = out.get("bytes", 0) + len(payload)
+    out["received"] = received
+    out["dropped"] = subscription.dropped
+    subscription.close()
+
+
+def start_trial_retrying(controller: Controller, attempts: int = 20) -> bool:
+    for _ in range(attempts):
+        controller.clear_faults()
+        time.sleep(0.02)
+        try:
+            controller.start_trial(PAPER_BEST, "bench")
+        except ControllerError:
+            continue
+        return True
+    return False
+
+
+def run_config(config: Config, seconds: float) -> dict[str, object]:
+    proc, path = start_emulator()
+    profile = load_profile()
+    device = SerialDevice(path, profile)
+    settings = ControlSettings(
+        switch_interval_s=config.switch_interval_s,
+        realtime_priority=config.realtime_priority,
+        stale_sample_ms=50.0,
+    )
+    controller = Controller(device, settings)
+    default_interval = sys.getswitchinterval()
+    stop = threading.Event()
+    consumer_out: dict[str, int] = {}
+    early_faults: list[str] = []
+    threads = []
+    try:
+        controller.start()
+        if config.load:
+            threads = [
+                threading.Thread(target=cpu_load, args=(stop,), daemon=True),
+                threading.Thread(
+                    target=websocket_like_consumer,
+                    args=(controller, stop, consumer_out),
+                    daemon=True,
+                ),
+            ]
+            for thread in threads:
+                thread.start()
+        time.sleep(0.3)
+        # Faults under the heavier configurations are part of the result; clear to measure on.
+        early_faults = list(controller.status().faults)
+        trial_started = start_trial_retrying(controller)
+        warm = controller.timing_snapshot().ticks
+        time.sleep(seconds)
+        rows = len(controller.end_trial()) if trial_started else 0
+        snapshot_ticks = controller.timing_snapshot().ticks - warm
+        faults = controller.status().faults
+        realtime = controller.realtime
+        lateness = controller.timing._lateness
+        count = min(snapshot_ticks, len(lateness))
+        total = controller.timing._ticks
+        idx = (np.arange(total - count, total)) % len(lateness)
+        window = lateness[idx]
+        overruns = controller.timing.overruns
+        rate = controller.timing_snapshot().loop_rate_hz
+    finally:
+        stop.set()
+        for thread in threads:
+            thread.join(timeout=2)
+        controller.stop()
+        sys.setswitchinterval(default_interval)
+        emulator = stop_emulator(proc)
+    result: dict[str, object] = {
+        "switch_interval_s": config.switch_interval_s or default_interval,
+        "realtime_granted": realtime,
+        "load": config.load,
+        **lateness_stats(window, overruns),
+        "loop_rate_hz": round(rate, 1),
+        "trial_started": trial_started,
+        "trial_rows": rows,
+        "faults_before_trial": early_faults,
+        "faults": list(faults),
+        "sample_to_command_median_us": emulator.get("sample_to_command_median_us"),
+        "sample_to_command_p99_us": emulator.get("sample_to_command_p99_us"),
+        "emulator_late_ticks": emulator.get("late_ticks"),
+        "consumer": consumer_out,
+    }
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=4.0)
+    args = parser.parse_args()
+    reference = {
+        "normal": reference_loop(args.seconds, None),
+        "rt": reference_loop(args.seconds, 60),
+    }
+    results = {config.name: run_config(config, args.seconds) for config in CONFIGS}
+    chosen = "switch_0.5ms_rt"
+    ref_p99 = reference["rt"]["lateness_p99_ms"]
+    out = {
+        "period_ms": PERIOD_S * 1e3,
+        "seconds_per_run": args.seconds,
+        "reference_loop": reference,
+        "controller": results,
+        "chosen": chosen,
+        "ratio_p99_controller_to_reference": {
+            name: round(
+                float(r["lateness_p99_ms"])
+                / max(
+                    reference["rt" if r["realtime_granted"] else "normal"]["lateness_p99_ms"], 1e-6
+                ),
+                2,
+            )
+            for name, r in results.items()
+        },
+        "target_ratio": 1.5,
+        "sample_to_command_target_us": PERIOD_S * 1e6 + 200,
+        "reference_p99_ms_used_for_chosen": ref_p99,
+    }
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()

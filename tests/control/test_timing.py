@@ -1,0 +1,34 @@
+import pytest
+
+from backend.control.timing import LoopTiming
+
+
+def test_percentiles_rate_and_histogram_from_known_ticks() -> None:
+    timing = LoopTiming(0.001, window=1000)
+    now = 0.0
+    for i in range(1000):
+        now += 0.001 if i % 100 else 0.004  # every 100th period is 4 ms
+        lateness = 0.003 if i % 100 == 0 else 0.0001
+        timing.record(now, lateness, 2 if i % 100 == 0 else 0)
+    snap = timing.snapshot()
+    assert snap.lateness_p50_ms == pytest.approx(0.1)
+    assert snap.lateness_max_ms == pytest.approx(3.0)
+    assert snap.overruns == 20
+    assert snap.ticks == 1000
+    assert snap.loop_rate_hz == pytest.approx(999 / (now - 0.004), rel=1e-6)
+    histogram = dict(snap.period_histogram)
+    assert histogram[1.05] == 990  # 0.95–1.05 ms bin (the first tick has no period)
+    assert histogram[5.0] == 9  # 3–5 ms bin: ticks 100, 200, …, 900
+    assert sum(histogram.values()) == 999
+
+
+def test_window_keeps_only_recent_ticks() -> None:
+    timing = LoopTiming(0.001, window=10)
+    for i in range(100):
+        timing.record(i * 0.001, 0.005 if i < 90 else 0.0, 0)
+    assert timing.snapshot().lateness_max_ms == 0.0
+
+
+def test_empty_snapshot_is_zero() -> None:
+    snap = LoopTiming(0.001).snapshot()
+    assert snap.loop_rate_hz == 0.0 and snap.ticks == 0
