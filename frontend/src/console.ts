@@ -283,6 +283,11 @@ function render(): void {
   const params = byId("params");
   params.hidden = !revealed;
   params.replaceChildren();
+  const caption = byId("params-caption");
+  caption.hidden = !revealed || !shown;
+  caption.textContent = shown
+    ? `Trial ${shown.overall_index}${shown.status === "pending" ? " (next)" : ""}`
+    : "";
   if (revealed && shown?.params) {
     const p = shown.params;
     for (const [name, value, unit] of [

@@ -79,6 +79,7 @@ function renderRating(): void {
   const p = pending();
   const saving = p !== null && p.trial_id === state?.trial_id;
   byId("value").textContent = formatRating(saving ? p.value : chosen);
+  byId("value").classList.toggle("unset", chosen === null && !saving);
   byId("value-hint").hidden = chosen !== null || saving;
   byId<HTMLButtonElement>("submit").disabled = chosen === null || saving;
   for (const id of ["minus", "plus"]) byId<HTMLButtonElement>(id).disabled = saving;

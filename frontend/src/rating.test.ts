@@ -28,8 +28,8 @@ describe("nudge", () => {
 });
 
 describe("formatting and keys", () => {
-  it("shows a dash until a value is chosen", () => {
-    expect(formatRating(null)).toBe("–");
+  it("shows a question mark until a value is chosen", () => {
+    expect(formatRating(null)).toBe("?");
     expect(formatRating(2.5)).toBe("2.50");
   });
   it("makes distinct 32-hex-digit keys", () => {

@@ -27,7 +27,7 @@ export function nudge(current: number | null, direction: 1 | -1): number {
 }
 
 export function formatRating(value: number | null): string {
-  return value === null ? "–" : value.toFixed(2);
+  return value === null ? "?" : value.toFixed(2);
 }
 
 /** A fresh idempotency key for one rating submission (survives retries, not a new choice). */

@@ -22,6 +22,15 @@ def server(tmp_path: Path) -> Iterator[LabServer]:
         yield running
 
 
+@pytest.fixture
+def long_server(tmp_path: Path) -> Iterator[LabServer]:
+    """30 s trials: long enough to look at (and stop) a running trial."""
+    if not DIST.exists():
+        raise RuntimeError("frontend not built: cd frontend && npm ci && npm run build")
+    with LabServer(tmp_path, 30.0) as running:
+        yield running
+
+
 @pytest.fixture(scope="module")
 def browser() -> Iterator[Browser]:
     with sync_playwright() as playwright:

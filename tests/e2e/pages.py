@@ -55,7 +55,7 @@ def rate(participant: Page, value: float, nudges: int = 0) -> None:
     """Move the slider to ``value``, press + ``nudges`` times, submit and confirm."""
     expect(participant.locator("#rating")).to_be_visible(timeout=15_000)
     expect(participant.locator("#submit")).to_be_disabled()  # nothing pre-selected
-    expect(participant.locator("#value")).to_have_text("–")
+    expect(participant.locator("#value")).to_have_text("?")
     participant.locator("#scale").fill(f"{value:.2f}")
     for _ in range(nudges):
         participant.click("#plus")

@@ -35,6 +35,8 @@ async def _receive(websocket: WebSocket) -> None:
 async def live(websocket: WebSocket) -> None:
     tokens: TokenRegistry = websocket.app.state.tokens
     hub: TelemetryHub = websocket.app.state.hub
+    # Accept before refusing, so that browsers see the close code (4401/4403), not just 1006.
+    await websocket.accept()
     try:
         principal = tokens.resolve(token_of(websocket))
     except AuthError as error:
@@ -43,7 +45,6 @@ async def live(websocket: WebSocket) -> None:
     if principal.role not in (Role.EXPERIMENTER, Role.OBSERVER):
         await websocket.close(code=4403, reason="live telemetry is for experimenter and observer")
         return
-    await websocket.accept()
     client = hub.connect()
     sender = asyncio.create_task(_send(websocket, client))
     receiver = asyncio.create_task(_receive(websocket))

@@ -38,4 +38,4 @@ def test_participant_and_unknown_tokens_are_refused(client: TestClient) -> None:
             f"/api/live{query}"
         ) as ws:
             ws.receive_json()
-        assert closed.value.code in (4401, 4403)
+        assert closed.value.code == (4403 if query.endswith(token) else 4401)
