@@ -51,6 +51,20 @@ def start_trial(console: Page) -> None:
     start.click()
 
 
+def await_rating_screen(participant: Page, console: Page, server: LabServer) -> None:
+    """Wait for the rating screen; on failure say what the console and the server report."""
+    try:
+        expect(participant.locator("#rating")).to_be_visible(timeout=15_000)
+    except AssertionError:
+        message = console.locator("#message").text_content()
+        faults = server.get("/api/device", token=SECRET)["faults"]
+        trials = server.get("/api/sessions", token=SECRET)[0]["trials"]
+        cut = [(t["overall_index"], t["status"], t["reason"]) for t in trials if t["reason"]]
+        raise AssertionError(
+            f"no rating screen: console {message!r}, faults {faults}, {cut}"
+        ) from None
+
+
 def rate(participant: Page, value: float, nudges: int = 0) -> None:
     """Move the slider to ``value``, press + ``nudges`` times, submit and confirm."""
     expect(participant.locator("#rating")).to_be_visible(timeout=15_000)

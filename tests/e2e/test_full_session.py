@@ -8,9 +8,16 @@ import io
 import pytest
 from playwright.sync_api import Browser, expect
 
-from tests.e2e.pages import create_session, open_console, open_participant, rate, start_trial
+from tests.e2e.pages import (
+    await_rating_screen,
+    create_session,
+    open_console,
+    open_participant,
+    rate,
+    start_trial,
+)
 from tests.utils.browser import screenshot
-from tests.utils.server import SECRET, LabServer
+from tests.utils.server import LabServer
 
 pytestmark = pytest.mark.e2e
 
@@ -30,14 +37,7 @@ def test_complete_session_through_both_screens(browser: Browser, server: LabServ
 
     for i in range(54):
         start_trial(console)
-        try:
-            expect(participant.locator("#rating")).to_be_visible(timeout=15_000)
-        except AssertionError:
-            message = console.locator("#message").text_content()
-            status = server.get("/api/device", token=SECRET)
-            sessions = server.get("/api/sessions", token=SECRET)
-            trials = [(t["status"], t["reason"]) for t in sessions[0]["trials"] if t["reason"]]
-            raise AssertionError(f"trial {i + 1}: {message!r} {status['faults']} {trials}") from None
+        await_rating_screen(participant, console, server)
         if i == 0:
             expect(console.locator("#rating-state")).to_have_text("Awaiting rating…")
             screenshot(console, "console_awaiting_rating")
@@ -46,7 +46,8 @@ def test_complete_session_through_both_screens(browser: Browser, server: LabServ
         if i == 0:
             screenshot(participant, "participant_saved")
         expected = f"{chosen(i) + 0.05:.2f}"
-        expect(participant.locator("#waiting-text")).to_contain_text(f"Saved ✓ Your rating {expected}")
+        saved = participant.locator("#waiting-text")
+        expect(saved).to_contain_text(f"Saved ✓ Your rating {expected}")
         expect(console.locator("#rating-state")).to_have_text(
             f"Trial {i + 1}: rated {expected}", timeout=15_000
         )
