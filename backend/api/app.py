@@ -75,6 +75,7 @@ def create_app(
                 SessionService, settings.data_dir / DB_FILENAME, settings.experiments_dir
             )
         runtime = LabRuntime(settings, ctrl, store)
+        runtime.count_tablets = app.state.tokens.count_session
         hub = TelemetryHub(ctrl.subscribe(), settings.live_rate_hz, settings.client_queue_batches)
         app.state.runtime = runtime
         app.state.hub = hub

@@ -77,6 +77,16 @@ class TokenRegistry:
                 del self._tokens[token]
         return len(gone)
 
+    def count_session(self, session_id: str, now: float | None = None) -> int:
+        """How many unexpired participant tokens ``session_id`` has (paired tablets)."""
+        now = time.time() if now is None else now
+        with self._lock:
+            return sum(
+                1
+                for p in self._tokens.values()
+                if p.session_id == session_id and (p.expires_at is None or p.expires_at > now)
+            )
+
     def resolve(self, token: str | None, now: float | None = None) -> Principal:
         """The caller behind ``token``. Raises :class:`AuthError` if it is not valid."""
         if not token:

@@ -122,6 +122,7 @@ class SessionOut(_Model):
     current_trial: TrialOut | None
     seconds_left: float | None = Field(description="Of the running trial, in s.")
     trial_seconds: float
+    tablets_paired: Annotated[int, Field(description="Tablets paired with this session.")] = 0
     trials: list[TrialOut]
 
 

@@ -13,7 +13,7 @@ import asyncio
 import contextlib
 import logging
 import time
-from collections.abc import Coroutine
+from collections.abc import Callable, Coroutine
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -53,6 +53,8 @@ class LabRuntime:
         self._lock = asyncio.Lock()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._background: set[asyncio.Task[Any]] = set()
+        #: Counts a session's paired tablets (set by the app from its token registry).
+        self.count_tablets: Callable[[str], int] | None = None
 
     # -- life cycle -------------------------------------------------------------------------
 
@@ -79,6 +81,9 @@ class LabRuntime:
         if active is None or active.session_id != session_id:
             return None
         return active.seconds_left()
+
+    def tablets_paired(self, session_id: str) -> int:
+        return self.count_tablets(session_id) if self.count_tablets else 0
 
     def trial_seconds(self, view: SessionView) -> float:
         return self.settings.trial_seconds or view.trial_seconds

@@ -64,6 +64,7 @@ export interface Session {
   current_trial: Trial | null;
   seconds_left: number | null;
   trial_seconds: number;
+  tablets_paired: number;
   trials: Trial[];
 }
 

@@ -300,6 +300,9 @@ function render(): void {
     }
   }
 
+  const tablets = byId("tablets");
+  tablets.textContent = s.tablets_paired ? `✓ ${s.tablets_paired} tablet${s.tablets_paired > 1 ? "s" : ""} paired` : "no tablet paired yet";
+  tablets.className = `tablets ${s.tablets_paired ? "ok" : ""}`;
   byId<HTMLAnchorElement>("export").href = sessionPath("/export.csv") + (api.token ? `?token=${encodeURIComponent(api.token)}` : "");
   const body = byId("trials");
   body.replaceChildren(

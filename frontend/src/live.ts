@@ -103,8 +103,8 @@ export class LiveChart {
       ],
       series: [
         {},
-        { label: "φ̇ rad/s", scale: "vel", stroke: "#1f5fbf", width: 1.5 },
-        { label: "T N·m", scale: "tq", stroke: "#b3261e", width: 1.5 },
+        { label: "φ̇ rad/s", scale: "vel", stroke: "#1f5fbf", width: 1.5, points: { show: false } },
+        { label: "T N·m", scale: "tq", stroke: "#b3261e", width: 1.5, points: { show: false } },
       ],
       plugins: [stickShading(this.ring)],
     };

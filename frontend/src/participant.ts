@@ -160,6 +160,7 @@ function render(): void {
   if (s.phase === "trial") {
     show("trial");
     byId("time-left").textContent = s.seconds_left === null ? "–" : Math.ceil(s.seconds_left).toString();
+    byId("trial-progress").textContent = `Trial ${s.trial_number ?? ""} of ${s.total_trials}`;
     return;
   }
   if (s.phase === "rating") {

@@ -21,12 +21,14 @@ CSV_RESPONSE: dict[int | str, dict[str, object]] = {
 
 
 def experimenter_view(runtime: LabRuntime, view: SessionView) -> SessionOut:
-    return session_out(
+    out = session_out(
         view,
         runtime.seconds_left(view.session_id),
         runtime.trial_seconds(view),
         reveal_params=True,
     )
+    out.tablets_paired = runtime.tablets_paired(view.session_id)
+    return out
 
 
 @router.get("", response_model=list[SessionOut])

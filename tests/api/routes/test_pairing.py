@@ -77,3 +77,11 @@ def test_observer_token_is_read_only(client: TestClient) -> None:
     assert client.get("/api/sessions", headers=observer).status_code == 403
     with client.websocket_connect(f"/api/live?token={made['token']}") as ws:
         assert ws.receive_json()["type"] == "telemetry"
+
+
+def test_the_console_sees_how_many_tablets_are_paired(client: TestClient) -> None:
+    sid = create_session(client)["id"]
+    assert client.get(f"/api/sessions/{sid}").json()["tablets_paired"] == 0
+    code = client.post(f"/api/sessions/{sid}/pairing").json()["code"]
+    client.post("/api/pair", json={"code": code})
+    assert client.get(f"/api/sessions/{sid}").json()["tablets_paired"] == 1
