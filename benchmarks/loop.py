@@ -32,6 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from backend.control import Controller, ControllerError, ControlSettings  # noqa: E402
+from backend.control.process import ProcessController  # noqa: E402
 from backend.control.scheduler import DeadlineScheduler  # noqa: E402
 from backend.hardware.profile import load_profile  # noqa: E402
 from backend.hardware.realtime import realtime_section  # noqa: E402
@@ -47,13 +48,16 @@ class Config:
     switch_interval_s: float | None
     realtime_priority: int | None
     load: bool = True
+    process: bool = False
 
 
 CONFIGS = (
-    Config("default_gil_no_rt", None, None),
-    Config("switch_0.5ms_no_rt", 0.0005, None),
-    Config("switch_0.5ms_rt", 0.0005, 60),
-    Config("switch_0.5ms_rt_no_load", 0.0005, 60, load=False),
+    Config("thread_default_gil_no_rt", None, None),
+    Config("thread_switch_0.5ms_no_rt", 0.0005, None),
+    Config("thread_switch_0.5ms_rt", 0.0005, 60),
+    Config("thread_switch_0.1ms_rt", 0.0001, 60),
+    Config("process_rt", 0.0005, 60, process=True),
+    Config("thread_rt_no_load", 0.0005, 60, load=False),
 )
 
 
@@ -117,7 +121,7 @@ def cpu_load(stop: threading.Event) -> None:
 
 
 def websocket_like_consumer(
-    controller: Controller, stop: threading.Event, out: dict[str, int]
+    controller: Controller | ProcessController, stop: threading.Event, out: dict[str, int]
 ) -> None:
     subscription = controller.subscribe(max_batches=8)
     received = 0
@@ -132,7 +136,7 @@ def websocket_like_consumer(
     subscription.close()
 
 
-def start_trial_retrying(controller: Controller, attempts: int = 20) -> bool:
+def start_trial_retrying(controller: Controller | ProcessController, attempts: int = 20) -> bool:
     for _ in range(attempts):
         controller.clear_faults()
         time.sleep(0.02)
@@ -146,19 +150,24 @@ def start_trial_retrying(controller: Controller, attempts: int = 20) -> bool:
 
 def run_config(config: Config, seconds: float) -> dict[str, object]:
     proc, path = start_emulator()
-    profile = load_profile()
-    device = SerialDevice(path, profile)
     settings = ControlSettings(
         switch_interval_s=config.switch_interval_s,
         realtime_priority=config.realtime_priority,
         stale_sample_ms=50.0,
     )
-    controller = Controller(device, settings)
+    controller: Controller | ProcessController
+    if config.process:
+        controller = ProcessController(f"serial:{path}", settings)
+    else:
+        controller = Controller(SerialDevice(path, load_profile()), settings)
     default_interval = sys.getswitchinterval()
+    if config.process and config.switch_interval_s is not None:
+        sys.setswitchinterval(config.switch_interval_s)  # the parent's too, as in-process
     stop = threading.Event()
     consumer_out: dict[str, int] = {}
-    early_faults: list[str] = []
-    threads = []
+    threads: list[threading.Thread] = []
+    rows = 0
+    trial_started = False
     try:
         controller.start()
         if config.load:
@@ -173,22 +182,13 @@ def run_config(config: Config, seconds: float) -> dict[str, object]:
             for thread in threads:
                 thread.start()
         time.sleep(0.3)
-        # Faults under the heavier configurations are part of the result; clear to measure on.
-        early_faults = list(controller.status().faults)
         trial_started = start_trial_retrying(controller)
-        warm = controller.timing_snapshot().ticks
         time.sleep(seconds)
-        rows = len(controller.end_trial()) if trial_started else 0
-        snapshot_ticks = controller.timing_snapshot().ticks - warm
-        faults = controller.status().faults
+        if trial_started:
+            rows = len(controller.end_trial())
+        snapshot = controller.timing_snapshot()
+        status = controller.status()
         realtime = controller.realtime
-        lateness = controller.timing._lateness
-        count = min(snapshot_ticks, len(lateness))
-        total = controller.timing._ticks
-        idx = (np.arange(total - count, total)) % len(lateness)
-        window = lateness[idx]
-        overruns = controller.timing.overruns
-        rate = controller.timing_snapshot().loop_rate_hz
     finally:
         stop.set()
         for thread in threads:
@@ -196,54 +196,58 @@ def run_config(config: Config, seconds: float) -> dict[str, object]:
         controller.stop()
         sys.setswitchinterval(default_interval)
         emulator = stop_emulator(proc)
-    result: dict[str, object] = {
+    return {
+        "process": config.process,
         "switch_interval_s": config.switch_interval_s or default_interval,
+        "realtime_requested": config.realtime_priority is not None,
         "realtime_granted": realtime,
         "load": config.load,
-        **lateness_stats(window, overruns),
-        "loop_rate_hz": round(rate, 1),
+        "lateness_p50_ms": round(snapshot.lateness_p50_ms, 4),
+        "lateness_p99_ms": round(snapshot.lateness_p99_ms, 4),
+        "lateness_p999_ms": round(snapshot.lateness_p999_ms, 4),
+        "lateness_max_ms": round(snapshot.lateness_max_ms, 4),
+        "overruns": snapshot.overruns,
+        "ticks": snapshot.ticks,
+        "loop_rate_hz": round(snapshot.loop_rate_hz, 1),
         "trial_started": trial_started,
         "trial_rows": rows,
-        "faults_before_trial": early_faults,
-        "faults": list(faults),
+        "faults": list(status.faults),
         "sample_to_command_median_us": emulator.get("sample_to_command_median_us"),
         "sample_to_command_p99_us": emulator.get("sample_to_command_p99_us"),
         "emulator_late_ticks": emulator.get("late_ticks"),
         "consumer": consumer_out,
     }
-    return result
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--seconds", type=float, default=4.0)
     args = parser.parse_args()
-    reference = {
-        "normal": reference_loop(args.seconds, None),
-        "rt": reference_loop(args.seconds, 60),
-    }
-    results = {config.name: run_config(config, args.seconds) for config in CONFIGS}
-    chosen = "switch_0.5ms_rt"
-    ref_p99 = reference["rt"]["lateness_p99_ms"]
+    # The machine's own noise comes in bursts: measure each configuration's reference (same
+    # scheduling policy) right before it, so each ratio compares neighbours in time.
+    reference: dict[str, dict[str, float]] = {}
+    results: dict[str, dict[str, object]] = {}
+    for config in CONFIGS:
+        reference[config.name] = reference_loop(args.seconds, config.realtime_priority)
+        results[config.name] = run_config(config, args.seconds)
+
+    def ratio(name: str) -> float:
+        base = reference[name]["lateness_p99_ms"]
+        return round(float(results[name]["lateness_p99_ms"]) / max(base, 1e-6), 2)  # type: ignore[arg-type]
+
+    def ratio_p50(name: str) -> float:
+        base = reference[name]["lateness_p50_ms"]
+        return round(float(results[name]["lateness_p50_ms"]) / max(base, 1e-6), 2)  # type: ignore[arg-type]
+
     out = {
         "period_ms": PERIOD_S * 1e3,
         "seconds_per_run": args.seconds,
         "reference_loop": reference,
         "controller": results,
-        "chosen": chosen,
-        "ratio_p99_controller_to_reference": {
-            name: round(
-                float(r["lateness_p99_ms"])
-                / max(
-                    reference["rt" if r["realtime_granted"] else "normal"]["lateness_p99_ms"], 1e-6
-                ),
-                2,
-            )
-            for name, r in results.items()
-        },
+        "ratio_p99_controller_to_reference": {name: ratio(name) for name in results},
+        "ratio_p50_controller_to_reference": {name: ratio_p50(name) for name in results},
         "target_ratio": 1.5,
-        "sample_to_command_target_us": PERIOD_S * 1e6 + 200,
-        "reference_p99_ms_used_for_chosen": ref_p99,
+        "sample_to_command_target_median_us": PERIOD_S * 1e6 + 200,
     }
     print(json.dumps(out, indent=2))
 

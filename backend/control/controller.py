@@ -135,6 +135,7 @@ class Controller:
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
+        self._loop_ready = threading.Event()
         self._listeners: tuple[Callable[[str], None], ...] = ()
         # State shared with the loop: replaced by assignment, read by single loads.
         self._trial: _Trial | None = None
@@ -178,8 +179,10 @@ class Controller:
                 self._previous_switch_interval = sys.getswitchinterval()
                 sys.setswitchinterval(self.settings.switch_interval_s)
             self._stop.clear()
+            self._loop_ready.clear()
             self._thread = threading.Thread(target=self._run, name="control-loop", daemon=True)
             self._thread.start()
+            self._loop_ready.wait(timeout=1.0)
 
     def stop(self) -> None:
         """Zero command, join the loop, close the device. Idempotent."""
@@ -320,7 +323,9 @@ class Controller:
         priority = self.settings.realtime_priority
         if priority is not None:
             self.realtime = make_current_thread_realtime(priority)
-        _LoopBody(self).run()
+        body = _LoopBody(self)
+        self._loop_ready.set()
+        body.run()
 
 
 class _LoopBody:

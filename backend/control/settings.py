@@ -44,7 +44,7 @@ class ControlSettings:
     joint_min: float | None = None
     joint_max: float | None = None
     velocity_limit: float | None = None
-    stale_sample_ms: float = 10.0
+    stale_sample_ms: float = 15.0
     start_timeout_s: float = 2.0
     max_trial_s: float = 120.0
     live_rate_hz: float = 100.0

@@ -1,0 +1,50 @@
+"""The controller in a child process: same behaviour through the pipes."""
+
+import time
+
+import numpy as np
+import pytest
+
+from backend.control import ControllerError, ControlSettings
+from backend.control.process import ProcessController
+from backend.model.params import PAPER_BEST
+from tests.control.devices import relaxed_profile, wait_for
+
+
+def test_process_controller_runs_trials_streams_and_estops() -> None:
+    controller = ProcessController(
+        "sim", ControlSettings(stale_sample_ms=150.0), profile=relaxed_profile()
+    )
+    controller.start()
+    try:
+        reasons: list[str] = []
+        controller.add_fault_listener(reasons.append)
+        subscription = controller.subscribe()
+        status = controller.status()
+        assert status.running and status.device_kind == "sim" and not status.torque_enabled
+        controller.start_trial(PAPER_BEST, "p1")
+        time.sleep(0.3)
+        recording = controller.end_trial()
+        assert recording.trial_key == "p1" and len(recording) > 100
+        assert np.any(recording.columns["command"] != 0.0)
+        assert wait_for(lambda: len(subscription.poll(0.05)) > 0)
+        controller.start_trial(PAPER_BEST, "p2")
+        controller.estop()
+        assert wait_for(lambda: reasons == ["e-stop"])
+        assert controller.status().estopped
+        with pytest.raises(ControllerError, match="e-stop is latched"):
+            controller.start_trial(PAPER_BEST, "p3")
+        controller.end_trial()
+        controller.clear_estop()
+        assert wait_for(lambda: not controller.status().estopped)
+        assert controller.timing_snapshot().ticks > 100
+    finally:
+        controller.stop()
+    with pytest.raises(ControllerError, match="not running"):
+        controller.status()
+
+
+def test_process_controller_reports_a_bad_device_at_start() -> None:
+    controller = ProcessController("serial:/dev/does-not-exist")
+    with pytest.raises(ControllerError, match="cannot open /dev/does-not-exist"):
+        controller.start()
