@@ -45,6 +45,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--high", type=float, default=None, help="sweep high end [rad]")
     parser.add_argument("--sweeps", type=int, default=1, help="up-and-down cycles")
     parser.add_argument(
+        "--stale-ms",
+        type=float,
+        default=100.0,
+        help="stop if no fresh sample for this long [ms] (default: %(default)s)",
+    )
+    parser.add_argument(
         "--emulator-gear-friction",
         type=float,
         default=0.25,
@@ -85,7 +91,9 @@ def run(args: argparse.Namespace) -> int:
     except ProfileError as error:
         raise CliError(str(error)) from None
     out = args.out or args.profile.with_name(f"{args.profile.stem}_calibrated.toml")
-    plan = SweepPlan(low=args.low, high=args.high, speed=args.speed, sweeps=args.sweeps)
+    plan = SweepPlan(
+        low=args.low, high=args.high, speed=args.speed, sweeps=args.sweeps, stale_ms=args.stale_ms
+    )
     try:
         device.open()
     except (DeviceError, ProfileError) as error:
