@@ -43,6 +43,7 @@ from backend.store.service import SessionService
 ERROR_RESPONSES: dict[int | str, dict[str, object]] = {
     code: {"model": ErrorOut, "description": text}
     for code, text in {
+        400: "The body could not be parsed (not UTF-8 JSON)",
         401: "Not logged in, or the token is unknown or expired",
         403: "The caller's role may not do this",
         404: "No such session, trial or experiment",

@@ -8,6 +8,7 @@ logged and answered with a JSON 500, so the client never gets an HTML page.
 from __future__ import annotations
 
 import logging
+import re
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -87,13 +88,28 @@ def _validation(request: Request, error: Exception) -> JSONResponse:
 def _http(request: Request, error: Exception) -> JSONResponse:
     assert isinstance(error, StarletteHTTPException)
     accepted = None
+    headers = dict(error.headers or {})
     if error.status_code == 405:
-        accepted = error.headers.get("Allow") if error.headers else None
+        # Starlette names only the first matching route's methods; list every route's.
+        headers["Allow"] = accepted = ", ".join(_allowed_methods(request))
     response = error_response(error.status_code, "http_error", str(error.detail), accepted)
-    if error.headers:
-        for key, value in error.headers.items():
-            response.headers[key] = value
+    for key, value in headers.items():
+        response.headers[key] = value
     return response
+
+
+def _allowed_methods(request: Request) -> list[str]:
+    """The methods the OpenAPI schema documents for this path (what a client may use)."""
+    paths: dict[str, dict[str, object]] = request.app.openapi().get("paths", {})
+    methods: set[str] = set()
+    for template, operations in paths.items():
+        pattern = re.sub(r"\\\{[^/]+?\\\}", "[^/]+", re.escape(template))
+        if re.fullmatch(pattern, request.url.path):
+            methods |= {m.upper() for m in operations if m in _HTTP_METHODS}
+    return sorted(methods)
+
+
+_HTTP_METHODS = {"get", "put", "post", "delete", "options", "head", "patch", "trace"}
 
 
 def _unexpected(request: Request, error: Exception) -> JSONResponse:

@@ -1,0 +1,44 @@
+"""schemathesis against the OpenAPI schema, in process: no 5xx, responses match the schema.
+
+The app's lifespan runs once (controller on the simulated device, a fresh store); schemathesis
+then calls the ASGI app directly. Examples per operation are bounded to keep this under a minute.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import schemathesis
+from fastapi.testclient import TestClient
+from hypothesis import HealthCheck, settings
+
+from backend.api.app import create_app
+from tests.utils.factories import make_settings
+
+_tmp = Path(__import__("tempfile").mkdtemp(prefix="crepitus-fuzz-"))
+app = create_app(make_settings(_tmp, trial_seconds=0.2))
+schema = schemathesis.openapi.from_asgi("/openapi.json", app)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def running_app() -> Iterator[TestClient]:
+    with TestClient(app) as client:
+        # Give the fuzzer real ids to find: one session with a started and ended trial.
+        sid = client.post(
+            "/api/sessions", json={"experiment": "crepitus_rating", "participant": "FUZZ"}
+        ).json()["id"]
+        client.post(f"/api/sessions/{sid}/trials/start")
+        client.post(f"/api/sessions/{sid}/trials/end")
+        yield client
+
+
+@schema.parametrize()
+@settings(
+    max_examples=20,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+)
+def test_api_never_fails_and_matches_its_schema(case: schemathesis.Case) -> None:
+    case.call_and_validate()
