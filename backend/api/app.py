@@ -34,6 +34,7 @@ from backend.api.routes import (
 from backend.api.runtime import LabRuntime
 from backend.api.telemetry import TelemetryHub
 from backend.control.controller import Controller
+from backend.control.settings import ControlSettings
 from backend.hardware import Device, load_profile, open_device
 from backend.settings import Settings
 from backend.store.public import DB_FILENAME
@@ -65,7 +66,10 @@ def create_app(
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        ctrl = controller or Controller(_open_device(settings))
+        ctrl = controller or Controller(
+            _open_device(settings),
+            ControlSettings(live_rate_hz=settings.live_rate_hz, live_batch=settings.live_batch),
+        )
         owns_controller = controller is None
         if owns_controller:
             await asyncio.to_thread(ctrl.start)

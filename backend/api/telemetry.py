@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
+import json
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -36,7 +38,7 @@ class SubscriptionLike(Protocol):
     def close(self) -> None: ...
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class Batch:
     """Decimated samples, column-wise: t (s), phi_dot (rad/s), torque (N·m), phase, wall_time."""
 
@@ -56,6 +58,16 @@ class Batch:
             "wall_time": self.wall_time,
             "dropped": dropped,
         }
+
+    @functools.cached_property
+    def _encoded_head(self) -> str:
+        text = json.dumps(self.as_message(0), separators=(",", ":"))
+        return text[: text.rindex('"dropped":')]
+
+    def as_text(self, dropped: int) -> str:
+        """:meth:`as_message` as JSON, encoded once per batch however many clients get it."""
+        return f'{self._encoded_head}"dropped":{int(dropped)}}}'
+
 
 
 @dataclass(eq=False)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import json
 import threading
 from collections.abc import Sequence
 from typing import NamedTuple
@@ -96,3 +97,9 @@ def test_hub_feeds_a_live_client_while_another_never_reads() -> None:
     assert received >= 50
     assert stuck_backlog == 4  # bounded: never more than its queue
     assert stuck_dropped > 0
+
+
+def test_batch_text_is_the_message_as_json_with_the_clients_drop_count() -> None:
+    batch = Batch([0.5, 0.51], [1.0, -2.0], [0.1, 0.2], [1, 0], [10.0, 10.01])
+    assert json.loads(batch.as_text(7)) == batch.as_message(7)
+    assert json.loads(batch.as_text(0))["dropped"] == 0

@@ -21,7 +21,7 @@ router = APIRouter(tags=["live"])
 async def _send(websocket: WebSocket, client: ClientQueue) -> None:
     while True:
         batch = await client.queue.get()
-        await websocket.send_json(batch.as_message(client.dropped))
+        await websocket.send_text(batch.as_text(client.dropped))
 
 
 async def _receive(websocket: WebSocket) -> None:
