@@ -9,7 +9,7 @@ setup-test:
 	bash scripts/setup.sh --test
 
 lab: setup
-	$(PY) -m backend.cli lab
+	$(PY) -m backend.cli serve --device sim
 
 test: setup-test
 	bash scripts/test.sh
