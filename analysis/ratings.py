@@ -1,0 +1,202 @@
+"""Loading and validating long-format ratings (one row per trial).
+
+The contract (docs/interfaces.md): at least ``participant, set, T_k, T_smax, J, k_r, rating``.
+When a ``status`` column is present only ``rated`` rows with a rating count; every excluded row
+is counted by reason, and a participant left without any usable rating is listed, never dropped
+silently. Parameter columns carry the paper symbols: T_k and T_smax in N·m, J in kg·m², k_r in
+N·m/rad. Ratings are on the paper's 1–3 scale (decimals allowed).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Final
+
+import numpy as np
+import pandas as pd
+
+from analysis.errors import AnalysisInputError
+
+PARAMETER_COLUMNS: Final = ("T_k", "T_smax", "J", "k_r")
+REQUIRED_COLUMNS: Final = ("participant", "set", *PARAMETER_COLUMNS, "rating")
+RATING_MIN: Final = 1.0
+RATING_MAX: Final = 3.0
+STORE_SUFFIXES: Final = frozenset({".db", ".sqlite", ".sqlite3"})
+
+
+@dataclass(frozen=True)
+class Ratings:
+    """Validated ratings ready for analysis.
+
+    Attributes:
+        frame: one row per usable rating with columns ``participant`` (str), ``set`` (int),
+            the parameter columns (float) and ``rating`` (float, 1–3).
+        source: where the rows came from (file or folder name), for the report.
+        n_rows_read: rows in the input before exclusions.
+        excluded: excluded row count by reason (e.g. ``"status voided"``).
+        participants_without_ratings: participants present in the input with no usable rating.
+    """
+
+    frame: pd.DataFrame
+    source: str
+    n_rows_read: int
+    excluded: Mapping[str, int] = field(default_factory=dict)
+    participants_without_ratings: tuple[str, ...] = ()
+
+    @property
+    def participants(self) -> list[str]:
+        """Participant identifiers in first-seen order."""
+        return list(dict.fromkeys(self.frame["participant"].tolist()))
+
+
+def load_ratings(path: Path) -> Ratings:
+    """Read a ratings CSV, a data folder or a database file.
+
+    Raises:
+        AnalysisInputError: the path does not exist, is empty, or its rows break the contract.
+    """
+    if not path.exists():
+        raise AnalysisInputError(f"{path}: no such file or folder (expected a ratings CSV, "
+                                 "a data folder or a database)")
+    if path.is_dir() or path.suffix.lower() in STORE_SUFFIXES:
+        return _load_store(path)
+    return _load_csv(path)
+
+
+def _load_csv(path: Path) -> Ratings:
+    try:
+        frame = pd.read_csv(path, dtype={"participant": str, "status": str}, skipinitialspace=True)
+    except pd.errors.EmptyDataError:
+        raise AnalysisInputError(f"{path}: the file is empty (expected a ratings CSV with a "
+                                 f"header row: {', '.join(REQUIRED_COLUMNS)})") from None
+    except (pd.errors.ParserError, UnicodeDecodeError) as error:
+        first_line = str(error).splitlines()[0] if str(error) else type(error).__name__
+        raise AnalysisInputError(f"{path}: not a readable CSV file ({first_line})") from None
+    return validate_frame(frame, source=str(path))
+
+
+def _load_store(path: Path) -> Ratings:
+    try:
+        from backend.store.public import read_ratings
+    except ImportError:
+        raise AnalysisInputError(f"{path}: reading a data folder or database needs "
+                                 "backend.store.public, which is not available") from None
+    try:
+        rows = read_ratings(path)
+    except (OSError, ValueError, LookupError) as error:
+        raise AnalysisInputError(f"{path}: could not read the store ({error})") from None
+    return validate_frame(pd.DataFrame(rows), source=str(path))
+
+
+def validate_frame(frame: pd.DataFrame, source: str) -> Ratings:
+    """Check the contract and return the usable rows.
+
+    Raises:
+        AnalysisInputError: missing columns, no rows, a non-numeric parameter or set, a rating
+            that is not a number or lies outside 1–3.
+    """
+    frame = frame.rename(columns=lambda name: str(name).strip())
+    missing = [name for name in REQUIRED_COLUMNS if name not in frame.columns]
+    if missing:
+        raise AnalysisInputError(
+            f"{source}: missing column(s) {', '.join(missing)}; a ratings table needs "
+            f"{', '.join(REQUIRED_COLUMNS)}"
+        )
+    n_rows_read = len(frame)
+    if n_rows_read == 0:
+        raise AnalysisInputError(f"{source}: the table has a header but no rows")
+    participant = frame["participant"].astype("string").str.strip()
+    if bool(participant.isna().any()) or bool((participant == "").any()):
+        rows = _row_numbers(participant.isna() | (participant == ""))
+        raise AnalysisInputError(f"{source}: empty participant in row(s) {rows}")
+    all_participants = list(dict.fromkeys(participant.tolist()))
+    excluded: dict[str, int] = {}
+    keep = pd.Series(True, index=frame.index)
+    if "status" in frame.columns:
+        status = frame["status"].astype("string").str.strip().str.lower().fillna("(empty)")
+        for value, count in status[status != "rated"].value_counts().items():
+            excluded[f"status {value}"] = int(count)
+        keep &= status == "rated"
+    rating_text = frame["rating"]
+    rating = pd.to_numeric(rating_text, errors="coerce")
+    blank = rating_text.isna() | (rating_text.astype("string").str.strip() == "")
+    not_numeric = rating.isna() & ~blank & keep
+    if bool(not_numeric.any()):
+        raise AnalysisInputError(
+            f"{source}: column rating holds non-numeric value(s) in row(s) "
+            f"{_row_numbers(not_numeric)}; ratings are numbers from {RATING_MIN:g} to "
+            f"{RATING_MAX:g}"
+        )
+    no_rating = blank & keep
+    if bool(no_rating.any()):
+        excluded["no rating"] = int(no_rating.sum())
+        keep &= ~no_rating
+    out_of_range = keep & ((rating < RATING_MIN) | (rating > RATING_MAX))
+    if bool(out_of_range.any()):
+        raise AnalysisInputError(
+            f"{source}: rating out of range in row(s) {_row_numbers(out_of_range)} "
+            f"(got {_examples(rating[out_of_range])}); accepted: {RATING_MIN:g} to {RATING_MAX:g}"
+        )
+    columns: dict[str, object] = {"participant": participant[keep].to_numpy(dtype=object)}
+    set_number = _numeric_column(frame, "set", keep, source)
+    if bool((set_number != np.round(set_number)).any()):
+        raise AnalysisInputError(f"{source}: column set must hold whole numbers (1, 2, ...)")
+    columns["set"] = set_number.astype(np.int64)
+    for name in PARAMETER_COLUMNS:
+        columns[name] = _numeric_column(frame, name, keep, source)
+    columns["rating"] = rating[keep].to_numpy(dtype=np.float64)
+    usable = pd.DataFrame(columns)
+    if usable.empty:
+        raise AnalysisInputError(
+            f"{source}: no usable ratings ({_describe(excluded)}); only rows with status "
+            "'rated' and a rating count"
+        )
+    rated = set(usable["participant"].tolist())
+    without = tuple(p for p in all_participants if p not in rated)
+    return Ratings(usable, source, n_rows_read, excluded, without)
+
+
+def _numeric_column(frame: pd.DataFrame, name: str, keep: pd.Series, source: str) -> np.ndarray:
+    values = pd.to_numeric(frame[name], errors="coerce")
+    bad = keep & values.isna()
+    if bool(bad.any()):
+        raise AnalysisInputError(
+            f"{source}: column {name} must be numeric; row(s) {_row_numbers(bad)} hold "
+            f"{_examples(frame[name][bad])}"
+        )
+    result: np.ndarray = values[keep].to_numpy(dtype=np.float64)
+    return result
+
+
+def combine(ratings: Sequence[Ratings], source: str) -> Ratings:
+    """Concatenate several inputs (e.g. one export file per participant) into one."""
+    frame = pd.concat([r.frame for r in ratings], ignore_index=True)
+    excluded: dict[str, int] = {}
+    for r in ratings:
+        for reason, count in r.excluded.items():
+            excluded[reason] = excluded.get(reason, 0) + count
+    rated = set(frame["participant"].tolist())
+    without = tuple(dict.fromkeys(
+        p for r in ratings for p in r.participants_without_ratings if p not in rated
+    ))
+    return Ratings(frame, source, sum(r.n_rows_read for r in ratings), excluded, without)
+
+
+def _row_numbers(mask: pd.Series, limit: int = 5) -> str:
+    """File row numbers (header = row 1) of the first few True entries."""
+    positions = np.flatnonzero(mask.to_numpy(dtype=bool)) + 2
+    shown = ", ".join(str(p) for p in positions[:limit])
+    return shown + (f" and {len(positions) - limit} more" if len(positions) > limit else "")
+
+
+def _examples(values: pd.Series, limit: int = 3) -> str:
+    shown = [repr(v) for v in values.tolist()[:limit]]
+    return ", ".join(shown) + (", ..." if len(values) > limit else "")
+
+
+def _describe(excluded: Mapping[str, int]) -> str:
+    if not excluded:
+        return "no rows excluded"
+    return "excluded: " + ", ".join(f"{count} {reason}" for reason, count in excluded.items())
