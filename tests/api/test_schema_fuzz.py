@@ -6,6 +6,8 @@ then calls the ASGI app directly. Examples per operation are bounded to keep thi
 
 from __future__ import annotations
 
+import shutil
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -17,7 +19,7 @@ from hypothesis import HealthCheck, settings
 from backend.api.app import create_app
 from tests.utils.factories import make_settings
 
-_tmp = Path(__import__("tempfile").mkdtemp(prefix="crepitus-fuzz-"))
+_tmp = Path(tempfile.mkdtemp(prefix="crepitus-fuzz-"))
 app = create_app(make_settings(_tmp, trial_seconds=0.2))
 schema = schemathesis.openapi.from_asgi("/openapi.json", app)
 
@@ -32,6 +34,7 @@ def running_app() -> Iterator[TestClient]:
         client.post(f"/api/sessions/{sid}/trials/start")
         client.post(f"/api/sessions/{sid}/trials/end")
         yield client
+    shutil.rmtree(_tmp, ignore_errors=True)
 
 
 @schema.parametrize()

@@ -50,6 +50,7 @@ class LabServer:
             found = re.search(r"experimenter console: (http://[^/\s]+)/", line)
             if found:
                 self.url = found.group(1)
+            if "API docs:" in line:  # the last line of the banner
                 break
             if time.monotonic() > deadline:
                 break
