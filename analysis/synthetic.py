@@ -25,7 +25,7 @@ PAPER_ROTARY_STIFFNESS: Final = 100.0  # k_r, N·m/rad
 
 #: Rating shift per level (same order as PAPER_LEVELS): larger T_smax and smaller J rate higher.
 PAPER_LIKE_EFFECTS: Final = MappingProxyType(
-    {"T_k": (0.0, 0.0, 0.0), "T_smax": (-0.45, 0.0, 0.45), "J": (0.3, 0.0, -0.3)}
+    {"T_k": (0.0, 0.0, 0.0), "T_smax": (-0.25, 0.0, 0.25), "J": (0.15, 0.0, -0.15)}
 )
 
 
@@ -49,7 +49,7 @@ class SyntheticStudy:
     n_sets: int = 2
     effects: Mapping[str, Sequence[float]] = field(default_factory=lambda: PAPER_LIKE_EFFECTS)
     interaction: float = 0.0
-    base_rating: float = 1.9
+    base_rating: float = 2.1
     participant_sd: float = 0.2
     noise_sd: float = 0.35
     rating_step: float = 0.25

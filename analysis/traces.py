@@ -1,0 +1,70 @@
+"""Trial traces for the velocity/torque figures (paper Figs. 6 and 9).
+
+Columns (docs/interfaces.md): ``t`` (s), ``phi_dot`` (rad/s), ``torque`` (N·m, the presented
+T), ``phase`` (``stick``/``slip`` words or 1/0). Read from a ``crepitus simulate`` CSV.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Final
+
+import numpy as np
+import pandas as pd
+
+from analysis.errors import AnalysisInputError
+
+TRACE_COLUMNS: Final = ("t", "phi_dot", "torque", "phase")
+
+
+@dataclass(frozen=True)
+class Trace:
+    """``stick`` is True where the model was sticking."""
+
+    label: str
+    t: np.ndarray
+    phi_dot: np.ndarray
+    torque: np.ndarray
+    stick: np.ndarray
+
+
+def load_trace(path: Path) -> Trace:
+    """Read a trace CSV.
+
+    Raises:
+        AnalysisInputError: missing file or columns, non-numeric values, unknown phase words.
+    """
+    if not path.is_file():
+        raise AnalysisInputError(f"{path}: trace file not found")
+    try:
+        frame = pd.read_csv(path, dtype={"phase": str})
+    except pd.errors.EmptyDataError:
+        raise AnalysisInputError(f"{path}: the trace file is empty") from None
+    return trace_from_columns(frame, label=path.stem, source=str(path))
+
+
+def trace_from_columns(frame: pd.DataFrame, label: str, source: str) -> Trace:
+    missing = [c for c in TRACE_COLUMNS if c not in frame.columns]
+    if missing:
+        raise AnalysisInputError(
+            f"{source}: missing trace column(s) {', '.join(missing)}; a trace needs "
+            f"{', '.join(TRACE_COLUMNS)}"
+        )
+    if frame.empty:
+        raise AnalysisInputError(f"{source}: the trace has no rows")
+    numbers = {}
+    for name in ("t", "phi_dot", "torque"):
+        values = pd.to_numeric(frame[name], errors="coerce")
+        if bool(values.isna().any()):
+            raise AnalysisInputError(f"{source}: trace column {name} must be numeric")
+        numbers[name] = values.to_numpy(dtype=np.float64)
+    phase = frame["phase"].astype("string").str.strip().str.lower()
+    mapping = {"stick": True, "1": True, "slip": False, "0": False}
+    unknown = sorted(set(phase.dropna().tolist()) - set(mapping))
+    if unknown or bool(phase.isna().any()):
+        raise AnalysisInputError(
+            f"{source}: phase must be stick/slip or 1/0, got {', '.join(unknown) or 'empty'}"
+        )
+    stick = phase.map(mapping).to_numpy(dtype=bool)
+    return Trace(label, numbers["t"], numbers["phi_dot"], numbers["torque"], stick)

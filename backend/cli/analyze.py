@@ -1,0 +1,86 @@
+"""``crepitus analyze``: the paper's ANOVA and best parameters, extra models, HTML reports.
+
+Each INPUT is a ratings CSV, a data folder or a database. One input writes one report in
+``--out``; several write one report per input under ``--out/inputs/<name>/`` plus the combined
+report in ``--out`` itself. The analysis package is imported only when the command runs, so
+other subcommands start without loading statsmodels and matplotlib.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from backend.cli import CliError
+
+NAME = "analyze"
+HELP = "Analyse ratings (ANOVA, best parameters, mixed/ordinal models) and write HTML reports."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("inputs", nargs="+", type=Path, metavar="INPUT",
+                        help="ratings CSV, data folder or database (several allowed)")
+    parser.add_argument("--out", type=Path, required=True, metavar="DIR",
+                        help="report folder (report.html, summary.json, tables/, figures/)")
+    parser.add_argument("--factors", default=None, metavar="T_k,T_smax,J",
+                        help="comma-separated factor columns (default: parameters that vary)")
+    parser.add_argument("--trace", type=Path, action="append", default=[], metavar="FILE.csv",
+                        help="trace CSV (t, phi_dot, torque, phase) to plot; repeatable")
+    parser.add_argument("--seed", type=int, default=None,
+                        help="bootstrap seed (default: a fixed seed, printed in the report)")
+    parser.add_argument("--resamples", type=int, default=None,
+                        help="bootstrap resamples over participants (default 2000)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from analysis.errors import AnalysisInputError
+    from analysis.pipeline import DEFAULT_RESAMPLES, DEFAULT_SEED, analyze
+    from analysis.ratings import combine, load_ratings
+    from analysis.report import write_report
+    from analysis.traces import load_trace
+
+    factors = None
+    if args.factors is not None:
+        factors = [f.strip() for f in args.factors.split(",") if f.strip()]
+        if not factors:
+            raise CliError("--factors is empty; give e.g. --factors T_k,T_smax,J")
+    seed = DEFAULT_SEED if args.seed is None else args.seed
+    resamples = DEFAULT_RESAMPLES if args.resamples is None else args.resamples
+    out: Path = args.out
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out {out} exists and is not a folder")
+    try:
+        loaded = [load_ratings(path) for path in args.inputs]
+        traces = [load_trace(path) for path in args.trace]
+        jobs = []
+        if len(loaded) == 1:
+            jobs.append((loaded[0], out, None))
+        else:
+            for ratings, folder in zip(loaded, _folder_names(args.inputs), strict=True):
+                jobs.append((ratings, out / "inputs" / folder, None))
+            jobs.append((combine(loaded, source=f"{len(loaded)} inputs combined"), out,
+                         f"Crepitus rating analysis: {len(loaded)} inputs combined"))
+        progress = tqdm(jobs, desc="analyze", unit="report", disable=len(jobs) < 2)
+        for ratings, folder, title in progress:
+            progress.set_postfix_str(Path(ratings.source).name)
+            analysis = analyze(ratings, factors, seed=seed, n_resamples=resamples)
+            write_report(analysis, folder, traces if folder == out else (), title)
+    except AnalysisInputError as error:
+        raise CliError(str(error)) from None
+    except OSError as error:
+        raise CliError(f"could not write the report: {error}") from None
+    print(out / "report.html")
+    return 0
+
+
+def _folder_names(paths: list[Path]) -> list[str]:
+    names: list[str] = []
+    for path in paths:
+        base = path.stem or path.name or "input"
+        name, n = base, 2
+        while name in names:
+            name, n = f"{base}_{n}", n + 1
+        names.append(name)
+    return names
