@@ -42,7 +42,9 @@ def wald_chi2(coef: np.ndarray, cov: np.ndarray) -> float:
     return float(coef @ np.linalg.pinv(cov) @ coef)
 
 
-def observation_codes(values: Sequence[np.ndarray], levels: Sequence[Sequence[float]]) -> np.ndarray:
+def observation_codes(
+    values: Sequence[np.ndarray], levels: Sequence[Sequence[float]]
+) -> np.ndarray:
     """Level codes (observations × factors) of raw factor values."""
     return np.column_stack([
         np.searchsorted(np.asarray(lv), np.asarray(v, dtype=np.float64))

@@ -128,7 +128,7 @@ def _cell_average(
     levels: tuple[tuple[float, ...], ...],
     participants: tuple[str, ...],
 ) -> tuple[np.ndarray, np.ndarray]:
-    p_index = pd.Index(participants).get_indexer(frame["participant"])
+    p_index = pd.Index(participants).get_indexer(pd.Index(frame["participant"]))
     combo = np.zeros(len(frame), dtype=np.int64)
     for name, values in zip(factors, levels, strict=True):
         code = np.searchsorted(np.asarray(values), frame[name].to_numpy(dtype=np.float64))

@@ -86,7 +86,8 @@ def ordinal_reading(analysis: Analysis) -> str:
         if shifts[index] > best_shift:
             levels = layout.levels[layout.factors.index(factor)]
             best_factor, best_level, best_shift = factor, levels[index], shifts[index]
-    return (f"Treating ratings as ordered categories ({', '.join(f'{c:g}' for c in ordinal.categories)}), "
+    categories = ", ".join(f"{c:g}" for c in ordinal.categories)
+    return (f"Treating ratings as ordered categories ({categories}), "
             f"the factors that shift ratings are: {wald_reading(ordinal.rows)}; the strongest "
             f"upward push is {best_factor} = {best_level:g} "
             f"(odds of a higher rating × {math.exp(best_shift):.2f} against the average level).")

@@ -25,7 +25,6 @@ from scipy import stats
 from analysis.design import Layout
 from analysis.factorial_anova import all_terms, term_name
 
-
 ANOVARM_MAX_SUBJECTS = 60
 
 

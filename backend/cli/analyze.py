@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
 
     from analysis.errors import AnalysisInputError
     from analysis.pipeline import DEFAULT_RESAMPLES, DEFAULT_SEED, analyze
-    from analysis.ratings import combine, load_ratings
+    from analysis.ratings import Ratings, combine, load_ratings
     from analysis.report import write_report
     from analysis.traces import load_trace
 
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         loaded = [load_ratings(path) for path in args.inputs]
         traces = [load_trace(path) for path in args.trace]
-        jobs = []
+        jobs: list[tuple[Ratings, Path, str | None]] = []
         if len(loaded) == 1:
             jobs.append((loaded[0], out, None))
         else:
