@@ -18,6 +18,7 @@ let session: Session | null = null;
 let revealed = false;
 let chart: LiveChart | null = null;
 let busy = false;
+let device: DeviceStatus | null = null;
 
 function flash(text: string, kind: "info" | "error" = "info"): void {
   const box = byId("message");
@@ -72,6 +73,7 @@ function chip(id: string, text: string, state: "ok" | "warn" | "bad" | "plain" =
 async function refreshDevice(): Promise<void> {
   try {
     const d = await api.get<DeviceStatus>("/api/device");
+    device = d;
     chip("dev-mode", `device: ${d.device_kind}`);
     chip("dev-conn", d.connected ? "connected" : "disconnected", d.connected ? "ok" : "bad");
     chip("dev-rate", `${d.loop_rate_hz.toFixed(0)} Hz`, d.loop_rate_hz > 900 ? "ok" : "warn");
@@ -89,7 +91,6 @@ byId("estop").addEventListener("click", () => {
   // No confirmation, no busy-guard: stopping must always work at once.
   api
     .post("/api/device/estop")
-    .then(() => flash("E-stop latched. Torque is off."))
     .catch((error: unknown) => flash(describeError(error), "error"))
     .finally(() => void refreshDevice().then(refreshSession));
 });
@@ -262,7 +263,10 @@ function render(): void {
   progress.value = s.done_trials;
   byId("progress-text").textContent = `${s.done_trials} of ${s.total_trials} done`;
   byId("countdown").textContent = s.seconds_left === null ? "–" : `${s.seconds_left.toFixed(1)} s`;
-  byId<HTMLButtonElement>("start").disabled = s.phase !== "idle";
+  const blocked = device !== null && (device.estopped || device.faults.length > 0);
+  const start = byId<HTMLButtonElement>("start");
+  start.disabled = s.phase !== "idle" || blocked;
+  start.title = blocked ? "Clear the e-stop or the faults first" : "";
   byId<HTMLButtonElement>("end").disabled = s.phase !== "running";
   byId<HTMLButtonElement>("interrupt").disabled = s.phase !== "running";
 

@@ -23,6 +23,15 @@ def server(tmp_path: Path) -> Iterator[LabServer]:
 
 
 @pytest.fixture
+def quick_server(tmp_path: Path) -> Iterator[LabServer]:
+    """0.1 s trials: for driving a whole 54-trial session."""
+    if not DIST.exists():
+        raise RuntimeError("frontend not built: cd frontend && npm ci && npm run build")
+    with LabServer(tmp_path, 0.1) as running:
+        yield running
+
+
+@pytest.fixture
 def long_server(tmp_path: Path) -> Iterator[LabServer]:
     """30 s trials: long enough to look at (and stop) a running trial."""
     if not DIST.exists():

@@ -41,9 +41,15 @@ def test_estop_during_a_trial(browser: Browser, long_server: LabServer) -> None:
     expect(participant.locator("#waiting")).to_be_visible(timeout=10_000)
     screenshot(console, "console_estop_latched")
 
-    # Starting is refused while latched, with the reason shown.
-    console.click("#start")
-    expect(console.locator("#message")).to_contain_text("e-stop", timeout=10_000)
+    # Starting is blocked while latched: the button is disabled and says why; the API refuses.
+    expect(console.locator("#start")).to_be_disabled(timeout=10_000)
+    start = console.locator("#start")
+    expect(start).to_have_attribute("title", "Clear the e-stop or the faults first")
+    status, refused = server.request(
+        "POST", f"/api/sessions/{session['id']}/trials/start", {}, token=SECRET
+    )
+    assert status == 409
+    assert "e-stop" in refused["detail"]
 
     # Clearing asks first; cancelling keeps it latched.
     console.click("#estop-clear")
