@@ -39,7 +39,8 @@ def test_ranking_matches_groupby(paper_like: Ratings) -> None:
 def test_participant_tops_count_each_participants_own_best(paper_like: Ratings) -> None:
     layout = build_layout(paper_like.frame, FACTORS)
     ranking = rank_combinations(layout)
-    per = paper_like.frame.groupby(["participant", *FACTORS])["rating"].mean().unstack("participant")
+    grouped = paper_like.frame.groupby(["participant", *FACTORS])["rating"]
+    per = grouped.mean().unstack("participant")
     expected_total = int((per == per.max()).sum().sum())  # ties count for each combination
     assert sum(item.participant_tops for item in ranking) == expected_total
     assert sum(item.participant_tops for item in ranking) >= len(layout.participants)

@@ -36,7 +36,7 @@ def _assert_matches(table: AnovaTable, reference: pd.DataFrame) -> None:
         ref = reference.loc[row.term]
         assert row.sum_sq == pytest.approx(ref["sum_sq"], rel=1e-9, abs=1e-12)
         assert row.df == ref["df"]
-        assert row.F == pytest.approx(ref["F"], rel=1e-9)
+        assert pytest.approx(ref["F"], rel=1e-9) == row.F
         assert row.p == pytest.approx(ref["PR(>F)"], rel=1e-9, abs=1e-300)
     assert table.residual_sum_sq == pytest.approx(reference.loc["Residual", "sum_sq"], rel=1e-9)
     assert table.df_resid == reference.loc["Residual", "df"]

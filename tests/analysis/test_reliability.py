@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from analysis import reliability
 from analysis.design import build_layout, set_cell_means
 from analysis.ratings import Ratings
-from analysis import reliability
 from analysis.reliability import inter_rater, intraclass, kendall_w
 
 from .conftest import FACTORS
