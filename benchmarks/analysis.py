@@ -1,0 +1,103 @@
+"""Time to write the full ``crepitus analyze`` report (prints JSON).
+
+Cases: the paper-sized study (5 participants × 27 combinations × 2 sets) and a generated
+1,000-participant study. The statsmodels import is timed apart in a fresh interpreter. The
+baseline, measured in the same run, is the paper's ANOVA alone through statsmodels
+``ols`` + ``anova_lm`` on the same cell means; ``ratio`` = report time / baseline.
+Run: ``.venv/bin/python benchmarks/analysis.py [--repeats N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from collections.abc import Callable
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+# This file is named like the package it measures; keep its folder off the import path.
+_HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
+
+def _import_time_s(module: str) -> float:
+    code = f"import time; t = time.perf_counter(); import {module}; print(time.perf_counter() - t)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return float(out.stdout.strip())
+
+
+def _times(action: Callable[[], object], repeats: int) -> dict[str, float]:
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        action()
+        samples.append(time.perf_counter() - start)
+    return {
+        "median_s": statistics.median(samples),
+        "p99_s": float(np.percentile(samples, 99)),
+        "min_s": min(samples),
+        "repeats": repeats,
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--repeats", type=int, default=5, help="repeats of the 5-participant case")
+    parser.add_argument("--large-repeats", type=int, default=3, help="repeats of the large case")
+    args = parser.parse_args()
+
+    import_s = {m: _import_time_s(m) for m in ("statsmodels.api", "matplotlib", "pandas")}
+    import statsmodels.api as sm
+    import statsmodels.formula.api as smf
+
+    from analysis.mixed import mixed_model
+    from analysis.ordinal import ordinal_model
+    from analysis.pipeline import analyze
+    from analysis.ratings import validate_frame
+    from analysis.report import write_report
+    from analysis.synthetic import SyntheticStudy, generate
+
+    results: dict[str, object] = {"import_s": import_s}
+    for label, participants, repeats in (("participants_5", 5, args.repeats),
+                                         ("participants_1000", 1000, args.large_repeats)):
+        ratings = validate_frame(generate(SyntheticStudy(n_participants=participants)), label)
+        cells = analyze(ratings, n_resamples=10).layout.cell_frame()
+
+        def baseline(cells: object = cells) -> object:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                model = smf.ols("rating ~ C(T_k) * C(T_smax) * C(J)", data=cells).fit()
+                return sm.stats.anova_lm(model, typ=2)
+
+        with tempfile.TemporaryDirectory() as folder:
+            def report(ratings: object = ratings, folder: str = folder) -> object:
+                return write_report(analyze(ratings), Path(folder))  # type: ignore[arg-type]
+
+            report_times = _times(report, repeats)
+        base_times = _times(baseline, max(repeats, 3))
+        layout = analyze(ratings, n_resamples=10).layout
+        frame = ratings.frame
+        stages = {
+            "mixed_model_s": _times(partial(mixed_model, frame, layout), 1)["median_s"],
+            "ordinal_model_s": _times(partial(ordinal_model, frame, layout), 1)["median_s"],
+        }
+        results[label] = {
+            "n_ratings": len(ratings.frame),
+            "report": report_times,
+            "baseline_statsmodels_anova": base_times,
+            "ratio_median": report_times["median_s"] / base_times["median_s"],
+            "stages": stages,
+        }
+    print(json.dumps(results, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
