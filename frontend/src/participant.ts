@@ -146,6 +146,7 @@ function showSaved(value: number): void {
   savedUntil = Date.now() + 1500;
   show("waiting");
   byId("waiting-text").textContent = `Saved ✓ Your rating ${formatRating(value)} is recorded.`;
+  byId("waiting-text").className = "saved";
 }
 
 // ---- state from the server ------------------------------------------------------------------
@@ -176,6 +177,7 @@ function render(): void {
     return;
   }
   if (Date.now() < savedUntil) return;
+  byId("waiting-text").className = s.saved_rating !== null ? "saved" : "";
   byId("waiting-text").textContent =
     s.saved_rating !== null ? `Saved ✓ Your rating ${formatRating(s.saved_rating)} is recorded. The next trial starts soon.` : "The next trial starts soon.";
   show("waiting");
