@@ -89,7 +89,11 @@ class ClientQueue:
 
 
 class Decimator:
-    """Keeps one sample per ``1/rate_hz`` s of device time."""
+    """Keeps one sample per ``1/rate_hz`` s of device time.
+
+    A sample up to a quarter period early still counts as on time, so that a source already at
+    ``rate_hz`` (whose timestamps jitter) passes whole instead of losing every other sample.
+    """
 
     def __init__(self, rate_hz: float) -> None:
         self.period_s = 1.0 / rate_hz
@@ -97,10 +101,16 @@ class Decimator:
 
     def __call__(self, samples: Sequence[SampleLike]) -> Batch | None:
         kept: list[SampleLike] = []
+        slack = 0.25 * self.period_s
         for sample in samples:
-            if self._next_t is None or sample.t >= self._next_t or sample.t < self._next_t - 1.0:
+            due = self._next_t
+            restart = due is None or sample.t < due - 1.0 or sample.t >= due + self.period_s
+            if restart:
                 kept.append(sample)
                 self._next_t = sample.t + self.period_s
+            elif due is not None and sample.t >= due - slack:
+                kept.append(sample)
+                self._next_t = due + self.period_s  # stay on the grid: no drift
         if not kept:
             return None
         return Batch(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
 import json
 import threading
 from collections.abc import Sequence
@@ -28,9 +29,12 @@ def test_decimator_keeps_one_sample_per_period_across_batches() -> None:
     first = decimate(samples(0.0, 25))
     second = decimate(samples(0.025, 25))
     assert first is not None and second is not None
-    kept = first.t + second.t
-    assert [round(t, 3) for t in kept] == [0.0, 0.01, 0.02, 0.03, 0.04]
-    assert decimate(samples(0.045, 3)) is None  # next one due at 0.05 s
+    kept = [round(t, 6) for t in first.t + second.t]
+    # On a 10 ms grid from the first sample, each taken up to a quarter period (2.5 ms) early:
+    assert kept == [0.0, 0.008, 0.018, 0.028, 0.038, 0.048]
+    gaps = [b - a for a, b in itertools.pairwise(kept)]
+    assert min(gaps) >= 0.0075 - 1e-9
+    assert decimate(samples(0.05, 2)) is None  # next one due at 0.06 s
 
 
 def test_decimator_restarts_when_the_device_clock_jumps_back() -> None:
@@ -103,3 +107,12 @@ def test_batch_text_is_the_message_as_json_with_the_clients_drop_count() -> None
     batch = Batch([0.5, 0.51], [1.0, -2.0], [0.1, 0.2], [1, 0], [10.0, 10.01])
     assert json.loads(batch.as_text(7)) == batch.as_message(7)
     assert json.loads(batch.as_text(0))["dropped"] == 0
+
+
+def test_decimator_passes_a_jittery_source_at_its_own_rate_whole() -> None:
+    decimate = Decimator(rate_hz=200.0)
+    jitter = [0.0, -0.0004, 0.0003, -0.0002, 0.0]
+    source = [FakeSample(i * 0.005 + jitter[i % 5], 0.0, 0.0, 1, 0.0) for i in range(40)]
+    batch = decimate(source)
+    assert batch is not None
+    assert len(batch.t) == 40

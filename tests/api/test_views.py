@@ -1,0 +1,18 @@
+"""Blinding is structural: the participant's models cannot carry parameters."""
+
+from __future__ import annotations
+
+from backend.api.models import PairingResult, ParticipantState, RatingAck, TrialOut
+
+
+def test_participant_models_have_no_parameter_fields_and_forbid_extras() -> None:
+    assert set(ParticipantState.model_fields) == {
+        "session_id", "phase", "trial_id", "trial_number", "total_trials", "seconds_left",
+        "saved_rating",
+    }  # fmt: skip
+    assert set(RatingAck.model_fields) == {"trial_id", "value", "saved", "duplicate"}
+    assert set(PairingResult.model_fields) == {"token", "session_id", "expires_at"}
+    for model in (ParticipantState, RatingAck, PairingResult):
+        assert model.model_config.get("extra") == "forbid"
+    # Parameters live only on the experimenter's trial model.
+    assert "params" in TrialOut.model_fields
