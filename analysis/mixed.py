@@ -76,7 +76,7 @@ def mixed_model(frame: pd.DataFrame, layout: Layout) -> MixedModel:
         df = columns.stop - columns.start
         rows.append(WaldRow(term_name(term, layout.factors), chi2, df,
                             float(stats.chi2.sf(chi2, df))))
-    messages = tuple(dict.fromkeys(str(w.message).splitlines()[0] for w in caught))
+    messages = tuple(dict.fromkeys(str(w.message).splitlines()[0].rstrip(".") for w in caught))
     return MixedModel(
         tuple(rows),
         float(np.asarray(result.cov_re).reshape(-1)[0]),

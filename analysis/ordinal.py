@@ -64,5 +64,5 @@ def ordinal_model(frame: pd.DataFrame, layout: Layout) -> OrdinalModel:
                             float(stats.chi2.sf(chi2, df))))
         shifts[layout.factors[term[0]]] = [*beta.tolist(), float(-beta.sum())]
     converged = bool(result.mle_retvals.get("converged", False))
-    messages = tuple(dict.fromkeys(str(w.message).splitlines()[0] for w in caught))
+    messages = tuple(dict.fromkeys(str(w.message).splitlines()[0].rstrip(".") for w in caught))
     return OrdinalModel(tuple(rows), shifts, categories, len(frame), converged, messages)

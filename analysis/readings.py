@@ -51,8 +51,8 @@ def sphericity_note(analysis: Analysis) -> str:
             "uncorrected F. Mauchly's test flags a violation for: "
             f"{_terms(violated)}.")
     if untestable:
-        text += (f" It cannot be tested for {_terms(untestable)}, which have at least as many "
-                 f"contrasts as participants minus one ({rm.n_subjects - 1}).")
+        text += (f" It cannot be tested for {_terms(untestable)}: these have more contrasts "
+                 f"than participants minus one ({rm.n_subjects - 1}).")
     text += (" The Greenhouse–Geisser ε (1 = spherical; its lower bound is 1/df) and the "
              "ε-corrected p are given for every effect; read the corrected p when ε is well "
              "below 1.")
