@@ -91,7 +91,7 @@ def reference_loop(seconds: float, priority: int | None) -> dict[str, float]:
 
 def start_emulator() -> tuple[subprocess.Popen[str], str]:
     proc = subprocess.Popen(
-        [sys.executable, "-m", "backend.cli", "emulate"],
+        [sys.executable, "-X", "faulthandler", "-m", "backend.cli", "emulate"],
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -106,8 +106,14 @@ def start_emulator() -> tuple[subprocess.Popen[str], str]:
 
 
 def stop_emulator(proc: subprocess.Popen[str]) -> dict[str, object]:
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=10)
+    proc.send_signal(signal.SIGTERM)
+    try:
+        _, err = proc.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGABRT)  # faulthandler prints every thread's stack
+        _, err = proc.communicate(timeout=10)
+        print(f"emulator did not stop on SIGTERM; its stacks:\n{err[-4000:]}", file=sys.stderr)
+        return {"error": "emulator did not stop on SIGTERM"}
     for line in reversed(err.splitlines()):
         if line.startswith("{"):
             summary: dict[str, object] = json.loads(line)

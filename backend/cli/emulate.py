@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import statistics
 import sys
 import time
@@ -93,6 +94,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def run(args: argparse.Namespace) -> int:
     try:
         profile = load_profile(args.profile)
@@ -109,6 +114,10 @@ def run(args: argparse.Namespace) -> int:
     truth = KneeTruth(
         gear_friction=args.gear_friction, joint_zero=args.joint_zero, link_free=args.link_free
     )
+    # Ctrl-C and SIGTERM both end the run with a summary, even when started from a background
+    # job (which inherits SIGINT ignored).
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _interrupt)
     emulator = FirmwareEmulator(build_firmware(profile, truth=truth), injection=injection)
     path = emulator.start()
     print(path, flush=True)

@@ -104,6 +104,7 @@ class FirmwareEmulator:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._stall_until_ns = 0
+        self._resync = False
         self._disconnected_until_ns = 0
         self._t0_ns = 0
         self._sent_seq = np.zeros(_LATENCY_SLOTS, dtype=np.int64)
@@ -261,7 +262,14 @@ class FirmwareEmulator:
         if time.monotonic_ns() < self._disconnected_until_ns:
             return
         frame = self._mangle(frame)
+        if self._resync:
+            frame = b"\x00" + frame  # terminate the frame cut by the last partial write
         try:
-            os.write(self._master, frame)
+            written = os.write(self._master, frame)
         except (BlockingIOError, OSError):
+            written = 0
+        if written < len(frame):
             self.stats.output_overflows += 1
+            self._resync = self._resync or written > 0
+        else:
+            self._resync = False

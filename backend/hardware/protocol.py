@@ -207,6 +207,8 @@ class DecoderStats:
     crc_errors: int = 0  #: of which CRC mismatches
     oversize: int = 0  #: of which longer than the maximum frame length
     bytes_in: int = 0
+    #: a bad first frame after start: the tail of a frame cut when the port was opened
+    startup_discards: int = 0
 
 
 class FrameDecoder:
@@ -223,6 +225,7 @@ class FrameDecoder:
         self.last_payload = b""
         self._buffer = bytearray()
         self._discarding = False
+        self._first = True
 
     def feed(self, data: bytes) -> Iterator[Message]:
         """Yield every complete valid message found in ``data`` (plus buffered bytes)."""
@@ -260,14 +263,15 @@ class FrameDecoder:
         self._buffer += chunk
 
     def _parse(self, frame: bytes) -> Message | None:
+        first, self._first = self._first, False
         try:
             payload = cobs.decode(frame)
-        except cobs.DecodeError:
-            self.stats.bad_frames += 1
-            return None
-        try:
             message = parse_payload(payload)
-        except ProtocolError as error:
+        except (cobs.DecodeError, ProtocolError) as error:
+            if first:
+                # Joining a stream mid-frame: the first "frame" is the tail of one. Not an error.
+                self.stats.startup_discards += 1
+                return None
             self.stats.bad_frames += 1
             if "CRC" in str(error):
                 self.stats.crc_errors += 1

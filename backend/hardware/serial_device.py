@@ -10,6 +10,7 @@ without a lock. Writes go under a lock.
 from __future__ import annotations
 
 import contextlib
+import os
 import threading
 import time
 from collections import deque
@@ -20,6 +21,7 @@ import serial
 from backend.hardware.device import Command, DeviceInfo, Sample
 from backend.hardware.profile import DeviceProfile, check_handshake
 from backend.hardware.protocol import (
+    DELIMITER,
     PROTOCOL_VERSION,
     CommandFlag,
     CommandMessage,
@@ -78,6 +80,9 @@ class SerialDevice:
         self.samples_received = 0
         self.read_errors = 0
         self.reconnects = 0
+        #: Frames dropped (or cut) because the link was backed up.
+        self.write_overflows = 0
+        self._resync = False
         self._port: serial.SerialBase | None = None
         self._write_lock = threading.Lock()
         self._latest: Sample | None = None
@@ -191,12 +196,34 @@ class SerialDevice:
         self._write(encode(CommandMessage(command.seq, setpoint, int(flags), command.sample_seq)))
 
     def _write(self, frame: bytes) -> None:
+        """Write one frame without ever blocking the caller.
+
+        On a POSIX port the frame goes straight to the non-blocking descriptor: if the link is
+        backed up (the device stopped reading) the frame is dropped and counted in
+        ``write_overflows`` rather than stalling the control loop; the watchdog and the stale
+        check handle the rest. After a partial write the next frame starts with an extra 0x00,
+        so only the cut frame is lost. Other transports (``loop://``, ``socket://``) use
+        pyserial's ``write``.
+        """
         with self._write_lock:
             port = self._port
             if port is None:
                 raise DeviceError(f"{self.url}: not open")
+            fd = getattr(port, "fd", None)
             try:
-                port.write(frame)
+                if isinstance(fd, int) and fd >= 0:
+                    data = DELIMITER + frame if self._resync else frame
+                    try:
+                        written = os.write(fd, data)
+                    except BlockingIOError:
+                        written = 0
+                    if written < len(data):
+                        self.write_overflows += 1
+                        self._resync = self._resync or written > 0
+                    else:
+                        self._resync = False
+                else:
+                    port.write(frame)
             except (serial.SerialException, OSError) as error:
                 self.read_errors += 1
                 raise DeviceError(f"{self.url}: write failed: {error}") from None

@@ -87,23 +87,34 @@ def test_no_firmware_means_a_clear_handshake_error() -> None:
 
 def test_sustained_streaming_keeps_up_without_errors(link: Link) -> None:
     seqs = []
-    link_start = link.device.samples_received
-    end = time.monotonic() + 0.5
+    time.sleep(0.05)
+    received_start = link.device.samples_received
+    sent_start = link.emulator.stats.samples_sent
+    end = time.monotonic() + 0.8
     while time.monotonic() < end:
         sample = link.device.read_sample()
         if sample is not None:
             seqs.append(sample.seq)
         link.send(0.0, enable=False)
         time.sleep(0.001)
-    received = link.device.samples_received - link_start
-    assert received > 250  # 500 expected at 1 kHz; generous for a loaded machine
+    sent = link.emulator.stats.samples_sent - sent_start
+    assert sent > 300  # 800 at 1 kHz; generous for a loaded machine
+    # Every sample arrives (the reader may lag on a loaded machine, but loses nothing).
+    assert wait_for(lambda: link.device.samples_received - received_start >= sent - 5)
     assert seqs == sorted(seqs)
-    assert link.device.stats.bad_frames == 0
+    # No errors, except a frame the emulator could only write in part because the host had
+    # not drained the pty yet (counted on its side).
+    assert link.device.stats.bad_frames <= link.emulator.stats.output_overflows
 
 
 def test_watchdog_zeroes_the_current_within_the_watchdog_time(link: Link) -> None:
     core = link.emulator.core
-    link.heartbeat(0.1, current=0.3)
+    # Establish a current (retrying if a stall of this loaded machine tripped the watchdog).
+    for _ in range(20):
+        link.send(0.0, enable=False, clear_faults=True)
+        link.heartbeat(0.05, current=0.3)
+        if core.applied_current == pytest.approx(0.3):
+            break
     assert core.applied_current == pytest.approx(0.3)
     stopped = time.monotonic()
     assert wait_for(lambda: core.faults & DeviceFault.WATCHDOG != 0, 1.0)
@@ -154,11 +165,15 @@ def test_corrupted_and_dropped_bytes_are_counted_without_desynchronising(link: L
     assert link.emulator.stats.bytes_dropped + link.emulator.stats.bytes_corrupted > 0
     assert stats.frames > 0.6 * link.emulator.stats.samples_sent
     link.emulator.set_rates(0.0, 0.0)
-    time.sleep(0.02)
+    link.heartbeat(0.2, enable=False)  # mangled frames still in the pty drain meanwhile
     bad_before, frames_before = stats.bad_frames, stats.frames
-    link.heartbeat(0.2, enable=False)
-    assert stats.frames - frames_before > 100
-    assert stats.bad_frames - bad_before <= 1  # at most the frame cut by the switch
+    sent_before = link.emulator.stats.samples_sent
+    link.heartbeat(0.3, enable=False)
+    time.sleep(0.05)
+    sent = link.emulator.stats.samples_sent - sent_before
+    assert sent > 100
+    assert stats.frames - frames_before >= sent - 60  # back in sync: every frame decodes
+    assert stats.bad_frames - bad_before <= 1 + link.emulator.stats.output_overflows
 
 
 def test_disconnect_then_reconnect_and_re_enable(link: Link) -> None:
@@ -167,7 +182,7 @@ def test_disconnect_then_reconnect_and_re_enable(link: Link) -> None:
     link.emulator.disconnect(0.15)
     before = link.device.samples_received
     link.heartbeat(0.1, current=0.2)
-    assert link.device.samples_received - before < 5
+    assert link.device.samples_received - before < 50  # only frames already in flight
     assert core.faults & DeviceFault.WATCHDOG
     assert core.applied_current == 0.0
     time.sleep(0.1)
@@ -187,3 +202,27 @@ def test_host_closes_and_reopens_the_same_pty(link: Link) -> None:
         assert wait_for(lambda: again.read_sample() is not None)
     finally:
         again.close()
+
+
+def test_writes_never_block_when_the_firmware_stops_reading(link: Link) -> None:
+    link.emulator.stall(2.0)  # the firmware reads nothing: the pty buffer fills up
+    start = time.monotonic()
+    slowest = 0.0
+    for _ in range(3000):
+        before = time.monotonic()
+        link.send(0.0, enable=False)
+        slowest = max(slowest, time.monotonic() - before)
+    assert link.device.write_overflows > 0
+    # Generous for a loaded machine; a blocking write would wait for the whole 2 s stall.
+    assert slowest < 0.5
+    assert time.monotonic() - start < 1.5
+    # When the firmware reads again, the stream resynchronises.
+    time.sleep(max(0.0, 2.1 - (time.monotonic() - start)))
+    bad_before = link.emulator.decoder.stats.bad_frames
+    link.heartbeat(0.1, enable=False)
+    received = link.emulator.stats.commands_received
+    deadline = time.monotonic() + 2.0
+    while link.emulator.stats.commands_received < received + 30 and time.monotonic() < deadline:
+        link.heartbeat(0.01, enable=False)
+    assert link.emulator.stats.commands_received >= received + 30
+    assert link.emulator.decoder.stats.bad_frames - bad_before <= 2

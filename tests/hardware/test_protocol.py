@@ -66,18 +66,26 @@ def test_corrupted_frame_is_counted_and_the_next_one_still_decodes() -> None:
     bad = bytearray(good)
     bad[5] ^= 0x10
     decoder = FrameDecoder()
-    got = list(decoder.feed(bytes(bad) + good))
-    assert got == [MESSAGES[2]]
+    got = list(decoder.feed(good + bytes(bad) + good))
+    assert got == [MESSAGES[2], MESSAGES[2]]
     assert decoder.stats.bad_frames == 1
-    assert decoder.stats.frames == 1
+    assert decoder.stats.frames == 2
 
 
 def test_truncated_frame_is_dropped_at_the_next_delimiter() -> None:
     good = encode(MESSAGES[3])
     truncated = good[:6] + b"\x00"
     decoder = FrameDecoder()
-    got = list(decoder.feed(truncated + good))
-    assert len(got) == 1 and decoder.stats.bad_frames == 1
+    got = list(decoder.feed(good + truncated + good))
+    assert len(got) == 2 and decoder.stats.bad_frames == 1
+
+
+def test_joining_mid_frame_is_not_counted_as_an_error() -> None:
+    good = encode(MESSAGES[2])
+    decoder = FrameDecoder()
+    got = list(decoder.feed(good[7:] + good))
+    assert got == [MESSAGES[2]]
+    assert decoder.stats.bad_frames == 0 and decoder.stats.startup_discards == 1
 
 
 def test_endless_garbage_without_delimiter_is_bounded_and_counted() -> None:
