@@ -73,3 +73,21 @@ def test_bootstrap_of_one_dominant_combination_is_certain() -> None:
     result = bootstrap_best(layout, ranking[0].combination, seed=0, n_resamples=100)
     assert result.p_best[ranking[0].combination] == 1.0
     assert result.best_mean_ci95 == (3.0, 3.0)
+
+
+def test_papers_best_combination_statistics() -> None:
+    """Paper 4.3: individual ratings 2.5, 2.2, 3.0, 2.25, 2.75 → mean 2.5 (2.54), SD 0.33."""
+    values = {"P1": 2.5, "P2": 2.2, "P3": 3.0, "P4": 2.25, "P5": 2.75}
+    rows = []
+    for participant, best in values.items():
+        for level in (0.0025, 0.01, 0.03):
+            rating = best if level == 0.0025 else 1.5
+            for set_number in (1, 2):  # both sets equal, so the set mean is the value itself
+                rows.append({"participant": participant, "set": set_number, "T_k": 0.1,
+                             "T_smax": 0.8, "J": level, "k_r": 100.0, "rating": rating})
+    best = rank_combinations(build_layout(pd.DataFrame(rows), ("J",)))[0]
+    assert best.params == {"J": 0.0025}
+    assert best.mean == pytest.approx(2.54)
+    assert round(best.sd, 2) == 0.34  # the paper prints 0.33 (sample SD 0.338)
+    assert best.participant_means == values
+    assert best.participant_tops == 5

@@ -76,3 +76,15 @@ def test_unknown_factor(tmp_path: Path, paper_like_frame: pd.DataFrame,
     assert "unknown factor 'mass'" in capsys.readouterr().err
     assert main(["analyze", str(csv), "--out", str(tmp_path / "o"), "--factors", "k_r"]) == 2
     assert "single value" in capsys.readouterr().err
+
+
+def test_trace_from_crepitus_simulate(tmp_path: Path, paper_like_frame: pd.DataFrame) -> None:
+    trace = tmp_path / "best.csv"
+    assert main(["simulate", "--duration", "0.5", "--out", str(trace)]) == 0
+    csv = tmp_path / "r.csv"
+    paper_like_frame.to_csv(csv, index=False)
+    out = tmp_path / "out"
+    assert main(["analyze", str(csv), "--out", str(out), "--trace", str(trace),
+                 "--resamples", "20"]) == 0
+    assert (out / "figures" / "trace_best.png").read_bytes().startswith(b"\x89PNG")
+    assert (out / "report.html").read_text().count('src="data:image/png;base64,') == 4
