@@ -233,12 +233,12 @@ byId("reveal").addEventListener("click", () => {
   render();
 });
 
-/** The trial the buttons act on: the current one, or else the last one that ran. */
+/** The trial the buttons act on: the running or unrated one, or else the one that ended last. */
 function targetTrial(): Trial | null {
   if (!session) return null;
-  if (session.current_trial) return session.current_trial;
-  const ran = session.trials.filter((t) => t.status !== "pending");
-  return ran.length ? ran[ran.length - 1] : null;
+  const active = session.phase === "running" || session.phase === "awaiting_rating";
+  if (active && session.current_trial) return session.current_trial;
+  return lastEnded(session);
 }
 
 /** The trial that ended most recently (by its end time), if any. */
@@ -263,6 +263,9 @@ function render(): void {
   progress.value = s.done_trials;
   byId("progress-text").textContent = `${s.done_trials} of ${s.total_trials} done`;
   byId("countdown").textContent = s.seconds_left === null ? "–" : `${s.seconds_left.toFixed(1)} s`;
+  const target = targetTrial();
+  byId("acts-on").textContent = target ? `Trial ${target.overall_index} (${target.status.replace("_", " ")})` : "No trial yet";
+  for (const id of ["repeat", "void", "save-note"]) byId<HTMLButtonElement>(id).disabled = !target;
   const blocked = device !== null && (device.estopped || device.faults.length > 0);
   const start = byId<HTMLButtonElement>("start");
   start.disabled = s.phase !== "idle" || blocked;
@@ -276,8 +279,9 @@ function render(): void {
     ratingBox.className = "rating-state waiting";
   } else if (s.phase !== "running" && lastEnded(s)?.rating != null) {
     const last = lastEnded(s) as Trial;
-    ratingBox.textContent = `Trial ${last.overall_index}: rated ${(last.rating as number).toFixed(2)}`;
-    ratingBox.className = "rating-state done";
+    const voided = last.status === "voided";
+    ratingBox.textContent = `Trial ${last.overall_index}: rated ${(last.rating as number).toFixed(2)}${voided ? " (voided)" : ""}`;
+    ratingBox.className = `rating-state ${voided ? "" : "done"}`;
   } else {
     ratingBox.textContent = s.phase === "running" ? "Trial running" : "–";
     ratingBox.className = "rating-state";

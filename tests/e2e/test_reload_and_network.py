@@ -36,6 +36,21 @@ def test_reload_in_the_middle_of_a_session(browser: Browser, server: LabServer) 
     rate(participant, 2.0)
     expect(console.locator("#rating-state")).to_have_text("Trial 3: rated 2.00", timeout=15_000)
 
+    # Void the trial just rated, with a reason, and note why: the console acts on trial 3.
+    expect(console.locator("#acts-on")).to_have_text("Trial 3 (rated)")
+    console.fill("#note", "participant sneezed during the trial")
+    console.click("#save-note")
+    expect(console.locator("#message")).to_contain_text("note saved")
+    console.click("#void")
+    expect(console.locator("#confirm-dialog")).to_be_visible()
+    console.fill("#reason", "sneeze")
+    console.click("#confirm-ok")
+    expect(console.locator("#trials tr").nth(2)).to_contain_text("voided", timeout=10_000)
+    trial = server.get("/api/sessions", token=SECRET)[0]["trials"][2]
+    assert (trial["status"], trial["reason"]) == ("voided", "sneeze")
+    assert [n["text"] for n in trial["notes"]] == ["participant sneezed during the trial"]
+    screenshot(console, "console_after_void")
+
 
 def test_a_rating_survives_a_dropped_network(browser: Browser, server: LabServer) -> None:
     console = open_console(browser, server)
