@@ -116,8 +116,10 @@ def run(args: argparse.Namespace) -> int:
     )
     # Ctrl-C and SIGTERM both end the run with a summary, even when started from a background
     # job (which inherits SIGINT ignored).
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, _interrupt)
+    previous = (
+        signal.signal(signal.SIGINT, signal.default_int_handler),
+        signal.signal(signal.SIGTERM, _interrupt),
+    )
     emulator = FirmwareEmulator(build_firmware(profile, truth=truth), injection=injection)
     path = emulator.start()
     print(path, flush=True)
@@ -142,6 +144,8 @@ def run(args: argparse.Namespace) -> int:
         pass
     finally:
         emulator.stop()
+        signal.signal(signal.SIGINT, previous[0])
+        signal.signal(signal.SIGTERM, previous[1])
     stats = emulator.stats
     latencies = stats.latencies_us
     summary = {

@@ -226,3 +226,22 @@ def test_writes_never_block_when_the_firmware_stops_reading(link: Link) -> None:
         link.heartbeat(0.01, enable=False)
     assert link.emulator.stats.commands_received >= received + 30
     assert link.emulator.decoder.stats.bad_frames - bad_before <= 2
+
+
+def test_emulate_cli_prints_the_pty_path_and_a_summary(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from backend.cli import main
+
+    assert main(["emulate", "--duration", "0.3", "--drop-rate", "0.01"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out.strip().startswith("/dev/")
+    summary = captured.err.strip().splitlines()[-1]
+    assert '"samples_sent"' in summary and '"bytes_dropped"' in summary
+
+
+def test_emulate_cli_rejects_a_bad_rate(capsys: pytest.CaptureFixture[str]) -> None:
+    from backend.cli import main
+
+    assert main(["emulate", "--corrupt-rate", "1.5"]) == 2
+    assert "corrupt_rate must be between 0 and 1" in capsys.readouterr().err
