@@ -189,8 +189,9 @@ class SerialDevice:
             flags |= CommandFlag.ESTOP
         if command.clear_faults:
             flags |= CommandFlag.CLEAR_FAULTS
-        # A NaN setpoint never leaves the host: it would be a fault on the device anyway.
-        setpoint = finite_or_zero(command.current_setpoint)
+        # A disabled command carries zero current, and a NaN setpoint never leaves the host
+        # enabled (it would latch COMMAND_INVALID on the device anyway).
+        setpoint = finite_or_zero(command.current_setpoint) if command.enable else 0.0
         if setpoint == 0.0 and command.current_setpoint != 0.0:
             flags &= ~CommandFlag.ENABLE
         self._write(encode(CommandMessage(command.seq, setpoint, int(flags), command.sample_seq)))
