@@ -225,35 +225,69 @@ def run_config(config: Config, seconds: float) -> dict[str, object]:
     }
 
 
+def _median(values: list[float]) -> float:
+    return round(float(np.median(values)), 4)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=4.0)
+    parser.add_argument("--seconds", type=float, default=2.0, help="length of each run [s]")
+    parser.add_argument("--repeat", type=int, default=3, help="runs per configuration")
+    parser.add_argument(
+        "--only", default=None, help="comma-separated configuration names (default: all)"
+    )
     args = parser.parse_args()
-    # The machine's own noise comes in bursts: measure each configuration's reference (same
-    # scheduling policy) right before it, so each ratio compares neighbours in time.
-    reference: dict[str, dict[str, float]] = {}
-    results: dict[str, dict[str, object]] = {}
-    for config in CONFIGS:
-        reference[config.name] = reference_loop(args.seconds, config.realtime_priority)
-        results[config.name] = run_config(config, args.seconds)
+    configs = [c for c in CONFIGS if args.only is None or c.name in args.only.split(",")]
+    # The machine's own noise comes in bursts: each run is preceded by its own reference loop
+    # (same scheduling policy), each ratio compares neighbours in time, and the summary takes
+    # the median over the repeats.
+    summary: dict[str, dict[str, object]] = {}
+    for config in configs:
+        runs = []
+        for _ in range(args.repeat):
+            reference = reference_loop(args.seconds, config.realtime_priority)
+            result = run_config(config, args.seconds)
+            result["reference"] = reference
+            result["ratio_p99"] = round(
+                float(result["lateness_p99_ms"]) / max(reference["lateness_p99_ms"], 1e-6),  # type: ignore[arg-type]
+                2,
+            )
+            runs.append(result)
 
-    def ratio(name: str) -> float:
-        base = reference[name]["lateness_p99_ms"]
-        return round(float(results[name]["lateness_p99_ms"]) / max(base, 1e-6), 2)  # type: ignore[arg-type]
+        def med(key: str, source: list[dict[str, object]] = runs) -> float:
+            return _median([float(r[key]) for r in source if r[key] is not None])  # type: ignore[arg-type]
 
-    def ratio_p50(name: str) -> float:
-        base = reference[name]["lateness_p50_ms"]
-        return round(float(results[name]["lateness_p50_ms"]) / max(base, 1e-6), 2)  # type: ignore[arg-type]
-
+        references = [r["reference"] for r in runs]
+        summary[config.name] = {
+            "process": config.process,
+            "switch_interval_s": runs[0]["switch_interval_s"],
+            "realtime_granted": all(bool(r["realtime_granted"]) for r in runs),
+            "load": config.load,
+            "lateness_p50_ms": med("lateness_p50_ms"),
+            "lateness_p99_ms": med("lateness_p99_ms"),
+            "lateness_p999_ms": med("lateness_p999_ms"),
+            "lateness_max_ms": med("lateness_max_ms"),
+            "overruns": med("overruns"),
+            "loop_rate_hz": med("loop_rate_hz"),
+            "reference_p50_ms": med("lateness_p50_ms", references),  # type: ignore[arg-type]
+            "reference_p99_ms": med("lateness_p99_ms", references),  # type: ignore[arg-type]
+            "ratio_p99_controller_to_reference": med("ratio_p99"),
+            "ratio_p99_each_run": [r["ratio_p99"] for r in runs],
+            "sample_to_command_median_us": med("sample_to_command_median_us"),
+            "sample_to_command_p99_us": med("sample_to_command_p99_us"),
+            "faults_seen": sorted({f.split(":")[0] for r in runs for f in r["faults"]}),  # type: ignore[attr-defined]
+            "runs": runs,
+        }
     out = {
         "period_ms": PERIOD_S * 1e3,
         "seconds_per_run": args.seconds,
-        "reference_loop": reference,
-        "controller": results,
-        "ratio_p99_controller_to_reference": {name: ratio(name) for name in results},
-        "ratio_p50_controller_to_reference": {name: ratio_p50(name) for name in results},
-        "target_ratio": 1.5,
-        "sample_to_command_target_median_us": PERIOD_S * 1e6 + 200,
+        "repeat": args.repeat,
+        "target_ratio_p99": 1.5,
+        "target_sample_to_command_median_us": PERIOD_S * 1e6 + 200,
+        "summary": {
+            name: {k: v for k, v in entry.items() if k != "runs"} for name, entry in summary.items()
+        },
+        "runs": {name: entry["runs"] for name, entry in summary.items()},
     }
     print(json.dumps(out, indent=2))
 
