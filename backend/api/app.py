@@ -28,6 +28,7 @@ from backend.api.routes import (
     meta,
     pairing,
     participant,
+    report,
     sessions,
     trials,
 )
@@ -111,7 +112,8 @@ def create_app(
         settings.pairing_code_ttl_s, settings.pairing_attempts_per_minute
     )
     errors.install(app)
-    for module in (meta, device, experiments, sessions, trials, pairing, participant, live):
+    routers = (meta, device, experiments, sessions, trials, pairing, participant, report, live)
+    for module in routers:
         app.include_router(module.router)
     _mount_frontend(app, settings.frontend_dir)
     return app

@@ -189,6 +189,13 @@ class RatingAck(_Model):
     duplicate: bool
 
 
+class ReportOut(_Model):
+    """Where the freshly written analysis report is, and how long the analysis took (s)."""
+
+    url: str
+    seconds: float
+
+
 class AuditOut(_Model):
     at: str
     actor: str

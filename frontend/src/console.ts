@@ -228,6 +228,26 @@ byId("save-note").addEventListener("click", () => {
   });
 });
 
+byId("report").addEventListener("click", () =>
+  act(async () => {
+    const button = byId<HTMLButtonElement>("report");
+    button.disabled = true;
+    button.textContent = "Analysing…";
+    try {
+      const made = await api.request<{ url: string; seconds: number }>("POST", "/api/report", {}, 620_000);
+      const link = made.url + (api.token ? `?token=${encodeURIComponent(api.token)}` : "");
+      const note = byId("report-note");
+      note.replaceChildren(
+        el("a", { href: link, target: "_blank", id: "report-link" }, "Open the analysis report"),
+        ` (made in ${made.seconds.toFixed(1)} s)`,
+      );
+    } finally {
+      button.disabled = false;
+      button.textContent = "Analysis report";
+    }
+  }),
+);
+
 byId("reveal").addEventListener("click", () => {
   revealed = !revealed;
   render();

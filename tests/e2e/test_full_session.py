@@ -77,3 +77,14 @@ def test_complete_session_through_both_screens(
     assert [float(r["rating"]) for r in rows] == [round(chosen(i) + 0.05, 2) for i in range(54)]
     assert {r["status"] for r in rows} == {"rated"}
     assert sorted({r["set"] for r in rows}) == ["1", "2"]
+
+    # The analysis report of the finished session opens from the console.
+    console.click("#report")
+    link = console.locator("#report-link")
+    expect(link).to_be_visible(timeout=120_000)
+    with console.context.expect_page() as report_info:
+        link.click()
+    report = report_info.value
+    report.wait_for_load_state()
+    expect(report.locator("body")).to_contain_text("T_smax")
+    screenshot(report, "analysis_report")
