@@ -49,7 +49,7 @@ async def make_report(
         preexec_fn=_lower_priority,
     )  # fmt: skip
     try:
-        _, stderr = await asyncio.wait_for(process.communicate(), REPORT_TIMEOUT_S)
+        _stdout, stderr = await asyncio.wait_for(process.communicate(), REPORT_TIMEOUT_S)
     except TimeoutError:
         process.kill()
         await process.wait()
