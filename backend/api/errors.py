@@ -17,6 +17,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend.api.auth import AuthError, Forbidden
 from backend.api.pairing import PairingRejected, RateLimited
+from backend.api.routes.report import ReportFailed
 from backend.api.runtime import DeviceRefused
 from backend.control.controller import ControllerError
 from backend.study.errors import (
@@ -43,6 +44,7 @@ STATUS: dict[type[Exception], tuple[int, str]] = {
     PairingRejected: (401, "pairing_rejected"),
     Forbidden: (403, "forbidden"),
     RateLimited: (429, "rate_limited"),
+    ReportFailed: (422, "report_failed"),
 }
 
 
@@ -119,7 +121,7 @@ def _unexpected(request: Request, error: Exception) -> JSONResponse:
 
 def install(app: FastAPI) -> None:
     for kind in (StudyError, DeviceRefused, ControllerError, AuthError, PairingRejected,
-                 Forbidden, RateLimited):
+                 Forbidden, RateLimited, ReportFailed):
         app.add_exception_handler(kind, _known)
     app.add_exception_handler(RequestValidationError, _validation)
     app.add_exception_handler(StarletteHTTPException, _http)

@@ -18,11 +18,15 @@ from fastapi.responses import FileResponse
 
 from backend.api.deps import ExperimenterDep, RuntimeDep, SettingsDep
 from backend.api.models import ReportOut
-from backend.study.errors import InvalidTransition, NotFound, RatingRejected
+from backend.study.errors import InvalidTransition, NotFound
 
 router = APIRouter(prefix="/api/report", tags=["report"])
 
 REPORT_TIMEOUT_S = 600.0
+
+
+class ReportFailed(Exception):
+    """The analysis could not make a report (no usable ratings, bad data, timeout): 422."""
 
 
 def report_dir(data_dir: Path) -> Path:
@@ -53,11 +57,11 @@ async def make_report(
     except TimeoutError:
         process.kill()
         await process.wait()
-        raise RatingRejected(f"the analysis took longer than {REPORT_TIMEOUT_S:.0f} s") from None
+        raise ReportFailed(f"the analysis took longer than {REPORT_TIMEOUT_S:.0f} s") from None
     if process.returncode != 0:
         lines = stderr.decode(errors="replace").strip().splitlines()
         message = lines[-1] if lines else f"crepitus analyze exited with {process.returncode}"
-        raise RatingRejected(f"no report: {message.removeprefix('crepitus analyze: error: ')}")
+        raise ReportFailed(f"no report: {message.removeprefix('crepitus analyze: error: ')}")
     return ReportOut(
         url="/api/report/report.html", seconds=round(time.monotonic() - started, 2)
     )
