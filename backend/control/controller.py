@@ -188,17 +188,18 @@ class Controller:
         """Zero command, join the loop, close the device. Idempotent."""
         with self._lock:
             thread = self._thread
+            self._thread = None
             self._trial = None
             self._stop.set()
-            if thread is not None:
-                thread.join(timeout=2.0)
-                self._thread = None
-                self.device.close()
-                if self._previous_switch_interval is not None:
-                    sys.setswitchinterval(self._previous_switch_interval)
-                    self._previous_switch_interval = None
-            self._torque_enabled = False
-            self.live.close_all()
+        if thread is not None:
+            # Joined outside the lock: the loop may need it to latch a fault on its way out.
+            thread.join(timeout=2.0)
+            self.device.close()
+            if self._previous_switch_interval is not None:
+                sys.setswitchinterval(self._previous_switch_interval)
+                self._previous_switch_interval = None
+        self._torque_enabled = False
+        self.live.close_all()
 
     def __enter__(self) -> Controller:
         self.start()
@@ -419,7 +420,11 @@ class _LoopBody:
             applied_clear = sample.last_command_seq >= self.clear_from_seq
             if sample.faults and (applied_clear or self.clear_from_seq == 0):
                 flags |= ControlFlag.DEVICE_FAULT
-                if sample.faults & DeviceFault.ESTOP and not c._estopped:
+                if (
+                    sample.faults & DeviceFault.ESTOP
+                    and not c._estopped
+                    and c._clear_request == self.clear_seen  # not a clear racing this tick
+                ):
                     c._estopped = True  # e-stop from the device itself (button)
                 fault = fault or supervisor.check_device(sample.faults)
             if sample.seq != self.last_sample_seq:

@@ -257,3 +257,22 @@ def test_stop_leaves_the_device_disabled(device: TamperedDevice) -> None:
     c.stop()
     assert not device.commands()[-1][1].enable
     assert not c.status().running
+
+
+def test_estop_from_the_device_button_latches_in_the_controller(
+    controller: Controller, device: TamperedDevice
+) -> None:
+    reasons: list[str] = []
+    controller.add_fault_listener(reasons.append)
+    controller.start_trial(PAPER_BEST, "t1")
+    assert wait_for(lambda: last_enabled(device))
+    device.tamper = lambda s: s._replace(faults=int(DeviceFault.ESTOP))
+    assert wait_for(lambda: controller.status().estopped)
+    assert reasons == ["e-stop"]
+    assert not last_enabled(device)
+    device.tamper = None
+    controller.end_trial()
+    controller.clear_estop()
+    assert wait_for(lambda: not controller.status().estopped)
+    time.sleep(0.05)
+    assert not controller.status().estopped  # the clear is not undone by stale samples
