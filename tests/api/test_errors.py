@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from fastapi.testclient import TestClient
+
+from tests.utils.factories import lab_client
 
 
 def test_unknown_session_is_a_json_404(client: TestClient) -> None:
@@ -55,11 +59,23 @@ def test_state_conflicts_are_409_naming_the_allowed_states(client: TestClient) -
     assert "running" in response.json()["detail"]
 
 
-def test_pages_are_served_or_explain_how_to_build_them(client: TestClient) -> None:
-    for path in ("/", "/participant", "/observe"):
-        response = client.get(path)
-        if response.status_code == 200:
+def test_built_pages_are_served(tmp_path: Path) -> None:
+    dist = tmp_path / "dist"
+    (dist / "assets").mkdir(parents=True)
+    for name in ("index.html", "participant.html", "observer.html"):
+        (dist / name).write_text(f"<!doctype html><title>{name}</title>", encoding="utf-8")
+    (dist / "assets" / "app.js").write_text("console.log(1)", encoding="utf-8")
+    with lab_client(tmp_path, frontend_dir=dist) as client:
+        for path, name in (("/", "index"), ("/participant", "participant"), ("/observe", "observer")):
+            response = client.get(path)
+            assert response.status_code == 200
             assert response.headers["content-type"].startswith("text/html")
-        else:
-            assert response.status_code == 503
-            assert "npm run build" in response.json()["accepted"]
+            assert f"{name}.html" in response.text
+        assert client.get("/assets/app.js").text == "console.log(1)"
+
+
+def test_missing_pages_explain_how_to_build_them(tmp_path: Path) -> None:
+    with lab_client(tmp_path, frontend_dir=tmp_path / "nothing") as client:
+        response = client.get("/participant")
+        assert response.status_code == 503
+        assert "npm run build" in response.json()["accepted"]
