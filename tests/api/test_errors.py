@@ -66,7 +66,8 @@ def test_built_pages_are_served(tmp_path: Path) -> None:
         (dist / name).write_text(f"<!doctype html><title>{name}</title>", encoding="utf-8")
     (dist / "assets" / "app.js").write_text("console.log(1)", encoding="utf-8")
     with lab_client(tmp_path, frontend_dir=dist) as client:
-        for path, name in (("/", "index"), ("/participant", "participant"), ("/observe", "observer")):
+        pages = (("/", "index"), ("/participant", "participant"), ("/observe", "observer"))
+        for path, name in pages:
             response = client.get(path)
             assert response.status_code == 200
             assert response.headers["content-type"].startswith("text/html")
