@@ -5,9 +5,12 @@ client receiving it (p50/p99/max, ms; target p99 ≤ 50 ms), and the controller'
 (p50/p99/max, ms, over its last 10 000 ticks ≈ 10 s) measured in the same run first without
 clients and then with them, with the ratio. A trial runs throughout, so the model is rendering.
 
-The clients are Python ``websockets`` clients in this process, standing in for browsers (the
-same server path: JSON batches over a WebSocket; parsing in a browser is not included).
-Run: ``.venv/bin/python benchmarks/web.py [--clients 20] [--seconds 12]``.
+One of the clients is the real experimenter console in Debian's Chromium (headless, via
+Playwright): it reports its own receipt latency (``Date.now()`` at the WebSocket message against
+``wall_time``) and how often the live chart redrew (frames per second). The other clients are
+Python ``websockets`` clients in this process (the same server path; receipt time taken before
+parsing). Without ``/usr/bin/chromium`` all clients are Python ones.
+Run: ``.venv/bin/python benchmarks/web.py [--clients 20] [--seconds 12] [--no-browser]``.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from websockets.asyncio.client import connect
 
@@ -63,36 +67,107 @@ async def client(url: str, stop: asyncio.Event, latencies: list[float], dropped:
         dropped.append(last_dropped)
 
 
-async def with_clients(server: LabServer, clients: int, seconds: float) -> dict[str, object]:
+def summary(latencies: list[float]) -> dict[str, float]:
+    return {
+        "p50": round(percentile(latencies, 50), 3),
+        "p99": round(percentile(latencies, 99), 3),
+        "max": round(max(latencies, default=float("nan")), 3),
+        "mean": round(statistics.fmean(latencies), 3) if latencies else float("nan"),
+    }
+
+
+async def with_clients(
+    server: LabServer, clients: int, seconds: float, browser: BrowserClient | None
+) -> dict[str, object]:
     url = server.url.replace("http://", "ws://") + f"/api/live?token={SECRET}"
     stop = asyncio.Event()
     latencies: list[float] = []
     dropped: list[int] = []
-    tasks = [asyncio.create_task(client(url, stop, latencies, dropped)) for _ in range(clients)]
+    python_clients = clients - (1 if browser else 0)
+    tasks = [
+        asyncio.create_task(client(url, stop, latencies, dropped)) for _ in range(python_clients)
+    ]
     await asyncio.sleep(1.0)  # connect and settle
     latencies.clear()
+    if browser:
+        await asyncio.to_thread(browser.reset)
     await asyncio.sleep(seconds)
     loaded = await asyncio.to_thread(lateness, server)
+    in_browser = await asyncio.to_thread(browser.read) if browser else None
     stop.set()
     await asyncio.gather(*tasks)
-    return {
-        "samples": len(latencies),
-        "latency_ms": {
-            "p50": round(percentile(latencies, 50), 3),
-            "p99": round(percentile(latencies, 99), 3),
-            "max": round(max(latencies, default=float("nan")), 3),
-            "mean": round(statistics.fmean(latencies), 3) if latencies else float("nan"),
-        },
+    everything = latencies + (in_browser["latencies"] if in_browser else [])
+    result: dict[str, object] = {
+        "samples": len(everything),
+        "latency_ms": summary(everything),
+        "python_clients": python_clients,
         "dropped_batches_total": sum(dropped),
         "lateness": loaded,
     }
+    if in_browser:
+        result["chromium_console"] = {
+            "samples": len(in_browser["latencies"]),
+            "latency_ms": summary(in_browser["latencies"]),
+            "chart_frames_per_s": round(in_browser["frames"] / in_browser["seconds"], 1),
+        }
+    return result
+
+
+class BrowserClient:
+    """The experimenter console in headless Chromium, on its own thread (sync Playwright)."""
+
+    def __init__(self, server: LabServer) -> None:
+        import concurrent.futures
+
+        self._pool = concurrent.futures.ThreadPoolExecutor(1)
+        self._pool.submit(self._open, server).result(timeout=60)
+
+    def _open(self, server: LabServer) -> None:
+        from playwright.sync_api import sync_playwright
+
+        from tests.utils.browser import launch
+
+        self._playwright = sync_playwright().start()
+        self._browser = launch(self._playwright)
+        self._page = self._browser.new_page(viewport={"width": 1180, "height": 820})
+        self._page.goto(f"{server.url}/#key={SECRET}")
+        sid = server.get("/api/sessions", token=SECRET)[0]["id"]
+        self._page.evaluate(f"localStorage.setItem('crepitus.session', '{sid}')")
+        self._page.reload()
+        self._page.wait_for_function("window.crepitusLive && window.crepitusLive.received > 0")
+
+    def reset(self) -> None:
+        self._pool.submit(self._reset).result(timeout=30)
+
+    def _reset(self) -> None:
+        self._t0 = time.monotonic()
+        self._frames0 = self._page.evaluate("window.crepitusLive.frames")
+        self._page.evaluate("window.crepitusLive.latenciesMs.length = 0")
+
+    def read(self) -> dict[str, Any]:
+        return self._pool.submit(self._read).result(timeout=30)
+
+    def _read(self) -> dict[str, Any]:
+        frames = self._page.evaluate("window.crepitusLive.frames") - self._frames0
+        latencies = self._page.evaluate("Array.from(window.crepitusLive.latenciesMs)")
+        return {"frames": frames, "seconds": time.monotonic() - self._t0, "latencies": latencies}
+
+    def close(self) -> None:
+        def shut() -> None:
+            self._browser.close()
+            self._playwright.stop()
+
+        self._pool.submit(shut).result(timeout=30)
+        self._pool.shutdown()
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--clients", type=int, default=20)
     parser.add_argument("--seconds", type=float, default=12.0, help="per phase (window ≈ 10 s)")
+    parser.add_argument("--no-browser", action="store_true", help="only Python clients")
     args = parser.parse_args()
+    use_browser = not args.no_browser and Path("/usr/bin/chromium").exists()
     with tempfile.TemporaryDirectory() as tmp, LabServer(Path(tmp), 600.0) as server:
         status, session = server.request(
             "POST", "/api/sessions", {"experiment": "crepitus_rating", "participant": "BENCH"},
@@ -105,7 +180,12 @@ def main() -> int:
         assert status == 200, started
         time.sleep(args.seconds)
         baseline = lateness(server)
-        loaded = asyncio.run(with_clients(server, args.clients, args.seconds))
+        browser = BrowserClient(server) if use_browser else None
+        try:
+            loaded = asyncio.run(with_clients(server, args.clients, args.seconds, browser))
+        finally:
+            if browser:
+                browser.close()
         loaded_lateness = loaded.pop("lateness")
         assert isinstance(loaded_lateness, dict)
         result = {

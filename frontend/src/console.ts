@@ -158,6 +158,7 @@ async function openSession(id: string): Promise<void> {
   byId("run").hidden = false;
   revealed = false;
   chart ??= new LiveChart(byId("chart"), () => api.liveUrl());
+  window.crepitusLive = chart; // read by benchmarks/web.py (frame rate, receipt latency)
   chart.onStatus = (text) => (byId("live-status").textContent = text);
   await newPairing();
   render();

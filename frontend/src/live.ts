@@ -3,6 +3,12 @@
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
 
+declare global {
+  interface Window {
+    crepitusLive?: LiveChart;
+  }
+}
+
 export interface TelemetryMessage {
   type: "telemetry";
   t: number[];
@@ -80,6 +86,8 @@ export class LiveChart {
   private closed = false;
   frames = 0;
   received = 0;
+  /** Sample-to-receipt latencies in ms (last 20 000), from the controller's wall_time. */
+  readonly latenciesMs: number[] = [];
   onStatus: (text: string) => void = () => {};
 
   constructor(
@@ -131,8 +139,11 @@ export class LiveChart {
     this.socket = socket;
     socket.onopen = () => this.onStatus("live");
     socket.onmessage = (event: MessageEvent<string>) => {
+      const now = Date.now() / 1000;
       const msg = JSON.parse(event.data) as TelemetryMessage;
       if (msg.type !== "telemetry") return;
+      for (const w of msg.wall_time) this.latenciesMs.push((now - w) * 1000);
+      if (this.latenciesMs.length > 20_000) this.latenciesMs.splice(0, this.latenciesMs.length - 20_000);
       this.received += msg.t.length;
       this.ring.push(msg);
       this.dirty = true;
