@@ -26,7 +26,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from backend.control.scheduler import DeadlineScheduler
+from backend.control.scheduler import DeadlineScheduler, SamplePhaseLock
 from backend.control.settings import ControlSettings
 from backend.control.supervisor import ControlFlag, SafetySupervisor
 from backend.control.telemetry import (
@@ -336,6 +336,12 @@ class _LoopBody:
         self.c = controller
         s = controller.settings
         self.scheduler = DeadlineScheduler(s.period_s)
+        streams = bool(getattr(controller.device, "streams_samples", False))
+        self.phase_lock = (
+            SamplePhaseLock(s.period_s, s.sample_phase_ms / 1000.0)
+            if s.lock_to_samples and streams
+            else None
+        )
         self.estimator = MotionEstimator(s.velocity_cutoff_hz, s.acceleration_cutoff_hz)
         self.seq = 0
         self.last_sample_seq = -1
@@ -436,6 +442,8 @@ class _LoopBody:
                 )
                 self.last_sample_seq = sample.seq
                 self.last_device_us = sample.device_time_us
+                if self.phase_lock is not None:
+                    self.scheduler.shift(self.phase_lock.correction(now - sample.host_time))
                 estimate = self.estimator.update(sample.joint_angle, dt_device)
                 self.phi = sample.joint_angle
                 self.phi_dot, self.phi_ddot = estimate.velocity, estimate.acceleration

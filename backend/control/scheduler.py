@@ -41,6 +41,10 @@ class DeadlineScheduler:
         """Set deadline 0 to now."""
         self._next_ns = time.monotonic_ns() + self.period_ns
 
+    def shift(self, seconds: float) -> None:
+        """Move the next deadline (and so the whole grid) by ``seconds`` (phase adjustment)."""
+        self._next_ns += round(seconds * 1e9)
+
     def wait(self) -> Tick:
         """Sleep until the next deadline and return how late the wake-up was."""
         deadline = self._next_ns
@@ -60,3 +64,42 @@ class DeadlineScheduler:
         else:
             self._next_ns = deadline + self.period_ns
         return Tick(now / 1e9, late / 1e9, int(skipped))
+
+
+class SamplePhaseLock:
+    """Keeps the loop's ticks a fixed time after the device's sample arrivals.
+
+    A streaming device sends samples on its own clock. A free-running host loop at the same
+    nominal rate sees each sample after a random delay of 0…1 period (on average half a period
+    of sample-to-command latency), and the two clocks slowly beat against each other, so now and
+    then a tick sees no new sample and the next one two. This phase lock nudges the schedule a
+    little every tick so the tick comes ``target_s`` after a sample arrives. It is a first-order
+    phase-locked loop: the rate follows the device clock and the absolute deadlines still keep
+    the grid from drifting.
+
+    Args:
+        period_s: the loop period [s].
+        target_s: the wanted delay from a sample's arrival to the tick that uses it [s].
+        gain: fraction of the phase error corrected per tick (0 < gain ≤ 1).
+    """
+
+    def __init__(self, period_s: float, target_s: float = 0.00015, gain: float = 0.05) -> None:
+        if not 0.0 < gain <= 1.0:
+            raise ValueError(f"gain must be in (0, 1], got {gain!r}")
+        if not 0.0 <= target_s < period_s:
+            raise ValueError(f"target_s must be in [0, period_s), got {target_s!r}")
+        self.period_s = period_s
+        self.target_s = target_s
+        self.gain = gain
+
+    def error(self, age_s: float) -> float:
+        """Phase error [s] for a sample that arrived ``age_s`` before the tick, wrapped into
+        (−period/2, period/2]: positive means the tick comes too late after its sample."""
+        half = self.period_s / 2.0
+        return ((age_s - self.target_s + half) % self.period_s) - half
+
+    def correction(self, age_s: float) -> float:
+        """How far to shift the schedule [s] (negative: earlier). Stale samples give 0."""
+        if not 0.0 <= age_s < self.period_s:
+            return 0.0
+        return -self.gain * self.error(age_s)

@@ -33,6 +33,10 @@ class ControlSettings:
             Python threads hand the GIL back sooner; None leaves the interpreter default (5 ms).
         realtime_priority: ask for ``SCHED_FIFO`` at this priority for the loop thread
             (granted to root / CAP_SYS_NICE; silently normal otherwise); None = don't ask.
+        lock_to_samples: phase-lock the ticks to a streaming device's sample arrivals
+            (``SamplePhaseLock``), so each command follows its sample by ``sample_phase_ms``.
+            Only used with devices that stream (``streams_samples`` True, the serial devices).
+        sample_phase_ms: wanted delay from a sample's arrival to the tick that uses it [ms].
         profile: the device profile; None = the device's or the default.
     """
 
@@ -51,6 +55,8 @@ class ControlSettings:
     live_batch: int = 10
     switch_interval_s: float | None = 0.0005
     realtime_priority: int | None = 60
+    lock_to_samples: bool = True
+    sample_phase_ms: float = 0.15
     profile: DeviceProfile | None = None
 
     def __post_init__(self) -> None:
@@ -72,6 +78,11 @@ class ControlSettings:
                 raise ValueError(f"ControlSettings.{name} must be a number, got {value!r}")
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"ControlSettings.{name} must be finite and > 0, got {value!r}")
+        if not 0.0 <= self.sample_phase_ms < 1000.0 / self.rate_hz:
+            raise ValueError(
+                f"ControlSettings.sample_phase_ms must be in [0, period), got "
+                f"{self.sample_phase_ms!r}"
+            )
         if self.live_rate_hz > self.rate_hz:
             raise ValueError(
                 f"ControlSettings.live_rate_hz ({self.live_rate_hz}) must not exceed "

@@ -96,6 +96,11 @@ class SerialDevice:
         return self._kind
 
     @property
+    def streams_samples(self) -> bool:
+        """Samples arrive on the device's own clock (the controller may phase-lock to them)."""
+        return True
+
+    @property
     def stats(self) -> DecoderStats:
         """Frame counters of the reader (valid, bad, CRC errors)."""
         return self.decoder.stats

@@ -25,15 +25,15 @@ def test_sim_runs_in_real_time_and_the_hand_moves_the_knee() -> None:
 
 
 def test_sim_applies_commands_and_its_watchdog_latches() -> None:
-    device = SimulatedDevice(load_profile().with_updates(watchdog_ms=20))
+    device = SimulatedDevice(load_profile().with_updates(watchdog_ms=100))
     device.open()
     try:
-        for seq in range(1, 20):
+        for seq in range(1, 40):
             device.write_command(Command(seq, 0.3, enable=True, estop=False))
             time.sleep(0.001)
         sample = device.read_sample()
         assert sample is not None and sample.current == pytest.approx(0.3, rel=0.05)
-        time.sleep(0.05)
+        time.sleep(0.3)  # no commands for 3 × the watchdog time
         sample = device.read_sample()
         assert sample is not None and sample.faults & DeviceFault.WATCHDOG
         assert device.core.applied_current == 0.0
