@@ -44,7 +44,7 @@ STATUS: dict[type[Exception], tuple[int, str]] = {
     PairingRejected: (401, "pairing_rejected"),
     Forbidden: (403, "forbidden"),
     RateLimited: (429, "rate_limited"),
-    ReportFailed: (422, "report_failed"),
+    ReportFailed: (409, "report_failed"),
 }
 
 

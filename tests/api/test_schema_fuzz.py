@@ -20,6 +20,7 @@ from backend.api.app import create_app
 from tests.utils.factories import make_settings
 
 _tmp = Path(tempfile.mkdtemp(prefix="crepitus-fuzz-"))
+_participant: dict[str, str] = {}
 app = create_app(make_settings(_tmp, trial_seconds=0.2))
 schema = schemathesis.openapi.from_asgi("/openapi.json", app)
 
@@ -33,6 +34,9 @@ def running_app() -> Iterator[TestClient]:
         ).json()["id"]
         client.post(f"/api/sessions/{sid}/trials/start")
         client.post(f"/api/sessions/{sid}/trials/end")
+        code = client.post(f"/api/sessions/{sid}/pairing").json()["code"]
+        token = client.post("/api/pair", json={"code": code}).json()["token"]
+        _participant["Authorization"] = f"Bearer {token}"
         yield client
     shutil.rmtree(_tmp, ignore_errors=True)
 
@@ -45,3 +49,15 @@ def running_app() -> Iterator[TestClient]:
 )
 def test_api_never_fails_and_matches_its_schema(case: schemathesis.Case) -> None:
     case.call_and_validate()
+
+
+@schema.parametrize()
+@settings(
+    max_examples=8,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+)
+def test_as_a_participant_too(case: schemathesis.Case) -> None:
+    """The same with a paired participant's token: refusals are documented 403s, never 5xx."""
+    response = case.call_and_validate(headers=dict(_participant))
+    assert "T_smax" not in response.text

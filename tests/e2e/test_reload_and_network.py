@@ -56,7 +56,6 @@ def test_a_rating_survives_a_dropped_network(browser: Browser, server: LabServer
     console = open_console(browser, server)
     participant = open_participant(browser, server, create_session(console, "P12"))
     start_trial(console)
-    participant.context.set_offline(False)
     expect(participant.locator("#rating")).to_be_visible(timeout=15_000)
     participant.locator("#scale").fill("2.35")
     participant.click("#submit")

@@ -26,7 +26,7 @@ REPORT_TIMEOUT_S = 600.0
 
 
 class ReportFailed(Exception):
-    """The analysis could not make a report (no usable ratings, bad data, timeout): 422."""
+    """The data cannot make a report yet (no usable ratings, too few, timeout): 409."""
 
 
 def report_dir(data_dir: Path) -> Path:

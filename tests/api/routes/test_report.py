@@ -10,7 +10,7 @@ from tests.utils.factories import create_session, pair_participant
 def test_without_rated_trials_the_report_says_why(client: TestClient) -> None:
     create_session(client)
     response = client.post("/api/report")
-    assert response.status_code == 422
+    assert response.status_code == 409
     assert response.json()["error"] == "report_failed"
     assert "no usable ratings" in response.json()["detail"]
 
