@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -82,3 +83,16 @@ def pair_participant(
     paired = client.post("/api/pair", json={"code": code.json()["code"]})
     assert paired.status_code == 200, paired.text
     return {"Authorization": f"Bearer {paired.json()['token']}"}
+
+
+def wait_for_phase(
+    client: TestClient, session_id: str, phase: str, timeout_s: float = 10.0
+) -> Any:
+    """Poll the session until it reaches ``phase`` (e.g. after the countdown ran out)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        body = client.get(f"/api/sessions/{session_id}").json()
+        if body["phase"] == phase:
+            return body
+        assert time.monotonic() < deadline, f"session stayed {body['phase']}, wanted {phase}"
+        time.sleep(0.02)

@@ -6,8 +6,7 @@ import json
 
 from fastapi.testclient import TestClient
 
-from tests.api.routes.test_trials import wait_for_phase
-from tests.utils.factories import create_session, pair_participant
+from tests.utils.factories import create_session, pair_participant, wait_for_phase
 
 PARAM_NAMES = ("T_k", "T_smax", "k_r", "params", "inertia", "stiffness", "kinetic", "static")
 

@@ -3,21 +3,10 @@
 from __future__ import annotations
 
 import time
-from typing import Any
 
 from fastapi.testclient import TestClient
 
-from tests.utils.factories import create_session, pair_participant
-
-
-def wait_for_phase(client: TestClient, session_id: str, phase: str, timeout_s: float = 10.0) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while True:
-        body = client.get(f"/api/sessions/{session_id}").json()
-        if body["phase"] == phase:
-            return body
-        assert time.monotonic() < deadline, f"session stayed {body['phase']}, wanted {phase}"
-        time.sleep(0.02)
+from tests.utils.factories import create_session, pair_participant, wait_for_phase
 
 
 def test_the_countdown_ends_a_trial_and_the_rating_moves_on(client: TestClient) -> None:
