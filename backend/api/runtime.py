@@ -148,7 +148,7 @@ class LabRuntime:
             recording = None
             if active is not None and active.trial_id == trial_id:
                 self._detach(active)
-                recording = self._stop_controller_trial()
+                recording = await self._stop_controller_trial()
             view = await asyncio.to_thread(
                 self.service.void_trial, session_id, trial_id, reason, actor
             )
@@ -173,23 +173,28 @@ class LabRuntime:
         if task is not None and task is not asyncio.current_task():
             task.cancel()
 
-    def _stop_controller_trial(self) -> Any:
+    async def _stop_controller_trial(self) -> Any:
+        """End the controller's trial (torque to zero at once) and collect its recording.
+
+        On a worker thread: ``end_trial`` zeroes the torque immediately but then waits (up to
+        0.5 s) for the loop to close the recording, which must not block the event loop.
+        """
         try:
-            return self.controller.end_trial()
+            return await asyncio.to_thread(self.controller.end_trial)
         except ControllerError as error:
             log.info("controller had no trial to end: %s", error)
             return None
 
     async def _finish(self, active: ActiveTrial, actor: str) -> SessionView:
         self._detach(active)
-        recording = self._stop_controller_trial()  # torque to zero before any bookkeeping
+        recording = await self._stop_controller_trial()  # torque to zero before any bookkeeping
         view = await asyncio.to_thread(self.service.end_trial, active.session_id, actor)
         self._save_telemetry_later(active.trial_id, recording)
         return view
 
     async def _abandon(self, active: ActiveTrial, reason: str, actor: str) -> SessionView:
         self._detach(active)
-        recording = self._stop_controller_trial()
+        recording = await self._stop_controller_trial()
         view = await asyncio.to_thread(
             self.service.interrupt_trial, active.session_id, reason, actor
         )
