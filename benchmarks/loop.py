@@ -57,6 +57,7 @@ CONFIGS = (
     Config("thread_switch_0.5ms_rt", 0.0005, 60),
     Config("thread_switch_0.1ms_rt", 0.0001, 60),
     Config("process_rt", 0.0005, 60, process=True),
+    Config("process_rt_0.1ms", 0.0001, 60, process=True),
     Config("thread_rt_no_load", 0.0005, 60, load=False),
 )
 

@@ -83,7 +83,7 @@ class SamplePhaseLock:
         gain: fraction of the phase error corrected per tick (0 < gain ≤ 1).
     """
 
-    def __init__(self, period_s: float, target_s: float = 0.00015, gain: float = 0.05) -> None:
+    def __init__(self, period_s: float, target_s: float = 0.0003, gain: float = 0.05) -> None:
         if not 0.0 < gain <= 1.0:
             raise ValueError(f"gain must be in (0, 1], got {gain!r}")
         if not 0.0 <= target_s < period_s:

@@ -56,7 +56,7 @@ class ControlSettings:
     switch_interval_s: float | None = 0.0005
     realtime_priority: int | None = 60
     lock_to_samples: bool = True
-    sample_phase_ms: float = 0.15
+    sample_phase_ms: float = 0.3
     profile: DeviceProfile | None = None
 
     def __post_init__(self) -> None:
