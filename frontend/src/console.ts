@@ -329,6 +329,11 @@ function render(): void {
     }
   }
 
+  const complete = s.phase === "complete";
+  for (const id of ["export", "report"]) {
+    byId(id).classList.toggle("primary", complete);
+    byId(id).classList.toggle("secondary", !complete);
+  }
   const tablets = byId("tablets");
   tablets.textContent = s.tablets_paired ? `✓ ${s.tablets_paired} tablet${s.tablets_paired > 1 ? "s" : ""} paired` : "no tablet paired yet";
   tablets.className = `tablets ${s.tablets_paired ? "ok" : ""}`;
