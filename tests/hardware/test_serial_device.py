@@ -138,3 +138,44 @@ def test_profile_mismatch_is_refused_after_the_handshake() -> None:
         with pytest.raises(ProfileError, match=r"gear_ratio: profile 86\.0, device 43\.0"):
             SerialDevice(scripted.url, PROFILE).open()
         scripted.assert_complete()
+
+
+def test_reader_reopens_the_transport_after_the_link_drops() -> None:
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(2)
+    url = f"socket://127.0.0.1:{server.getsockname()[1]}"
+    sample = SampleMessage(9, 5000, 0, 0.0, 0, 0, 0)
+
+    def serve() -> None:
+        first, _ = server.accept()
+        with first:
+            first.settimeout(2.0)
+            first.recv(4096)  # the hello request
+            first.sendall(encode(HELLO))
+            time.sleep(0.05)
+        # The link dropped; the host reconnects and gets samples again.
+        second, _ = server.accept()
+        with second:
+            for _ in range(50):
+                try:
+                    second.sendall(encode(sample))
+                except OSError:
+                    return  # the host got what it needed and closed
+                time.sleep(0.005)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    device = SerialDevice(url, PROFILE)
+    try:
+        device.open()
+        deadline = time.monotonic() + 3.0
+        while device.read_sample() is None and time.monotonic() < deadline:
+            time.sleep(0.005)
+        got = device.read_sample()
+        assert got is not None and got.seq == 9
+        assert device.reconnects == 1 and device.read_errors >= 1
+    finally:
+        device.close()
+        thread.join(timeout=3.0)
+        server.close()
