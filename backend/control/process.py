@@ -62,7 +62,7 @@ class ProcessController:
     Args:
         device_spec: ``sim``, ``emulator`` or ``serial:PORT`` (built in the child with
             :func:`backend.hardware.open_device`).
-        settings: as for :class:`Controller`; by default with a 0.1 ms switch interval.
+        settings: as for :class:`Controller`.
         profile: the device profile; None = the default profile file.
 
     Thread-safe. Fault listeners are called from the parent's receiver thread.
@@ -75,11 +75,9 @@ class ProcessController:
         profile: DeviceProfile | None = None,
     ) -> None:
         self.device_spec = device_spec
-        # The child holds only the loop, the serial reader and two idle pipe threads, so a
-        # 0.1 ms switch interval costs nothing there (measured best in benchmarks/loop.py).
-        self.settings = (
-            settings if settings is not None else ControlSettings(switch_interval_s=0.0001)
-        )
+        # The ControlSettings default switch interval (0.1 ms) costs nothing in the child,
+        # which holds only the loop, the serial reader and two idle pipe threads.
+        self.settings = settings if settings is not None else ControlSettings()
         self.profile = profile
         self._process: multiprocessing.process.BaseProcess | None = None
         self._rpc: Connection | None = None

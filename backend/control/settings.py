@@ -53,7 +53,7 @@ class ControlSettings:
     max_trial_s: float = 120.0
     live_rate_hz: float = 100.0
     live_batch: int = 10
-    switch_interval_s: float | None = 0.0005
+    switch_interval_s: float | None = 0.0001
     realtime_priority: int | None = 60
     lock_to_samples: bool = True
     sample_phase_ms: float = 0.3

@@ -6,7 +6,7 @@ from backend.control.settings import ControlSettings
 def test_defaults_are_1khz_with_a_short_switch_interval() -> None:
     settings = ControlSettings()
     assert settings.period_s == pytest.approx(0.001)
-    assert settings.switch_interval_s == pytest.approx(0.0005)
+    assert settings.switch_interval_s == pytest.approx(0.0001)
 
 
 @pytest.mark.parametrize(
