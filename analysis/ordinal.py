@@ -50,10 +50,21 @@ def ordinal_model(frame: pd.DataFrame, layout: Layout) -> OrdinalModel:
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        model = OrderedModel(endog, design, distr="logit")
-        result = model.fit(method="bfgs", disp=False, maxiter=500)
-    coef = np.asarray(result.params)
-    cov = np.asarray(result.cov_params())
+        try:
+            model = OrderedModel(endog, design, distr="logit")
+            result = model.fit(method="bfgs", disp=False, maxiter=500)
+            coef = np.asarray(result.params)
+            cov = np.asarray(result.cov_params())
+        except (ValueError, np.linalg.LinAlgError) as error:
+            # A singular information matrix: typically a factor level whose ratings all fall
+            # in one category (separation), so some shifts are unbounded.
+            return OrdinalModel((), {}, categories, len(frame), False, (),
+                                f"the ordinal model could not be fitted ({error}); this "
+                                "usually means some level's ratings all fall in one category")
+    if not np.all(np.isfinite(cov)):
+        return OrdinalModel((), {}, categories, len(frame), False, (),
+                            "the ordinal model's covariance is not finite (separation: some "
+                            "level's ratings all fall in one category)")
     rows = []
     shifts: dict[str, list[float]] = {}
     for term, columns in zip(terms, slices, strict=True):

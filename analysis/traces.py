@@ -1,11 +1,13 @@
 """Trial traces for the velocity/torque figures (paper Figs. 6 and 9).
 
 Columns (docs/interfaces.md): ``t`` (s), ``phi_dot`` (rad/s), ``torque`` (N·m, the presented
-T), ``phase`` (``stick``/``slip`` words or 1/0). Read from a ``crepitus simulate`` CSV.
+T), ``phase`` (``stick``/``slip`` words or 1/0). Read from a ``crepitus simulate`` CSV, or
+from the stored telemetry of the project's data through ``backend.store.public.read_traces``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
@@ -68,3 +70,54 @@ def trace_from_columns(frame: pd.DataFrame, label: str, source: str) -> Trace:
         )
     stick = phase.map(mapping).to_numpy(dtype=bool)
     return Trace(label, numbers["t"], numbers["phi_dot"], numbers["torque"], stick)
+
+
+def is_store(path: Path) -> bool:
+    """True for a data folder or database file (where stored telemetry can be read)."""
+    from analysis.ratings import STORE_SUFFIXES
+
+    return path.is_dir() or path.suffix.lower() in STORE_SUFFIXES
+
+
+def load_stored_traces(
+    path: Path,
+    trial_ids: Sequence[str] = (),
+    best_params: Mapping[str, float] | None = None,
+    limit: int = 2,
+) -> list[Trace]:
+    """Traces from the project's stored telemetry (a data folder or database).
+
+    With ``trial_ids``, exactly those trials. Otherwise up to ``limit`` rated trials of the
+    combination ``best_params`` (matched on the symbols it gives), so a report shows how the
+    best-rated crepitus actually moved, as in the paper's Fig. 9. None found gives no trace.
+
+    Raises:
+        AnalysisInputError: the store cannot be read or a requested trial has no trace.
+    """
+    from backend.store.public import read_traces
+
+    try:
+        stored = read_traces(path, list(trial_ids) if trial_ids else None)
+    except (OSError, ValueError, KeyError) as error:
+        raise AnalysisInputError(f"{path}: could not read stored telemetry ({error})") from None
+    if not trial_ids:
+        if best_params is None:
+            return []
+        stored = [
+            s for s in stored
+            if s.status == "rated"
+            and all(
+                key in s.params and abs(s.params[key] - value) <= 1e-9 * max(1.0, abs(value))
+                for key, value in best_params.items()
+            )
+        ][:limit]
+    traces = []
+    for item in stored:
+        columns = item.columns
+        label = f"{item.participant}_set{item.set_number}_{item.trial_id}"
+        frame = pd.DataFrame(
+            {name: np.asarray(columns[name]) for name in TRACE_COLUMNS if name in columns}
+        )
+        source = f"{path} trial {item.trial_id}"
+        traces.append(trace_from_columns(frame, label=label, source=source))
+    return traces

@@ -26,6 +26,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="comma-separated factor columns (default: parameters that vary)")
     parser.add_argument("--trace", type=Path, action="append", default=[], metavar="FILE.csv",
                         help="trace CSV (t, phi_dot, torque, phase) to plot; repeatable")
+    parser.add_argument("--trial", action="append", default=[], metavar="TRIAL_ID",
+                        help="plot this trial's stored telemetry (data folder or database "
+                        "inputs); repeatable. Default: up to two rated trials of the best "
+                        "combination, when telemetry is stored")
     parser.add_argument("--seed", type=int, default=None,
                         help="bootstrap seed (default: a fixed seed, printed in the report)")
     parser.add_argument("--resamples", type=int, default=None,
@@ -39,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     from analysis.pipeline import DEFAULT_RESAMPLES, DEFAULT_SEED, analyze
     from analysis.ratings import Ratings, combine, load_ratings
     from analysis.report import write_report
-    from analysis.traces import load_trace
+    from analysis.traces import Trace, is_store, load_stored_traces, load_trace
 
     factors = None
     if args.factors is not None:
@@ -54,19 +58,30 @@ def run(args: argparse.Namespace) -> int:
     try:
         loaded = [load_ratings(path) for path in args.inputs]
         traces = [load_trace(path) for path in args.trace]
-        jobs: list[tuple[Ratings, Path, str | None]] = []
+        stores = [path for path in args.inputs if is_store(path)]
+        if args.trial and not stores:
+            raise CliError("--trial reads stored telemetry: give a data folder or database "
+                           "as INPUT (or plot a trace CSV with --trace)")
+        jobs: list[tuple[Ratings, Path, str | None, Path | None]] = []
         if len(loaded) == 1:
-            jobs.append((loaded[0], out, None))
+            jobs.append((loaded[0], out, None, args.inputs[0]))
         else:
-            for ratings, folder in zip(loaded, _folder_names(args.inputs), strict=True):
-                jobs.append((ratings, out / "inputs" / folder, None))
+            for ratings, folder, path in zip(
+                loaded, _folder_names(args.inputs), args.inputs, strict=True
+            ):
+                jobs.append((ratings, out / "inputs" / folder, None, path))
             jobs.append((combine(loaded, source=f"{len(loaded)} inputs combined"), out,
-                         f"Crepitus rating analysis: {len(loaded)} inputs combined"))
+                         f"Crepitus rating analysis: {len(loaded)} inputs combined", None))
         progress = tqdm(jobs, desc="analyze", unit="report", disable=len(jobs) < 2)
-        for ratings, folder, title in progress:
+        for ratings, folder, title, path in progress:
             progress.set_postfix_str(Path(ratings.source).name)
             analysis = analyze(ratings, factors, seed=seed, n_resamples=resamples)
-            write_report(analysis, folder, traces if folder == out else (), title)
+            shown: list[Trace] = list(traces) if folder == out else []
+            if path is not None and is_store(path):
+                shown += load_stored_traces(
+                    path, args.trial, best_params=analysis.ranking[0].params
+                )
+            write_report(analysis, folder, shown, title)
     except AnalysisInputError as error:
         raise CliError(str(error)) from None
     except OSError as error:

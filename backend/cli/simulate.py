@@ -127,36 +127,25 @@ def write_trace_csv(trace: Trace, path: Path) -> None:
 
 
 def _title(params: StickSlipParams, drive: str) -> str:
+    """Parameters in the paper's symbols (N·m, kg·m², N·m/rad), and the drive."""
     symbols = params.as_symbols()
-    return (
-        f"T_k={symbols['T_k']:g} N·m, T_smax={symbols['T_smax']:g} N·m, "
-        f"J={symbols['J']:g} kg·m², k_r={symbols['k_r']:g} N·m/rad ({drive})"
-    )
+    return ", ".join(f"{k}={v:g}" for k, v in symbols.items()) + f" ({drive})"
 
 
 def plot_trace(trace: Trace, path: Path, title: str) -> None:
-    """Knee velocity and presented torque against time, sticking phases shaded (Figs. 6, 9)."""
-    import matplotlib
+    """Knee velocity and presented torque against time, sticking phases shaded (Figs. 6, 9).
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Drawn by the analysis package's trace figure, so simulated and stored trials look alike.
+    """
+    from analysis.figures import trace_figure
+    from analysis.traces import Trace as FigureTrace
 
-    t = trace.columns["t"]
-    stick = trace.columns["phase"] > 0.5
-    fig, (ax_v, ax_t) = plt.subplots(2, 1, sharex=True, figsize=(9, 5), constrained_layout=True)
-    for ax, key, label in (
-        (ax_v, "phi_dot", "knee angular velocity [rad/s]"),
-        (ax_t, "torque", "presented torque [N·m]"),
-    ):
-        ax.plot(t, trace.columns[key], lw=1.0, color="black")
-        ax.fill_between(
-            t, 0, 1, where=stick, transform=ax.get_xaxis_transform(),
-            color="tab:orange", alpha=0.25, lw=0, label="sticking",
-        )
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    ax_t.set_xlabel("time [s]")
-    ax_v.legend(loc="upper right")
-    ax_v.set_title(title, fontsize=9)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    columns = trace.columns
+    figure_trace = FigureTrace(
+        label=title,
+        t=columns["t"],
+        phi_dot=columns["phi_dot"],
+        torque=columns["torque"],
+        stick=columns["phase"] > 0.5,
+    )
+    path.write_bytes(trace_figure(figure_trace))

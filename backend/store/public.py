@@ -7,20 +7,34 @@ repeated; columns :data:`EXPORT_COLUMNS`).
 
 from __future__ import annotations
 
+import json
 import sqlite3
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
 
+import numpy as np
+import numpy.typing as npt
 import platformdirs
 
 from backend.store.migrations import schema_version
 from backend.store.rows import EXPORT_COLUMNS, all_export_rows
+from backend.store.telemetry import read_trace
 
 #: The database file name inside a data folder.
 DB_FILENAME: Final = "crepitus.sqlite3"
 APP_NAME: Final = "crepitus-lab"
 
-__all__ = ["DB_FILENAME", "EXPORT_COLUMNS", "database_path", "default_data_dir", "read_ratings"]
+__all__ = [
+    "DB_FILENAME",
+    "EXPORT_COLUMNS",
+    "StoredTrace",
+    "database_path",
+    "default_data_dir",
+    "read_ratings",
+    "read_traces",
+]
 
 
 def default_data_dir() -> Path:
@@ -45,7 +59,86 @@ def read_ratings(path: Path) -> list[dict[str, object]]:
     Raises:
         FileNotFoundError: no database at ``path``.
     """
+    connection = _open_read_only(Path(path))
+    try:
+        if schema_version(connection) == 0:
+            return []
+        return all_export_rows(connection)
+    finally:
+        connection.close()
+
+
+@dataclass(frozen=True)
+class StoredTrace:
+    """One trial's full-rate telemetry with what identifies it.
+
+    ``params`` is keyed by paper symbol (T_k, T_smax, J, k_r); ``columns`` holds the trace
+    columns of docs/interfaces.md (t [s], phi [rad], phi_dot [rad/s], theta [rad], torque [N·m],
+    command [A], phase 1 = stick / 0 = slip, flags).
+    """
+
+    trial_id: str
+    participant: str
+    set_number: int
+    status: str
+    params: dict[str, float]
+    columns: dict[str, npt.NDArray[np.generic]]
+
+
+def read_traces(path: Path, trial_ids: Sequence[str] | None = None) -> list[StoredTrace]:
+    """Stored traces from a data folder or database file, oldest first.
+
+    Args:
+        path: the data folder, or the database file inside it.
+        trial_ids: only these trials, in this order; None: every trial with telemetry.
+
+    Raises:
+        FileNotFoundError: no database at ``path``, or a requested trial has no stored trace
+            (the message names it and says which trials have one).
+    """
     database = database_path(Path(path))
+    connection = _open_read_only(Path(path))
+    try:
+        if schema_version(connection) == 0:
+            rows: list[sqlite3.Row] = []
+        else:
+            rows = connection.execute(
+                """SELECT t.trial_id, s.participant, t.set_number, t.status, t.params_json,
+                          m.path
+                     FROM telemetry m
+                     JOIN trials t ON t.trial_id = m.trial_id
+                     JOIN sessions s ON s.session_id = t.session_id
+                    ORDER BY m.saved_at, t.trial_id"""
+            ).fetchall()
+    finally:
+        connection.close()
+    by_id = {row["trial_id"]: row for row in rows}
+    if trial_ids is None:
+        chosen = rows
+    else:
+        missing = [trial_id for trial_id in trial_ids if trial_id not in by_id]
+        if missing:
+            known = ", ".join(list(by_id)[:10]) or "none"
+            raise FileNotFoundError(
+                f"{path}: no stored trace for trial(s) {', '.join(missing)} "
+                f"(trials with a trace: {known}{', …' if len(by_id) > 10 else ''})"
+            )
+        chosen = [by_id[trial_id] for trial_id in trial_ids]
+    return [
+        StoredTrace(
+            trial_id=row["trial_id"],
+            participant=row["participant"],
+            set_number=int(row["set_number"]),
+            status=row["status"],
+            params={k: float(v) for k, v in json.loads(row["params_json"]).items()},
+            columns=read_trace(database.parent / row["path"]),
+        )
+        for row in chosen
+    ]
+
+
+def _open_read_only(path: Path) -> sqlite3.Connection:
+    database = database_path(path)
     if not database.is_file():
         raise FileNotFoundError(
             f"{path}: no crepitus database (expected a data folder containing {DB_FILENAME}, "
@@ -53,9 +146,4 @@ def read_ratings(path: Path) -> list[dict[str, object]]:
         )
     connection = sqlite3.connect(f"{database.resolve().as_uri()}?mode=ro", uri=True)
     connection.row_factory = sqlite3.Row
-    try:
-        if schema_version(connection) == 0:
-            return []
-        return all_export_rows(connection)
-    finally:
-        connection.close()
+    return connection

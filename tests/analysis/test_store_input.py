@@ -90,4 +90,4 @@ def test_stored_telemetry_exported_then_plotted(data_folder: Path, tmp_path: Pat
     assert main(["analyze", str(data_folder), "--out", str(out), "--resamples", "20",
                  "--trace", str(trace_files[0])]) == 0
     figures = sorted(p.name for p in (out / "figures").glob("trace_*.png"))
-    assert figures == [f"trace_{trace_files[0].stem}.png"]
+    assert f"trace_{trace_files[0].stem}.png" in figures
