@@ -68,7 +68,7 @@ class Settings(BaseSettings):
         200.0, description="Rate of the decimated live telemetry pushed to browsers, in Hz."
     )
     live_batch: Annotated[int, Field(ge=1, le=100)] = Field(
-        4, description="Samples per live batch; batch period = live_batch / live_rate_hz s."
+        2, description="Samples per live batch; batch period = live_batch / live_rate_hz s."
     )
     client_queue_batches: Annotated[int, Field(ge=1)] = Field(
         32, description="Batches a WebSocket client may lag before its oldest are dropped."

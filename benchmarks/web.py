@@ -180,14 +180,21 @@ def main() -> int:
         assert status == 200, started
         time.sleep(args.seconds)
         baseline = lateness(server)
-        browser = BrowserClient(server) if use_browser else None
-        try:
-            loaded = asyncio.run(with_clients(server, args.clients, args.seconds, browser))
-        finally:
-            if browser:
-                browser.close()
+        loaded = asyncio.run(with_clients(server, args.clients, args.seconds, None))
         loaded_lateness = loaded.pop("lateness")
         assert isinstance(loaded_lateness, dict)
+        with_browser: dict[str, object] | None = None
+        if use_browser:
+            # A second phase with the real console in Chromium as one of the clients. Chromium
+            # renders on this same machine (a tablet would not), so its CPU use also shows in
+            # the controller's lateness; that is reported apart from the clean comparison.
+            browser = BrowserClient(server)
+            try:
+                with_browser = asyncio.run(
+                    with_clients(server, args.clients, args.seconds, browser)
+                )
+            finally:
+                browser.close()
         result = {
             "benchmark": "web live telemetry",
             "clients": args.clients,
@@ -202,6 +209,7 @@ def main() -> int:
             )
             if baseline["p99_ms"] > 0
             else None,
+            "with_chromium_console_as_one_client": with_browser,
         }
     print(json.dumps(result, indent=2))
     return 0

@@ -59,6 +59,19 @@ class Batch:
             "dropped": dropped,
         }
 
+    @staticmethod
+    def concat(batches: Sequence[Batch]) -> Batch:
+        """One batch with the samples of ``batches`` in order (a lagging client's backlog)."""
+        if len(batches) == 1:
+            return batches[0]
+        return Batch(
+            t=[v for b in batches for v in b.t],
+            phi_dot=[v for b in batches for v in b.phi_dot],
+            torque=[v for b in batches for v in b.torque],
+            phase=[v for b in batches for v in b.phase],
+            wall_time=[v for b in batches for v in b.wall_time],
+        )
+
     @functools.cached_property
     def _encoded_head(self) -> str:
         text = json.dumps(self.as_message(0), separators=(",", ":"))
@@ -76,6 +89,13 @@ class ClientQueue:
 
     queue: asyncio.Queue[Batch] = field(default_factory=lambda: asyncio.Queue(32))
     dropped: int = 0
+
+    async def next_message(self) -> str:
+        """Wait for a batch; a backlog (after a stall) goes out as one message, not many."""
+        batches = [await self.queue.get()]
+        while not self.queue.empty():
+            batches.append(self.queue.get_nowait())
+        return Batch.concat(batches).as_text(self.dropped)
 
     def offer(self, batch: Batch) -> None:
         while True:

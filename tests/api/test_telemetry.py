@@ -116,3 +116,18 @@ def test_decimator_passes_a_jittery_source_at_its_own_rate_whole() -> None:
     batch = decimate(source)
     assert batch is not None
     assert len(batch.t) == 40
+
+
+def test_a_backlog_goes_out_as_one_message_in_order() -> None:
+    async def scenario() -> tuple[dict[str, object], dict[str, object]]:
+        client = ClientQueue(asyncio.Queue(8))
+        for i in range(3):
+            client.offer(_batch(i))
+        backlog = json.loads(await client.next_message())
+        client.offer(_batch(7))
+        single = json.loads(await client.next_message())
+        return backlog, single
+
+    backlog, single = asyncio.run(scenario())
+    assert backlog["t"] == [0.0, 1.0, 2.0]
+    assert single["t"] == [7.0]

@@ -20,8 +20,7 @@ router = APIRouter(tags=["live"])
 
 async def _send(websocket: WebSocket, client: ClientQueue) -> None:
     while True:
-        batch = await client.queue.get()
-        await websocket.send_text(batch.as_text(client.dropped))
+        await websocket.send_text(await client.next_message())
 
 
 async def _receive(websocket: WebSocket) -> None:
