@@ -416,10 +416,16 @@ class _LoopBody:
             flags |= ControlFlag.CLEARING
 
         sample = c.device.read_sample()
-        fault = supervisor.check_sample(sample, now)
+        stale = supervisor.check_sample(sample, now)
+        fault = None
         sample_seq = 0
-        if fault is not None:
+        if stale is not None:
             flags |= ControlFlag.STALE
+            # During a trial a stale link zeroes the command and latches a fault. While no trial
+            # runs the command is zero anyway: the gap shows as `connected: False` and a STALE
+            # flag, but a host hiccup between trials does not leave the lab faulted.
+            if c._trial is not None:
+                fault = stale
         if sample is not None:
             c._last_sample = sample
             sample_seq = sample.seq

@@ -9,8 +9,9 @@ Safety rules implemented here (the device protects itself whatever the host does
 * the output is off at power-up and after every handshake;
 * the output follows the setpoint only while the last command asked for ``enable`` and no fault
   or e-stop is latched; the setpoint is clamped to the current limit;
-* a watchdog, armed by the first valid command, latches ``WATCHDOG`` and zeroes the current if no
-  valid command arrives within ``watchdog_ms``;
+* a watchdog, armed by every valid command, latches ``WATCHDOG`` and zeroes the current if no
+  valid command arrives within ``watchdog_ms`` while the output is enabled (with the output
+  off there is no torque to stop, so a quiet host between trials is not a fault);
 * an e-stop latches; faults and the e-stop stay latched until a command with ``CLEAR_FAULTS``
   (and without ``ESTOP``) — the explicit re-enable — after which a further command must ask for
   ``enable``.
@@ -164,7 +165,14 @@ class FirmwareCore:
     def _check_watchdog(self) -> None:
         if self.watchdog_armed and self.time_us - self.last_command_us > self.watchdog_ms * 1000:
             self.watchdog_armed = False
-            self._latch(DeviceFault.WATCHDOG, self.time_us, f"no command for {self.watchdog_ms} ms")
+            if self.enabled:
+                self._latch(
+                    DeviceFault.WATCHDOG, self.time_us, f"no command for {self.watchdog_ms} ms"
+                )
+            else:
+                # Output already off: nothing to protect, so nothing to latch. The next
+                # command re-arms the watchdog; an enable still needs a fresh command.
+                self.setpoint = 0.0
 
     def _latch(self, fault: DeviceFault, now_us: int, reason: str) -> None:
         new = not self.faults & fault

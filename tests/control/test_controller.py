@@ -121,6 +121,20 @@ def test_stale_samples_zero_the_command_and_fault(
     assert wait_for(lambda: controller.status().faults == ())
 
 
+def test_stale_samples_between_trials_show_but_do_not_latch(
+    controller: Controller, device: TamperedDevice
+) -> None:
+    device.freeze = True  # no fresh sample while no trial runs
+    assert wait_for(lambda: not controller.status().connected)
+    assert controller.status().faults == ()
+    assert not last_enabled(device)
+    device.freeze = False
+    assert wait_for(lambda: controller.status().connected)
+    controller.start_trial(PAPER_BEST, "after-gap")  # no clearing needed
+    assert wait_for(lambda: last_enabled(device))
+    controller.end_trial()
+
+
 def test_device_fault_reaches_the_controller_within_one_period(
     controller: Controller, device: TamperedDevice
 ) -> None:

@@ -108,3 +108,19 @@ def test_non_finite_setpoint_latches_a_fault() -> None:
     core.advance(1_000)
     assert core.faults & DeviceFault.COMMAND_INVALID
     assert all(current == 0.0 for current in plant.currents)
+
+
+def test_watchdog_lapse_with_the_output_off_latches_nothing() -> None:
+    """Between trials (output disabled) a quiet host is not a fault: nothing to stop."""
+    core, plant = make_core(watchdog_ms=20)
+    core.handle_command(CommandMessage(1, 0.0, 0, 0), 0)  # heartbeat, output off
+    core.advance(200_000)  # 200 ms without a command
+    assert core.faults == 0
+    assert plant.currents[-1] == 0.0
+    assert core.take_fault_reports() == []
+    # The next enabling command works at once, and the watchdog guards it again.
+    core.handle_command(CommandMessage(2, 0.4, ENABLE, 0), 200_000)
+    core.advance(201_000)
+    assert plant.currents[-1] == pytest.approx(0.4)
+    core.advance(230_000)
+    assert core.faults & DeviceFault.WATCHDOG and plant.currents[-1] == 0.0
