@@ -67,10 +67,7 @@ def create_app(
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        ctrl = controller or Controller(
-            _open_device(settings),
-            ControlSettings(live_rate_hz=settings.live_rate_hz, live_batch=settings.live_batch),
-        )
+        ctrl = controller or build_controller(settings)
         owns_controller = controller is None
         if owns_controller:
             await asyncio.to_thread(ctrl.start)
@@ -119,9 +116,15 @@ def create_app(
     return app
 
 
-def _open_device(settings: Settings) -> Device:
+def build_controller(settings: Settings) -> Controller:
+    """The controller on the device the settings name (``sim``, ``emulator``, ``serial:…``),
+    with the settings' profile; not started."""
     profile = None if settings.device_profile is None else load_profile(settings.device_profile)
-    return open_device(settings.device, profile)
+    device: Device = open_device(settings.device, profile)
+    return Controller(
+        device,
+        ControlSettings(live_rate_hz=settings.live_rate_hz, live_batch=settings.live_batch),
+    )
 
 
 def _mount_frontend(app: FastAPI, dist: Path) -> None:

@@ -12,6 +12,8 @@ from pydantic import ValidationError
 from backend.cli import CliError
 
 if TYPE_CHECKING:
+    from fastapi import FastAPI
+
     from backend.settings import Settings
 
 NAME = "serve"
@@ -81,18 +83,29 @@ def _lan_address() -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from backend.api.app import build_controller, create_app
+    from backend.control import ControllerError
+    from backend.hardware import ProfileError
+
+    settings = _settings(args)
+    # The device is opened and its handshake checked against the profile before serving, so a
+    # wrong port or a profile mismatch is one clear line, not a server that starts broken.
+    try:
+        controller = build_controller(settings)
+        controller.start()
+    except (OSError, ValueError, ProfileError, ControllerError) as error:
+        raise CliError(f"device {settings.device}: {error}") from error
+    try:
+        return _serve(args, settings, create_app(settings, controller=controller))
+    finally:
+        controller.stop()
+
+
+def _serve(args: argparse.Namespace, settings: Settings, app: FastAPI) -> int:
     import socket
 
     import uvicorn
 
-    from backend.api.app import create_app
-    from backend.hardware import ProfileError
-
-    settings = _settings(args)
-    try:
-        app = create_app(settings)
-    except (OSError, ValueError, ProfileError) as error:
-        raise CliError(str(error)) from error
     # Bind the socket here so that --port 0 can print the real port before serving.
     family = socket.AF_INET6 if ":" in settings.host else socket.AF_INET
     sock = socket.socket(family, socket.SOCK_STREAM)
