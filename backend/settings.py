@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import ipaddress
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -41,6 +41,11 @@ class Settings(BaseSettings):
     device: str = Field("sim", description="sim, emulator or serial:PORT (a pyserial URL).")
     device_profile: Path | None = Field(
         None, description="Device profile TOML (default: the repository's dummy profile)."
+    )
+    controller: Literal["thread", "process"] = Field(
+        "process",
+        description="Run the 1 kHz loop in its own process, off the server's GIL (default), or "
+        "in a thread of the server (docs/control.md has the measurements).",
     )
     host: str = Field("127.0.0.1", description="Interface to bind; loopback needs no login.")
     port: Annotated[int, Field(ge=0, le=65535)] = 8000

@@ -34,7 +34,7 @@ from backend.api.routes import (
 )
 from backend.api.runtime import LabRuntime
 from backend.api.telemetry import TelemetryHub
-from backend.control.controller import Controller
+from backend.control import AnyController, Controller, ProcessController
 from backend.control.settings import ControlSettings
 from backend.hardware import Device, load_profile, open_device
 from backend.settings import Settings
@@ -60,7 +60,7 @@ PAGES = {"/": "index.html", "/participant": "participant.html", "/observe": "obs
 
 def create_app(
     settings: Settings,
-    controller: Controller | None = None,
+    controller: AnyController | None = None,
     service: SessionService | None = None,
 ) -> FastAPI:
     """The lab server. ``app.state.experimenter_secret`` is the login the CLI prints."""
@@ -116,15 +116,15 @@ def create_app(
     return app
 
 
-def build_controller(settings: Settings) -> Controller:
+def build_controller(settings: Settings) -> AnyController:
     """The controller on the device the settings name (``sim``, ``emulator``, ``serial:…``),
-    with the settings' profile; not started."""
+    with the settings' profile, in a thread or its own process; not started."""
     profile = None if settings.device_profile is None else load_profile(settings.device_profile)
+    control = ControlSettings(live_rate_hz=settings.live_rate_hz, live_batch=settings.live_batch)
+    if settings.controller == "process":
+        return ProcessController(settings.device, control, profile)
     device: Device = open_device(settings.device, profile)
-    return Controller(
-        device,
-        ControlSettings(live_rate_hz=settings.live_rate_hz, live_batch=settings.live_batch),
-    )
+    return Controller(device, control)
 
 
 def _mount_frontend(app: FastAPI, dist: Path) -> None:

@@ -17,7 +17,7 @@ from collections.abc import Callable, Coroutine
 from dataclasses import dataclass, field
 from typing import Any
 
-from backend.control.controller import Controller, ControllerError
+from backend.control import AnyController, ControllerError
 from backend.settings import Settings
 from backend.store.service import SessionService
 from backend.study.errors import InvalidTransition, StudyError
@@ -45,7 +45,9 @@ class ActiveTrial:
 class LabRuntime:
     """Glue between the API, the controller and the session service. Event-loop only."""
 
-    def __init__(self, settings: Settings, controller: Controller, service: SessionService) -> None:
+    def __init__(
+        self, settings: Settings, controller: AnyController, service: SessionService
+    ) -> None:
         self.settings = settings
         self.controller = controller
         self.service = service

@@ -1,5 +1,8 @@
+"""``python -m backend.cli``. Guarded, because a spawned controller process re-imports it."""
+
 import sys
 
 from backend.cli import main
 
-sys.exit(main())
+if __name__ == "__main__":
+    sys.exit(main())

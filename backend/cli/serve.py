@@ -26,6 +26,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "serial:/dev/ttyACM0)"
     )
     parser.add_argument("--profile", type=Path, default=None, help="device profile TOML")
+    parser.add_argument(
+        "--controller", choices=("thread", "process"), default=None,
+        help="run the 1 kHz loop in its own process (default) or in a server thread",
+    )
     parser.add_argument("--host", default=None, help="interface to bind (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=None, help="TCP port (default 8000; 0: any)")
     parser.add_argument("--data", type=Path, default=None, help="data folder (default: per user)")
@@ -48,6 +52,7 @@ def _settings(args: argparse.Namespace) -> Settings:
 
     given = {
         "device": args.device,
+        "controller": args.controller,
         "device_profile": args.profile,
         "host": args.host,
         "port": args.port,

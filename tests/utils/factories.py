@@ -40,6 +40,10 @@ def lenient_profile(folder: Path, watchdog_ms: int = 1000) -> Path:
 def make_settings(data_dir: Path, **overrides: Any) -> Settings:
     """Settings for a test server: simulated device, short trials, a fixed secret."""
     values: dict[str, Any] = {
+        # In-process API tests use the thread (fast to start); the e2e tests run `crepitus
+        # serve` with its default, the controller process, and test_trials_process.py covers it
+        # in process too.
+        "controller": "thread",
         "device_profile": lenient_profile(data_dir),
         "data_dir": data_dir,
         "trial_seconds": 0.3,
