@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# The whole test suite: lint, types, then pytest (unit, serial-over-pty, API, real Chromium).
+# The whole test suite: lint, types, the frontend's unit tests, then pytest (unit, property,
+# serial over a real pty, API and schemathesis, and end to end in real Chromium).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 .venv/bin/ruff check .
 .venv/bin/mypy
+(cd frontend && npm test --silent)
 .venv/bin/python -m pytest "$@"
