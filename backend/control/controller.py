@@ -521,7 +521,9 @@ class _LoopBody:
                     phi_dot,
                     torque,
                     current if enable else 0.0,
-                    int(self.state.phase),
+                    # No trial, no crepitus: nothing is sticking (the model's idle state is a
+                    # relaxed stick, which a live view would otherwise shade).
+                    int(self.state.phase) if trial is not None else 0,
                     time.time(),
                 )
             )

@@ -7,7 +7,7 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-from backend.control import ControlFlag, Controller, ControllerError, ControlSettings
+from backend.control import ControlFlag, Controller, ControllerError, ControlSettings, LiveSample
 from backend.hardware.device import DeviceFault, Sample
 from backend.model.params import PAPER_BEST, StickSlipParams
 from tests.control.devices import TamperedDevice, wait_for
@@ -252,6 +252,26 @@ def test_live_stream_is_decimated_batched_and_a_slow_subscriber_drops(
     assert len(slow.poll(0.0)) <= 2 * SETTINGS.live_batch
     slow.close()
     assert slow.poll(1.0) == []
+
+
+def test_live_stream_shows_sticking_only_during_a_trial(controller: Controller) -> None:
+    live = controller.subscribe()
+
+    def collect(seconds: float) -> list[LiveSample]:
+        out: list[LiveSample] = []
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            out.extend(live.poll(0.05))
+        return out
+
+    idle = collect(0.4)
+    assert idle and all(s.phase == 0 and s.torque == 0.0 for s in idle)
+    controller.start_trial(PAPER_BEST, "live-phase")
+    during = collect(0.8)
+    controller.end_trial()
+    assert any(s.phase == 1 for s in during)  # the moving knee sticks at once, θ = 0 → T_smax
+    after = collect(0.4)
+    assert after and all(s.phase == 0 and s.torque == 0.0 for s in after[5:])
 
 
 def test_status_reports_live_timing(controller: Controller) -> None:
