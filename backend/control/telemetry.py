@@ -18,18 +18,6 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-#: Trace columns and their dtypes (docs/interfaces.md).
-COLUMN_DTYPES: dict[str, type[np.generic]] = {
-    "t": np.float64,
-    "phi": np.float64,
-    "phi_dot": np.float64,
-    "theta": np.float64,
-    "torque": np.float64,
-    "command": np.float64,
-    "phase": np.int8,
-    "flags": np.uint32,
-}
-
 
 @dataclass(frozen=True)
 class TrialRecording:

@@ -90,6 +90,18 @@ class CommandFlag(enum.IntFlag):
     ESTOP = 1 << 1
     CLEAR_FAULTS = 1 << 2
 
+    @classmethod
+    def of(cls, enable: bool, estop: bool, clear_faults: bool) -> CommandFlag:
+        """The COMMAND flags for a host command's three switches."""
+        flags = cls.NONE
+        if enable:
+            flags |= cls.ENABLE
+        if estop:
+            flags |= cls.ESTOP
+        if clear_faults:
+            flags |= cls.CLEAR_FAULTS
+        return flags
+
 
 Message = HelloRequest | Hello | SampleMessage | CommandMessage | FaultReport
 

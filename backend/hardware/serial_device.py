@@ -187,13 +187,7 @@ class SerialDevice:
         return self._latest
 
     def write_command(self, command: Command) -> None:
-        flags = CommandFlag.NONE
-        if command.enable:
-            flags |= CommandFlag.ENABLE
-        if command.estop:
-            flags |= CommandFlag.ESTOP
-        if command.clear_faults:
-            flags |= CommandFlag.CLEAR_FAULTS
+        flags = CommandFlag.of(command.enable, command.estop, command.clear_faults)
         # A disabled command carries zero current, and a NaN setpoint never leaves the host
         # enabled (it would latch COMMAND_INVALID on the device anyway).
         setpoint = finite_or_zero(command.current_setpoint) if command.enable else 0.0

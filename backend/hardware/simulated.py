@@ -104,13 +104,7 @@ class SimulatedDevice:
         )
 
     def write_command(self, command: Command) -> None:
-        flags = CommandFlag.NONE
-        if command.enable:
-            flags |= CommandFlag.ENABLE
-        if command.estop:
-            flags |= CommandFlag.ESTOP
-        if command.clear_faults:
-            flags |= CommandFlag.CLEAR_FAULTS
+        flags = CommandFlag.of(command.enable, command.estop, command.clear_faults)
         with self._lock:
             if not self._open:
                 return

@@ -18,20 +18,11 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
+from backend.model.trace import TRACE_DTYPES
 from backend.study.errors import StudyError
 
-#: Trace columns (docs/interfaces.md) and their stored dtypes: t s, phi rad, phi_dot rad/s,
-#: theta rad, torque N·m (presented T), command A, phase 1 = stick / 0 = slip, flags bits.
-COLUMNS: Final[dict[str, type[np.generic]]] = {
-    "t": np.float64,
-    "phi": np.float64,
-    "phi_dot": np.float64,
-    "theta": np.float64,
-    "torque": np.float64,
-    "command": np.float64,
-    "phase": np.int8,
-    "flags": np.uint32,
-}
+#: Trace columns (docs/interfaces.md) and their stored dtypes, shared with the controller.
+COLUMNS = TRACE_DTYPES
 
 TRACES_DIR: Final = "traces"
 

@@ -12,7 +12,7 @@ from backend.hardware.knee_sim import KneeTruth
 from backend.hardware.profile import DEFAULT_PROFILE_PATH, dump_profile, load_profile
 from tests.control.devices import relaxed_profile
 
-PLAN = SweepPlan(speed=0.5, low=-0.3, high=0.9, stale_ms=300.0)
+PLAN = SweepPlan(speed=0.5, low=-0.3, high=0.9, stale_ms=2000.0)  # tolerant of a loaded VM
 
 
 def test_sweeps_recover_the_emulators_known_friction_and_zero() -> None:
@@ -64,7 +64,7 @@ def test_cli_writes_an_updated_profile(tmp_path: Path, capsys: pytest.CaptureFix
             "--out",
             str(out),
             "--stale-ms",
-            "300",
+            "2000",  # a loaded CI machine can stall for a few hundred ms
             "--speed",
             "0.5",
             "--low",

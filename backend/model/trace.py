@@ -1,0 +1,27 @@
+"""The full-rate trial trace's columns: one schema for the controller, the store and exports.
+
+t [s] (device time), φ ``phi`` [rad], φ̇ ``phi_dot`` [rad/s], θ ``theta`` [rad], presented torque
+T ``torque`` [N·m], motor current ``command`` [A], ``phase`` (1 = stick, 0 = slip; the words
+``stick``/``slip`` in CSV) and ``flags`` (controller status bits). See docs/interfaces.md.
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+from typing import Final
+
+import numpy as np
+
+#: Column name → stored dtype, in column order.
+TRACE_DTYPES: Final = MappingProxyType(
+    {
+        "t": np.float64,
+        "phi": np.float64,
+        "phi_dot": np.float64,
+        "theta": np.float64,
+        "torque": np.float64,
+        "command": np.float64,
+        "phase": np.int8,
+        "flags": np.uint32,
+    }
+)
