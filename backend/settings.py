@@ -69,6 +69,11 @@ class Settings(BaseSettings):
     pairing_code_ttl_s: Annotated[float, Field(gt=0.0)] = 600.0
     participant_token_ttl_s: Annotated[float, Field(gt=0.0)] = 12 * 3600.0
     pairing_attempts_per_minute: Annotated[int, Field(ge=1)] = 10
+    stale_sample_ms: Annotated[float, Field(gt=0.0, le=2000.0)] = Field(
+        15.0,
+        description="During a trial, no fresh sample from the dummy for this long [ms] means a "
+        "zero command and a latched fault.",
+    )
     live_rate_hz: Annotated[float, Field(gt=0.0, le=1000.0)] = Field(
         200.0, description="Rate of the decimated live telemetry pushed to browsers, in Hz."
     )

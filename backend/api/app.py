@@ -120,7 +120,11 @@ def build_controller(settings: Settings) -> AnyController:
     """The controller on the device the settings name (``sim``, ``emulator``, ``serial:…``),
     with the settings' profile, in a thread or its own process; not started."""
     profile = None if settings.device_profile is None else load_profile(settings.device_profile)
-    control = ControlSettings(live_rate_hz=settings.live_rate_hz, live_batch=settings.live_batch)
+    control = ControlSettings(
+        live_rate_hz=settings.live_rate_hz,
+        live_batch=settings.live_batch,
+        stale_sample_ms=settings.stale_sample_ms,
+    )
     if settings.controller == "process":
         return ProcessController(settings.device, control, profile)
     device: Device = open_device(settings.device, profile)

@@ -11,10 +11,14 @@ from backend.hardware.device import Command, Sample
 from backend.hardware.profile import DeviceProfile, load_profile
 from backend.hardware.simulated import SimulatedDevice
 
+#: A stale-sample limit [ms] for tests whose subject is not staleness: a loaded 2-core CI
+#: machine stalls for 100+ ms now and then.
+TOLERANT_STALE_MS = 1000.0
+
 
 def relaxed_profile(**changes: float | int | str) -> DeviceProfile:
     """The default profile with a watchdog long enough for a loaded test machine."""
-    values: dict[str, float | int | str] = {"watchdog_ms": 500}
+    values: dict[str, float | int | str] = {"watchdog_ms": 1000}
     values.update(changes)
     return load_profile().with_updates(**values)
 

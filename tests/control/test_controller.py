@@ -10,9 +10,9 @@ import pytest
 from backend.control import ControlFlag, Controller, ControllerError, ControlSettings, LiveSample
 from backend.hardware.device import DeviceFault, Sample
 from backend.model.params import PAPER_BEST, StickSlipParams
-from tests.control.devices import TamperedDevice, wait_for
+from tests.control.devices import TOLERANT_STALE_MS, TamperedDevice, wait_for
 
-SETTINGS = ControlSettings(stale_sample_ms=100.0)
+SETTINGS = ControlSettings(stale_sample_ms=TOLERANT_STALE_MS)
 
 
 @pytest.fixture
@@ -176,7 +176,7 @@ def test_bad_measurements_fault_and_zero_the_command(
 
 def test_velocity_limit_faults() -> None:
     device = TamperedDevice()
-    c = Controller(device, ControlSettings(stale_sample_ms=100.0, velocity_limit=0.05))
+    c = Controller(device, ControlSettings(stale_sample_ms=TOLERANT_STALE_MS, velocity_limit=0.05))
     c.start()
     try:
         # The virtual hand moves the knee at up to ~1.9 rad/s: well over 0.05 rad/s.
@@ -190,7 +190,8 @@ def test_velocity_limit_faults() -> None:
 def test_current_limit_faults_when_the_torque_would_need_too_much_current() -> None:
     device = TamperedDevice()
     c = Controller(
-        device, ControlSettings(stale_sample_ms=100.0, torque_limit=2.0, current_limit=0.05)
+        device,
+        ControlSettings(stale_sample_ms=TOLERANT_STALE_MS, torque_limit=2.0, current_limit=0.05),
     )
     c.start()
     try:
@@ -222,7 +223,7 @@ def test_second_trial_is_refused_while_one_runs(controller: Controller) -> None:
 
 
 def test_recording_is_capped_and_marked_truncated(device: TamperedDevice) -> None:
-    c = Controller(device, ControlSettings(stale_sample_ms=100.0, max_trial_s=0.05))
+    c = Controller(device, ControlSettings(stale_sample_ms=TOLERANT_STALE_MS, max_trial_s=0.05))
     c.start()
     try:
         c.start_trial(PAPER_BEST, "t1")

@@ -9,12 +9,12 @@ from backend.control import Controller, ControlSettings
 from backend.hardware.device import DeviceFault
 from backend.hardware.emulated import EmulatedSerialDevice
 from backend.model.params import PAPER_BEST
-from tests.control.devices import relaxed_profile, wait_for
+from tests.control.devices import TOLERANT_STALE_MS, relaxed_profile, wait_for
 
 
 def test_crepitus_trial_over_the_pty_produces_stick_slip_at_the_model_torques() -> None:
     device = EmulatedSerialDevice(relaxed_profile())
-    controller = Controller(device, ControlSettings(stale_sample_ms=150.0))
+    controller = Controller(device, ControlSettings(stale_sample_ms=TOLERANT_STALE_MS))
     controller.start()
     try:
         assert controller.status().device_kind == "emulator"
@@ -43,7 +43,7 @@ def test_crepitus_trial_over_the_pty_produces_stick_slip_at_the_model_torques() 
 
 def test_controller_stopping_lets_the_emulator_watchdog_zero_the_current() -> None:
     device = EmulatedSerialDevice(relaxed_profile(watchdog_ms=20))
-    controller = Controller(device, ControlSettings(stale_sample_ms=150.0))
+    controller = Controller(device, ControlSettings(stale_sample_ms=TOLERANT_STALE_MS))
     controller.start()
     try:
         controller.start_trial(PAPER_BEST, "t")

@@ -8,12 +8,12 @@ import pytest
 from backend.control import ControllerError, ControlSettings
 from backend.control.process import ProcessController
 from backend.model.params import PAPER_BEST
-from tests.control.devices import relaxed_profile, wait_for
+from tests.control.devices import TOLERANT_STALE_MS, relaxed_profile, wait_for
 
 
 def test_process_controller_runs_trials_streams_and_estops() -> None:
     controller = ProcessController(
-        "sim", ControlSettings(stale_sample_ms=150.0), profile=relaxed_profile()
+        "sim", ControlSettings(stale_sample_ms=TOLERANT_STALE_MS), profile=relaxed_profile()
     )
     controller.start()
     try:

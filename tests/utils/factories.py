@@ -44,6 +44,7 @@ def make_settings(data_dir: Path, **overrides: Any) -> Settings:
         # serve` with its default, the controller process, and test_trials_process.py covers it
         # in process too.
         "controller": "thread",
+        "stale_sample_ms": 1000.0,  # tolerate a loaded test machine's stalls
         "device_profile": lenient_profile(data_dir),
         "data_dir": data_dir,
         "trial_seconds": 0.3,

@@ -39,7 +39,8 @@ class LabServer:
         self.output: list[str] = []
 
     def __enter__(self) -> LabServer:
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        # A loaded CI machine stalls for 100+ ms now and then; in a real lab 15 ms stands.
+        env = {**os.environ, "PYTHONUNBUFFERED": "1", "CREPITUS_STALE_SAMPLE_MS": "1000"}
         self.process = subprocess.Popen(
             self.args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env
         )
