@@ -13,11 +13,15 @@ def test_sim_runs_in_real_time_and_the_hand_moves_the_knee() -> None:
     try:
         assert info.device_id == device.profile.device_id
         first = device.read_sample()
+        wall_start = time.monotonic()
         time.sleep(0.2)
         later = device.read_sample()
+        wall_us = (time.monotonic() - wall_start) * 1e6
         assert first is not None and later is not None
         elapsed_us = later.device_time_us - first.device_time_us
-        assert 150_000 <= elapsed_us <= 260_000  # ~200 ms of physics, catch-up capped
+        # Device time follows the wall clock (a host stall is skipped, not replayed): within
+        # the 20 ms catch-up cap plus one sample period either side.
+        assert wall_us - 45_000 <= elapsed_us <= wall_us + 5_000
         assert later.joint_angle != pytest.approx(first.joint_angle, abs=1e-4)
         assert later.current == 0.0  # nothing enabled: zero current at start-up
     finally:
