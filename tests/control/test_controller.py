@@ -40,9 +40,8 @@ def commands_after(device: TamperedDevice, start: int) -> list[tuple[Sample | No
 def test_startup_is_torque_free_until_a_trial_starts(
     controller: Controller, device: TamperedDevice
 ) -> None:
-    time.sleep(0.1)
+    assert wait_for(lambda: len(device.commands()) > 30)
     log = device.commands()
-    assert len(log) > 30
     assert all(not c.enable and c.current_setpoint == 0.0 for _, c in log)
     status = controller.status()
     assert status.running and status.connected and not status.torque_enabled
