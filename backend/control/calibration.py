@@ -162,10 +162,15 @@ def _sweep(
         for begin, end in _segments(phi, low, high, plan.sweeps):
             direction = 1.0 if end > begin else -1.0
             duration = abs(end - begin) / plan.speed
-            t0 = time.monotonic()
+            # The sweep's own clock: it advances by at most two periods a tick, so a host stall
+            # pauses the reference instead of making it jump ahead (a jump on the free link's
+            # small inertia would spike the velocity past its limit).
+            elapsed = 0.0
+            last_now = time.monotonic()
             while True:
                 tick = scheduler.wait()
-                elapsed = tick.now - t0
+                elapsed += min(tick.now - last_now, 2.0 / plan.rate_hz)
+                last_now = tick.now
                 if elapsed > duration + 0.3:
                     break
                 sample = device.read_sample()

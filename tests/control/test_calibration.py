@@ -1,6 +1,7 @@
 """Calibration against the firmware emulator over a real pty, with a known friction and zero."""
 
 import json
+import time
 from pathlib import Path
 
 import pytest
@@ -30,6 +31,45 @@ def test_sweeps_recover_the_emulators_known_friction_and_zero() -> None:
     updated = result.updated(profile)
     assert updated.gear_friction == pytest.approx(result.gear_friction, abs=1e-4)
     assert updated.watchdog_ms == profile.watchdog_ms
+
+
+class _StallingDevice(EmulatedSerialDevice):
+    """The host loop freezes for 0.6 s once, mid-sweep, as a badly loaded lab PC may."""
+
+    reads = 0
+
+    def read_sample(self):  # type: ignore[no-untyped-def]
+        self.reads += 1
+        if self.reads == 1500:
+            time.sleep(0.6)
+        return super().read_sample()
+
+
+def test_a_host_stall_pauses_the_sweep_instead_of_jerking_the_link() -> None:
+    profile = relaxed_profile()
+    truth = KneeTruth(gear_friction=0.31, joint_zero=0.06, link_free=True)
+    device = _StallingDevice(profile, truth=truth)
+    device.open()
+    try:
+        result = calibrate(device, profile, PLAN)
+    finally:
+        device.close()
+    assert device.reads > 1500
+    assert result.gear_friction == pytest.approx(0.31, abs=0.03)
+    assert result.joint_zero == pytest.approx(0.06, abs=0.015)
+
+
+def test_a_host_stall_on_a_link_without_gravity_stays_under_the_velocity_limit() -> None:
+    profile = relaxed_profile()
+    truth = KneeTruth(gear_friction=0.2, link_free=True, link_gravity=0.0)
+    device = _StallingDevice(profile, truth=truth)
+    device.open()
+    try:
+        with pytest.raises(CalibrationError, match="joint zero cannot be found"):
+            calibrate(device, profile, PLAN)
+    finally:
+        device.close()
+    assert device.reads > 1500
 
 
 def test_a_link_without_gravity_cannot_give_a_zero() -> None:
