@@ -8,6 +8,7 @@ import pytest
 
 from backend.cli import main
 from backend.control.calibration import CalibrationError, SweepPlan, calibrate
+from backend.hardware.device import Sample
 from backend.hardware.emulated import EmulatedSerialDevice
 from backend.hardware.knee_sim import KneeTruth
 from backend.hardware.profile import DEFAULT_PROFILE_PATH, dump_profile, load_profile
@@ -38,7 +39,7 @@ class _StallingDevice(EmulatedSerialDevice):
 
     reads = 0
 
-    def read_sample(self):  # type: ignore[no-untyped-def]
+    def read_sample(self) -> Sample | None:
         self.reads += 1
         if self.reads == 1500:
             time.sleep(0.6)
