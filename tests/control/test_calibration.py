@@ -2,6 +2,8 @@
 
 import json
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -11,27 +13,41 @@ from backend.control.calibration import CalibrationError, SweepPlan, calibrate
 from backend.hardware.device import Sample
 from backend.hardware.emulated import EmulatedSerialDevice
 from backend.hardware.knee_sim import KneeTruth
-from backend.hardware.profile import DEFAULT_PROFILE_PATH, dump_profile, load_profile
+from backend.hardware.profile import (
+    DEFAULT_PROFILE_PATH,
+    DeviceProfile,
+    dump_profile,
+    load_profile,
+)
 from tests.control.devices import relaxed_profile
 
 PLAN = SweepPlan(speed=0.5, low=-0.3, high=0.9, stale_ms=2000.0)  # tolerant of a loaded VM
 
 
 def test_sweeps_recover_the_emulators_known_friction_and_zero() -> None:
-    profile = relaxed_profile()
     truth = KneeTruth(gear_friction=0.31, joint_zero=0.06, link_free=True)
-    device = EmulatedSerialDevice(profile, truth=truth)
-    device.open()
-    try:
+    with _emulated(truth) as (profile, device):
         result = calibrate(device, profile, PLAN)
-    finally:
-        device.close()
     assert result.gear_friction == pytest.approx(0.31, abs=0.03)
     assert result.joint_zero == pytest.approx(0.06, abs=0.015)
     assert result.gravity_torque == pytest.approx(truth.link_gravity, rel=0.1)
     updated = result.updated(profile)
     assert updated.gear_friction == pytest.approx(result.gear_friction, abs=1e-4)
     assert updated.watchdog_ms == profile.watchdog_ms
+
+
+@contextmanager
+def _emulated(
+    truth: KneeTruth, device_class: type[EmulatedSerialDevice] = EmulatedSerialDevice
+) -> Iterator[tuple[DeviceProfile, EmulatedSerialDevice]]:
+    """An opened emulated dummy with a known truth, and the profile it was built from."""
+    profile = relaxed_profile()
+    device = device_class(profile, truth=truth)
+    device.open()
+    try:
+        yield profile, device
+    finally:
+        device.close()
 
 
 class _StallingDevice(EmulatedSerialDevice):
@@ -47,42 +63,29 @@ class _StallingDevice(EmulatedSerialDevice):
 
 
 def test_a_host_stall_pauses_the_sweep_instead_of_jerking_the_link() -> None:
-    profile = relaxed_profile()
     truth = KneeTruth(gear_friction=0.31, joint_zero=0.06, link_free=True)
-    device = _StallingDevice(profile, truth=truth)
-    device.open()
-    try:
+    with _emulated(truth, _StallingDevice) as (profile, device):
         result = calibrate(device, profile, PLAN)
-    finally:
-        device.close()
     assert device.reads > 1500
     assert result.gear_friction == pytest.approx(0.31, abs=0.03)
     assert result.joint_zero == pytest.approx(0.06, abs=0.015)
 
 
 def test_a_host_stall_on_a_link_without_gravity_stays_under_the_velocity_limit() -> None:
-    profile = relaxed_profile()
     truth = KneeTruth(gear_friction=0.2, link_free=True, link_gravity=0.0)
-    device = _StallingDevice(profile, truth=truth)
-    device.open()
-    try:
-        with pytest.raises(CalibrationError, match="joint zero cannot be found"):
-            calibrate(device, profile, PLAN)
-    finally:
-        device.close()
+    with _emulated(truth, _StallingDevice) as (profile, device), pytest.raises(
+        CalibrationError, match="joint zero cannot be found"
+    ):
+        calibrate(device, profile, PLAN)
     assert device.reads > 1500
 
 
 def test_a_link_without_gravity_cannot_give_a_zero() -> None:
-    profile = relaxed_profile()
     truth = KneeTruth(gear_friction=0.2, link_free=True, link_gravity=0.0)
-    device = EmulatedSerialDevice(profile, truth=truth)
-    device.open()
-    try:
-        with pytest.raises(CalibrationError, match="joint zero cannot be found"):
-            calibrate(device, profile, PLAN)
-    finally:
-        device.close()
+    with _emulated(truth) as (profile, device), pytest.raises(
+        CalibrationError, match="joint zero cannot be found"
+    ):
+        calibrate(device, profile, PLAN)
 
 
 def test_sweep_outside_the_profile_range_is_refused() -> None:
