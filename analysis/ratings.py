@@ -60,9 +60,14 @@ def load_ratings(path: Path) -> Ratings:
     if not path.exists():
         raise AnalysisInputError(f"{path}: no such file or folder (expected a ratings CSV, "
                                  "a data folder or a database)")
-    if path.is_dir() or path.suffix.lower() in STORE_SUFFIXES:
+    if is_store(path):
         return _load_store(path)
     return _load_csv(path)
+
+
+def is_store(path: Path) -> bool:
+    """True for the project's data folder or database file (read through backend.store)."""
+    return path.is_dir() or path.suffix.lower() in STORE_SUFFIXES
 
 
 def _load_csv(path: Path) -> Ratings:

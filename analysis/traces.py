@@ -72,13 +72,6 @@ def trace_from_columns(frame: pd.DataFrame, label: str, source: str) -> Trace:
     return Trace(label, numbers["t"], numbers["phi_dot"], numbers["torque"], stick)
 
 
-def is_store(path: Path) -> bool:
-    """True for a data folder or database file (where stored telemetry can be read)."""
-    from analysis.ratings import STORE_SUFFIXES
-
-    return path.is_dir() or path.suffix.lower() in STORE_SUFFIXES
-
-
 def load_stored_traces(
     path: Path,
     trial_ids: Sequence[str] = (),

@@ -41,9 +41,9 @@ def run(args: argparse.Namespace) -> int:
 
     from analysis.errors import AnalysisInputError
     from analysis.pipeline import DEFAULT_RESAMPLES, DEFAULT_SEED, analyze
-    from analysis.ratings import Ratings, combine, load_ratings
+    from analysis.ratings import Ratings, combine, is_store, load_ratings
     from analysis.report import write_report
-    from analysis.traces import Trace, is_store, load_stored_traces, load_trace
+    from analysis.traces import Trace, load_stored_traces, load_trace
 
     factors = None
     if args.factors is not None:
