@@ -79,6 +79,26 @@ class ExperimentOut(_Model):
     trial_seconds: float
 
 
+class AnchorOut(_Model):
+    """One anchor statement of the rating scale, at ``value``."""
+
+    value: float
+    text: str
+
+
+class ScaleOut(_Model):
+    """The session's rating scale, from its experiment file (``[scale]``).
+
+    A rating is ``min + k·step`` for a whole k, up to ``max``; shown with ``decimals`` places.
+    """
+
+    min: float
+    max: float
+    step: float
+    decimals: int = Field(description="Decimal places a rating is shown and stored with.")
+    anchors: list[AnchorOut] = Field(description="Lowest value first.")
+
+
 class SessionIn(_Model):
     experiment: Annotated[str, StringConstraints(min_length=1, max_length=200)]
     participant: Annotated[
@@ -123,6 +143,7 @@ class SessionOut(_Model):
     seconds_left: float | None = Field(description="Of the running trial, in s.")
     trial_seconds: float
     tablets_paired: Annotated[int, Field(description="Tablets paired with this session.")] = 0
+    scale: ScaleOut
     trials: list[TrialOut]
 
 
@@ -172,11 +193,12 @@ class ParticipantState(_Model):
     total_trials: int
     seconds_left: float | None
     saved_rating: float | None = Field(description="The last rating the server committed.")
+    scale: ScaleOut
 
 
 class RatingIn(_Model):
     trial_id: Annotated[str, StringConstraints(min_length=1, max_length=100)]
-    value: float = Field(description="From 1.00 to 3.00 in steps of 0.05.")
+    value: float = Field(description="On the session's scale (``scale`` of the state).")
     idempotency_key: Annotated[str, StringConstraints(min_length=8, max_length=128)]
 
 

@@ -6,14 +6,17 @@ Only :func:`session_out` with ``reveal_params=True`` (experimenter routes) copie
 from __future__ import annotations
 
 from backend.api.models import (
+    AnchorOut,
     NoteOut,
     ParamsOut,
     ParticipantPhase,
     ParticipantState,
+    ScaleOut,
     SessionOut,
     SessionPhase,
     TrialOut,
 )
+from backend.study.scale import RatingScale
 from backend.study.states import SessionState, TrialStatus
 from backend.study.views import SessionView, TrialView
 
@@ -31,6 +34,17 @@ _PARTICIPANT_PHASE: dict[SessionState, ParticipantPhase] = {
     SessionState.AWAITING_RATING: "rating",
     SessionState.COMPLETED: "done",
 }
+
+
+def scale_out(scale: RatingScale) -> ScaleOut:
+    """The experiment's rating scale, as the participant's screen and the console show it."""
+    return ScaleOut(
+        min=scale.minimum,
+        max=scale.maximum,
+        step=scale.step,
+        decimals=scale.decimals,
+        anchors=[AnchorOut(value=a.value, text=a.text) for a in scale.anchors],
+    )
 
 
 def trial_out(trial: TrialView, reveal_params: bool) -> TrialOut:
@@ -72,6 +86,7 @@ def session_out(
         current_trial=None if current is None else trial_out(current, reveal_params),
         seconds_left=seconds_left if view.state is SessionState.RUNNING else None,
         trial_seconds=trial_seconds,
+        scale=scale_out(view.scale),
         trials=[trial_out(t, reveal_params) for t in view.trials],
     )
 
@@ -91,4 +106,5 @@ def participant_state(view: SessionView, seconds_left: float | None) -> Particip
         total_trials=view.planned_trials,
         seconds_left=seconds_left if phase == "trial" else None,
         saved_rating=None if last is None else last.rating,
+        scale=scale_out(view.scale),
     )

@@ -2,6 +2,10 @@
 
 The paper's participants rated similarity to real crepitus from 1 to 3 and were allowed decimal
 values such as 2.5; the lab uses a 0.05 grid. No value is ever pre-selected.
+
+Each experiment file's ``[scale]`` table defines its scale (the paper's when absent,
+:data:`backend.study.schema.PAPER_SCALE`); the API hands it to the participant's screen and the
+console, which repeat none of it.
 """
 
 from __future__ import annotations

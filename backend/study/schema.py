@@ -8,6 +8,7 @@ The format is documented in ``docs/experiments.md``.
 from __future__ import annotations
 
 import math
+from decimal import Decimal
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -15,6 +16,11 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from backend.model.params import SYMBOLS, UNITS
 
 _ACCEPTED_SYMBOLS = ", ".join(SYMBOLS)
+
+#: At most this many decimal places in a scale's step (0.05 has 2).
+MAX_STEP_DECIMALS = 6
+#: At most this many steps from a scale's min to its max (the paper's has 40).
+MAX_SCALE_STEPS = 10_000
 
 
 class _Strict(BaseModel):
@@ -44,19 +50,26 @@ class ProtocolSpec(_Strict):
 
 
 class AnchorSpec(_Strict):
-    """One anchor statement of the rating scale."""
+    """One anchor statement of the rating scale: the statement ``text`` at ``value``."""
 
     value: float
     text: str = Field(min_length=1, max_length=500)
 
 
 class ScaleSpec(_Strict):
-    """The rating scale: ``min`` to ``max`` in steps of ``step``, with anchor statements."""
+    """The rating scale: ``min`` to ``max`` in steps of ``step``, with anchor statements.
 
-    min: float
-    max: float
-    step: float = Field(gt=0)
-    anchors: list[AnchorSpec] = Field(min_length=1)
+    The participant's screen and the console show exactly this (through the API); a rating is
+    accepted only on its grid. ``step`` has at most :data:`MAX_STEP_DECIMALS` decimal places, so
+    ratings display exactly, and the scale has at most :data:`MAX_SCALE_STEPS` steps.
+    """
+
+    min: float = Field(description="the lowest rating")
+    max: float = Field(description="the highest rating")
+    step: float = Field(gt=0, description="the resolution; (max - min) / step must be whole")
+    anchors: list[AnchorSpec] = Field(
+        min_length=1, description="anchor statements, on the grid, distinct values"
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> ScaleSpec:
@@ -64,11 +77,22 @@ class ScaleSpec(_Strict):
             raise ValueError("min, max and step must be finite numbers")
         if not self.min < self.max:
             raise ValueError(f"min ({self.min}) must be < max ({self.max})")
+        places = -int(Decimal(repr(self.step)).normalize().as_tuple().exponent)
+        if places > MAX_STEP_DECIMALS:
+            raise ValueError(
+                f"step {self.step} has {places} decimal places; accepted: at most "
+                f"{MAX_STEP_DECIMALS}, e.g. 0.05 or 1"
+            )
         steps = (self.max - self.min) / self.step
-        if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+        if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
             raise ValueError(
                 f"(max - min) / step must be a whole number, got ({self.max} - {self.min}) / "
                 f"{self.step} = {steps}"
+            )
+        if round(steps) > MAX_SCALE_STEPS:
+            raise ValueError(
+                f"the scale has {round(steps)} steps; accepted: at most {MAX_SCALE_STEPS} "
+                "(make step larger)"
             )
         values = [anchor.value for anchor in self.anchors]
         if len(set(values)) != len(values):
@@ -85,6 +109,27 @@ class ScaleSpec(_Strict):
         return self
 
 
+#: The paper's scale (section 4.2): 1 to 3 in 0.05 steps, with its three anchor statements.
+#: An experiment file without a ``[scale]`` table uses it.
+PAPER_SCALE = ScaleSpec(
+    min=1.0,
+    max=3.0,
+    step=0.05,
+    anchors=[
+        AnchorSpec(
+            value=3.0,
+            text="I have treated patients with symptoms similar to the simulated resistances",
+        ),
+        AnchorSpec(
+            value=2.0, text="The simulated resistance is partly similar to that of real crepitus"
+        ),
+        AnchorSpec(
+            value=1.0, text="The simulated resistance is not at all similar to that of crepitus"
+        ),
+    ],
+)
+
+
 class ExperimentSpec(_Strict):
     """A whole experiment file."""
 
@@ -95,7 +140,7 @@ class ExperimentSpec(_Strict):
     protocol: ProtocolSpec
     factors: dict[str, list[float]] = Field(min_length=1)
     fixed: dict[str, float] = Field(default_factory=dict)
-    scale: ScaleSpec
+    scale: ScaleSpec = PAPER_SCALE
 
     @field_validator("factors")
     @classmethod

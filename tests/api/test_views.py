@@ -2,17 +2,27 @@
 
 from __future__ import annotations
 
-from backend.api.models import PairingResult, ParticipantState, RatingAck, TrialOut
+from backend.api.models import (
+    AnchorOut,
+    PairingResult,
+    ParticipantState,
+    RatingAck,
+    ScaleOut,
+    TrialOut,
+)
 
 
 def test_participant_models_have_no_parameter_fields_and_forbid_extras() -> None:
     assert set(ParticipantState.model_fields) == {
         "session_id", "phase", "trial_id", "trial_number", "total_trials", "seconds_left",
-        "saved_rating",
+        "saved_rating", "scale",
     }  # fmt: skip
+    # The scale is the experiment's rating scale, nothing about the trial.
+    assert set(ScaleOut.model_fields) == {"min", "max", "step", "decimals", "anchors"}
+    assert set(AnchorOut.model_fields) == {"value", "text"}
     assert set(RatingAck.model_fields) == {"trial_id", "value", "saved", "duplicate"}
     assert set(PairingResult.model_fields) == {"token", "session_id", "expires_at"}
-    for model in (ParticipantState, RatingAck, PairingResult):
+    for model in (ParticipantState, RatingAck, PairingResult, ScaleOut, AnchorOut):
         assert model.model_config.get("extra") == "forbid"
     # Parameters live only on the experimenter's trial model.
     assert "params" in TrialOut.model_fields

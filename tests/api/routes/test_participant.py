@@ -45,6 +45,9 @@ def test_participant_state_follows_the_trial_and_never_reveals_parameters(
     )
     assert_blind(ack.json(), params)
     after = client.get("/api/participant/state", headers=participant).json()
+    scale = after.pop("scale")  # the experiment file's scale (crepitus_rating.toml)
+    assert (scale["min"], scale["max"], scale["step"], scale["decimals"]) == (1.0, 3.0, 0.05, 2)
+    assert [a["value"] for a in scale["anchors"]] == [1.0, 2.0, 3.0]
     assert after == {
         "session_id": sid,
         "phase": "waiting",
