@@ -1,5 +1,6 @@
 // Live plot of knee velocity (rad/s) and presented torque (N·m) with sticking phases shaded,
-// fed by the /api/live WebSocket. Redraws on animation frames, only when new data arrived.
+// fed by the /api/live WebSocket (its URL, with a fresh single-use ticket, comes from `url` at
+// every connect). Redraws on animation frames, only when new data arrived.
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
 
@@ -92,7 +93,7 @@ export class LiveChart {
 
   constructor(
     private readonly container: HTMLElement,
-    private readonly url: () => string,
+    private readonly url: () => Promise<string>,
   ) {
     const options: uPlot.Options = {
       width: Math.max(300, container.clientWidth),
@@ -130,12 +131,21 @@ export class LiveChart {
       requestAnimationFrame(frame);
     };
     requestAnimationFrame(frame);
-    this.connect();
+    void this.connect();
   }
 
-  private connect(): void {
+  private async connect(): Promise<void> {
     if (this.closed) return;
-    const socket = new WebSocket(this.url());
+    let url: string;
+    try {
+      url = await this.url();
+    } catch (error) {
+      this.onStatus(`reconnecting… (${error instanceof Error ? error.message : String(error)})`);
+      setTimeout(() => void this.connect(), 1000);
+      return;
+    }
+    if (this.closed) return;
+    const socket = new WebSocket(url);
     this.socket = socket;
     socket.onopen = () => this.onStatus("live");
     socket.onmessage = (event: MessageEvent<string>) => {
@@ -150,7 +160,7 @@ export class LiveChart {
     };
     socket.onclose = () => {
       this.onStatus("reconnecting…");
-      if (!this.closed) setTimeout(() => this.connect(), 1000);
+      if (!this.closed) setTimeout(() => void this.connect(), 1000);
     };
   }
 

@@ -1,33 +1,53 @@
-// The continuous rating scale of the paper (1 = not at all similar … 3 = like patients I treated),
-// in 0.05 steps. Pure functions, unit-tested with vitest.
+// The rating scale of the session's experiment file (its [scale] table), as the API hands it:
+// min to max in steps of step, shown with `decimals` places, with anchor statements. Nothing here
+// knows a particular scale. Pure functions, unit-tested with vitest.
+import type { Scale } from "./api";
 
-export const SCALE_MIN = 1.0;
-export const SCALE_MAX = 3.0;
-export const SCALE_STEP = 0.05;
-
-export const ANCHORS: ReadonlyArray<{ value: number; text: string }> = [
-  { value: 3, text: "I have treated patients with symptoms similar to the simulated resistances." },
-  { value: 2, text: "The simulated resistance is partly similar to that of real crepitus." },
-  { value: 1, text: "The simulated resistance is not at all similar to that of crepitus." },
-];
-
-/** Snap to the 0.05 grid and clamp into [1, 3]; rounding avoids 2.0500000001. */
-export function snap(value: number): number {
-  if (!Number.isFinite(value)) return SCALE_MIN;
-  const steps = Math.round((value - SCALE_MIN) / SCALE_STEP);
-  const snapped = SCALE_MIN + steps * SCALE_STEP;
-  const clamped = Math.min(SCALE_MAX, Math.max(SCALE_MIN, snapped));
-  return Math.round(clamped * 100) / 100;
+/** Round to the scale's decimals, so 2.05 stays 2.05 and not 2.0500000001. */
+function tidy(scale: Scale, value: number): number {
+  return Number(value.toFixed(scale.decimals));
 }
 
-/** One fine step up (+1) or down (−1). An untouched scale (null) starts from the middle. */
-export function nudge(current: number | null, direction: 1 | -1): number {
-  const base = current ?? (SCALE_MIN + SCALE_MAX) / 2;
-  return snap(base + direction * SCALE_STEP);
+/** Snap to the scale's grid and clamp into [min, max]. */
+export function snap(scale: Scale, value: number): number {
+  if (!Number.isFinite(value)) return scale.min;
+  const steps = Math.round((value - scale.min) / scale.step);
+  const snapped = scale.min + steps * scale.step;
+  return tidy(scale, Math.min(scale.max, Math.max(scale.min, snapped)));
 }
 
-export function formatRating(value: number | null): string {
-  return value === null ? "?" : value.toFixed(2);
+/** The grid point nearest the middle: where an untouched slider rests (nothing is chosen). */
+export function middle(scale: Scale): number {
+  return snap(scale, (scale.min + scale.max) / 2);
+}
+
+/** One step up (+1) or down (−1). An untouched scale (null) starts from the middle. */
+export function nudge(scale: Scale, current: number | null, direction: 1 | -1): number {
+  const base = current ?? (scale.min + scale.max) / 2;
+  return snap(scale, base + direction * scale.step);
+}
+
+/** A rating as the participant and the experimenter see it: "2.35", "7"; "?" when unset. */
+export function formatRating(scale: Scale, value: number | null): string {
+  return value === null ? "?" : value.toFixed(scale.decimals);
+}
+
+/** A scale value as a short label, without trailing zeros: "1", "1.5", "0.05". */
+export function label(scale: Scale, value: number): string {
+  return String(tidy(scale, value));
+}
+
+/** The anchor statements, highest value first (the order the participant reads them). */
+export function anchorsHighFirst(scale: Scale): Scale["anchors"] {
+  return [...scale.anchors].sort((a, b) => b.value - a.value);
+}
+
+/** Evenly spaced tick values on the grid from min to max: 4 or 5 intervals when the step
+ *  count allows, else 2, 3 or 6, else just the two ends. */
+export function ticks(scale: Scale): number[] {
+  const steps = Math.round((scale.max - scale.min) / scale.step);
+  const intervals = [4, 5, 2, 3, 6].find((n) => steps % n === 0 && steps >= n) ?? 1;
+  return Array.from({ length: intervals + 1 }, (_, i) => tidy(scale, scale.min + ((i * steps) / intervals) * scale.step));
 }
 
 /** A fresh idempotency key for one rating submission (survives retries, not a new choice). */

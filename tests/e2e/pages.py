@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 from playwright.sync_api import Browser, Page, expect
 
 from tests.utils.server import SECRET, LabServer
@@ -18,8 +19,11 @@ def open_console(browser: Browser, server: LabServer, landscape: bool = True) ->
     return page
 
 
-def create_session(page: Page, participant: str) -> str:
-    """Creates a session on the console; returns the pairing code shown."""
+def create_session(page: Page, participant: str, experiment: str | None = None) -> str:
+    """Creates a session on the console (of ``experiment``, else the first listed); returns the
+    pairing code shown."""
+    if experiment is not None:
+        page.select_option("#experiment", experiment)
     page.fill("#participant", participant)
     page.click("#create")
     expect(page.locator("#run")).to_be_visible(timeout=15_000)
@@ -76,3 +80,13 @@ def rate(participant: Page, value: float, nudges: int = 0) -> None:
     participant.click("#submit")
     expect(participant.locator("#confirm-rating")).to_be_visible()
     participant.click("#confirm-submit")
+
+
+def require_tickets(server: LabServer) -> None:
+    """Mark the rest of the test as expected to fail while the server has no ``POST
+    /api/tickets`` (issue 9 item 2, from the API branch): the console downloads and the live
+    stream open only with a ticket now. Runs in full once the server has the route."""
+    status, body = server.request("POST", "/api/tickets", {"path": "/api/live"}, token=SECRET)
+    if status in (404, 405):
+        pytest.xfail(f"server has no POST /api/tickets yet ({status} {body}); lands with issue 9")
+    assert status == 201, (status, body)

@@ -1,0 +1,264 @@
+// Participant screen: pairing, "Examine the knee" with the time left, then the rating scale of
+// the session's experiment (from the server's state, never built in). All state comes from the
+// server (GET /api/participant/state), so a reload resumes where it was. A confirmed rating is
+// kept in localStorage (participant/pending.ts) and re-sent until the server acknowledges it,
+// across reloads, lost networks and a lost pairing; only then does the screen say "saved".
+// Never sees trial parameters.
+import "../style.css";
+import { Api, describeError } from "../api";
+import type { ParticipantState, RatingAck, Scale } from "../api";
+import { byId, el, fragmentParam } from "../dom";
+import { anchorsHighFirst, formatRating, label, middle, newIdempotencyKey, nudge, retryDelayS, snap, ticks } from "../rating";
+import { adoptLegacy, afterFailure, forget, keep, pendingFor, pendingOfSession } from "./pending";
+import type { PendingRating } from "./pending";
+
+const TOKEN_STORE = "crepitus.participant_token";
+const SESSION_STORE = "crepitus.participant_session";
+const SCREENS = ["pair", "waiting", "trial", "rating", "done"] as const;
+type ScreenId = (typeof SCREENS)[number];
+
+/** Wires the participant page; call once from participant.html. */
+export function initParticipant(store: Storage = localStorage): void {
+  const api = new Api(store.getItem(TOKEN_STORE));
+  let sessionId = store.getItem(SESSION_STORE);
+  let state: ParticipantState | null = null;
+  let shownScale = "";
+  let chosen: number | null = null;
+  let choiceTrial: string | null = null;
+  let sending = false;
+  let wake: (() => void) | null = null; // ends the retry pause early (paired again, back online)
+  let savedUntil = 0;
+  const slider = byId<HTMLInputElement>("scale");
+
+  const show = (id: ScreenId): void => {
+    for (const screen of SCREENS) byId(screen).hidden = screen !== id;
+  };
+  const setNet = (ok: boolean): void => void (byId("net").hidden = ok);
+  const fmt = (value: number): string => (state ? formatRating(state.scale, value) : String(value));
+  const kept = (): PendingRating[] => (sessionId ? pendingOfSession(store, sessionId) : []);
+
+  // ---- pairing ------------------------------------------------------------------------------
+
+  function unpaired(): void {
+    store.removeItem(TOKEN_STORE);
+    api.token = null;
+    state = null;
+    show("pair");
+    const waiting = kept();
+    byId("pair-error").textContent =
+      "This tablet's pairing ended. Enter a new code." +
+      (waiting.length ? ` Your rating ${waiting.map((p) => String(p.value)).join(", ")} is kept and is sent once paired.` : "");
+  }
+
+  async function pair(code: string): Promise<void> {
+    byId("pair-error").textContent = "";
+    try {
+      const result = await new Api(null).post<{ token: string; session_id: string }>("/api/pair", { code });
+      store.setItem(TOKEN_STORE, result.token);
+      store.setItem(SESSION_STORE, result.session_id);
+      api.token = result.token;
+      sessionId = result.session_id;
+      adoptLegacy(store, sessionId); // pairing again never drops a pending rating
+      await poll();
+      wake?.();
+      void sendPending();
+    } catch (error) {
+      byId("pair-error").textContent = describeError(error);
+    }
+  }
+
+  byId("pair-button").addEventListener("click", () => void pair(byId<HTMLInputElement>("code").value));
+  byId("code").addEventListener("keydown", (event) => {
+    if ((event as KeyboardEvent).key === "Enter") void pair(byId<HTMLInputElement>("code").value);
+  });
+
+  // ---- the rating scale ---------------------------------------------------------------------
+
+  /** Lays the experiment's scale out (range, step, anchors, ticks) when it is new to the page. */
+  function applyScale(scale: Scale): void {
+    const key = JSON.stringify(scale);
+    if (key === shownScale) return;
+    shownScale = key;
+    slider.min = String(scale.min);
+    slider.max = String(scale.max);
+    slider.step = String(scale.step);
+    slider.setAttribute("aria-label", `rating from ${label(scale, scale.min)} to ${label(scale, scale.max)}`);
+    byId("minus").setAttribute("aria-label", `lower by ${label(scale, scale.step)}`);
+    byId("plus").setAttribute("aria-label", `higher by ${label(scale, scale.step)}`);
+    byId("anchors").replaceChildren(
+      ...anchorsHighFirst(scale).map((a) => el("li", {}, el("strong", {}, label(scale, a.value)), el("span", {}, a.text))),
+    );
+    byId("scale-ticks").replaceChildren(...ticks(scale).map((t) => el("span", {}, label(scale, t))));
+  }
+
+  function choose(value: number): void {
+    if (!state) return;
+    chosen = snap(state.scale, value);
+    choiceTrial = state.trial_id;
+    slider.value = String(chosen);
+    slider.classList.remove("untouched");
+    renderRating();
+  }
+
+  slider.addEventListener("input", () => choose(Number(slider.value)));
+  byId("minus").addEventListener("click", () => state && choose(nudge(state.scale, chosen, -1)));
+  byId("plus").addEventListener("click", () => state && choose(nudge(state.scale, chosen, 1)));
+
+  function renderRating(): void {
+    if (!state) return;
+    const p = state.trial_id ? pendingFor(store, state.session_id, state.trial_id) : null;
+    const saving = p !== null;
+    byId("value").textContent = formatRating(state.scale, saving ? p.value : chosen);
+    byId("value").classList.toggle("unset", chosen === null && !saving);
+    byId("value-hint").hidden = chosen !== null || saving;
+    byId<HTMLButtonElement>("submit").disabled = chosen === null || saving;
+    for (const id of ["minus", "plus"]) byId<HTMLButtonElement>(id).disabled = saving;
+    slider.disabled = saving;
+    if (saving && !sending) byId("save-state").textContent = "Saving…";
+    if (!saving && byId("save-state").className !== "save-state error") byId("save-state").textContent = "";
+  }
+
+  byId("submit").addEventListener("click", () => {
+    if (chosen === null || !state?.trial_id) return;
+    byId("confirm-value").textContent = fmt(chosen);
+    const dialog = byId<HTMLDialogElement>("confirm-rating");
+    dialog.returnValue = "";
+    dialog.showModal();
+    dialog.addEventListener(
+      "close",
+      () => {
+        if (dialog.returnValue !== "ok" || chosen === null || !state?.trial_id) return;
+        keep(store, {
+          session_id: state.session_id,
+          trial_id: state.trial_id,
+          value: chosen,
+          idempotency_key: newIdempotencyKey(),
+          confirmed_at: Date.now(),
+        });
+        byId("save-state").className = "save-state";
+        renderRating();
+        void sendPending();
+      },
+      { once: true },
+    );
+  });
+
+  /** Sends the kept ratings of this tablet's session, oldest first, until each is acknowledged
+   *  or refused for good. A 401 stops here and keeps them for after pairing. */
+  async function sendPending(): Promise<void> {
+    if (sending) return;
+    sending = true;
+    try {
+      for (let attempt = 0; api.token; ) {
+        const item = kept()[0];
+        if (!item) return;
+        try {
+          const ack = await api.post<RatingAck>("/api/participant/ratings", {
+            trial_id: item.trial_id,
+            value: item.value,
+            idempotency_key: item.idempotency_key,
+          });
+          forget(store, item);
+          attempt = 0;
+          setNet(true);
+          showSaved(ack.value);
+          await poll();
+          continue;
+        } catch (error) {
+          const next = afterFailure(error);
+          if (next === "pair") return unpaired();
+          if (next === "refused") {
+            forget(store, item);
+            byId("save-state").textContent = `Not saved: ${describeError(error)}`;
+            byId("save-state").className = "save-state error";
+            await poll();
+            continue;
+          }
+          setNet(false);
+          byId("save-state").textContent = "Saving… (retrying)";
+          await new Promise<void>((resolve) => {
+            wake = resolve;
+            setTimeout(resolve, retryDelayS(attempt++) * 1000);
+          });
+          wake = null;
+        }
+      }
+    } finally {
+      sending = false;
+    }
+  }
+
+  function showSaved(value: number): void {
+    savedUntil = Date.now() + 1500;
+    show("waiting");
+    byId("waiting-text").textContent = `Saved ✓ Your rating ${fmt(value)} is recorded.`;
+    byId("waiting-text").className = "saved";
+  }
+
+  // ---- state from the server ----------------------------------------------------------------
+
+  function render(s: ParticipantState): void {
+    byId("waiting-progress").textContent = s.trial_number ? `Trial ${s.trial_number} of ${s.total_trials}` : `${s.total_trials} trials`;
+    if (s.phase === "done") return show("done");
+    if (s.phase === "trial") {
+      show("trial");
+      byId("time-left").textContent = s.seconds_left === null ? "–" : Math.ceil(s.seconds_left).toString();
+      byId("trial-progress").textContent = `Trial ${s.trial_number ?? ""} of ${s.total_trials}`;
+      return;
+    }
+    if (s.phase === "rating") {
+      applyScale(s.scale);
+      if (choiceTrial !== s.trial_id) {
+        chosen = null;
+        choiceTrial = s.trial_id;
+        slider.classList.add("untouched");
+        slider.value = String(middle(s.scale));
+        byId("save-state").className = "save-state";
+      }
+      byId("rating-title").textContent = `Trial ${s.trial_number ?? ""}: how similar was it to crepitus?`;
+      show("rating");
+      renderRating();
+      return;
+    }
+    if (Date.now() < savedUntil) return;
+    const saved = s.saved_rating;
+    byId("waiting-text").className = saved !== null ? "saved" : "";
+    byId("waiting-text").textContent =
+      saved !== null ? `Saved ✓ Your rating ${formatRating(s.scale, saved)} is recorded. The next trial starts soon.` : "The next trial starts soon.";
+    show("waiting");
+  }
+
+  async function poll(): Promise<void> {
+    if (!api.token) {
+      if (byId("pair").hidden) show("pair");
+      return;
+    }
+    try {
+      state = await api.get<ParticipantState>("/api/participant/state");
+      if (sessionId !== state.session_id) {
+        sessionId = state.session_id;
+        store.setItem(SESSION_STORE, sessionId);
+        adoptLegacy(store, sessionId);
+      }
+      setNet(true);
+      render(state);
+      if (kept().length && !sending) void sendPending();
+    } catch (error) {
+      if (afterFailure(error) === "pair") unpaired();
+      else setNet(false);
+    }
+  }
+
+  async function boot(): Promise<void> {
+    const code = fragmentParam("code");
+    if (code) {
+      history.replaceState(null, "", location.pathname);
+      await pair(code);
+    } else {
+      await poll();
+    }
+    window.addEventListener("online", () => wake?.());
+    window.setInterval(() => void poll(), 300);
+  }
+  void boot();
+}
