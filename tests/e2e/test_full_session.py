@@ -14,10 +14,11 @@ from tests.e2e.pages import (
     open_console,
     open_participant,
     rate,
+    require_tickets,
     start_trial,
 )
 from tests.utils.browser import screenshot
-from tests.utils.server import LabServer
+from tests.utils.server import SECRET, LabServer
 
 pytestmark = pytest.mark.e2e
 
@@ -67,9 +68,12 @@ def test_complete_session_through_both_screens(
     screenshot(console, "console_complete")
     screenshot(participant, "participant_done")
 
+    # The export and the report open with single-use tickets, never the secret in the URL.
+    require_tickets(server)
     with console.expect_download() as download_info:
         console.click("#export")
     download = download_info.value
+    assert "?ticket=" in download.url and SECRET not in download.url, download.url
     text = download.path().read_text(encoding="utf-8") if download.path() else ""
     rows = list(csv.DictReader(io.StringIO(text)))
     assert download.suggested_filename.startswith("P07_crepitus_rating_")
@@ -85,6 +89,8 @@ def test_complete_session_through_both_screens(
     with console.context.expect_page() as report_info:
         link.click()
     report = report_info.value
+    report.wait_for_url("**/api/report/report.html?ticket=*", timeout=15_000)
+    assert SECRET not in report.url
     report.wait_for_load_state()
     expect(report.locator("body")).to_contain_text("T_smax")
     screenshot(report, "analysis_report")

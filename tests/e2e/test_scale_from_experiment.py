@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 from playwright.sync_api import Browser, expect
 
+from tests.e2e.conftest import DIST
 from tests.e2e.pages import (
     await_rating_screen,
     create_session,
@@ -17,7 +18,6 @@ from tests.e2e.pages import (
     open_participant,
     start_trial,
 )
-from tests.e2e.conftest import DIST
 from tests.utils.browser import screenshot
 from tests.utils.server import SECRET, LabServer
 

@@ -22,6 +22,7 @@ export function initParticipant(store: Storage = localStorage): void {
   const api = new Api(store.getItem(TOKEN_STORE));
   let sessionId = store.getItem(SESSION_STORE);
   let state: ParticipantState | null = null;
+  let lastScale: Scale | null = null; // kept past a lost pairing, to show a kept rating
   let shownScale = "";
   let chosen: number | null = null;
   let choiceTrial: string | null = null;
@@ -34,7 +35,7 @@ export function initParticipant(store: Storage = localStorage): void {
     for (const screen of SCREENS) byId(screen).hidden = screen !== id;
   };
   const setNet = (ok: boolean): void => void (byId("net").hidden = ok);
-  const fmt = (value: number): string => (state ? formatRating(state.scale, value) : String(value));
+  const fmt = (value: number): string => (lastScale ? formatRating(lastScale, value) : String(value));
   const kept = (): PendingRating[] => (sessionId ? pendingOfSession(store, sessionId) : []);
 
   // ---- pairing ------------------------------------------------------------------------------
@@ -43,11 +44,13 @@ export function initParticipant(store: Storage = localStorage): void {
     store.removeItem(TOKEN_STORE);
     api.token = null;
     state = null;
+    setNet(true); // the server answered: the link is fine, the pairing is not
+    byId<HTMLInputElement>("code").value = "";
     show("pair");
     const waiting = kept();
     byId("pair-error").textContent =
       "This tablet's pairing ended. Enter a new code." +
-      (waiting.length ? ` Your rating ${waiting.map((p) => String(p.value)).join(", ")} is kept and is sent once paired.` : "");
+      (waiting.length ? ` Your rating ${waiting.map((p) => fmt(p.value)).join(", ")} is kept and is sent once paired.` : "");
   }
 
   async function pair(code: string): Promise<void> {
@@ -235,6 +238,7 @@ export function initParticipant(store: Storage = localStorage): void {
     }
     try {
       state = await api.get<ParticipantState>("/api/participant/state");
+      lastScale = state.scale;
       if (sessionId !== state.session_id) {
         sessionId = state.session_id;
         store.setItem(SESSION_STORE, sessionId);
