@@ -258,6 +258,8 @@ export function initParticipant(store: Storage = localStorage): void {
     if (code) {
       history.replaceState(null, "", location.pathname);
       await pair(code);
+    } else if (!api.token && kept().length) {
+      unpaired(); // reloaded while unpaired: say that the rating is still kept
     } else {
       await poll();
     }
