@@ -83,6 +83,8 @@ def test_a_pending_rating_survives_a_401_and_pairing_again(
         "Your rating 2.35 is kept and is sent once paired"
     )
     screenshot(participant, "participant_unpaired_rating_kept")
+    participant.reload()  # still kept, and still said, after a reload
+    expect(participant.locator("#pair-error")).to_contain_text("is kept and is sent once paired")
     assert len(kept_ratings(participant)) == 1
     sid = server.get("/api/sessions", token=SECRET)[0]["id"]
     assert server.get(f"/api/sessions/{sid}", token=SECRET)["done_trials"] == 0
