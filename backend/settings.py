@@ -7,12 +7,21 @@ through a FastAPI dependency, so tests build their own.
 
 from __future__ import annotations
 
+import dataclasses
 import ipaddress
+import os
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import Field, field_validator
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic import Field, field_validator, model_validator
+from pydantic_settings import (
+    BaseSettings,
+    PydanticBaseSettingsSource,
+    SettingsConfigDict,
+)
+
+from backend.control.settings import ControlSettings
+from backend.hardware import parse_device_spec
 
 _REPO = Path(__file__).resolve().parents[1]
 
@@ -33,10 +42,38 @@ def is_loopback(host: str) -> bool:
         return False
 
 
-class Settings(BaseSettings):
-    """Everything ``crepitus serve`` can be told; environment variables use ``CREPITUS_``."""
+#: Control settings also accepted under their flat names (``stale_sample_ms=…``,
+#: ``CREPITUS_STALE_SAMPLE_MS``), as before they were nested under ``control``.
+FLAT_CONTROL_FIELDS = ("stale_sample_ms", "live_rate_hz", "live_batch")
 
-    model_config = SettingsConfigDict(env_prefix="CREPITUS_", frozen=True, extra="forbid")
+
+class _FlatControlEnv(PydanticBaseSettingsSource):
+    """Reads ``CREPITUS_STALE_SAMPLE_MS``, ``CREPITUS_LIVE_RATE_HZ``, ``CREPITUS_LIVE_BATCH``."""
+
+    def get_field_value(self, field: Any, field_name: str) -> tuple[Any, str, bool]:
+        return None, field_name, False
+
+    def __call__(self) -> dict[str, Any]:
+        found = {}
+        for name in FLAT_CONTROL_FIELDS:
+            value = os.environ.get(f"CREPITUS_{name.upper()}")
+            if value is not None:
+                found[name] = value
+        return found
+
+
+class Settings(BaseSettings):
+    """Everything ``crepitus serve`` can be told; environment variables use ``CREPITUS_``.
+
+    The 1 kHz controller's settings are nested under ``control`` (one
+    :class:`~backend.control.settings.ControlSettings`, its defaults the only ones):
+    ``CREPITUS_CONTROL__RATE_HZ=…`` or, for the three the server always exposed, the flat
+    names ``stale_sample_ms``, ``live_rate_hz``, ``live_batch`` (``CREPITUS_STALE_SAMPLE_MS``).
+    """
+
+    model_config = SettingsConfigDict(
+        env_prefix="CREPITUS_", env_nested_delimiter="__", frozen=True, extra="forbid"
+    )
 
     device: str = Field("sim", description="sim, emulator or serial:PORT (a pyserial URL).")
     device_profile: Path | None = Field(
@@ -69,27 +106,50 @@ class Settings(BaseSettings):
     pairing_code_ttl_s: Annotated[float, Field(gt=0.0)] = 600.0
     participant_token_ttl_s: Annotated[float, Field(gt=0.0)] = 12 * 3600.0
     pairing_attempts_per_minute: Annotated[int, Field(ge=1)] = 10
-    stale_sample_ms: Annotated[float, Field(gt=0.0, le=2000.0)] = Field(
-        15.0,
-        description="During a trial, no fresh sample from the dummy for this long [ms] means a "
-        "zero command and a latched fault.",
-    )
-    live_rate_hz: Annotated[float, Field(gt=0.0, le=1000.0)] = Field(
-        200.0, description="Rate of the decimated live telemetry pushed to browsers, in Hz."
-    )
-    live_batch: Annotated[int, Field(ge=1, le=100)] = Field(
-        2, description="Samples per live batch; batch period = live_batch / live_rate_hz s."
+    control: ControlSettings = Field(
+        default_factory=ControlSettings,
+        description="The 1 kHz controller: loop rate, stale-sample limit (15 ms: during a trial "
+        "no fresh sample for this long means a zero command and a latched fault), live stream "
+        "rate and batch (see ControlSettings).",
     )
     client_queue_batches: Annotated[int, Field(ge=1)] = Field(
         32, description="Batches a WebSocket client may lag before its oldest are dropped."
     )
 
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        flat = _FlatControlEnv(settings_cls)
+        return init_settings, env_settings, flat, dotenv_settings, file_secret_settings
+
+    @model_validator(mode="before")
+    @classmethod
+    def _nest_flat_control_fields(cls, data: Any) -> Any:
+        """Move ``stale_sample_ms``/``live_rate_hz``/``live_batch`` into ``control``."""
+        if not isinstance(data, dict) or not any(name in data for name in FLAT_CONTROL_FIELDS):
+            return data
+        data = dict(data)
+        control = data.get("control", {})
+        if isinstance(control, ControlSettings):
+            control = {f.name: getattr(control, f.name) for f in dataclasses.fields(control)}
+        control = dict(control)
+        for name in FLAT_CONTROL_FIELDS:
+            if name in data:
+                control.setdefault(name, data.pop(name))
+        data["control"] = control
+        return data
+
     @field_validator("device")
     @classmethod
     def _device_spec(cls, value: str) -> str:
-        if value in ("sim", "emulator") or (value.startswith("serial:") and len(value) > 7):
-            return value
-        raise ValueError(f"device must be sim, emulator or serial:PORT, got {value!r}")
+        parse_device_spec(value)  # the one parser: ValueError names what is accepted
+        return value
 
     @property
     def auth_required(self) -> bool:

@@ -34,8 +34,7 @@ from backend.api.routes import (
 )
 from backend.api.runtime import LabRuntime
 from backend.api.telemetry import TelemetryHub
-from backend.control import AnyController, Controller, ProcessController
-from backend.control.settings import ControlSettings
+from backend.control import Controller, ControllerLike, ProcessController
 from backend.hardware import Device, load_profile, open_device
 from backend.settings import Settings
 from backend.store.public import DB_FILENAME
@@ -60,7 +59,7 @@ PAGES = {"/": "index.html", "/participant": "participant.html", "/observe": "obs
 
 def create_app(
     settings: Settings,
-    controller: AnyController | None = None,
+    controller: ControllerLike | None = None,
     service: SessionService | None = None,
 ) -> FastAPI:
     """The lab server. ``app.state.experimenter_secret`` is the login the CLI prints."""
@@ -79,7 +78,7 @@ def create_app(
             )
         runtime = LabRuntime(settings, ctrl, store)
         runtime.count_tablets = app.state.tokens.count_session
-        hub = TelemetryHub(ctrl.subscribe(), settings.live_rate_hz, settings.client_queue_batches)
+        hub = TelemetryHub(ctrl.subscribe(), settings.client_queue_batches)
         app.state.runtime = runtime
         app.state.hub = hub
         await runtime.start()
@@ -116,19 +115,14 @@ def create_app(
     return app
 
 
-def build_controller(settings: Settings) -> AnyController:
+def build_controller(settings: Settings) -> ControllerLike:
     """The controller on the device the settings name (``sim``, ``emulator``, ``serial:…``),
     with the settings' profile, in a thread or its own process; not started."""
     profile = None if settings.device_profile is None else load_profile(settings.device_profile)
-    control = ControlSettings(
-        live_rate_hz=settings.live_rate_hz,
-        live_batch=settings.live_batch,
-        stale_sample_ms=settings.stale_sample_ms,
-    )
     if settings.controller == "process":
-        return ProcessController(settings.device, control, profile)
+        return ProcessController(settings.device, settings.control, profile)
     device: Device = open_device(settings.device, profile)
-    return Controller(device, control)
+    return Controller(device, settings.control)
 
 
 def _mount_frontend(app: FastAPI, dist: Path) -> None:

@@ -17,7 +17,7 @@ from collections.abc import Callable, Coroutine
 from dataclasses import dataclass, field
 from typing import Any
 
-from backend.control import AnyController, ControllerError
+from backend.control import ControllerError, ControllerLike
 from backend.settings import Settings
 from backend.store.service import SessionService
 from backend.study.errors import InvalidTransition, StudyError
@@ -46,7 +46,7 @@ class LabRuntime:
     """Glue between the API, the controller and the session service. Event-loop only."""
 
     def __init__(
-        self, settings: Settings, controller: AnyController, service: SessionService
+        self, settings: Settings, controller: ControllerLike, service: SessionService
     ) -> None:
         self.settings = settings
         self.controller = controller

@@ -1,7 +1,9 @@
-"""Live telemetry fan-out: one poller per server, one bounded queue per WebSocket client.
+"""Live telemetry to WebSocket clients: one poller per server, one bounded queue per client.
 
-A daemon thread polls the controller's :class:`LiveSubscription`, decimates the samples to
-``rate_hz`` and hands each batch to the event loop with ``call_soon_threadsafe``. There it is
+A daemon thread polls the controller's :class:`LiveSubscription` (already decimated to the live
+rate by the controller's loop, ``backend/control/live.py``: the one place decimation happens),
+turns the samples into column-wise batches and hands each to the event loop with
+``call_soon_threadsafe``. There it is
 put into every client's queue without waiting: a full queue drops its own oldest batch, so a
 slow or dead client never stalls the poller, the other clients, or the control loop.
 """
@@ -72,6 +74,17 @@ class Batch:
             wall_time=[v for b in batches for v in b.wall_time],
         )
 
+    @staticmethod
+    def of(samples: Sequence[SampleLike]) -> Batch:
+        """The samples, column-wise."""
+        return Batch(
+            t=[float(s.t) for s in samples],
+            phi_dot=[float(s.phi_dot) for s in samples],
+            torque=[float(s.torque) for s in samples],
+            phase=[int(s.phase) for s in samples],
+            wall_time=[float(s.wall_time) for s in samples],
+        )
+
     @functools.cached_property
     def _encoded_head(self) -> str:
         text = json.dumps(self.as_message(0), separators=(",", ":"))
@@ -108,46 +121,11 @@ class ClientQueue:
                     self.dropped += 1
 
 
-class Decimator:
-    """Keeps one sample per ``1/rate_hz`` s of device time.
-
-    A sample up to a quarter period early still counts as on time, so that a source already at
-    ``rate_hz`` (whose timestamps jitter) passes whole instead of losing every other sample.
-    """
-
-    def __init__(self, rate_hz: float) -> None:
-        self.period_s = 1.0 / rate_hz
-        self._next_t: float | None = None
-
-    def __call__(self, samples: Sequence[SampleLike]) -> Batch | None:
-        kept: list[SampleLike] = []
-        slack = 0.25 * self.period_s
-        for sample in samples:
-            due = self._next_t
-            restart = due is None or sample.t < due - 1.0 or sample.t >= due + self.period_s
-            if restart:
-                kept.append(sample)
-                self._next_t = sample.t + self.period_s
-            elif due is not None and sample.t >= due - slack:
-                kept.append(sample)
-                self._next_t = due + self.period_s  # stay on the grid: no drift
-        if not kept:
-            return None
-        return Batch(
-            t=[s.t for s in kept],
-            phi_dot=[float(s.phi_dot) for s in kept],
-            torque=[float(s.torque) for s in kept],
-            phase=[int(s.phase) for s in kept],
-            wall_time=[s.wall_time for s in kept],
-        )
-
-
 class TelemetryHub:
     """Polls one subscription on a thread and fans batches out to client queues."""
 
-    def __init__(self, subscription: SubscriptionLike, rate_hz: float, queue_batches: int) -> None:
+    def __init__(self, subscription: SubscriptionLike, queue_batches: int) -> None:
         self._subscription = subscription
-        self._decimate = Decimator(rate_hz)
         self._queue_batches = queue_batches
         self._clients: set[ClientQueue] = set()
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -183,7 +161,7 @@ class TelemetryHub:
                 samples = self._subscription.poll(0.05)
             except Exception:  # a closed subscription ends the poller, nothing else
                 return
-            batch = self._decimate(samples) if samples else None
+            batch = Batch.of(samples) if samples else None
             if batch is not None and self._loop is not None and self._clients:
                 try:
                     self._loop.call_soon_threadsafe(self._fan_out, batch)

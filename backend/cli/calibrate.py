@@ -13,12 +13,12 @@ from pathlib import Path
 
 from backend.cli import CliError
 from backend.control.calibration import CalibrationError, SweepPlan, calibrate
-from backend.hardware.device import Device
+from backend.hardware import open_device, parse_device_spec
+from backend.hardware.device import Device, DeviceError
 from backend.hardware.emulated import EmulatedSerialDevice
-from backend.hardware.knee_sim import KneeTruth
 from backend.hardware.profile import DEFAULT_PROFILE_PATH, ProfileError, dump_profile, load_profile
-from backend.hardware.serial_device import DeviceError, SerialDevice
-from backend.hardware.simulated import SimulatedDevice
+from backend.hardware.profiled_knee import KneeTruth
+from backend.hardware.sim_device import SimulatedDevice
 
 NAME = "calibrate"
 HELP = "Measure joint zero and gear friction by constant-velocity sweeps; write a profile."
@@ -67,19 +67,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _device(args: argparse.Namespace, profile_path: Path) -> Device:
+    try:
+        spec = parse_device_spec(args.device)
+    except ValueError as error:
+        raise CliError(f"--device: {error}") from None
     profile = load_profile(profile_path)
     truth = KneeTruth(
         gear_friction=args.emulator_gear_friction,
         joint_zero=args.emulator_joint_zero,
         link_free=True,
     )
-    if args.device == "emulator":
+    if spec.kind == "emulator":
         return EmulatedSerialDevice(profile, truth=truth)
-    if args.device == "sim":
+    if spec.kind == "sim":
         return SimulatedDevice(profile, truth=truth)
-    if args.device.startswith("serial:") and len(args.device) > 7:
-        return SerialDevice(args.device[7:], profile)
-    raise CliError(f"--device {args.device!r}: accepted: sim, emulator, serial:PORT")
+    return open_device(args.device, profile)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -17,8 +17,8 @@ from pathlib import Path
 
 from backend.cli import CliError
 from backend.hardware.emulator import FaultInjection, FirmwareEmulator
-from backend.hardware.knee_sim import KneeTruth, build_firmware
 from backend.hardware.profile import DEFAULT_PROFILE_PATH, ProfileError, load_profile
+from backend.hardware.profiled_knee import KneeTruth, build_firmware
 
 NAME = "emulate"
 HELP = "Run the firmware emulator on a pseudo-terminal (prints its path)."

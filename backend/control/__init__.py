@@ -1,21 +1,22 @@
 """The real-time controller: 1 kHz loop, safety supervisor, telemetry and timing statistics."""
 
 from backend.control.controller import Controller, ControllerError, ControllerStatus
+from backend.control.interface import ControllerLike
+from backend.control.live import LiveFanout, LiveSample, LiveSubscription
 from backend.control.process import ProcessController
 from backend.control.settings import ControlSettings
 from backend.control.supervisor import ControlFlag, SafetySupervisor
-from backend.control.telemetry import LiveSample, LiveSubscription, TrialRecording
-
-#: Either controller: the loop in a thread of this process, or in its own process.
-AnyController = Controller | ProcessController
+from backend.control.telemetry import QUALITY_KEYS, TrialRecording
 
 __all__ = [
-    "AnyController",
+    "QUALITY_KEYS",
     "ControlFlag",
     "ControlSettings",
     "Controller",
     "ControllerError",
+    "ControllerLike",
     "ControllerStatus",
+    "LiveFanout",
     "LiveSample",
     "LiveSubscription",
     "ProcessController",

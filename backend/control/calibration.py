@@ -9,24 +9,27 @@ the joint zero)::
 
 where φ_m is the angle under the current profile and δ the zero error. Linear least squares in
 (sin φ_m, cos φ_m, sign φ̇) gives F (the gear friction, N·m), G and δ = atan2(−b, a); the new
-joint zero is the profile's plus δ. Runs its own fixed-rate loop (no crepitus model); the device
-watchdog, the current limit, the angle range and stale-sample checks all stay in force.
+joint zero is the profile's plus δ. The sweep is one more ``update`` on the controller's
+:class:`~backend.control.loop.ControlLoop` (no crepitus model), stepped on the given clock; the
+device watchdog, the current limit, the angle range and stale-sample checks all stay in force.
 """
 
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from backend.control.scheduler import DeadlineScheduler
-from backend.control.supervisor import SafetySupervisor
-from backend.hardware.device import Command, Device, Sample
+from backend.clock import REAL_CLOCK, Clock
+from backend.control.controller import ControllerError, supervisor_for, wait_first_sample
+from backend.control.loop import ControlLoop
+from backend.control.requests import LoopRequests, Trial
+from backend.control.settings import ControlSettings
+from backend.control.update import ZERO_OUTPUT, Measured, Output
+from backend.hardware.device import Device
 from backend.hardware.profile import DeviceProfile
 from backend.hardware.realtime import realtime_section
-from backend.model.estimator import MotionEstimator
 
 
 class CalibrationError(RuntimeError):
@@ -100,11 +103,15 @@ def _segments(start: float, low: float, high: float, sweeps: int) -> list[tuple[
 
 
 def calibrate(
-    device: Device, profile: DeviceProfile, plan: SweepPlan | None = None
+    device: Device,
+    profile: DeviceProfile,
+    plan: SweepPlan | None = None,
+    clock: Clock = REAL_CLOCK,
 ) -> CalibrationResult:
     """Run the sweeps on an opened ``device`` and fit zero and friction.
 
-    Raises :class:`CalibrationError` if a safety check trips or the data are insufficient.
+    ``clock`` is the loop's time (a virtual clock steps the sweep without waiting). Raises
+    :class:`CalibrationError` if a safety check trips or the data are insufficient.
     The device is left with zero current, disabled.
     """
     plan = plan or SweepPlan()
@@ -115,16 +122,76 @@ def calibrate(
             f"sweep [{low:.3f}, {high:.3f}] rad must lie inside the profile range "
             f"[{profile.joint_min:.3f}, {profile.joint_max:.3f}] rad"
         )
-    supervisor = SafetySupervisor(
-        current_limit=profile.current_limit,
-        joint_min=profile.joint_min,
-        joint_max=profile.joint_max,
-        velocity_limit=min(profile.velocity_limit, 4.0 * plan.speed + 1.0),
-        stale_s=plan.stale_ms / 1000.0,
-    )
-    with realtime_section(plan.realtime_priority):
-        rows = _sweep(device, profile, plan, low, high, supervisor)
+    with realtime_section(plan.realtime_priority if clock is REAL_CLOCK else None):
+        rows = _sweep(device, profile, plan, low, high, clock)
     return _fit(rows, profile, plan)
+
+
+class SweepUpdate:
+    """The calibration sweep as the loop's ``update``: a PID tracking a constant-speed reference.
+
+    The sweep keeps its own clock: it advances by the measured period but at most two periods a
+    tick, so a host stall pauses the reference instead of making it jump ahead (a jump on the
+    free link's small inertia would spike the velocity past its limit). Without a new sample it
+    repeats the last command (the heartbeat). ``rows`` collects (φ_m [rad], direction, motor
+    joint torque [N·m]) at constant velocity; ``done`` once every segment has run.
+    """
+
+    renderer = "host"
+
+    def __init__(self, profile: DeviceProfile, plan: SweepPlan, low: float, high: float) -> None:
+        self.profile = profile
+        self.plan = plan
+        self.low, self.high = low, high
+        self.rows: list[tuple[float, float, float]] = []
+        self.done = False
+        self._segments: list[tuple[float, float]] | None = None
+        self._index = 0
+        self._elapsed = 0.0
+        self._integral = 0.0
+        self._last = ZERO_OUTPUT
+
+    def update(self, measured: Measured, period: float) -> Output:
+        plan = self.plan
+        if self._segments is None:
+            self._segments = _segments(measured.phi, self.low, self.high, plan.sweeps)
+        self._elapsed += min(period, 2.0 / plan.rate_hz)
+        begin, end = self._segments[self._index]
+        duration = abs(end - begin) / plan.speed
+        if self._elapsed > duration + 0.3:
+            self._index += 1
+            self._elapsed = 0.0
+            self._integral = 0.0
+            if self._index >= len(self._segments):
+                self.done = True
+                self._last = ZERO_OUTPUT
+                return ZERO_OUTPUT
+            begin, end = self._segments[self._index]
+            duration = abs(end - begin) / plan.speed
+        if not measured.new_sample:
+            return self._last  # no new sample: repeat (heartbeat)
+        self._last = self._track(measured, begin, end, duration)
+        return self._last
+
+    def _track(self, measured: Measured, begin: float, end: float, duration: float) -> Output:
+        plan, profile = self.plan, self.profile
+        direction = 1.0 if end > begin else -1.0
+        phi, phi_dot = measured.phi, measured.phi_dot
+        moving = self._elapsed < duration
+        ref = begin + direction * plan.speed * min(self._elapsed, duration)
+        ref_dot = direction * plan.speed if moving else 0.0
+        steady = abs(phi_dot - ref_dot) < 0.15 * plan.speed
+        sample = measured.sample
+        if moving and steady and abs(phi - begin) > plan.settle and abs(end - phi) > 0.02:
+            assert sample is not None
+            motor = profile.motor_sign * sample.current * profile.torque_per_amp
+            self.rows.append((phi, direction, motor))
+        error = ref - phi
+        self._integral = max(-1.0, min(1.0, self._integral + error / plan.rate_hz))
+        torque = plan.kp * error + plan.kd * (ref_dot - phi_dot) + plan.ki * self._integral
+        limit = profile.current_limit
+        current = max(-limit, min(limit, profile.motor_sign * torque / profile.torque_per_amp))
+        return Output(current=current)
 
 
 def _sweep(
@@ -133,96 +200,37 @@ def _sweep(
     plan: SweepPlan,
     low: float,
     high: float,
-    supervisor: SafetySupervisor,
+    clock: Clock,
 ) -> list[tuple[float, float, float]]:
-    first = _wait_first_sample(device)
-    estimator = MotionEstimator(30.0, 10.0)
-    scheduler = DeadlineScheduler(1.0 / plan.rate_hz)
-    torque_per_amp = profile.torque_per_amp
-    rows: list[tuple[float, float, float]] = []  # (φ_m, direction, motor joint torque)
-    seq = 0
-    integral = 0.0
-    last_seq = -1
-    last_us = first.device_time_us
-    phi = first.joint_angle
-    phi_dot = 0.0
-    last_current = 0.0
-
-    def send(current: float, enable: bool) -> None:
-        nonlocal seq
-        seq += 1
-        device.write_command(Command(seq, current, enable, estop=False, sample_seq=0))
-
-    # Explicit re-enable first: clear whatever the device has latched.
-    send(0.0, False)
-    device.write_command(Command(seq + 1, 0.0, False, False, clear_faults=True))
-    seq += 1
-    scheduler.start()
+    """Run the sweep on the controller's loop in the calling thread until it is done."""
+    settings = ControlSettings(
+        rate_hz=plan.rate_hz,
+        velocity_cutoff_hz=30.0,
+        acceleration_cutoff_hz=10.0,
+        stale_sample_ms=plan.stale_ms,
+        velocity_limit=min(profile.velocity_limit, 4.0 * plan.speed + 1.0),
+        profile=profile,
+    )
     try:
-        for begin, end in _segments(phi, low, high, plan.sweeps):
-            direction = 1.0 if end > begin else -1.0
-            duration = abs(end - begin) / plan.speed
-            # The sweep's own clock: it advances by at most two periods a tick, so a host stall
-            # pauses the reference instead of making it jump ahead (a jump on the free link's
-            # small inertia would spike the velocity past its limit).
-            elapsed = 0.0
-            last_now = time.monotonic()
-            while True:
-                tick = scheduler.wait()
-                elapsed += min(tick.now - last_now, 2.0 / plan.rate_hz)
-                last_now = tick.now
-                if elapsed > duration + 0.3:
-                    break
-                sample = device.read_sample()
-                fault = supervisor.check_sample(sample, tick.now)
-                if fault is None and sample is not None and sample.faults:
-                    fault = supervisor.check_device(sample.faults) or "device e-stop"
-                if fault is not None or sample is None:
-                    raise CalibrationError(f"sweep stopped: {fault}")
-                if sample.seq != last_seq:
-                    dt = (sample.device_time_us - last_us) * 1e-6
-                    last_us, last_seq = sample.device_time_us, sample.seq
-                    estimate = estimator.update(sample.joint_angle, dt)
-                    phi, phi_dot = sample.joint_angle, estimate.velocity
-                    progress = min(elapsed, duration)
-                    ref = begin + direction * plan.speed * progress
-                    moving = elapsed < duration
-                    ref_dot = direction * plan.speed if moving else 0.0
-                    steady = abs(phi_dot - ref_dot) < 0.15 * plan.speed
-                    if (
-                        moving
-                        and steady
-                        and abs(phi - begin) > plan.settle
-                        and (abs(end - phi) > 0.02)
-                    ):
-                        motor = profile.motor_sign * sample.current * torque_per_amp
-                        rows.append((phi, direction, motor))
-                    fault = supervisor.check_motion(phi, phi_dot, 0.0)
-                    if fault is not None:
-                        raise CalibrationError(f"sweep stopped: {fault}")
-                    error = ref - phi
-                    integral = max(-1.0, min(1.0, integral + error / plan.rate_hz))
-                    torque = plan.kp * error + plan.kd * (ref_dot - phi_dot) + plan.ki * integral
-                    current = profile.motor_sign * torque / torque_per_amp
-                    limit = profile.current_limit
-                    last_current = max(-limit, min(limit, current))
-                    send(last_current, True)
-                else:
-                    send(last_current, True)  # no new sample: repeat (heartbeat)
+        wait_first_sample(device, clock, 2.0)
+    except ControllerError as error:
+        raise CalibrationError(str(error)) from None
+    requests = LoopRequests()
+    sweep = SweepUpdate(profile, plan, low, high)
+    loop = ControlLoop(device, settings, supervisor_for(profile, settings), requests, clock)
+    requests.clear_faults()  # explicit re-enable first: clear whatever the device has latched
+    requests.trial = Trial("calibration", sweep, None)
+    loop.start()
+    try:
+        while not sweep.done:
+            loop.tick()
+            if requests.faults or requests.estopped:
+                fault = requests.faults[0] if requests.faults else "device e-stop"
+                raise CalibrationError(f"sweep stopped: {fault}")
     finally:
-        send(0.0, False)
-    return rows
-
-
-def _wait_first_sample(device: Device, timeout_s: float = 2.0) -> Sample:
-    deadline = time.monotonic() + timeout_s
-    while True:
-        sample = device.read_sample()
-        if sample is not None:
-            return sample
-        if time.monotonic() > deadline:
-            raise CalibrationError(f"no sample from the device within {timeout_s} s")
-        time.sleep(0.001)
+        requests.trial = None
+        loop.close()
+    return sweep.rows
 
 
 def _fit(

@@ -21,8 +21,9 @@ from multiprocessing.connection import Connection
 from typing import Any
 
 from backend.control.controller import Controller, ControllerError, ControllerStatus
+from backend.control.live import LiveFanout, LiveSubscription
 from backend.control.settings import ControlSettings
-from backend.control.telemetry import LiveSample, LiveSubscription, TrialRecording
+from backend.control.telemetry import TrialRecording
 from backend.control.timing import TimingSnapshot
 from backend.hardware.profile import DeviceProfile
 from backend.model.params import StickSlipParams
@@ -30,34 +31,11 @@ from backend.model.params import StickSlipParams
 _REPLY_TIMEOUT_S = 10.0
 
 
-class _LocalFanout:
-    """Parent-side fan-out of batches received from the child (receiver thread only)."""
-
-    def __init__(self) -> None:
-        self._subscribers: tuple[LiveSubscription, ...] = ()
-        self._lock = threading.Lock()
-
-    def subscribe(self, max_batches: int) -> LiveSubscription:
-        subscription = LiveSubscription(self, max_batches)  # type: ignore[arg-type]
-        with self._lock:
-            self._subscribers = (*self._subscribers, subscription)
-        return subscription
-
-    def _remove(self, subscription: LiveSubscription) -> None:
-        with self._lock:
-            self._subscribers = tuple(s for s in self._subscribers if s is not subscription)
-
-    def publish(self, batch: tuple[LiveSample, ...]) -> None:
-        for subscription in self._subscribers:
-            subscription._push(batch)
-
-    def close_all(self) -> None:
-        for subscription in self._subscribers:
-            subscription.close()
-
-
 class ProcessController:
     """A :class:`Controller` running in a child process; same methods, same semantics.
+
+    The live batches the child's loop decimated are republished here by a
+    :class:`~backend.control.live.LiveFanout`, the same class the thread controller uses.
 
     Args:
         device_spec: ``sim``, ``emulator`` or ``serial:PORT`` (built in the child with
@@ -83,7 +61,7 @@ class ProcessController:
         self._rpc: Connection | None = None
         self._events: Connection | None = None
         self._lock = threading.Lock()
-        self._fanout = _LocalFanout()
+        self._fanout = LiveFanout()
         self._listeners: tuple[Callable[[str], None], ...] = ()
         self._receiver: threading.Thread | None = None
         #: True if the child's loop thread was granted SCHED_FIFO.

@@ -1,15 +1,16 @@
 """Fixed-rate scheduling on absolute deadlines (no drift), with lateness measurement.
 
-Deadline k is ``t0 + k·period`` on the monotonic clock; each wait sleeps until the next
-deadline (``time.sleep`` is an absolute-deadline ``clock_nanosleep`` under the hood, we
-recompute the remainder each time). A deadline missed by more than a whole period is an
-overrun: the schedule skips ahead rather than bursting to catch up.
+Deadline k is ``t0 + k·period`` on a :class:`~backend.clock.Clock` (the monotonic clock when
+serving, a virtual clock in tests); each wait sleeps until the next deadline. A deadline missed
+by more than a whole period is an overrun: the schedule skips ahead rather than bursting to
+catch up.
 """
 
 from __future__ import annotations
 
-import time
 from typing import NamedTuple
+
+from backend.clock import REAL_CLOCK, Clock
 
 
 class Tick(NamedTuple):
@@ -28,18 +29,20 @@ class DeadlineScheduler:
         period_s: the period [s], > 0.
         spin_s: busy-wait this long before each deadline instead of sleeping [s]; 0 = pure
             sleep (spinning holds a CPU and, in Python, competes for the GIL).
+        clock: the time source; the real monotonic clock by default.
     """
 
-    def __init__(self, period_s: float, spin_s: float = 0.0) -> None:
+    def __init__(self, period_s: float, spin_s: float = 0.0, clock: Clock = REAL_CLOCK) -> None:
         if not period_s > 0:
             raise ValueError(f"period_s must be > 0 s, got {period_s!r}")
+        self.clock = clock
         self.period_ns = round(period_s * 1e9)
         self.spin_ns = round(spin_s * 1e9)
         self._next_ns = 0
 
     def start(self) -> None:
         """Set deadline 0 to now."""
-        self._next_ns = time.monotonic_ns() + self.period_ns
+        self._next_ns = self.clock.monotonic_ns() + self.period_ns
 
     def shift(self, seconds: float) -> None:
         """Move the next deadline (and so the whole grid) by ``seconds`` (phase adjustment)."""
@@ -47,15 +50,14 @@ class DeadlineScheduler:
 
     def wait(self) -> Tick:
         """Sleep until the next deadline and return how late the wake-up was."""
+        clock = self.clock
         deadline = self._next_ns
-        now = time.monotonic_ns()
-        remaining = deadline - now - self.spin_ns
-        if remaining > 0:
-            time.sleep(remaining / 1e9)
+        if deadline - self.spin_ns > clock.monotonic_ns():
+            clock.sleep_until(deadline - self.spin_ns)
         if self.spin_ns:
-            while time.monotonic_ns() < deadline:
+            while clock.monotonic_ns() < deadline:
                 pass
-        now = time.monotonic_ns()
+        now = clock.monotonic_ns()
         late = now - deadline
         skipped = 0
         if late >= self.period_ns:

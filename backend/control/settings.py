@@ -27,8 +27,8 @@ class ControlSettings:
         stale_sample_ms: no fresh sample for this long → zero command and a fault [ms].
         start_timeout_s: how long ``start`` waits for the first sample [s].
         max_trial_s: the full-rate recording buffer holds this much [s]; then ``truncated``.
-        live_rate_hz: rate of the decimated live stream [Hz].
-        live_batch: live samples per batch handed to subscribers.
+        live_rate_hz: rate of the decimated live stream pushed to browsers [Hz].
+        live_batch: live samples per batch; batch period = live_batch / live_rate_hz s.
         switch_interval_s: ``sys.setswitchinterval`` applied at start (process-wide) so other
             Python threads hand the GIL back sooner; None leaves the interpreter default (5 ms).
         realtime_priority: ask for ``SCHED_FIFO`` at this priority for the loop thread
@@ -51,8 +51,8 @@ class ControlSettings:
     stale_sample_ms: float = 15.0
     start_timeout_s: float = 2.0
     max_trial_s: float = 120.0
-    live_rate_hz: float = 100.0
-    live_batch: int = 10
+    live_rate_hz: float = 200.0
+    live_batch: int = 2
     switch_interval_s: float | None = 0.0001
     realtime_priority: int | None = 60
     lock_to_samples: bool = True

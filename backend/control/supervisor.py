@@ -51,11 +51,15 @@ class SafetySupervisor:
     stale_s: float
 
     def check_sample(self, sample: Sample | None, now: float) -> str | None:
-        """Missing or stale sample (``now`` monotonic [s])."""
+        """Missing or stale sample (``now`` on the loop's clock [s]).
+
+        A sample exactly ``stale_s`` old is still fresh: the ages are differences of float
+        seconds, so they are compared with 1 ns of slack for the rounding.
+        """
         if sample is None:
             return "no_samples"
         age = now - sample.host_time
-        if age > self.stale_s:
+        if age > self.stale_s + 1e-9:
             return f"stale_samples: latest sample {age * 1e3:.0f} ms old"
         return None
 

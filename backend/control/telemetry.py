@@ -1,60 +1,112 @@
-"""Telemetry of the control loop: the full-rate trial recording and the decimated live stream.
+"""The full-rate trial recording and its link-quality summary.
 
-* :class:`TrialRecorder` preallocates numpy columns for ``max_trial_s`` at the loop rate; the
-  loop writes one row per tick; past capacity it stops and marks the recording truncated.
-* :class:`LiveBroadcaster` hands batches of :class:`LiveSample` to any number of
-  :class:`LiveSubscription`. Publishing appends to each subscriber's bounded deque and sets an
-  event: it never waits for a subscriber. A slow subscriber loses its own oldest batches and
-  counts them in ``dropped``.
+:class:`TrialRecorder` preallocates one numpy column per trace column (``backend/model/trace.py``)
+for ``max_trial_s`` at the loop rate; the loop writes one row per tick; past capacity it stops
+and marks the recording truncated. Beside the rows it counts what the trial's quality needs:
+ticks with a new sample, the longest gap between new samples, saturated ticks, and the link's
+bad frames and CRC errors over the trial.
 """
 
 from __future__ import annotations
 
-import threading
-from collections import deque
-from dataclasses import dataclass
-from typing import NamedTuple
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
+from backend.hardware.device import LinkCounters
+from backend.model.trace import TRACE_DTYPES
+
+#: The keys of :attr:`TrialRecording.quality`, in order.
+QUALITY_KEYS = (
+    "ticks",
+    "new_sample_fraction",
+    "longest_gap_ms",
+    "bad_frames",
+    "crc_errors",
+    "saturated_ticks",
+    "degraded",
+)
+
 
 @dataclass(frozen=True)
 class TrialRecording:
-    """A trial's full-rate telemetry.
+    """A trial's full-rate telemetry and how good its link was.
 
     Attributes:
         trial_key: the key given to ``start_trial``.
-        columns: ``t`` (device s), ``phi`` (rad), ``phi_dot`` (rad/s), ``theta`` (rad),
-            ``torque`` (presented T, N·m), ``command`` (A), ``phase`` (int8, 1 stick, 0 slip),
-            ``flags`` (uint32, :class:`~backend.control.supervisor.ControlFlag` bits).
+        columns: the trace columns of ``backend.model.trace.TRACE_DTYPES``: ``t`` (device s),
+            ``phi`` (rad), ``phi_dot`` (rad/s), ``theta`` (rad), ``torque`` (presented T, N·m),
+            ``torque_commanded`` (the T the saturated command presents, N·m), ``command`` (A),
+            ``phase`` (int8, 1 stick, 0 slip), ``flags`` (uint32, ControlFlag bits).
         truncated: the trial outlasted the buffer; the rows stop at its capacity.
+        quality: ``ticks``, ``new_sample_fraction`` (0–1), ``longest_gap_ms`` (longest time
+            between two new samples, ms), ``bad_frames`` and ``crc_errors`` (the link's, during
+            the trial), ``saturated_ticks``, ``degraded`` (1.0 if the new-sample fraction is
+            below the profile's ``quality.min_new_sample_fraction``, else 0.0).
+        renderer: ``"host"`` (the Python model in the loop) or ``"device"`` (the firmware).
+        render_rate_hz: the renderer's step rate [Hz].
     """
 
     trial_key: str
     columns: dict[str, npt.NDArray[np.generic]]
     truncated: bool
+    quality: Mapping[str, float] = field(default_factory=dict)
+    renderer: str = "host"
+    render_rate_hz: float = 0.0
 
     def __len__(self) -> int:
         return len(self.columns["t"])
 
 
 class TrialRecorder:
-    """Preallocated full-rate columns for one trial. Written by the loop thread only."""
+    """Preallocated full-rate columns for one trial. Written by the loop thread only.
 
-    def __init__(self, trial_key: str, capacity: int) -> None:
+    Args:
+        trial_key: the trial's key.
+        capacity: rows to hold.
+        min_new_sample_fraction: below this fraction of ticks with a new sample the trial is
+            ``degraded``.
+        renderer: ``"host"`` or ``"device"``; render_rate_hz: its rate [Hz].
+    """
+
+    def __init__(
+        self,
+        trial_key: str,
+        capacity: int,
+        min_new_sample_fraction: float = 0.9,
+        renderer: str = "host",
+        render_rate_hz: float = 0.0,
+    ) -> None:
         self.trial_key = trial_key
         self.capacity = capacity
-        self._t = np.zeros(capacity)
-        self._phi = np.zeros(capacity)
-        self._phi_dot = np.zeros(capacity)
-        self._theta = np.zeros(capacity)
-        self._torque = np.zeros(capacity)
-        self._command = np.zeros(capacity)
-        self._phase = np.zeros(capacity, dtype=np.int8)
-        self._flags = np.zeros(capacity, dtype=np.uint32)
+        self.min_new_sample_fraction = min_new_sample_fraction
+        self.renderer = renderer
+        self.render_rate_hz = render_rate_hz
+        self._columns = {
+            name: np.zeros(capacity, dtype=dtype) for name, dtype in TRACE_DTYPES.items()
+        }
         self.rows = 0
         self.truncated = False
+        self.ticks = 0
+        self.new_samples = 0
+        self.saturated_ticks = 0
+        self.longest_gap_s = 0.0
+        self._last_new_s: float | None = None
+        self.link_start: LinkCounters | None = None
+        self.link_end: LinkCounters | None = None
+
+    def count(self, now_s: float, new_sample: bool, saturated: bool) -> None:
+        """Count one tick at loop time ``now_s`` [s] for the quality summary."""
+        self.ticks += 1
+        if saturated:
+            self.saturated_ticks += 1
+        if new_sample:
+            self.new_samples += 1
+            if self._last_new_s is not None:
+                self.longest_gap_s = max(self.longest_gap_s, now_s - self._last_new_s)
+            self._last_new_s = now_s
 
     def append(
         self,
@@ -63,152 +115,52 @@ class TrialRecorder:
         phi_dot: float,
         theta: float,
         torque: float,
+        torque_commanded: float,
         command: float,
         phase: int,
         flags: int,
     ) -> None:
+        """One row: the trace columns in schema order."""
         i = self.rows
         if i >= self.capacity:
             self.truncated = True
             return
-        self._t[i] = t
-        self._phi[i] = phi
-        self._phi_dot[i] = phi_dot
-        self._theta[i] = theta
-        self._torque[i] = torque
-        self._command[i] = command
-        self._phase[i] = phase
-        self._flags[i] = flags
+        c = self._columns
+        c["t"][i] = t
+        c["phi"][i] = phi
+        c["phi_dot"][i] = phi_dot
+        c["theta"][i] = theta
+        c["torque"][i] = torque
+        c["torque_commanded"][i] = torque_commanded
+        c["command"][i] = command
+        c["phase"][i] = phase
+        c["flags"][i] = flags
         self.rows = i + 1
 
-    def recording(self) -> TrialRecording:
+    def quality(self, link_now: LinkCounters | None = None) -> dict[str, float]:
+        """The quality summary so far (``link_now`` stands in for a missing end count)."""
+        start = self.link_start or LinkCounters()
+        end = self.link_end or link_now or start
+        fraction = self.new_samples / self.ticks if self.ticks else 0.0
+        return {
+            "ticks": float(self.ticks),
+            "new_sample_fraction": fraction,
+            "longest_gap_ms": self.longest_gap_s * 1e3,
+            "bad_frames": float(end.bad_frames - start.bad_frames),
+            "crc_errors": float(end.crc_errors - start.crc_errors),
+            "saturated_ticks": float(self.saturated_ticks),
+            "degraded": 1.0 if fraction < self.min_new_sample_fraction else 0.0,
+        }
+
+    def recording(self, link_now: LinkCounters | None = None) -> TrialRecording:
         """Copies of the filled rows (call once the loop has stopped writing)."""
         n = self.rows
-        columns: dict[str, npt.NDArray[np.generic]] = {
-            "t": self._t[:n].copy(),
-            "phi": self._phi[:n].copy(),
-            "phi_dot": self._phi_dot[:n].copy(),
-            "theta": self._theta[:n].copy(),
-            "torque": self._torque[:n].copy(),
-            "command": self._command[:n].copy(),
-            "phase": self._phase[:n].copy(),
-            "flags": self._flags[:n].copy(),
-        }
-        return TrialRecording(self.trial_key, columns, self.truncated)
-
-
-class LiveSample(NamedTuple):
-    """One decimated sample of the live stream.
-
-    Attributes:
-        t: device time [s]. phi: φ [rad]. phi_dot: φ̇ [rad/s]. torque: presented T [N·m].
-        command: motor current command [A]. phase: 1 stick, 0 slip.
-        wall_time: ``time.time()`` when the controller produced it [s].
-    """
-
-    t: float
-    phi: float
-    phi_dot: float
-    torque: float
-    command: float
-    phase: int
-    wall_time: float
-
-
-class LiveSubscription:
-    """One consumer's bounded queue of live batches. Thread-safe.
-
-    ``dropped`` counts the samples this subscriber lost because it fell behind.
-    """
-
-    def __init__(self, broadcaster: LiveBroadcaster, max_batches: int) -> None:
-        if max_batches < 1:
-            raise ValueError(f"max_batches must be ≥ 1, got {max_batches!r}")
-        self._broadcaster = broadcaster
-        self._batches: deque[tuple[LiveSample, ...]] = deque(maxlen=max_batches)
-        self._event = threading.Event()
-        self.dropped = 0
-        self.closed = False
-
-    def _push(self, batch: tuple[LiveSample, ...]) -> None:
-        # Called from the loop thread: append (dropping our own oldest batch) and signal.
-        batches = self._batches
-        if len(batches) == batches.maxlen:
-            self.dropped += len(batches[0])
-        batches.append(batch)
-        self._event.set()
-
-    def _drain(self) -> list[LiveSample]:
-        out: list[LiveSample] = []
-        batches = self._batches
-        while True:
-            try:
-                out.extend(batches.popleft())
-            except IndexError:
-                return out
-
-    def poll(self, timeout_s: float) -> list[LiveSample]:
-        """Everything received since the last poll, waiting up to ``timeout_s`` for something."""
-        samples = self._drain()
-        if samples or self.closed:
-            return samples
-        self._event.clear()
-        samples = self._drain()
-        if samples:
-            return samples
-        self._event.wait(timeout_s)
-        return self._drain()
-
-    def close(self) -> None:
-        """Stop receiving; wakes a waiting ``poll``."""
-        self.closed = True
-        self._broadcaster._remove(self)
-        self._event.set()
-
-
-class LiveBroadcaster:
-    """Decimates loop rows into batches and fans them out. ``offer`` is for the loop thread."""
-
-    def __init__(self, decimation: int, batch_size: int) -> None:
-        self.decimation = max(1, decimation)
-        self.batch_size = max(1, batch_size)
-        self._subscribers: tuple[LiveSubscription, ...] = ()
-        self._lock = threading.Lock()  # guards subscribe/close only, never the loop
-        self._batch: list[LiveSample] = []
-        self._count = 0
-
-    def subscribe(self, max_batches: int = 64) -> LiveSubscription:
-        subscription = LiveSubscription(self, max_batches)
-        with self._lock:
-            self._subscribers = (*self._subscribers, subscription)
-        return subscription
-
-    def _remove(self, subscription: LiveSubscription) -> None:
-        with self._lock:
-            self._subscribers = tuple(s for s in self._subscribers if s is not subscription)
-
-    @property
-    def subscriber_count(self) -> int:
-        return len(self._subscribers)
-
-    def wants_sample(self) -> bool:
-        """True on the ticks that feed the live stream (cheap test for the loop)."""
-        self._count += 1
-        if self._count >= self.decimation:
-            self._count = 0
-            return True
-        return False
-
-    def offer(self, sample: LiveSample) -> None:
-        """Add one decimated sample; publish when a batch is full."""
-        batch = self._batch
-        batch.append(sample)
-        if len(batch) >= self.batch_size:
-            self._batch = []
-            frozen = tuple(batch)
-            for subscription in self._subscribers:
-                subscription._push(frozen)
-
-    def close_all(self) -> None:
-        for subscription in self._subscribers:
-            subscription.close()
+        columns = {name: column[:n].copy() for name, column in self._columns.items()}
+        return TrialRecording(
+            self.trial_key,
+            columns,
+            self.truncated,
+            self.quality(link_now),
+            self.renderer,
+            self.render_rate_hz,
+        )

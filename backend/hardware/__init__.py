@@ -1,7 +1,15 @@
-"""The hardware boundary: the Device protocol, the simulated knee, the serial link and the
-firmware emulator. :func:`open_device` builds a device from a spec string."""
+"""The hardware boundary: the Device protocol, the in-process simulated device, the serial link
+and the firmware emulator. :func:`open_device` builds a device from a spec string.
+
+Files: ``device.py`` (the protocol), ``sim_device.py`` (the in-process simulated device, the
+default), ``profiled_knee.py`` (the simulated knee physics behind a profile, shared by the
+simulated device and the emulator), ``emulator.py`` (the firmware emulator on a pty),
+``emulated.py`` (the ``emulator`` spec: a serial device talking to that emulator),
+``serial_device.py``, ``protocol.py``, ``firmware.py``, ``profile.py``, ``realtime.py``."""
 
 from __future__ import annotations
+
+from typing import Literal, NamedTuple
 
 from backend.hardware.device import (
     SAFE_COMMAND,
@@ -27,14 +35,38 @@ __all__ = [
     "DeviceFault",
     "DeviceInfo",
     "DeviceProfile",
+    "DeviceSpec",
     "ProfileError",
     "Sample",
     "StatusFlag",
     "load_profile",
     "open_device",
+    "parse_device_spec",
 ]
 
 DEVICE_SPECS = ("sim", "emulator", "serial:PORT_OR_URL")
+
+
+class DeviceSpec(NamedTuple):
+    """A parsed device string: ``kind`` and, for ``serial``, the pyserial port or URL."""
+
+    kind: Literal["sim", "emulator", "serial"]
+    url: str = ""
+
+
+def parse_device_spec(spec: str) -> DeviceSpec:
+    """Parse ``sim``, ``emulator`` or ``serial:PORT_OR_URL``; :class:`ValueError` names what is
+    accepted. The one parser of the device string (settings, ``serve``, ``calibrate``)."""
+    if spec == "sim":
+        return DeviceSpec("sim")
+    if spec == "emulator":
+        return DeviceSpec("emulator")
+    if spec.startswith("serial:") and len(spec) > len("serial:"):
+        return DeviceSpec("serial", spec[len("serial:") :])
+    raise ValueError(
+        f"device must be sim, emulator or serial:PORT (a pyserial port or URL, e.g. "
+        f"serial:/dev/ttyACM0), got {spec!r}"
+    )
 
 
 def open_device(spec: str, profile: DeviceProfile | None = None) -> Device:
@@ -48,13 +80,12 @@ def open_device(spec: str, profile: DeviceProfile | None = None) -> Device:
     """
     from backend.hardware.emulated import EmulatedSerialDevice
     from backend.hardware.serial_device import SerialDevice
-    from backend.hardware.simulated import SimulatedDevice
+    from backend.hardware.sim_device import SimulatedDevice
 
+    parsed = parse_device_spec(spec)
     profile = profile if profile is not None else load_profile()
-    if spec == "sim":
+    if parsed.kind == "sim":
         return SimulatedDevice(profile)
-    if spec == "emulator":
+    if parsed.kind == "emulator":
         return EmulatedSerialDevice(profile)
-    if spec.startswith("serial:") and len(spec) > len("serial:"):
-        return SerialDevice(spec[len("serial:") :], profile)
-    raise ValueError(f"unknown device spec {spec!r} (accepted: {', '.join(DEVICE_SPECS)})")
+    return SerialDevice(parsed.url, profile)

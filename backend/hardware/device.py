@@ -2,13 +2,33 @@
 
 Every device (the simulated knee, the serial link to the real dummy's MCU, the firmware emulator
 reached through a pseudo-terminal) looks the same to the controller through :class:`Device`.
+The protocol names everything the controller uses: the profile, whether samples stream on the
+device's clock, the link's loss counters, and device-side rendering.
+
+Device-side rendering (the contract between the controller and the serial device): a device
+whose handshake offers rendering says so in :attr:`Device.renders_on_device`. The controller
+then, for each trial, calls :meth:`Device.upload_render_params` (between trials only), then
+:meth:`Device.start_render`; every tick it sends only the heartbeat command (zero current,
+``enable`` set) and records the rendered torque and phase the device reports in
+:attr:`Sample.torque` and :attr:`Sample.phase`; at the trial's end, on any fault and on
+e-stop it calls :meth:`Device.stop_render`, which zeroes the output at once. Devices without
+the capability return False and are driven by host rendering (the Python model, the reference).
 """
 
 from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, NamedTuple, Protocol, runtime_checkable
+
+if TYPE_CHECKING:
+    from backend.hardware.profile import DeviceProfile
+    from backend.model.params import StickSlipParams
+
+
+class DeviceError(RuntimeError):
+    """The device could not be reached, did not answer, or refused a request (the message
+    says what, and for a refused render parameter which one)."""
 
 
 class StatusFlag(enum.IntFlag):
@@ -58,8 +78,12 @@ class Sample(NamedTuple):
         status: :class:`StatusFlag` bits.
         faults: latched :class:`DeviceFault` bits.
         last_command_seq: sequence number of the last command the device applied.
-        host_time: ``time.monotonic()`` when the host received the sample [s]; used for
-            staleness checks.
+        host_time: the host clock's monotonic time when the sample arrived [s] (the
+            controller's :class:`~backend.clock.Clock`); used for staleness checks.
+        torque: the torque T the device presented [N·m] when it renders on the device
+            (:attr:`Device.renders_on_device`); None under host rendering.
+        phase: the device renderer's phase (1 stick, 0 slip); None under host rendering.
+        slip_events: slips the device renderer counted since ``start_render``.
     """
 
     seq: int
@@ -71,6 +95,9 @@ class Sample(NamedTuple):
     faults: int
     last_command_seq: int
     host_time: float
+    torque: float | None = None
+    phase: int | None = None
+    slip_events: int = 0
 
 
 class Command(NamedTuple):
@@ -111,6 +138,8 @@ class DeviceInfo:
         current_limit: device current limit [A].
         protocol_version: wire protocol version (0 for in-process devices).
         watchdog_ms: the watchdog time in effect [ms].
+        render_rate_hz: the device renderer's step rate [Hz] when it renders on the device
+            (:attr:`Device.renders_on_device`); 0 otherwise.
     """
 
     device_id: str
@@ -120,6 +149,20 @@ class DeviceInfo:
     current_limit: float
     protocol_version: int
     watchdog_ms: int
+    render_rate_hz: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class LinkCounters:
+    """Cumulative counts of what the link lost since the device was opened.
+
+    Attributes:
+        bad_frames: frames dropped by the host's decoder (COBS, CRC, version, type, length).
+        crc_errors: of which CRC mismatches.
+    """
+
+    bad_frames: int = 0
+    crc_errors: int = 0
 
 
 @runtime_checkable
@@ -133,6 +176,41 @@ class Device(Protocol):
     @property
     def kind(self) -> str:
         """``"sim"``, ``"emulator"`` or ``"serial"``."""
+        ...
+
+    @property
+    def profile(self) -> DeviceProfile:
+        """The dummy's profile (limits, gear, encoder, joint zero) the device was built with."""
+        ...
+
+    @property
+    def streams_samples(self) -> bool:
+        """True if samples arrive on the device's own clock (the controller may phase-lock its
+        ticks to them); False if a sample is produced on each read."""
+        ...
+
+    @property
+    def renders_on_device(self) -> bool:
+        """True when the handshake offered device-side rendering (see the module docstring)."""
+        ...
+
+    def link_counters(self) -> LinkCounters:
+        """Cumulative link loss counters (zeros for a device without a link)."""
+        ...
+
+    def upload_render_params(self, params: StickSlipParams) -> None:
+        """Send a trial's model parameters to the device renderer; only between trials.
+
+        Raises :class:`DeviceError` naming the parameter if the device refuses it.
+        """
+        ...
+
+    def start_render(self) -> None:
+        """Start rendering the uploaded parameters (the model starts stuck, T = 0)."""
+        ...
+
+    def stop_render(self) -> None:
+        """Stop rendering: the output goes to zero at once. Idempotent."""
         ...
 
     def open(self) -> DeviceInfo:

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 from backend.hardware.device import DeviceInfo
 from backend.hardware.emulator import FaultInjection, FirmwareEmulator
-from backend.hardware.knee_sim import KneeTruth, build_firmware
 from backend.hardware.profile import DeviceProfile
+from backend.hardware.profiled_knee import KneeTruth, build_firmware
 from backend.hardware.serial_device import SerialDevice
 from backend.model.drive import Trajectory, VirtualHand
 

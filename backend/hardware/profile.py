@@ -47,6 +47,9 @@ class DeviceProfile:
         compensation_gain: fraction of ``gear_friction`` the controller cancels, 0…1; below 1 so
             the remaining friction damps the rendered stiffness (passivity).
         watchdog_ms: device watchdog time [ms].
+        min_new_sample_fraction: a trial in which fewer than this fraction of control ticks
+            got a new sample is flagged ``degraded`` in its quality (section ``[quality]``,
+            optional, 0.9 by default).
     """
 
     device_id: str
@@ -65,6 +68,7 @@ class DeviceProfile:
     gear_friction: float
     compensation_gain: float
     watchdog_ms: int
+    min_new_sample_fraction: float = 0.9
 
     @property
     def torque_per_amp(self) -> float:
@@ -106,7 +110,10 @@ _SECTIONS: Final[dict[str, tuple[str, ...]]] = {
     ),
     "joint": ("joint_zero", "joint_min", "joint_max", "velocity_limit"),
     "friction": ("gear_friction", "compensation_gain"),
+    "quality": ("min_new_sample_fraction",),
 }
+#: Sections a profile file may leave out (their fields keep the dataclass defaults).
+_OPTIONAL_SECTIONS: Final = frozenset({"quality"})
 _INT_FIELDS: Final = {"counts_per_rev", "encoder_sign", "motor_sign", "watchdog_ms"}
 
 
@@ -136,6 +143,8 @@ def _validate(profile: DeviceProfile, where: str) -> None:
         raise bad("compensation_gain", "must be between 0 and 1")
     if not 1 <= profile.watchdog_ms <= 1000:
         raise bad("watchdog_ms", "must be an integer between 1 and 1000 ms")
+    if not 0.0 <= profile.min_new_sample_fraction <= 1.0:
+        raise bad("min_new_sample_fraction", "must be between 0 and 1")
 
 
 def parse_profile(text: str, where: str = "<profile>") -> DeviceProfile:
@@ -153,6 +162,8 @@ def parse_profile(text: str, where: str = "<profile>") -> DeviceProfile:
     values: dict[str, object] = {}
     for section, names in _SECTIONS.items():
         table = data.get(section)
+        if table is None and section in _OPTIONAL_SECTIONS:
+            continue
         if not isinstance(table, dict):
             raise ProfileError(f"{where}: missing section [{section}] with {', '.join(names)}")
         unknown = sorted(set(table) - set(names))

@@ -18,7 +18,7 @@ from typing import Final
 
 import serial
 
-from backend.hardware.device import Command, DeviceInfo, Sample
+from backend.hardware.device import Command, DeviceError, DeviceInfo, LinkCounters, Sample
 from backend.hardware.profile import DeviceProfile, check_handshake
 from backend.hardware.protocol import (
     DELIMITER,
@@ -39,10 +39,6 @@ HANDSHAKE_TIMEOUT_S: Final = 0.25
 HANDSHAKE_ATTEMPTS: Final = 4
 _READ_TIMEOUT_S: Final = 0.005
 _REOPEN_INTERVAL_S: Final = 0.1
-
-
-class DeviceError(RuntimeError):
-    """The device could not be reached or did not answer the handshake."""
 
 
 class SerialDevice:
@@ -99,6 +95,25 @@ class SerialDevice:
     def streams_samples(self) -> bool:
         """Samples arrive on the device's own clock (the controller may phase-lock to them)."""
         return True
+
+    def link_counters(self) -> LinkCounters:
+        """The reader's cumulative bad-frame and CRC-error counts."""
+        stats = self.decoder.stats
+        return LinkCounters(bad_frames=stats.bad_frames, crc_errors=stats.crc_errors)
+
+    # Device-side rendering (backend/hardware/device.py): not offered by protocol v1.
+    @property
+    def renders_on_device(self) -> bool:
+        return False
+
+    def upload_render_params(self, params: object) -> None:
+        raise DeviceError(f"{self.url}: this firmware does not render on the device")
+
+    def start_render(self) -> None:
+        raise DeviceError(f"{self.url}: this firmware does not render on the device")
+
+    def stop_render(self) -> None:
+        """Nothing renders on the device; the host's commands are the output."""
 
     @property
     def stats(self) -> DecoderStats:

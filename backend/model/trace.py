@@ -1,7 +1,9 @@
 """The full-rate trial trace's columns: one schema for the controller, the store and exports.
 
 t [s] (device time), φ ``phi`` [rad], φ̇ ``phi_dot`` [rad/s], θ ``theta`` [rad], presented torque
-T ``torque`` [N·m], motor current ``command`` [A], ``phase`` (1 = stick, 0 = slip; the words
+T ``torque`` [N·m], ``torque_commanded`` [N·m] (the presented torque the command delivers after
+the actuator's saturation, same sign as ``torque``; equal to it unless saturated, 0 while the
+output is off), motor current ``command`` [A], ``phase`` (1 = stick, 0 = slip; the words
 ``stick``/``slip`` in CSV) and ``flags`` (controller status bits). See docs/interfaces.md.
 """
 
@@ -20,6 +22,7 @@ TRACE_DTYPES: Final = MappingProxyType(
         "phi_dot": np.float64,
         "theta": np.float64,
         "torque": np.float64,
+        "torque_commanded": np.float64,
         "command": np.float64,
         "phase": np.int8,
         "flags": np.uint32,

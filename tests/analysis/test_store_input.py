@@ -45,6 +45,7 @@ def _telemetry() -> dict[str, np.ndarray]:
     return {
         "t": t, "phi": 0.5 * t, "phi_dot": np.full(200, 0.5), "theta": np.zeros(200),
         "torque": np.where(stick, 0.6, 0.1), "command": np.zeros(200),
+        "torque_commanded": np.where(stick, 0.6, 0.1),
         "phase": stick.astype(np.int8), "flags": np.zeros(200, dtype=np.uint32),
     }
 

@@ -22,6 +22,7 @@ def _telemetry(speed: float) -> dict[str, np.ndarray]:
     return {
         "t": t, "phi": speed * t, "phi_dot": np.full(n, speed), "theta": np.zeros(n),
         "torque": np.where(stick, 0.7, 0.1), "command": np.zeros(n),
+        "torque_commanded": np.where(stick, 0.7, 0.1),
         "phase": stick.astype(np.int8), "flags": np.zeros(n, dtype=np.uint32),
     }
 

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import time
+from typing import Any
 
 from fastapi.testclient import TestClient
 
 from tests.utils.factories import create_session
+from tests.utils.waiting import wait_for
 
 
 def test_a_controller_fault_interrupts_the_running_trial(client: TestClient) -> None:
@@ -15,14 +16,15 @@ def test_a_controller_fault_interrupts_the_running_trial(client: TestClient) -> 
     runtime = client.app.state.runtime  # type: ignore[attr-defined]
     # What the controller does on a fault: call its listeners from the control thread.
     runtime.controller.estop()
-    deadline = time.monotonic() + 10.0
-    while True:
+
+    def trial_now() -> dict[str, Any]:
         body = client.get(f"/api/sessions/{sid}").json()
-        trial = next(t for t in body["trials"] if t["id"] == trial_id)
-        if trial["status"] == "interrupted" or time.monotonic() > deadline:
-            break
-        time.sleep(0.02)
-    assert trial["status"] == "interrupted"
+        found: dict[str, Any] = next(t for t in body["trials"] if t["id"] == trial_id)
+        return found
+
+    assert wait_for(lambda: trial_now()["status"] == "interrupted", timeout_s=10.0, poll_s=0.02)
+    body = client.get(f"/api/sessions/{sid}").json()
+    trial = trial_now()
     assert "cut by the controller" in trial["reason"]
     assert body["phase"] == "idle"
     assert runtime.active is None

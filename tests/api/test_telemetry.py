@@ -1,15 +1,15 @@
-"""Fan-out: decimation, per-client bounded queues, a stuck client never stalls the others."""
+"""Fan-out to WebSocket clients: per-client bounded queues, a stuck client never stalls the
+others. (Decimation happens once, in the controller's loop: tests/control/test_live.py.)"""
 
 from __future__ import annotations
 
 import asyncio
-import itertools
 import json
 import threading
 from collections.abc import Sequence
 from typing import NamedTuple
 
-from backend.api.telemetry import Batch, ClientQueue, Decimator, TelemetryHub
+from backend.api.telemetry import Batch, ClientQueue, TelemetryHub
 
 
 class FakeSample(NamedTuple):
@@ -22,26 +22,6 @@ class FakeSample(NamedTuple):
 
 def samples(t0: float, n: int, dt: float = 0.001) -> list[FakeSample]:
     return [FakeSample(t0 + i * dt, 1.0, 0.5, i % 2, 1000.0 + i) for i in range(n)]
-
-
-def test_decimator_keeps_one_sample_per_period_across_batches() -> None:
-    decimate = Decimator(rate_hz=100.0)
-    first = decimate(samples(0.0, 25))
-    second = decimate(samples(0.025, 25))
-    assert first is not None and second is not None
-    kept = [round(t, 6) for t in first.t + second.t]
-    # On a 10 ms grid from the first sample, each taken up to a quarter period (2.5 ms) early:
-    assert kept == [0.0, 0.008, 0.018, 0.028, 0.038, 0.048]
-    gaps = [b - a for a, b in itertools.pairwise(kept)]
-    assert min(gaps) >= 0.0075 - 1e-9
-    assert decimate(samples(0.05, 2)) is None  # next one due at 0.06 s
-
-
-def test_decimator_restarts_when_the_device_clock_jumps_back() -> None:
-    decimate = Decimator(rate_hz=100.0)
-    decimate(samples(50.0, 1))
-    restarted = decimate(samples(0.0, 1))
-    assert restarted is not None and restarted.t == [0.0]
 
 
 def _batch(i: int) -> Batch:
@@ -83,7 +63,7 @@ class ScriptedSubscription:
 def test_hub_feeds_a_live_client_while_another_never_reads() -> None:
     async def scenario() -> tuple[int, int, int]:
         subscription = ScriptedSubscription()
-        hub = TelemetryHub(subscription, rate_hz=1000.0, queue_batches=4)
+        hub = TelemetryHub(subscription, queue_batches=4)
         stuck = hub.connect()
         live = hub.connect()
         hub.start(asyncio.get_running_loop())
@@ -103,19 +83,16 @@ def test_hub_feeds_a_live_client_while_another_never_reads() -> None:
     assert stuck_dropped > 0
 
 
+def test_samples_become_one_column_wise_batch_whole() -> None:
+    batch = Batch.of(samples(0.0, 3))
+    assert batch.t == [0.0, 0.001, 0.002] and batch.phase == [0, 1, 0]
+    assert batch.wall_time == [1000.0, 1001.0, 1002.0]
+
+
 def test_batch_text_is_the_message_as_json_with_the_clients_drop_count() -> None:
     batch = Batch([0.5, 0.51], [1.0, -2.0], [0.1, 0.2], [1, 0], [10.0, 10.01])
     assert json.loads(batch.as_text(7)) == batch.as_message(7)
     assert json.loads(batch.as_text(0))["dropped"] == 0
-
-
-def test_decimator_passes_a_jittery_source_at_its_own_rate_whole() -> None:
-    decimate = Decimator(rate_hz=200.0)
-    jitter = [0.0, -0.0004, 0.0003, -0.0002, 0.0]
-    source = [FakeSample(i * 0.005 + jitter[i % 5], 0.0, 0.0, 1, 0.0) for i in range(40)]
-    batch = decimate(source)
-    assert batch is not None
-    assert len(batch.t) == 40
 
 
 def test_a_backlog_goes_out_as_one_message_in_order() -> None:

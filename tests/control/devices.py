@@ -1,41 +1,42 @@
-"""Test devices for the controller: the real simulated knee, with a hook to tamper with what
-the controller reads and a log of what it writes."""
+"""Test devices for the controller: the real simulated knee on a virtual clock, with a hook to
+tamper with what the controller reads and a log of what it writes."""
 
 from __future__ import annotations
 
-import threading
-import time
 from collections.abc import Callable
 
-from backend.hardware.device import Command, Sample
+from backend.clock import VirtualClock
+from backend.hardware.device import Command, LinkCounters, Sample
 from backend.hardware.profile import DeviceProfile, load_profile
-from backend.hardware.simulated import SimulatedDevice
+from backend.hardware.sim_device import SimulatedDevice
 
-#: A stale-sample limit [ms] for tests whose subject is not staleness: a loaded 2-core CI
-#: machine stalls for 100+ ms now and then.
+#: A stale-sample limit [ms] for the tests on the real clock whose subject is not staleness
+#: (the pty emulator, the controller process): a loaded 2-core machine stalls for 100+ ms.
 TOLERANT_STALE_MS = 1000.0
 
 
 def relaxed_profile(**changes: float | int | str) -> DeviceProfile:
-    """The default profile with a watchdog long enough for a loaded test machine."""
+    """The default profile with a watchdog long enough for a loaded test machine (for the
+    tests on the real clock: the pty emulator, the controller process)."""
     values: dict[str, float | int | str] = {"watchdog_ms": 1000}
     values.update(changes)
     return load_profile().with_updates(**values)
 
 
 class TamperedDevice(SimulatedDevice):
-    """A :class:`SimulatedDevice` whose samples pass through ``tamper`` before the controller
-    sees them (return None to withhold the sample), and whose commands are logged together
-    with the sample they followed."""
+    """A :class:`SimulatedDevice` on a virtual clock whose samples pass through ``tamper``
+    before the controller sees them (return None to withhold the sample), and whose commands
+    are logged together with the sample they followed. ``freeze`` repeats the last sample (its
+    ``host_time`` no longer advances); ``link`` is what ``link_counters`` reports."""
 
-    def __init__(self, profile: DeviceProfile | None = None) -> None:
-        super().__init__(profile if profile is not None else relaxed_profile())
+    def __init__(self, clock: VirtualClock, profile: DeviceProfile | None = None) -> None:
+        super().__init__(profile if profile is not None else load_profile(), clock=clock)
         self.tamper: Callable[[Sample], Sample | None] | None = None
         self.freeze = False
         self._frozen: Sample | None = None
         self.log: list[tuple[Sample | None, Command]] = []
         self._last_read: Sample | None = None
-        self._log_lock = threading.Lock()
+        self.link = LinkCounters()
 
     def read_sample(self) -> Sample | None:
         if self.freeze and self._frozen is not None:
@@ -49,19 +50,11 @@ class TamperedDevice(SimulatedDevice):
         return sample
 
     def write_command(self, command: Command) -> None:
-        with self._log_lock:
-            self.log.append((self._last_read, command))
+        self.log.append((self._last_read, command))
         super().write_command(command)
 
+    def link_counters(self) -> LinkCounters:
+        return self.link
+
     def commands(self) -> list[tuple[Sample | None, Command]]:
-        with self._log_lock:
-            return list(self.log)
-
-
-def wait_for(condition: Callable[[], bool], timeout_s: float = 3.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        time.sleep(0.002)
-    return condition()
+        return list(self.log)

@@ -9,9 +9,11 @@ from backend.control import Controller, ControlSettings
 from backend.hardware.device import DeviceFault
 from backend.hardware.emulated import EmulatedSerialDevice
 from backend.model.params import PAPER_BEST
-from tests.control.devices import TOLERANT_STALE_MS, relaxed_profile, wait_for
+from tests.control.devices import TOLERANT_STALE_MS, relaxed_profile
+from tests.utils.waiting import wait_for
 
 
+@pytest.mark.realtime
 def test_crepitus_trial_over_the_pty_produces_stick_slip_at_the_model_torques() -> None:
     device = EmulatedSerialDevice(relaxed_profile())
     controller = Controller(device, ControlSettings(stale_sample_ms=TOLERANT_STALE_MS))
@@ -41,6 +43,7 @@ def test_crepitus_trial_over_the_pty_produces_stick_slip_at_the_model_torques() 
     assert device.emulator is None or device.emulator.stats.commands_received > 300
 
 
+@pytest.mark.realtime
 def test_controller_stopping_lets_the_emulator_watchdog_zero_the_current() -> None:
     device = EmulatedSerialDevice(relaxed_profile(watchdog_ms=20))
     controller = Controller(device, ControlSettings(stale_sample_ms=TOLERANT_STALE_MS))

@@ -8,9 +8,11 @@ import pytest
 from backend.control import ControllerError, ControlSettings
 from backend.control.process import ProcessController
 from backend.model.params import PAPER_BEST
-from tests.control.devices import TOLERANT_STALE_MS, relaxed_profile, wait_for
+from tests.control.devices import TOLERANT_STALE_MS, relaxed_profile
+from tests.utils.waiting import wait_for
 
 
+@pytest.mark.realtime
 def test_process_controller_runs_trials_streams_and_estops() -> None:
     controller = ProcessController(
         "sim", ControlSettings(stale_sample_ms=TOLERANT_STALE_MS), profile=relaxed_profile()
@@ -44,6 +46,7 @@ def test_process_controller_runs_trials_streams_and_estops() -> None:
         controller.status()
 
 
+@pytest.mark.realtime
 def test_process_controller_reports_a_bad_device_at_start() -> None:
     controller = ProcessController("serial:/dev/does-not-exist")
     with pytest.raises(ControllerError, match="cannot open /dev/does-not-exist"):

@@ -1,63 +1,46 @@
-import threading
-import time
+"""The trial recorder (columns of the one trace schema, truncation, quality)."""
 
 import numpy as np
+import pytest
 
-from backend.control.telemetry import LiveBroadcaster, LiveSample, TrialRecorder
-
-
-def live(i: int) -> LiveSample:
-    return LiveSample(i * 0.01, 0.1, 0.0, 0.2, 0.05, 1, time.time())
+from backend.control.telemetry import QUALITY_KEYS, TrialRecorder
+from backend.hardware.device import LinkCounters
+from backend.model.trace import TRACE_DTYPES
 
 
 def test_recorder_keeps_rows_then_truncates() -> None:
     recorder = TrialRecorder("k", capacity=3)
     for i in range(5):
-        recorder.append(i * 0.001, 0.1 * i, 1.0, 0.01, 0.5, 0.2, i % 2, 7)
+        recorder.append(i * 0.001, 0.1 * i, 1.0, 0.01, 0.5, 0.4, 0.2, i % 2, 7)
     recording = recorder.recording()
     assert recording.truncated and len(recording) == 3
+    assert tuple(recording.columns) == tuple(TRACE_DTYPES)
     np.testing.assert_allclose(recording.columns["phi"], [0.0, 0.1, 0.2])
+    np.testing.assert_allclose(recording.columns["torque_commanded"], [0.4] * 3)
     assert recording.columns["phase"].tolist() == [0, 1, 0]
-    assert recording.columns["flags"].dtype == np.uint32
+    assert all(recording.columns[n].dtype == d for n, d in TRACE_DTYPES.items())
 
 
-def test_decimation_and_batching() -> None:
-    broadcaster = LiveBroadcaster(decimation=10, batch_size=5)
-    subscription = broadcaster.subscribe()
-    for i in range(100):
-        if broadcaster.wants_sample():
-            broadcaster.offer(live(i))
-    samples = subscription.poll(0.0)
-    assert len(samples) == 10  # 100 ticks / 10 → 10 samples, in 2 batches of 5
+def test_quality_counts_new_samples_gaps_saturation_and_the_link() -> None:
+    recorder = TrialRecorder("k", capacity=100, min_new_sample_fraction=0.9)
+    recorder.link_start = LinkCounters(bad_frames=5, crc_errors=2)
+    new = [True, True, False, False, False, True, True, False, True, True]  # 3 ms gap at 5
+    for i, fresh in enumerate(new):
+        recorder.count(i * 0.001, fresh, saturated=i in (3, 4))
+    quality = recorder.recording(LinkCounters(bad_frames=12, crc_errors=3)).quality
+    assert tuple(quality) == QUALITY_KEYS
+    assert quality["ticks"] == 10.0
+    assert quality["new_sample_fraction"] == pytest.approx(0.6)
+    assert quality["longest_gap_ms"] == pytest.approx(4.0)
+    assert quality["bad_frames"] == 7.0 and quality["crc_errors"] == 1.0
+    assert quality["saturated_ticks"] == 2.0
+    assert quality["degraded"] == 1.0
 
 
-def test_slow_subscriber_drops_its_own_oldest_batches_only() -> None:
-    broadcaster = LiveBroadcaster(decimation=1, batch_size=2)
-    slow = broadcaster.subscribe(max_batches=3)
-    fast = broadcaster.subscribe(max_batches=100)
-    for i in range(20):
-        broadcaster.offer(live(i))
-    got = slow.poll(0.0)
-    assert slow.dropped == 14 and len(got) == 6
-    assert [round(s.t / 0.01) for s in got] == list(range(14, 20))
-    assert fast.dropped == 0 and len(fast.poll(0.0)) == 20
-
-
-def test_poll_waits_for_a_batch_and_times_out() -> None:
-    broadcaster = LiveBroadcaster(decimation=1, batch_size=1)
-    subscription = broadcaster.subscribe()
-    start = time.monotonic()
-    assert subscription.poll(0.05) == []
-    assert time.monotonic() - start >= 0.04
-    timer = threading.Timer(0.05, lambda: broadcaster.offer(live(1)))
-    timer.start()
-    assert len(subscription.poll(2.0)) == 1
-    timer.join()
-
-
-def test_closed_subscription_stops_receiving() -> None:
-    broadcaster = LiveBroadcaster(decimation=1, batch_size=1)
-    subscription = broadcaster.subscribe()
-    subscription.close()
-    broadcaster.offer(live(1))
-    assert subscription.poll(0.0) == [] and broadcaster.subscriber_count == 0
+def test_a_clean_trial_is_not_degraded() -> None:
+    recorder = TrialRecorder("k", capacity=10, min_new_sample_fraction=0.9)
+    for i in range(10):
+        recorder.count(i * 0.001, True, saturated=False)
+    quality = recorder.recording().quality
+    assert quality["degraded"] == 0.0 and quality["new_sample_fraction"] == 1.0
+    assert quality["longest_gap_ms"] == pytest.approx(1.0)

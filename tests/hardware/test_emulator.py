@@ -1,25 +1,17 @@
 """The serial path end to end: SerialDevice ↔ real pseudo-terminal ↔ firmware emulator."""
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
 import pytest
 
 from backend.hardware.device import Command, DeviceFault, StatusFlag
 from backend.hardware.emulator import FaultInjection, FirmwareEmulator
-from backend.hardware.knee_sim import build_firmware
 from backend.hardware.profile import DeviceProfile, load_profile
+from backend.hardware.profiled_knee import build_firmware
 from backend.hardware.protocol import PROTOCOL_VERSION
 from backend.hardware.serial_device import DeviceError, SerialDevice
-
-
-def wait_for(condition: Callable[[], bool], timeout_s: float = 2.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        time.sleep(0.001)
-    return condition()
+from tests.utils.waiting import wait_for
 
 
 class Link:
@@ -223,10 +215,12 @@ def test_writes_never_block_when_the_firmware_stops_reading(link: Link) -> None:
     bad_before = link.emulator.decoder.stats.bad_frames
     link.heartbeat(0.1, enable=False)
     received = link.emulator.stats.commands_received
-    deadline = time.monotonic() + 2.0
-    while link.emulator.stats.commands_received < received + 30 and time.monotonic() < deadline:
+
+    def thirty_more() -> bool:
         link.heartbeat(0.01, enable=False)
-    assert link.emulator.stats.commands_received >= received + 30
+        return link.emulator.stats.commands_received >= received + 30
+
+    assert wait_for(thirty_more, timeout_s=2.0, poll_s=0.0)
     assert link.emulator.decoder.stats.bad_frames - bad_before <= 2
 
 

@@ -1,9 +1,9 @@
 import pytest
 
-from backend.hardware import open_device
+from backend.hardware import DeviceSpec, open_device, parse_device_spec
 from backend.hardware.emulated import EmulatedSerialDevice
 from backend.hardware.serial_device import SerialDevice
-from backend.hardware.simulated import SimulatedDevice
+from backend.hardware.sim_device import SimulatedDevice
 
 
 def test_specs_build_the_right_devices() -> None:
@@ -17,10 +17,19 @@ def test_specs_build_the_right_devices() -> None:
 
 @pytest.mark.parametrize("spec", ["", "serial:", "usb", "simulated"])
 def test_unknown_specs_list_what_is_accepted(spec: str) -> None:
-    with pytest.raises(ValueError, match="accepted: sim, emulator, serial:PORT_OR_URL"):
+    with pytest.raises(ValueError, match="device must be sim, emulator or serial:PORT"):
         open_device(spec)
+    with pytest.raises(ValueError, match="device must be sim, emulator or serial:PORT"):
+        parse_device_spec(spec)
 
 
+def test_the_one_parser_splits_kind_and_url() -> None:
+    assert parse_device_spec("sim") == DeviceSpec("sim", "")
+    assert parse_device_spec("emulator").kind == "emulator"
+    assert parse_device_spec("serial:socket://h:1") == DeviceSpec("serial", "socket://h:1")
+
+
+@pytest.mark.realtime
 def test_emulator_spec_opens_a_real_pty_and_closes_cleanly() -> None:
     device = open_device("emulator")
     info = device.open()

@@ -28,6 +28,7 @@ from backend.hardware.protocol import (
     encode,
 )
 from backend.hardware.serial_device import SerialDevice
+from tests.utils.waiting import wait_for
 
 PROFILE = load_profile()
 HELLO = Hello(
@@ -104,9 +105,7 @@ def test_handshake_then_command_and_sample_transcript() -> None:
         info = device.open()
         assert info.counts_per_rev == PROFILE.counts_per_rev
         device.write_command(Command(1, 0.25, enable=True, estop=False))
-        deadline = time.monotonic() + 2.0
-        while device.read_sample() is None and time.monotonic() < deadline:
-            time.sleep(0.001)
+        wait_for(lambda: device.read_sample() is not None, timeout_s=2.0)
         got = device.read_sample()
         assert got is not None and got.joint_angle == pytest.approx(0.5, abs=1e-4)
         device.write_command(Command(2, 0.3, enable=False, estop=True, sample_seq=1))
@@ -169,9 +168,7 @@ def test_reader_reopens_the_transport_after_the_link_drops() -> None:
     device = SerialDevice(url, PROFILE)
     try:
         device.open()
-        deadline = time.monotonic() + 3.0
-        while device.read_sample() is None and time.monotonic() < deadline:
-            time.sleep(0.005)
+        wait_for(lambda: device.read_sample() is not None, timeout_s=3.0)
         got = device.read_sample()
         assert got is not None and got.seq == 9
         assert device.reconnects == 1 and device.read_errors >= 1

@@ -17,6 +17,7 @@ from backend.store.service import RECOVERY_REASON, SessionService
 from backend.study.states import SessionState, TrialStatus
 from tests.store.conftest import EXPERIMENTS
 from tests.store.crash_worker import rating_for
+from tests.utils.waiting import wait_for
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -55,19 +56,17 @@ class Worker:
         return any(line.startswith(prefix) for line in self.lines)
 
     def wait_for(self, prefix: str, timeout_s: float) -> None:
-        deadline = time.monotonic() + timeout_s
-        while not self.has(prefix):
-            if self.process.poll() is not None:
-                self._reader.join(timeout=30)
-                if self.has(prefix):
-                    return
-                raise AssertionError(
-                    f"worker exited {self.process.returncode} before {prefix!r}: "
-                    f"{self.stderr_path.read_text()}"
-                )
-            if time.monotonic() > deadline:
-                raise AssertionError(f"worker did not print {prefix!r} in {timeout_s} s")
-            time.sleep(0.01)
+        ended = lambda: self.has(prefix) or self.process.poll() is not None  # noqa: E731
+        if not wait_for(ended, timeout_s, poll_s=0.01):
+            raise AssertionError(f"worker did not print {prefix!r} in {timeout_s} s")
+        if not self.has(prefix):
+            self._reader.join(timeout=30)
+            if self.has(prefix):
+                return
+            raise AssertionError(
+                f"worker exited {self.process.returncode} before {prefix!r}: "
+                f"{self.stderr_path.read_text()}"
+            )
 
     def finish(self) -> list[str]:
         """Kill if still running, reap, drain stdout; returns every line printed."""

@@ -44,6 +44,7 @@ def _trace(n: int, speed: float) -> dict[str, np.ndarray]:
     return {
         "t": t, "phi": speed * t, "phi_dot": np.full(n, speed), "theta": np.zeros(n),
         "torque": np.linspace(-0.5, 0.5, n), "command": np.zeros(n),
+        "torque_commanded": np.linspace(-0.5, 0.5, n),
         "phase": (np.arange(n) % 2).astype(np.int8), "flags": np.zeros(n, dtype=np.uint32),
     }
 

@@ -17,6 +17,7 @@ def make_columns(rows: int = 60_000) -> dict[str, np.ndarray]:
         "phi_dot": np.cos(t),
         "theta": np.sin(t) * 0.9,
         "torque": 0.8 * np.sign(np.sin(5 * t)),
+        "torque_commanded": 0.8 * np.sign(np.sin(5 * t)),
         "command": 0.1 * np.cos(t),
         "phase": (np.arange(rows) % 3 == 0).astype(np.int8),
         "flags": np.full(rows, 4, dtype=np.uint32),
@@ -78,7 +79,8 @@ def test_service_stores_links_and_exports_a_trace(service: SessionService, tmp_p
         rows = list(csv.reader(handle))
     assert rows[0] == list(COLUMNS)
     assert len(rows) == 2001
-    assert rows[1][6] == "stick" and rows[2][6] == "slip"
+    phase = rows[0].index("phase")
+    assert rows[1][phase] == "stick" and rows[2][phase] == "slip"
     assert float(rows[2][0]) == pytest.approx(1e-3)
     second = service.export_trial_trace_csv(trial.trial_id, tmp_path / "out")
     assert second != out and second.name.endswith("_2.csv")

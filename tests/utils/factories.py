@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -13,6 +12,7 @@ from fastapi.testclient import TestClient
 from backend.api.app import create_app
 from backend.hardware.profile import DEFAULT_PROFILE_PATH
 from backend.settings import Settings
+from tests.utils.waiting import wait_for
 
 REPO = Path(__file__).resolve().parents[2]
 EXPERIMENT = "crepitus_rating"
@@ -94,10 +94,13 @@ def wait_for_phase(
     client: TestClient, session_id: str, phase: str, timeout_s: float = 10.0
 ) -> Any:
     """Poll the session until it reaches ``phase`` (e.g. after the countdown ran out)."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        body = client.get(f"/api/sessions/{session_id}").json()
-        if body["phase"] == phase:
-            return body
-        assert time.monotonic() < deadline, f"session stayed {body['phase']}, wanted {phase}"
-        time.sleep(0.02)
+    seen: list[Any] = []
+
+    def reached() -> bool:
+        seen.append(client.get(f"/api/sessions/{session_id}").json())
+        return bool(seen[-1]["phase"] == phase)
+
+    assert wait_for(reached, timeout_s, poll_s=0.02), (
+        f"session stayed {seen[-1]['phase']}, wanted {phase}"
+    )
+    return seen[-1]

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import time
-
 from fastapi.testclient import TestClient
 
 from tests.utils.factories import create_session, pair_participant, wait_for_phase
+from tests.utils.waiting import wait_for
 
 
 def test_the_countdown_ends_a_trial_and_the_rating_moves_on(client: TestClient) -> None:
@@ -104,12 +103,10 @@ def test_trace_csv_of_an_ended_trial(client: TestClient) -> None:
     sid = create_session(client)["id"]
     trial_id = client.post(f"/api/sessions/{sid}/trials/start").json()["current_trial"]["id"]
     wait_for_phase(client, sid, "awaiting_rating")  # the 0.3 s countdown ran out
-    deadline = time.monotonic() + 10
-    while True:  # telemetry is saved off the request path
-        response = client.get(f"/api/sessions/{sid}/trials/{trial_id}/trace.csv")
-        if response.status_code == 200 or time.monotonic() > deadline:
-            break
-        time.sleep(0.05)
+    url = f"/api/sessions/{sid}/trials/{trial_id}/trace.csv"
+    # Telemetry is saved off the request path.
+    assert wait_for(lambda: client.get(url).status_code == 200, timeout_s=10.0, poll_s=0.05)
+    response = client.get(url)
     assert response.status_code == 200, response.text
     header = response.text.splitlines()[0]
     for column in ("t", "phi", "phi_dot", "torque", "phase"):

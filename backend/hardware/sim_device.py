@@ -1,7 +1,10 @@
-"""The simulated device: the virtual knee and its firmware, in-process, the embedded default.
+"""The in-process simulated device: the virtual knee and its firmware, the embedded default.
 
-The physics runs at a fine internal step (250 µs) and is advanced to the wall clock on every
-read and write, so the controller sees a plant moving in real time, not a copy of itself. The
+Not to be confused with the firmware *emulator* (``emulator.py``, the same firmware behind a
+pseudo-terminal, reached over the real serial path by ``emulated.py``). The physics runs at a
+fine internal step (250 µs) and is advanced to the device's :class:`~backend.clock.Clock` on
+every read and write, so the controller sees a plant moving in (real or virtual) time, not a
+copy of itself. The
 same :class:`~backend.hardware.firmware.FirmwareCore` as the emulator's provides the watchdog,
 the e-stop latch and the fault latch.
 """
@@ -9,13 +12,13 @@ the e-stop latch and the fault latch.
 from __future__ import annotations
 
 import threading
-import time
 from typing import Final
 
-from backend.hardware.device import Command, DeviceInfo, Sample
+from backend.clock import REAL_CLOCK, Clock
+from backend.hardware.device import Command, DeviceError, DeviceInfo, LinkCounters, Sample
 from backend.hardware.firmware import FirmwareCore
-from backend.hardware.knee_sim import KneeTruth, build_firmware
 from backend.hardware.profile import DeviceProfile, load_profile
+from backend.hardware.profiled_knee import KneeTruth, build_firmware
 from backend.hardware.protocol import CommandFlag, CommandMessage, HelloRequest
 from backend.model.drive import Trajectory, VirtualHand
 
@@ -30,6 +33,7 @@ class SimulatedDevice:
         profile: the dummy's profile (the same file the emulator reads); default profile if None.
         drive: what moves the leg; a :class:`VirtualHand` by default.
         truth: where the simulated dummy differs from its profile.
+        clock: the time the physics follows (a :class:`~backend.clock.VirtualClock` in tests).
 
     Thread-safe: a lock guards the physics (the control thread and a status reader may call).
     """
@@ -39,7 +43,9 @@ class SimulatedDevice:
         profile: DeviceProfile | None = None,
         drive: VirtualHand | Trajectory | None = None,
         truth: KneeTruth | None = None,
+        clock: Clock = REAL_CLOCK,
     ) -> None:
+        self.clock = clock
         self.profile = profile if profile is not None else load_profile()
         self._drive = drive
         self._truth = truth
@@ -52,10 +58,33 @@ class SimulatedDevice:
     def kind(self) -> str:
         return "sim"
 
+    @property
+    def streams_samples(self) -> bool:
+        """False: a sample is computed on each read, not sent on the device's own clock."""
+        return False
+
+    @property
+    def renders_on_device(self) -> bool:
+        """False: the host renders the model (the reference renderer)."""
+        return False
+
+    def link_counters(self) -> LinkCounters:
+        """No link, so nothing is ever lost: all zeros."""
+        return LinkCounters()
+
+    def upload_render_params(self, params: object) -> None:
+        raise DeviceError("the simulated device does not render on the device; render on the host")
+
+    def start_render(self) -> None:
+        raise DeviceError("the simulated device does not render on the device; render on the host")
+
+    def stop_render(self) -> None:
+        """Nothing renders here; the output is already the host's command."""
+
     def open(self) -> DeviceInfo:
         with self._lock:
             self.core = build_firmware(self.profile, self._drive, self._truth)
-            self._t0_ns = time.monotonic_ns()
+            self._t0_ns = self.clock.monotonic_ns()
             self._open = True
             hello = self.core.handle_hello_request(HelloRequest(0, self.profile.watchdog_ms), 0)
         return DeviceInfo(
@@ -75,7 +104,7 @@ class SimulatedDevice:
             self._open = False
 
     def _now_us(self) -> int:
-        return (time.monotonic_ns() - self._t0_ns) // 1000
+        return (self.clock.monotonic_ns() - self._t0_ns) // 1000
 
     def _advance(self) -> int:
         now_us = self._now_us()
@@ -100,7 +129,7 @@ class SimulatedDevice:
             status=message.status,
             faults=message.faults,
             last_command_seq=message.last_command_seq,
-            host_time=time.monotonic(),
+            host_time=self.clock.monotonic_ns() / 1e9,
         )
 
     def write_command(self, command: Command) -> None:

@@ -1,0 +1,139 @@
+"""The ``update`` step of the loop (read → update → write) and the updates it can run.
+
+An :class:`Update` turns one tick's :class:`Measured` motion and the measured period into an
+:class:`Output` (a current command plus what to record). The loop runs one at a time: a
+crepitus trial rendered on the host (:class:`HostRender`), a trial the device renders
+(:class:`DeviceRender`), or a calibration sweep (``backend.control.calibration.SweepUpdate``).
+The loop, not the update, decides whether torque is allowed: it calls ``update`` only while no
+fault or e-stop is latched and checks the command afterwards.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple, Protocol
+
+from backend.hardware.device import Sample
+from backend.model import stick_slip
+from backend.model.actuator import ActuatorChain
+from backend.model.params import StickSlipParams
+
+
+class Measured(NamedTuple):
+    """One tick's measurement as the loop read it.
+
+    Attributes:
+        now: loop clock time [s]. t: device time of the latest sample [s].
+        phi: φ [rad]. phi_dot: φ̇ [rad/s]. phi_ddot: φ̈ [rad/s²] (filtered estimates).
+        new_sample: the device produced a sample since the previous tick.
+        sample: the latest sample (None before the first).
+    """
+
+    now: float
+    t: float
+    phi: float
+    phi_dot: float
+    phi_ddot: float
+    new_sample: bool
+    sample: Sample | None
+
+
+class Output(NamedTuple):
+    """What an update asks the loop to command and record.
+
+    Attributes:
+        current: motor current setpoint [A], device direction.
+        torque: the model's presented torque T [N·m].
+        torque_commanded: the presented torque the (saturated) command delivers [N·m], same sign
+            convention as ``torque``.
+        theta: the model's θ [rad]. phase: 1 stick, 0 slip.
+        saturated: the joint torque hit the saturation limit.
+    """
+
+    current: float = 0.0
+    torque: float = 0.0
+    torque_commanded: float = 0.0
+    theta: float = 0.0
+    phase: int = 0
+    saturated: bool = False
+
+
+#: Nothing commanded, nothing presented.
+ZERO_OUTPUT = Output()
+
+
+class Update(Protocol):
+    """One controller law of the loop."""
+
+    #: ``"host"`` if this update renders the model in the loop, ``"device"`` if the firmware does.
+    renderer: str
+
+    def update(self, measured: Measured, period: float) -> Output:
+        """The command for this tick; ``period`` is the measured loop period [s]."""
+        ...
+
+
+class HostRender:
+    """A crepitus trial rendered by the Python model in the loop (the reference renderer).
+
+    T comes from the stick-slip step with the measured period; the actuator chain turns it into
+    a joint torque (−T + gear-friction compensation → saturation) and a motor current.
+
+    Args:
+        params: the trial's parameters (immutable).
+        actuator: the actuator chain.
+        motor_sign: the profile's motor direction (±1).
+
+    The model starts stuck with a relaxed spring (T = 0) at the motion of its first tick.
+    """
+
+    renderer = "host"
+
+    def __init__(
+        self,
+        params: StickSlipParams,
+        actuator: ActuatorChain,
+        motor_sign: int,
+    ) -> None:
+        self.params = params
+        self.actuator = actuator
+        self.motor_sign = motor_sign
+        self.limit = actuator.saturation.limit
+        self.state: stick_slip.StickSlipState | None = None
+
+    def update(self, measured: Measured, period: float) -> Output:
+        phi, phi_dot = measured.phi, measured.phi_dot
+        state = self.state
+        if state is None:
+            state = stick_slip.initial_state(
+                phi if math.isfinite(phi) else 0.0, phi_dot if math.isfinite(phi_dot) else 0.0
+            )
+        self.state, torque = stick_slip.step(
+            self.params, state, phi, phi_dot, measured.phi_ddot, period
+        )
+        actuator = self.actuator
+        compensation = actuator.compensation.torque(measured.phi_dot)
+        joint = actuator.saturation.apply(-torque + compensation)
+        current = self.motor_sign * actuator.conversion.current(joint)
+        return Output(
+            current=current,
+            torque=torque,
+            torque_commanded=compensation - joint,
+            theta=self.state.theta,
+            phase=int(self.state.phase),
+            saturated=abs(joint) >= self.limit,
+        )
+
+
+class DeviceRender:
+    """A trial the device renders: the loop only sends the heartbeat (zero current, enabled)
+    and records the torque and phase the device reports with each sample."""
+
+    renderer = "device"
+
+    def update(self, measured: Measured, period: float) -> Output:
+        sample = measured.sample
+        if sample is None or sample.torque is None:
+            return ZERO_OUTPUT
+        phase = sample.phase if sample.phase is not None else 0
+        return Output(0.0, sample.torque, sample.torque, 0.0, phase, False)

@@ -1,0 +1,117 @@
+"""The controller side of device-side rendering, against a fake rendering device in virtual
+time (the contract in backend/hardware/device.py; the serial device implements it)."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from backend.clock import VirtualClock
+from backend.control import Controller, ControllerError, ControlSettings
+from backend.hardware.device import DeviceError, DeviceInfo, Sample
+from backend.model.params import PAPER_BEST, StickSlipParams
+from tests.control.devices import TamperedDevice
+
+
+class RenderingDevice(TamperedDevice):
+    """A simulated knee whose 'firmware' claims to render: it logs the contract's calls and
+    reports a scripted torque and phase in its samples while rendering."""
+
+    def __init__(self, clock: VirtualClock, refuse: str | None = None) -> None:
+        super().__init__(clock)
+        self.calls: list[str] = []
+        self.uploaded: StickSlipParams | None = None
+        self.rendering = False
+        self.refuse = refuse
+
+    @property
+    def renders_on_device(self) -> bool:
+        return True
+
+    def open(self) -> DeviceInfo:
+        return replace(super().open(), render_rate_hz=10_000.0)
+
+    def upload_render_params(self, params: object) -> None:
+        self.calls.append("upload")
+        if self.refuse is not None:
+            raise DeviceError(f"device refused {self.refuse}: above what the motor can present")
+        assert isinstance(params, StickSlipParams)
+        self.uploaded = params
+
+    def start_render(self) -> None:
+        self.calls.append("start")
+        self.rendering = True
+
+    def stop_render(self) -> None:
+        self.calls.append("stop")
+        self.rendering = False
+
+    def read_sample(self) -> Sample | None:
+        sample = super().read_sample()
+        if sample is None or not self.rendering:
+            return sample
+        phase = 1 if sample.seq % 10 < 7 else 0
+        rendered = sample._replace(torque=0.01 * (sample.seq % 50), phase=phase, slip_events=3)
+        self._last_read = rendered  # what the command log pairs with the next command
+        return rendered
+
+
+def stepped(device: RenderingDevice) -> Controller:
+    controller = Controller(device, ControlSettings(), clock=device.clock)
+    controller.start(thread=False)
+    return controller
+
+
+def test_a_rendering_device_gets_the_params_and_the_loop_only_sends_heartbeats() -> None:
+    device = RenderingDevice(VirtualClock())
+    controller = stepped(device)
+    try:
+        controller.run_for(0.01)
+        controller.start_trial(PAPER_BEST, "on-device")
+        assert device.calls == ["upload"] and device.uploaded == PAPER_BEST  # between trials
+        mark = len(device.commands())
+        controller.run_for(0.2)
+        assert device.calls == ["upload", "start"]
+        recording = controller.end_trial()
+        controller.step()
+        assert device.calls == ["upload", "start", "stop"]
+    finally:
+        controller.stop()
+    during = device.commands()[mark : mark + 200]
+    assert all(c.enable and c.current_setpoint == 0.0 for _, c in during)  # heartbeats
+    assert recording.renderer == "device" and recording.render_rate_hz == 10_000.0
+    # The recording holds what the device says it presented, not a host model's torque.
+    rendered = [(s.torque, s.phase) for s, _ in during[1:] if s is not None]
+    torque, phase = recording.columns["torque"], recording.columns["phase"]
+    np.testing.assert_allclose(torque[1:], [t for t, _ in rendered])
+    assert phase[1:].tolist() == [p for _, p in rendered]
+    np.testing.assert_allclose(recording.columns["torque_commanded"], torque)
+    assert np.all(recording.columns["command"] == 0.0)
+
+
+def test_a_refused_parameter_is_named_and_no_trial_starts() -> None:
+    device = RenderingDevice(VirtualClock(), refuse="max_static_torque")
+    controller = stepped(device)
+    try:
+        with pytest.raises(ControllerError, match=r"refused the parameters: .*max_static_torque"):
+            controller.start_trial(PAPER_BEST, "refused")
+        controller.run_for(0.01)
+        assert controller.status().trial_key is None and device.calls == ["upload"]
+        assert not device.commands()[-1][1].enable
+    finally:
+        controller.stop()
+
+
+def test_an_estop_stops_the_device_renderer_at_once() -> None:
+    device = RenderingDevice(VirtualClock())
+    controller = stepped(device)
+    try:
+        controller.start_trial(PAPER_BEST, "cut")
+        controller.run_for(0.05)
+        controller.estop()
+        controller.step()
+        assert device.calls == ["upload", "start", "stop"] and not device.rendering
+        assert not device.commands()[-1][1].enable
+        assert controller.end_trial().renderer == "device"
+    finally:
+        controller.stop()
