@@ -12,6 +12,16 @@ ratio of controller p99 to reference p99 (target ≤ 1.5). Sample-to-command tar
 within one period + 0.2 ms.
 
     .venv/bin/python benchmarks/loop.py [--seconds 4]
+
+``--cut-trials SECONDS`` measures instead how often trials are cut by faults (issue 9 item 14):
+the server's default set-up (the ``emulator`` device in the controller process), the shipped
+15 ms stale-sample limit, back-to-back 3 s trials for SECONDS each, with the load above in the
+server process plus two CPU-bound processes (a loaded lab PC). Before: only the loop thread
+of the controller process is SCHED_FIFO; after: its helper threads too (serial reader,
+emulator, forwarder). Prints the cut trials per hour of trial time, the cut reasons and the
+longest sample gap per trial (JSON).
+
+    .venv/bin/python benchmarks/loop.py --cut-trials 60
 """
 
 from __future__ import annotations
@@ -226,6 +236,89 @@ def run_config(config: Config, seconds: float) -> dict[str, object]:
     }
 
 
+def _cut_trials_run(seconds: float, realtime_helpers: bool) -> dict[str, object]:
+    """Back-to-back 3 s trials on the controller process under load; what cut them."""
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    stop = threading.Event()
+    controller = ProcessController("emulator", ControlSettings(), realtime_helpers=realtime_helpers)
+    consumer_out: dict[str, int] = {}
+    threads = [
+        threading.Thread(target=cpu_load, args=(stop,), daemon=True),
+        threading.Thread(
+            target=websocket_like_consumer, args=(controller, stop, consumer_out), daemon=True
+        ),
+    ]
+    reasons: list[str] = []
+    gaps: list[float] = []
+    fractions: list[float] = []
+    trial_s = 0.0
+    try:
+        controller.start()
+        for thread in threads:
+            thread.start()
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            if not start_trial_retrying(controller):
+                continue
+            started = time.monotonic()
+            time.sleep(3.0)
+            recording = controller.end_trial()
+            trial_s += time.monotonic() - started
+            gaps.append(float(recording.quality["longest_gap_ms"]))
+            fractions.append(float(recording.quality["new_sample_fraction"]))
+            faults = controller.status().faults
+            if faults:
+                reasons.append(faults[0].split(":")[0])
+    finally:
+        stop.set()
+        for thread in threads:
+            thread.join(timeout=2)
+        controller.stop()
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
+    hours = trial_s / 3600.0
+    return {
+        "realtime_helpers": realtime_helpers,
+        "trials": len(gaps),
+        "cut": len(reasons),
+        "cut_per_hour": round(len(reasons) / hours, 1) if hours else None,
+        "cut_reasons": {reason: reasons.count(reason) for reason in sorted(set(reasons))},
+        "longest_gap_ms_median": _median(gaps) if gaps else None,
+        "longest_gap_ms_max": round(max(gaps), 3) if gaps else None,
+        "new_sample_fraction_median": _median(fractions) if fractions else None,
+        "trial_seconds": round(trial_s, 1),
+    }
+
+
+def cut_trials(seconds: float) -> dict[str, object]:
+    """Before and after, interleaved in halves so the machine's drifting load hits both."""
+    half = seconds / 2.0
+    runs = [
+        _cut_trials_run(half, False),
+        _cut_trials_run(half, True),
+        _cut_trials_run(half, False),
+        _cut_trials_run(half, True),
+    ]
+
+    def merged(flag: bool) -> dict[str, object]:
+        mine = [r for r in runs if r["realtime_helpers"] is flag]
+        cut = sum(int(r["cut"]) for r in mine)  # type: ignore[call-overload]
+        hours = sum(float(r["trial_seconds"]) for r in mine) / 3600.0  # type: ignore[arg-type]
+        return {
+            "cut": cut,
+            "trials": sum(int(r["trials"]) for r in mine),  # type: ignore[call-overload]
+            "cut_per_hour": round(cut / hours, 1) if hours else None,
+            "runs": mine,
+        }
+
+    return {
+        "stale_sample_ms": ControlSettings().stale_sample_ms,
+        "before_helpers_normal_priority": merged(False),
+        "after_helpers_sched_fifo": merged(True),
+    }
+
+
 def _median(values: list[float]) -> float:
     return round(float(np.median(values)), 4)
 
@@ -237,7 +330,17 @@ def main() -> None:
     parser.add_argument(
         "--only", default=None, help="comma-separated configuration names (default: all)"
     )
+    parser.add_argument(
+        "--cut-trials",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="measure trials cut per hour under load, before/after (see the docstring)",
+    )
     args = parser.parse_args()
+    if args.cut_trials is not None:
+        print(json.dumps(cut_trials(args.cut_trials), indent=2))
+        return
     configs = [c for c in CONFIGS if args.only is None or c.name in args.only.split(",")]
     # The machine's own noise comes in bursts: each run is preceded by its own reference loop
     # (same scheduling policy), each ratio compares neighbours in time, and the summary takes

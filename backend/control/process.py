@@ -26,6 +26,7 @@ from backend.control.settings import ControlSettings
 from backend.control.telemetry import TrialRecording
 from backend.control.timing import TimingSnapshot
 from backend.hardware.profile import DeviceProfile
+from backend.hardware.realtime import make_process_threads_realtime
 from backend.model.params import StickSlipParams
 
 _REPLY_TIMEOUT_S = 10.0
@@ -42,6 +43,11 @@ class ProcessController:
             :func:`backend.hardware.open_device`).
         settings: as for :class:`Controller`.
         profile: the device profile; None = the default profile file.
+        realtime_helpers: also run the child's other threads (serial reader, an in-process
+            emulator, the event forwarder, the request server) at the loop's SCHED_FIFO
+            priority, so none of them can be preempted by other processes while it holds the
+            child's GIL (which stalled the loop and the reader for 15–20 ms under load: see
+            docs/control.md). Only with ``settings.realtime_priority`` set.
 
     Thread-safe. Fault listeners are called from the parent's receiver thread.
     """
@@ -51,8 +57,10 @@ class ProcessController:
         device_spec: str,
         settings: ControlSettings | None = None,
         profile: DeviceProfile | None = None,
+        realtime_helpers: bool = True,
     ) -> None:
         self.device_spec = device_spec
+        self.realtime_helpers = realtime_helpers
         # The ControlSettings default switch interval (0.1 ms) costs nothing in the child,
         # which holds only the loop, the serial reader and two idle pipe threads.
         self.settings = settings if settings is not None else ControlSettings()
@@ -73,7 +81,14 @@ class ProcessController:
         events_in, events_out = context.Pipe(duplex=False)
         process = context.Process(
             target=_child_main,
-            args=(self.device_spec, self.settings, self.profile, child_rpc, events_out),
+            args=(
+                self.device_spec,
+                self.settings,
+                self.profile,
+                self.realtime_helpers,
+                child_rpc,
+                events_out,
+            ),
             name="crepitus-control",
             daemon=True,
         )
@@ -197,6 +212,7 @@ def _child_main(
     device_spec: str,
     settings: ControlSettings,
     profile: DeviceProfile | None,
+    realtime_helpers: bool,
     rpc: Connection,
     events: Connection,
 ) -> None:
@@ -213,26 +229,15 @@ def _child_main(
     faults: queue.SimpleQueue[str] = queue.SimpleQueue()
     controller.add_fault_listener(faults.put)  # returns at once: the forwarder sends
     done = threading.Event()
-
-    def forward() -> None:
-        subscription = controller.subscribe(max_batches=64)
-        while not done.is_set():
-            batch = subscription.poll(0.01)
-            try:
-                while True:
-                    events.send(("fault", faults.get_nowait()))
-            except queue.Empty:
-                pass
-            except (BrokenPipeError, OSError):
-                return
-            if batch:
-                try:
-                    events.send(("live", tuple(batch)))
-                except (BrokenPipeError, OSError):
-                    return
-
-    forwarder = threading.Thread(target=forward, name="control-forwarder", daemon=True)
+    forwarder = threading.Thread(
+        target=_forward_events,
+        args=(controller, faults, events, done),
+        name="control-forwarder",
+        daemon=True,
+    )
     forwarder.start()
+    if realtime_helpers and settings.realtime_priority is not None:
+        make_process_threads_realtime(settings.realtime_priority)
     handlers: dict[str, Callable[..., Any]] = {
         "start_trial": controller.start_trial,
         "end_trial": controller.end_trial,
@@ -261,6 +266,30 @@ def _child_main(
         with contextlib.suppress(BrokenPipeError, OSError):
             rpc.send((True, None))
         events.close()
+
+
+def _forward_events(
+    controller: Controller,
+    faults: queue.SimpleQueue[str],
+    events: Connection,
+    done: threading.Event,
+) -> None:
+    """Child thread: send fault reasons and the loop's live batches to the parent."""
+    subscription = controller.subscribe(max_batches=64)
+    while not done.is_set():
+        batch = subscription.poll(0.01)
+        try:
+            while True:
+                events.send(("fault", faults.get_nowait()))
+        except queue.Empty:
+            pass
+        except (BrokenPipeError, OSError):
+            return
+        if batch:
+            try:
+                events.send(("live", tuple(batch)))
+            except (BrokenPipeError, OSError):
+                return
 
 
 __all__ = ["ProcessController"]

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import threading
 from collections.abc import Iterator
 
 
@@ -46,3 +47,30 @@ def realtime_section(priority: int | None) -> Iterator[bool]:
         if granted:
             with contextlib.suppress(OSError):
                 os.sched_setscheduler(0, policy, param)
+
+
+def make_process_threads_realtime(priority: int) -> int:
+    """Switch every running Python thread of this process to ``SCHED_FIFO`` at ``priority``.
+
+    For a process that holds only the control loop and its helpers (the controller process):
+    a helper thread preempted by other processes while it holds the GIL would stall the
+    real-time threads behind it (priority inversion through the GIL). Returns how many
+    threads were switched (0 if not permitted).
+    """
+    if not 1 <= priority <= 99:
+        raise ValueError(f"real-time priority must be 1–99, got {priority!r}")
+    setter = getattr(os, "sched_setscheduler", None)
+    policy = getattr(os, "SCHED_FIFO", None)
+    if setter is None or policy is None:
+        return 0
+    switched = 0
+    for thread in threading.enumerate():
+        tid = thread.native_id
+        if tid is None:
+            continue
+        try:
+            setter(tid, policy, os.sched_param(priority))
+        except (PermissionError, OSError):
+            continue
+        switched += 1
+    return switched

@@ -2,12 +2,16 @@
 CAP_SYS_NICE); where it is not, the tests that need it skip and say so."""
 
 import os
+import subprocess
+import sys
 import threading
+from pathlib import Path
 
 import pytest
 
 from backend.hardware.realtime import make_current_thread_realtime, realtime_section
 
+REPO = Path(__file__).resolve().parents[2]
 NOT_GRANTED = "SCHED_FIFO not granted here (needs root or CAP_SYS_NICE / an rtprio limit)"
 
 
@@ -47,3 +51,22 @@ def test_only_the_calling_thread_changes() -> None:
         pytest.skip(NOT_GRANTED)
     assert policy_in_thread == os.SCHED_FIFO
     assert os.sched_getscheduler(0) != os.SCHED_FIFO
+
+
+def test_every_thread_of_a_process_can_be_made_real_time() -> None:
+    # In a child process: switching every thread of the test process would be rude.
+    script = (
+        "import os, threading, time\n"
+        "from backend.hardware.realtime import make_process_threads_realtime\n"
+        "done = threading.Event()\n"
+        "t = threading.Thread(target=done.wait); t.start()\n"
+        "n = make_process_threads_realtime(10)\n"
+        "print(n, os.sched_getscheduler(t.native_id) == os.SCHED_FIFO)\n"
+        "done.set(); t.join()\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, check=True, cwd=REPO
+    ).stdout.split()
+    if out[0] == "0":
+        pytest.skip(NOT_GRANTED)
+    assert out == ["2", "True"]
