@@ -8,6 +8,7 @@ import pytest
 from backend.control import Controller, ControlSettings
 from backend.hardware.device import DeviceFault
 from backend.hardware.emulated import EmulatedSerialDevice
+from backend.hardware.emulator import FaultInjection
 from backend.model.params import PAPER_BEST
 from tests.control.devices import TOLERANT_STALE_MS, relaxed_profile
 from tests.utils.waiting import wait_for
@@ -39,6 +40,11 @@ def test_crepitus_trial_over_the_pty_produces_stick_slip_at_the_model_torques() 
     np.testing.assert_allclose(np.abs(torque[phase == 0]), t_k, rtol=1e-9)
     # The command is the model's torque through the actuator chain, nonzero while rendering.
     assert np.max(np.abs(columns["command"])) > 0.1
+    # Nothing saturated at these torques: the commanded torque is the model's while enabled.
+    assert recording.quality["saturated_ticks"] == 0.0
+    np.testing.assert_allclose(
+        columns["torque_commanded"][columns["command"] != 0], torque[columns["command"] != 0]
+    )
     # The emulator actually applied currents: the serial path carried them.
     assert device.emulator is None or device.emulator.stats.commands_received > 300
 
@@ -62,3 +68,26 @@ def test_controller_stopping_lets_the_emulator_watchdog_zero_the_current() -> No
         assert wait_for(lambda: any("watchdog" in f for f in controller.status().faults))
     finally:
         controller.stop()
+
+
+@pytest.mark.realtime
+def test_a_corrupting_link_shows_in_the_trials_quality_and_flags_it_degraded() -> None:
+    # 1 % of the bytes corrupted both ways: about a third of the samples are lost.
+    device = EmulatedSerialDevice(
+        relaxed_profile(), injection=FaultInjection(corrupt_rate=0.01, seed=3)
+    )
+    controller = Controller(device, ControlSettings(stale_sample_ms=TOLERANT_STALE_MS))
+    controller.start()
+    try:
+        controller.start_trial(PAPER_BEST, "noisy")
+        time.sleep(1.0)
+        recording = controller.end_trial()
+        status = controller.status()
+    finally:
+        controller.stop()
+    quality = recording.quality
+    assert quality["bad_frames"] > 10 and quality["crc_errors"] > 0
+    assert quality["new_sample_fraction"] < 0.9 and quality["degraded"] == 1.0
+    assert quality["longest_gap_ms"] >= 2.0
+    assert status.link_bad_frames >= quality["bad_frames"]
+    assert status.last_trial_quality == quality

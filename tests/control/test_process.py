@@ -5,7 +5,7 @@ import time
 import numpy as np
 import pytest
 
-from backend.control import ControllerError, ControlSettings
+from backend.control import QUALITY_KEYS, ControllerError, ControlSettings
 from backend.control.process import ProcessController
 from backend.model.params import PAPER_BEST
 from tests.control.devices import TOLERANT_STALE_MS, relaxed_profile
@@ -29,6 +29,8 @@ def test_process_controller_runs_trials_streams_and_estops() -> None:
         recording = controller.end_trial()
         assert recording.trial_key == "p1" and len(recording) > 100
         assert np.any(recording.columns["command"] != 0.0)
+        assert recording.renderer == "host" and set(recording.quality) == set(QUALITY_KEYS)
+        assert controller.status().last_trial_quality == recording.quality
         assert wait_for(lambda: len(subscription.poll(0.05)) > 0)
         controller.start_trial(PAPER_BEST, "p2")
         controller.estop()
