@@ -41,9 +41,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from backend.control import Controller, ControllerError, ControlSettings  # noqa: E402
+from backend.control import (  # noqa: E402
+    Controller,
+    ControllerError,
+    ControllerStatus,
+    ControlSettings,
+)
 from backend.control.process import ProcessController  # noqa: E402
 from backend.control.scheduler import DeadlineScheduler  # noqa: E402
+from backend.control.timing import TimingSnapshot  # noqa: E402
 from backend.hardware.profile import load_profile  # noqa: E402
 from backend.hardware.realtime import realtime_section  # noqa: E402
 from backend.hardware.serial_device import SerialDevice  # noqa: E402
@@ -165,6 +171,35 @@ def start_trial_retrying(controller: Controller | ProcessController, attempts: i
     return False
 
 
+def _run_result(
+    config: Config,
+    default_interval: float,
+    realtime: bool,
+    snapshot: TimingSnapshot,
+    status: ControllerStatus,
+    emulator: dict[str, object],
+) -> dict[str, object]:
+    """One run's numbers (JSON-ready)."""
+    return {
+        "process": config.process,
+        "switch_interval_s": config.switch_interval_s or default_interval,
+        "realtime_requested": config.realtime_priority is not None,
+        "realtime_granted": realtime,
+        "load": config.load,
+        "lateness_p50_ms": round(snapshot.lateness_p50_ms, 4),
+        "lateness_p99_ms": round(snapshot.lateness_p99_ms, 4),
+        "lateness_p999_ms": round(snapshot.lateness_p999_ms, 4),
+        "lateness_max_ms": round(snapshot.lateness_max_ms, 4),
+        "overruns": snapshot.overruns,
+        "ticks": snapshot.ticks,
+        "loop_rate_hz": round(snapshot.loop_rate_hz, 1),
+        "faults": list(status.faults),
+        "sample_to_command_median_us": emulator.get("sample_to_command_median_us"),
+        "sample_to_command_p99_us": emulator.get("sample_to_command_p99_us"),
+        "emulator_late_ticks": emulator.get("late_ticks"),
+    }
+
+
 def run_config(config: Config, seconds: float) -> dict[str, object]:
     proc, path = start_emulator()
     settings = ControlSettings(
@@ -213,25 +248,9 @@ def run_config(config: Config, seconds: float) -> dict[str, object]:
         controller.stop()
         sys.setswitchinterval(default_interval)
         emulator = stop_emulator(proc)
-    return {
-        "process": config.process,
-        "switch_interval_s": config.switch_interval_s or default_interval,
-        "realtime_requested": config.realtime_priority is not None,
-        "realtime_granted": realtime,
-        "load": config.load,
-        "lateness_p50_ms": round(snapshot.lateness_p50_ms, 4),
-        "lateness_p99_ms": round(snapshot.lateness_p99_ms, 4),
-        "lateness_p999_ms": round(snapshot.lateness_p999_ms, 4),
-        "lateness_max_ms": round(snapshot.lateness_max_ms, 4),
-        "overruns": snapshot.overruns,
-        "ticks": snapshot.ticks,
-        "loop_rate_hz": round(snapshot.loop_rate_hz, 1),
+    return _run_result(config, default_interval, realtime, snapshot, status, emulator) | {
         "trial_started": trial_started,
         "trial_rows": rows,
-        "faults": list(status.faults),
-        "sample_to_command_median_us": emulator.get("sample_to_command_median_us"),
-        "sample_to_command_p99_us": emulator.get("sample_to_command_p99_us"),
-        "emulator_late_ticks": emulator.get("late_ticks"),
         "consumer": consumer_out,
     }
 
@@ -323,6 +342,35 @@ def _median(values: list[float]) -> float:
     return round(float(np.median(values)), 4)
 
 
+def _summarise(config: Config, runs: list[dict[str, object]]) -> dict[str, object]:
+    """Medians over a configuration's repeats (each with its own reference loop)."""
+
+    def med(key: str, source: list[dict[str, object]] = runs) -> float:
+        return _median([float(r[key]) for r in source if r[key] is not None])  # type: ignore[arg-type]
+
+    references = [r["reference"] for r in runs]
+    return {
+        "process": config.process,
+        "switch_interval_s": runs[0]["switch_interval_s"],
+        "realtime_granted": all(bool(r["realtime_granted"]) for r in runs),
+        "load": config.load,
+        "lateness_p50_ms": med("lateness_p50_ms"),
+        "lateness_p99_ms": med("lateness_p99_ms"),
+        "lateness_p999_ms": med("lateness_p999_ms"),
+        "lateness_max_ms": med("lateness_max_ms"),
+        "overruns": med("overruns"),
+        "loop_rate_hz": med("loop_rate_hz"),
+        "reference_p50_ms": med("lateness_p50_ms", references),  # type: ignore[arg-type]
+        "reference_p99_ms": med("lateness_p99_ms", references),  # type: ignore[arg-type]
+        "ratio_p99_controller_to_reference": med("ratio_p99"),
+        "ratio_p99_each_run": [r["ratio_p99"] for r in runs],
+        "sample_to_command_median_us": med("sample_to_command_median_us"),
+        "sample_to_command_p99_us": med("sample_to_command_p99_us"),
+        "faults_seen": sorted({f.split(":")[0] for r in runs for f in r["faults"]}),  # type: ignore[attr-defined]
+        "runs": runs,
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--seconds", type=float, default=2.0, help="length of each run [s]")
@@ -358,30 +406,7 @@ def main() -> None:
             )
             runs.append(result)
 
-        def med(key: str, source: list[dict[str, object]] = runs) -> float:
-            return _median([float(r[key]) for r in source if r[key] is not None])  # type: ignore[arg-type]
-
-        references = [r["reference"] for r in runs]
-        summary[config.name] = {
-            "process": config.process,
-            "switch_interval_s": runs[0]["switch_interval_s"],
-            "realtime_granted": all(bool(r["realtime_granted"]) for r in runs),
-            "load": config.load,
-            "lateness_p50_ms": med("lateness_p50_ms"),
-            "lateness_p99_ms": med("lateness_p99_ms"),
-            "lateness_p999_ms": med("lateness_p999_ms"),
-            "lateness_max_ms": med("lateness_max_ms"),
-            "overruns": med("overruns"),
-            "loop_rate_hz": med("loop_rate_hz"),
-            "reference_p50_ms": med("lateness_p50_ms", references),  # type: ignore[arg-type]
-            "reference_p99_ms": med("lateness_p99_ms", references),  # type: ignore[arg-type]
-            "ratio_p99_controller_to_reference": med("ratio_p99"),
-            "ratio_p99_each_run": [r["ratio_p99"] for r in runs],
-            "sample_to_command_median_us": med("sample_to_command_median_us"),
-            "sample_to_command_p99_us": med("sample_to_command_p99_us"),
-            "faults_seen": sorted({f.split(":")[0] for r in runs for f in r["faults"]}),  # type: ignore[attr-defined]
-            "runs": runs,
-        }
+        summary[config.name] = _summarise(config, runs)
     out = {
         "period_ms": PERIOD_S * 1e3,
         "seconds_per_run": args.seconds,
