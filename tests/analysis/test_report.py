@@ -7,7 +7,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from analysis.pipeline import analyze
+from analysis.pipeline import DEFAULT_SEED, analyze
 from analysis.ratings import Ratings
 from analysis.report import write_report
 
@@ -30,7 +30,7 @@ def test_report_folder(tmp_path: Path, paper_like: Ratings) -> None:
     assert len(summary["ranking"]) == 27
     assert set(best["participant_means"]) == {"P1", "P2", "P3", "P4", "P5"}
     assert best["mean"] == pytest.approx(sum(best["participant_means"].values()) / 5)
-    assert summary["bootstrap"]["seed"] == analyze.__defaults__[1]  # type: ignore[index]
+    assert summary["bootstrap"]["seed"] == DEFAULT_SEED
     html = (tmp_path / "report.html").read_text()
     assert len(re.findall(r'src="data:image/png;base64,', html)) == 3
     assert "http://" not in html and "https://" not in html  # self-contained

@@ -15,8 +15,8 @@ import pytest
 
 from backend.store.service import RECOVERY_REASON, SessionService
 from backend.study.states import SessionState, TrialStatus
-from tests.store.conftest import EXPERIMENTS
 from tests.store.crash_worker import rating_for
+from tests.store.helpers import EXPERIMENTS
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -110,6 +110,7 @@ def test_sigkill_at_random_points_loses_and_duplicates_nothing(tmp_path: Path) -
     replays = 0
     for run in range(40):
         worker = Worker(db_path, session.session_id, tmp_path / f"stderr-{run}.txt")
+        killed = False
         try:
             worker.wait_for("READY", timeout_s=60)
             if kills < 8:
@@ -125,13 +126,20 @@ def test_sigkill_at_random_points_loses_and_duplicates_nothing(tmp_path: Path) -
                 time.sleep(rng.uniform(0.0, 0.01))
                 if worker.process.poll() is None:
                     worker.process.send_signal(signal.SIGKILL)
+                    killed = True
                     kills += 1
             else:
                 worker.wait_for("DONE", timeout_s=120)
+                worker.process.wait(timeout=60)  # let it exit by itself: finish() would kill it
         finally:
             lines = worker.finish()
-        if kills <= 8 and worker.process.returncode not in (0, -signal.SIGKILL):
-            raise AssertionError(f"worker failed: {worker.stderr_path.read_text()}")
+        # a killed worker died of the SIGKILL; any other one must have exited cleanly
+        expected_code = -signal.SIGKILL if killed else 0
+        if worker.process.returncode != expected_code:
+            raise AssertionError(
+                f"worker exited {worker.process.returncode}, expected {expected_code}: "
+                f"{worker.stderr_path.read_text()}"
+            )
         replays += sum(line.startswith("REPLAY ") for line in lines)
         for line in lines:
             if line.startswith("ACK "):

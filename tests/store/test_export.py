@@ -3,7 +3,7 @@ from pathlib import Path
 
 from backend.store.rows import EXPORT_COLUMNS
 from backend.store.service import SessionService
-from tests.store.conftest import run_to_rating
+from tests.store.helpers import run_to_rating
 
 REQUIRED = {"participant", "set", "T_k", "T_smax", "J", "k_r", "rating"}
 

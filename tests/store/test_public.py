@@ -6,7 +6,7 @@ import pytest
 from backend.store.public import DB_FILENAME, default_data_dir, read_ratings, read_traces
 from backend.store.rows import EXPORT_COLUMNS
 from backend.store.service import SessionService
-from tests.store.conftest import EXPERIMENTS, run_to_rating
+from tests.store.helpers import EXPERIMENTS, run_to_rating
 
 
 def test_read_ratings_matches_the_export_columns(tmp_path: Path) -> None:

@@ -7,7 +7,7 @@ import pytest
 from backend.store.service import SessionService
 from backend.study.errors import InvalidTransition, NotFound
 from backend.study.states import SessionState, TrialStatus
-from tests.store.conftest import EXPERIMENTS, StepClock, run_to_rating
+from tests.store.helpers import EXPERIMENTS, StepClock, run_to_rating
 
 
 def test_list_experiments_summarises_the_paper_design(service: SessionService) -> None:

@@ -10,7 +10,7 @@ import pytest
 from backend.store.service import SessionService
 from backend.study.errors import IdempotencyConflict, InvalidTransition, NotFound, RatingRejected
 from backend.study.states import SessionState, TrialStatus
-from tests.store.conftest import EXPERIMENTS, run_to_rating
+from tests.store.helpers import EXPERIMENTS, run_to_rating
 
 
 def _ratings_in_db(db_path: Path) -> list[tuple[str, float, str]]:

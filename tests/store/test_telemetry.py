@@ -7,20 +7,7 @@ import pytest
 from backend.store.service import SessionService
 from backend.store.telemetry import COLUMNS, read_trace, validate_columns, write_trace
 from backend.study.errors import NotFound, StudyError
-
-
-def make_columns(rows: int = 60_000) -> dict[str, np.ndarray]:
-    t = np.arange(rows) * 1e-3
-    return {
-        "t": t,
-        "phi": np.sin(t),
-        "phi_dot": np.cos(t),
-        "theta": np.sin(t) * 0.9,
-        "torque": 0.8 * np.sign(np.sin(5 * t)),
-        "command": 0.1 * np.cos(t),
-        "phase": (np.arange(rows) % 3 == 0).astype(np.int8),
-        "flags": np.full(rows, 4, dtype=np.uint32),
-    }
+from tests.store.helpers import make_columns
 
 
 def test_trace_round_trips_with_dtypes(tmp_path: Path) -> None:

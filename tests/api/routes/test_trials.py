@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import time
 
+import pytest
 from fastapi.testclient import TestClient
 
+from tests.api.routes.conftest import CONTROLLERS
 from tests.utils.factories import create_session, pair_participant, wait_for_phase
 
 
+@pytest.mark.parametrize("client", CONTROLLERS, indirect=True)
 def test_the_countdown_ends_a_trial_and_the_rating_moves_on(client: TestClient) -> None:
     session = create_session(client)
     sid = session["id"]
@@ -81,6 +84,7 @@ def test_void_and_notes(client: TestClient) -> None:
     assert client.get("/api/device").json()["in_trial"] is False
 
 
+@pytest.mark.parametrize("client", CONTROLLERS, indirect=True)
 def test_estop_during_a_trial_cuts_it_and_blocks_the_next_until_cleared(
     client: TestClient,
 ) -> None:
@@ -100,6 +104,7 @@ def test_estop_during_a_trial_cuts_it_and_blocks_the_next_until_cleared(
     assert client.post(f"/api/sessions/{sid}/trials/start").status_code == 200
 
 
+@pytest.mark.parametrize("client", CONTROLLERS, indirect=True)
 def test_trace_csv_of_an_ended_trial(client: TestClient) -> None:
     sid = create_session(client)["id"]
     trial_id = client.post(f"/api/sessions/{sid}/trials/start").json()["current_trial"]["id"]

@@ -1,3 +1,5 @@
+"""The ``crepitus export`` command (backend/cli/export.py)."""
+
 import csv
 from pathlib import Path
 
@@ -6,8 +8,7 @@ import pytest
 from backend.cli import main
 from backend.store.public import DB_FILENAME
 from backend.store.service import SessionService
-from tests.store.conftest import EXPERIMENTS, StepClock, run_to_rating
-from tests.store.test_telemetry import make_columns
+from tests.store.helpers import EXPERIMENTS, StepClock, make_columns, run_to_rating
 
 
 @pytest.fixture
