@@ -31,7 +31,7 @@ sys.path.insert(0, str(REPO))
 from backend.store.database import connect  # noqa: E402
 from backend.store.public import DB_FILENAME  # noqa: E402
 from backend.store.service import SessionService  # noqa: E402
-from backend.store.telemetry import validate_columns, write_trace  # noqa: E402
+from backend.store.traces import validate_columns, write_trace  # noqa: E402
 
 EXPERIMENTS = REPO / "experiments"
 TRACE_ROWS = 60_000  # 60 s at 1 kHz

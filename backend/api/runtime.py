@@ -4,7 +4,9 @@ Starting a trial asks the study engine for the next trial (its parameters) and h
 the controller; a countdown ends it after the trial length, unless the experimenter ends or
 interrupts it first. Controller faults and e-stops arrive on the control thread and are moved to
 the event loop at once (no SQL on the control thread). SQL runs on worker threads, never on
-the event loop; telemetry is saved in the background after the trial ends.
+the event loop. A trial's trace is handed to the same store call that ends it (written and
+fsynced before that commit), so a trial never counts as ended while its trace is only in memory;
+a trace that cannot be saved leaves the trial ``trace_missing``, with the reason audited.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from backend.control import AnyController, ControllerError
 from backend.settings import Settings
 from backend.store.service import SessionService
 from backend.study.errors import InvalidTransition, StudyError
-from backend.study.views import SessionView
+from backend.study.snapshots import SessionView
 
 log = logging.getLogger(__name__)
 
@@ -151,11 +153,10 @@ class LabRuntime:
             if active is not None and active.trial_id == trial_id:
                 self._detach(active)
                 recording = await self._stop_controller_trial()
-            view = await asyncio.to_thread(
-                self.service.void_trial, session_id, trial_id, reason, actor
+            trace, quality = _trace_of(recording)
+            return await asyncio.to_thread(
+                self.service.void_trial, session_id, trial_id, reason, actor, trace, quality
             )
-            self._save_telemetry_later(trial_id, recording)
-            return view
 
     async def interrupt_active(self, reason: str) -> None:
         """Interrupt whatever trial runs (e-stop, fault); nothing if none."""
@@ -190,23 +191,19 @@ class LabRuntime:
     async def _finish(self, active: ActiveTrial, actor: str) -> SessionView:
         self._detach(active)
         recording = await self._stop_controller_trial()  # torque to zero before any bookkeeping
-        view = await asyncio.to_thread(self.service.end_trial, active.session_id, actor)
-        self._save_telemetry_later(active.trial_id, recording)
-        return view
+        trace, quality = _trace_of(recording)
+        # one step: the trace is durable before the trial counts as ended
+        return await asyncio.to_thread(
+            self.service.end_trial, active.session_id, actor, trace, quality
+        )
 
     async def _abandon(self, active: ActiveTrial, reason: str, actor: str) -> SessionView:
         self._detach(active)
         recording = await self._stop_controller_trial()
-        view = await asyncio.to_thread(
-            self.service.interrupt_trial, active.session_id, reason, actor
+        trace, quality = _trace_of(recording)
+        return await asyncio.to_thread(
+            self.service.interrupt_trial, active.session_id, reason, actor, trace, quality
         )
-        self._save_telemetry_later(active.trial_id, recording)
-        return view
-
-    def _save_telemetry_later(self, trial_id: str, recording: Any) -> None:
-        if recording is None:
-            return
-        self._spawn(asyncio.to_thread(self.service.save_telemetry, trial_id, recording.columns))
 
     def _spawn(self, coroutine: Coroutine[Any, Any, Any]) -> None:
         task = asyncio.create_task(coroutine)
@@ -240,3 +237,8 @@ class LabRuntime:
         self._spawn(self.interrupt_active(f"cut by the controller: {reason}"))
 
 
+def _trace_of(recording: Any) -> tuple[Any, Any]:
+    """The recording's columns and link quality (None before the controller records it)."""
+    if recording is None:
+        return None, None
+    return recording.columns, getattr(recording, "quality", None)

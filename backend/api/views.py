@@ -14,8 +14,8 @@ from backend.api.models import (
     SessionPhase,
     TrialOut,
 )
+from backend.study.snapshots import SessionView, TrialView
 from backend.study.states import SessionState, TrialStatus
-from backend.study.views import SessionView, TrialView
 
 _PHASE: dict[SessionState, SessionPhase] = {
     SessionState.CREATED: "idle",

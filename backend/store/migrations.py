@@ -83,8 +83,22 @@ _V1: Final = (
        BEGIN SELECT RAISE(ABORT, 'ratings are never deleted; void the trial instead'); END""",
 )
 
+#: Link quality per trial (issue 9, item 11): one row per trial that the controller measured.
+_TRIAL_QUALITY: Final = (
+    """CREATE TABLE trial_quality (
+        trial_id TEXT PRIMARY KEY REFERENCES trials(trial_id),
+        ticks INTEGER NOT NULL CHECK (ticks >= 0),
+        new_sample_fraction REAL NOT NULL CHECK (new_sample_fraction BETWEEN 0 AND 1),
+        longest_gap_ms REAL NOT NULL CHECK (longest_gap_ms >= 0),
+        bad_frames INTEGER NOT NULL CHECK (bad_frames >= 0),
+        crc_errors INTEGER NOT NULL CHECK (crc_errors >= 0),
+        saturated_ticks INTEGER NOT NULL CHECK (saturated_ticks >= 0),
+        degraded INTEGER NOT NULL CHECK (degraded IN (0, 1))
+    )""",
+)
+
 #: Migration ``i`` takes the schema from version ``i`` to ``i + 1``.
-MIGRATIONS: Final[tuple[tuple[str, ...], ...]] = (_V1,)
+MIGRATIONS: Final[tuple[tuple[str, ...], ...]] = (_V1, _TRIAL_QUALITY)
 SCHEMA_VERSION: Final = len(MIGRATIONS)
 
 

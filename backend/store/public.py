@@ -20,7 +20,7 @@ import platformdirs
 
 from backend.store.migrations import schema_version
 from backend.store.rows import EXPORT_COLUMNS, all_export_rows
-from backend.store.telemetry import read_trace
+from backend.store.traces import read_trace
 
 #: The database file name inside a data folder.
 DB_FILENAME: Final = "crepitus.sqlite3"

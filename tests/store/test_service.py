@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from backend.store.service import SessionService
-from backend.study.errors import InvalidTransition, NotFound
+from backend.study.errors import InvalidInput, InvalidTransition, NotFound
 from backend.study.states import SessionState, TrialStatus
 from tests.store.helpers import EXPERIMENTS, StepClock, run_to_rating
 
@@ -84,7 +84,7 @@ def test_full_session_runs_to_completion(service: SessionService) -> None:
 
 @pytest.mark.parametrize("code", ["", "Jane Doe", "a" * 33, "-lead", "P/01", "名前"])
 def test_participant_must_be_a_pseudonymous_code(service: SessionService, code: str) -> None:
-    with pytest.raises(InvalidTransition, match="pseudonymous code"):
+    with pytest.raises(InvalidInput, match="participant: must be a pseudonymous code"):
         service.create_session("crepitus_rating", code, "experimenter")
 
 
@@ -182,7 +182,7 @@ def test_interrupt_repeats_at_once_when_configured(service: SessionService) -> N
 def test_interrupt_needs_a_reason(service: SessionService) -> None:
     view = service.create_session("crepitus_rating", "P01", "experimenter")
     service.start_trial(view.session_id, "experimenter")
-    with pytest.raises(InvalidTransition, match="reason must be a non-empty text"):
+    with pytest.raises(InvalidInput, match="reason must be a non-empty text"):
         service.interrupt_trial(view.session_id, "  ", "experimenter")
 
 
@@ -261,7 +261,7 @@ def test_notes_attach_to_trials_and_session(service: SessionService) -> None:
     after = service.get_session(view.session_id)
     assert after.trials[0].notes == (note,)
     assert [n.text for n in after.notes] == ["room 21 °C"]
-    with pytest.raises(InvalidTransition, match="note must be a non-empty text"):
+    with pytest.raises(InvalidInput, match="note must be a non-empty text"):
         service.add_note(view.session_id, None, "", "experimenter")
 
 

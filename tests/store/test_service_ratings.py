@@ -8,7 +8,13 @@ from pathlib import Path
 import pytest
 
 from backend.store.service import SessionService
-from backend.study.errors import IdempotencyConflict, InvalidTransition, NotFound, RatingRejected
+from backend.study.errors import (
+    IdempotencyConflict,
+    InvalidInput,
+    InvalidTransition,
+    NotFound,
+    RatingRejected,
+)
 from backend.study.states import SessionState, TrialStatus
 from tests.store.helpers import EXPERIMENTS, run_to_rating
 
@@ -132,9 +138,25 @@ def test_same_key_for_a_different_submission_conflicts(
     service.submit_rating(view.session_id, tid, 2.0, "abc", "participant")
     next_tid = run_to_rating(service, view.session_id)
     value, trial = (2.05, tid) if change == "value" else (2.0, next_tid)
-    with pytest.raises(IdempotencyConflict, match=r"'abc' was already used for rating 2\.0"):
+    with pytest.raises(IdempotencyConflict, match="'abc' was already used for a different"):
         service.submit_rating(view.session_id, trial, value, "abc", "participant")
     assert len(_ratings_in_db(db_path)) == 1
+
+
+def test_conflict_message_does_not_show_another_sessions_trial_or_value(
+    service: SessionService,
+) -> None:
+    first = service.create_session("crepitus_rating", "P01", "experimenter")
+    second = service.create_session("crepitus_rating", "P02", "experimenter")
+    first_trial = run_to_rating(service, first.session_id)
+    service.submit_rating(first.session_id, first_trial, 2.35, "shared-key", "participant")
+    second_trial = run_to_rating(service, second.session_id)
+    with pytest.raises(IdempotencyConflict) as raised:
+        service.submit_rating(second.session_id, second_trial, 1.5, "shared-key", "participant")
+    message = str(raised.value)
+    for secret in (first_trial, first.session_id, "2.35"):
+        assert secret not in message
+    assert "use a new key" in message
 
 
 def test_second_rating_of_a_rated_trial_with_a_new_key_is_refused(
@@ -152,7 +174,7 @@ def test_second_rating_of_a_rated_trial_with_a_new_key_is_refused(
 def test_idempotency_key_is_required(service: SessionService, key: str) -> None:
     view = service.create_session("crepitus_rating", "P01", "experimenter")
     tid = run_to_rating(service, view.session_id)
-    with pytest.raises(InvalidTransition, match="idempotency_key"):
+    with pytest.raises(InvalidInput, match="idempotency_key"):
         service.submit_rating(view.session_id, tid, 2.0, key, "participant")
 
 

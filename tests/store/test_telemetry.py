@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from backend.store.service import SessionService
-from backend.store.telemetry import COLUMNS, read_trace, validate_columns, write_trace
+from backend.store.traces import REQUIRED_COLUMNS as COLUMNS
+from backend.store.traces import read_trace, validate_columns, write_trace
 from backend.study.errors import NotFound, StudyError
 from tests.store.helpers import make_columns
 
@@ -26,7 +27,8 @@ def test_trace_round_trips_with_dtypes(tmp_path: Path) -> None:
     ("change", "words"),
     [
         ("drop", "missing \\['flags'\\]"),
-        ("extra", "unknown \\['speed'\\]"),
+        ("badly named", "badly named \\['Speed!'\\]"),
+        ("text", "column note must be numeric"),
         ("short", "equal lengths"),
         ("2d", "must be 1-D"),
     ],
@@ -35,8 +37,10 @@ def test_bad_columns_are_refused(change: str, words: str) -> None:
     columns = make_columns(10)
     if change == "drop":
         del columns["flags"]
-    elif change == "extra":
-        columns["speed"] = np.zeros(10)
+    elif change == "badly named":
+        columns["Speed!"] = np.zeros(10)
+    elif change == "text":
+        columns["note"] = np.array(["=1+1"] * 10)
     elif change == "short":
         columns["phi"] = np.zeros(9)
     else:
@@ -76,3 +80,27 @@ def test_unknown_trial_telemetry(service: SessionService) -> None:
         service.save_telemetry("nope", make_columns(5))
     with pytest.raises(NotFound, match="no telemetry stored"):
         service.load_telemetry("nope")
+
+
+def test_extra_numeric_columns_are_stored_read_and_exported(
+    service: SessionService, tmp_path: Path
+) -> None:
+    view = service.create_session("crepitus_rating", "P01", "experimenter", seed=1)
+    trial = service.start_trial(view.session_id, "experimenter")
+    columns = make_columns(20)
+    columns["torque_commanded"] = np.linspace(-1.5, 1.5, 20)  # N·m, after saturation
+    service.end_trial(view.session_id, "experimenter", trace=columns)
+    back = service.load_telemetry(trial.trial_id)
+    assert list(back) == [*COLUMNS, "torque_commanded"]
+    np.testing.assert_array_equal(back["torque_commanded"], columns["torque_commanded"])
+    out = service.export_trial_trace_csv(trial.trial_id, tmp_path)
+    with open(out, newline="") as handle:
+        rows = list(csv.reader(handle))
+    assert rows[0][-1] == "torque_commanded"
+    assert float(rows[1][-1]) == -1.5  # a negative number stays a number, not a quoted text
+
+
+def test_a_trace_without_an_extra_column_still_loads(tmp_path: Path) -> None:
+    path = tmp_path / "old.npz"
+    write_trace(path, validate_columns("t1", make_columns(5)))
+    assert list(read_trace(path)) == list(COLUMNS)

@@ -11,7 +11,7 @@ from backend.api.deps import ExperimenterDep, RuntimeDep, ServiceDep, SettingsDe
 from backend.api.models import AuditOut, ReasonIn, SessionIn, SessionOut
 from backend.api.runtime import LabRuntime
 from backend.api.views import session_out
-from backend.study.views import SessionView
+from backend.study.snapshots import SessionView
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
 

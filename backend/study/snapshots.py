@@ -1,4 +1,5 @@
-"""Frozen views of sessions, trials, ratings and the audit log, as handed to the API.
+"""Frozen snapshots of sessions, trials, ratings, link quality and the audit log, as the store
+hands them to the API. A snapshot is a copy: changing the session later does not change it.
 
 Timestamps are ISO 8601 strings in UTC with milliseconds (``2026-12-12T09:30:00.123Z``).
 """
@@ -22,6 +23,29 @@ class Note:
 
 
 @dataclass(frozen=True, slots=True)
+class TrialQuality:
+    """How well the device link carried one trial (recorded by the controller at its end).
+
+    Attributes:
+        ticks: control-loop ticks of the trial.
+        new_sample_fraction: fraction of ticks that got a new device sample (0–1; ~0.96 on a
+            clean link). Exported as ``link_quality``.
+        longest_gap_ms: the longest time without a new sample, in ms.
+        bad_frames / crc_errors: frames dropped as malformed / with a bad checksum.
+        saturated_ticks: ticks whose commanded torque was clipped to the device limit.
+        degraded: the controller flagged the trial (a threshold of the device profile).
+    """
+
+    ticks: int
+    new_sample_fraction: float
+    longest_gap_ms: float
+    bad_frames: int
+    crc_errors: int
+    saturated_ticks: int
+    degraded: bool
+
+
+@dataclass(frozen=True, slots=True)
 class TrialView:
     """One trial (one presentation of one combination) of a session.
 
@@ -33,6 +57,11 @@ class TrialView:
         params: the presented model (J kg·m², k_r N·m/rad, T_k N·m, T_smax N·m).
         repeat_of: the trial this attempt repeats (after an interruption or void), if any.
         reason: why the trial was interrupted or voided.
+        has_telemetry: its full-rate trace is stored.
+        trace_missing: the trial ran (it has a start and is no longer running) but no trace is
+            stored, e.g. the controller returned none or the disk refused it; the audit log says
+            why.
+        quality: the link quality of the trial, when the controller measured it.
     """
 
     trial_id: str
@@ -50,6 +79,8 @@ class TrialView:
     repeat_of: str | None
     reason: str | None
     has_telemetry: bool
+    trace_missing: bool
+    quality: TrialQuality | None
     notes: tuple[Note, ...]
 
 
