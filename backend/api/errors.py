@@ -23,6 +23,7 @@ from backend.control.controller import ControllerError
 from backend.study.errors import (
     DesignError,
     IdempotencyConflict,
+    InvalidInput,
     InvalidTransition,
     NotFound,
     RatingRejected,
@@ -36,6 +37,7 @@ STATUS: dict[type[Exception], tuple[int, str]] = {
     NotFound: (404, "not_found"),
     InvalidTransition: (409, "invalid_transition"),
     IdempotencyConflict: (409, "idempotency_conflict"),
+    InvalidInput: (422, "invalid_request"),
     RatingRejected: (422, "rating_rejected"),
     DesignError: (422, "design_error"),
     DeviceRefused: (409, "device_refused"),
@@ -62,7 +64,10 @@ def error_response(
 def _known(request: Request, error: Exception) -> JSONResponse:
     for kind, (status, name) in STATUS.items():
         if isinstance(error, kind):
-            response = error_response(status, name, str(error))
+            accepted = None
+            if isinstance(error, InvalidInput):
+                accepted = f"{error.field}: {error.accepted}"
+            response = error_response(status, name, str(error), accepted)
             if isinstance(error, RateLimited):
                 response.headers["Retry-After"] = str(max(1, round(error.retry_after_s)))
             return response

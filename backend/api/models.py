@@ -12,6 +12,8 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
+from backend.study.inputs import PARTICIPANT_PATTERN
+
 
 class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid")
@@ -82,7 +84,10 @@ class ExperimentOut(_Model):
 class SessionIn(_Model):
     experiment: Annotated[str, StringConstraints(min_length=1, max_length=200)]
     participant: Annotated[
-        str, StringConstraints(strip_whitespace=True, min_length=1, max_length=32)
+        str,
+        StringConstraints(
+            strip_whitespace=True, min_length=1, max_length=32, pattern=PARTICIPANT_PATTERN
+        ),
     ] = Field(description="A pseudonymous participant code such as P01.")
 
 
@@ -90,6 +95,18 @@ class NoteOut(_Model):
     text: str
     actor: str
     at: str
+
+
+class TrialQualityOut(_Model):
+    """How well the device link carried the trial (see docs/storage.md, "Link quality")."""
+
+    ticks: int
+    new_sample_fraction: float = Field(description="Ticks with a new sample, 0–1.")
+    longest_gap_ms: float
+    bad_frames: int
+    crc_errors: int
+    saturated_ticks: int
+    degraded: bool
 
 
 class TrialOut(_Model):
@@ -104,6 +121,10 @@ class TrialOut(_Model):
     reason: str | None
     params: ParamsOut | None = Field(None, description="Experimenter only.")
     notes: list[NoteOut]
+    trace_missing: bool = Field(
+        False, description="The trial ran but no trace is stored (the audit log says why)."
+    )
+    quality: TrialQualityOut | None = Field(None, description="Link quality, when measured.")
 
 
 SessionPhase = Literal["idle", "running", "awaiting_rating", "paused", "complete"]

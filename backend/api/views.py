@@ -5,6 +5,8 @@ Only :func:`session_out` with ``reveal_params=True`` (experimenter routes) copie
 
 from __future__ import annotations
 
+from dataclasses import asdict
+
 from backend.api.models import (
     NoteOut,
     ParamsOut,
@@ -13,6 +15,7 @@ from backend.api.models import (
     SessionOut,
     SessionPhase,
     TrialOut,
+    TrialQualityOut,
 )
 from backend.study.snapshots import SessionView, TrialView
 from backend.study.states import SessionState, TrialStatus
@@ -52,6 +55,8 @@ def trial_out(trial: TrialView, reveal_params: bool) -> TrialOut:
         reason=trial.reason,
         params=params,
         notes=[NoteOut(text=n.text, actor=n.actor, at=n.at) for n in trial.notes],
+        trace_missing=trial.trace_missing,
+        quality=None if trial.quality is None else TrialQualityOut(**asdict(trial.quality)),
     )
 
 

@@ -65,3 +65,39 @@ def test_exports_never_overwrite(service: SessionService, tmp_path: Path) -> Non
         "P01_crepitus_rating_2026-12-12_3.csv",
     ]
     assert first.read_text() == content
+
+
+FORMULAS = ["=HYPERLINK(\"http://x.example\",\"click\")", "+cmd|' /C calc'!A0", "@SUM(A1:A9)",
+            "-2+3", "\t=1+1", "\r=1+1"]  # fmt: skip
+
+
+def test_formulas_in_notes_and_reasons_reach_the_csv_as_text(
+    service: SessionService, tmp_path: Path
+) -> None:
+    view = service.create_session("crepitus_rating", "P01", "experimenter", seed=1)
+    sid = view.session_id
+    for trial, text in zip(view.trials, FORMULAS, strict=False):
+        service.add_note(sid, trial.trial_id, text, "experimenter")
+        service.void_trial(sid, trial.trial_id, text, "experimenter")
+    rows = _read(service.export_session_csv(sid, tmp_path))
+    for row, text in zip(rows, FORMULAS, strict=False):
+        stored = text.strip()  # stored stripped: "\t=1+1" becomes "=1+1", still neutralised
+        assert row["reason"] == "'" + stored
+        assert row["notes"] == row["reason"]
+        assert not row["reason"].startswith(("=", "+", "-", "@", "\t", "\r"))
+    # the database keeps the raw text
+    stored_reasons = [t.reason for t in service.get_session(sid).trials[: len(FORMULAS)]]
+    assert stored_reasons == [text.strip() for text in FORMULAS]
+    notes = [n.text for t in service.get_session(sid).trials[: len(FORMULAS)] for n in t.notes]
+    assert notes == [text.strip() for text in FORMULAS]
+
+
+def test_numeric_columns_stay_numbers_and_text_is_quoted_by_type() -> None:
+    from backend.store.files import csv_cell
+
+    assert csv_cell(-0.35) == -0.35  # a negative angle in a numeric column is not a formula
+    assert csv_cell(-2) == -2
+    assert csv_cell("-2+3") == "'-2+3"
+    assert csv_cell("\t=1+1") == "'\t=1+1"
+    assert csv_cell("P01") == "P01"
+    assert (csv_cell(None), csv_cell(True), csv_cell(False)) == ("", "true", "false")
