@@ -3,8 +3,10 @@
 The contract (docs/interfaces.md): at least ``participant, set, T_k, T_smax, J, k_r, rating``.
 When a ``status`` column is present only ``rated`` rows with a rating count; every excluded row
 is counted by reason, and a participant left without any usable rating is listed, never dropped
-silently. Parameter columns carry the paper symbols: T_k and T_smax in N·m, J in kg·m², k_r in
-N·m/rad. Ratings are on the paper's 1–3 scale (decimals allowed).
+silently. With ``exclude_degraded``, rated rows whose ``degraded`` column (the export's link
+quality flag) is true are excluded too, counted as ``"degraded link"``. Parameter columns carry
+the paper symbols: T_k and T_smax in N·m, J in kg·m², k_r in N·m/rad. Ratings are on the paper's
+1–3 scale (decimals allowed).
 """
 
 from __future__ import annotations
@@ -24,6 +26,10 @@ REQUIRED_COLUMNS: Final = ("participant", "set", *PARAMETER_COLUMNS, "rating")
 RATING_MIN: Final = 1.0
 RATING_MAX: Final = 3.0
 STORE_SUFFIXES: Final = frozenset({".db", ".sqlite", ".sqlite3"})
+#: The excluded-rows reason of trials flagged for a degraded device link.
+DEGRADED_REASON: Final = "degraded link"
+_TRUE_WORDS: Final = frozenset({"true", "1", "1.0", "yes"})
+_FALSE_WORDS: Final = frozenset({"false", "0", "0.0", "no", "", "<na>", "nan", "none"})
 
 
 @dataclass(frozen=True)
@@ -37,6 +43,7 @@ class Ratings:
         n_rows_read: rows in the input before exclusions.
         excluded: excluded row count by reason (e.g. ``"status voided"``).
         participants_without_ratings: participants present in the input with no usable rating.
+        degraded_excluded: rated trials left out for a degraded link; None when not asked to.
     """
 
     frame: pd.DataFrame
@@ -44,6 +51,7 @@ class Ratings:
     n_rows_read: int
     excluded: Mapping[str, int] = field(default_factory=dict)
     participants_without_ratings: tuple[str, ...] = ()
+    degraded_excluded: int | None = None
 
     @property
     def participants(self) -> list[str]:
@@ -51,8 +59,12 @@ class Ratings:
         return list(dict.fromkeys(self.frame["participant"].tolist()))
 
 
-def load_ratings(path: Path) -> Ratings:
+def load_ratings(path: Path, exclude_degraded: bool = False) -> Ratings:
     """Read a ratings CSV, a data folder or a database file.
+
+    Args:
+        exclude_degraded: leave out trials the export flags ``degraded`` (see
+            :func:`validate_frame`).
 
     Raises:
         AnalysisInputError: the path does not exist, is empty, or its rows break the contract.
@@ -61,8 +73,8 @@ def load_ratings(path: Path) -> Ratings:
         raise AnalysisInputError(f"{path}: no such file or folder (expected a ratings CSV, "
                                  "a data folder or a database)")
     if is_store(path):
-        return _load_store(path)
-    return _load_csv(path)
+        return _load_store(path, exclude_degraded)
+    return _load_csv(path, exclude_degraded)
 
 
 def is_store(path: Path) -> bool:
@@ -70,7 +82,7 @@ def is_store(path: Path) -> bool:
     return path.is_dir() or path.suffix.lower() in STORE_SUFFIXES
 
 
-def _load_csv(path: Path) -> Ratings:
+def _load_csv(path: Path, exclude_degraded: bool) -> Ratings:
     try:
         frame = pd.read_csv(path, dtype={"participant": str, "status": str}, skipinitialspace=True)
     except pd.errors.EmptyDataError:
@@ -79,10 +91,10 @@ def _load_csv(path: Path) -> Ratings:
     except (pd.errors.ParserError, UnicodeDecodeError) as error:
         first_line = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise AnalysisInputError(f"{path}: not a readable CSV file ({first_line})") from None
-    return validate_frame(frame, source=str(path))
+    return validate_frame(frame, source=str(path), exclude_degraded=exclude_degraded)
 
 
-def _load_store(path: Path) -> Ratings:
+def _load_store(path: Path, exclude_degraded: bool) -> Ratings:
     try:
         from backend.store.public import read_ratings
     except ImportError:
@@ -92,15 +104,21 @@ def _load_store(path: Path) -> Ratings:
         rows = read_ratings(path)
     except (OSError, ValueError, LookupError) as error:
         raise AnalysisInputError(f"{path}: could not read the store ({error})") from None
-    return validate_frame(pd.DataFrame(rows), source=str(path))
+    return validate_frame(pd.DataFrame(rows), source=str(path), exclude_degraded=exclude_degraded)
 
 
-def validate_frame(frame: pd.DataFrame, source: str) -> Ratings:
+def validate_frame(frame: pd.DataFrame, source: str, exclude_degraded: bool = False) -> Ratings:
     """Check the contract and return the usable rows.
 
+    Args:
+        exclude_degraded: also exclude rated rows whose ``degraded`` column is true (``true`` /
+            ``1``; empty means no quality was recorded, which is kept), counted as
+            :data:`DEGRADED_REASON`.
+
     Raises:
-        AnalysisInputError: missing columns, no rows, a non-numeric parameter or set, a rating
-            that is not a number or lies outside 1–3.
+        AnalysisInputError: missing columns (``degraded`` too, when asked to exclude by it), no
+            rows, a non-numeric parameter or set, a rating that is not a number or lies outside
+            1–3, a ``degraded`` value that is not true/false.
     """
     frame = frame.rename(columns=lambda name: str(name).strip())
     missing = [name for name in REQUIRED_COLUMNS if name not in frame.columns]
@@ -124,6 +142,13 @@ def validate_frame(frame: pd.DataFrame, source: str) -> Ratings:
         for value, count in status[status != "rated"].value_counts().items():
             excluded[f"status {value}"] = int(count)
         keep &= status == "rated"
+    degraded_excluded = None
+    if exclude_degraded:
+        degraded = keep & _degraded(frame, source)
+        degraded_excluded = int(degraded.sum())
+        if degraded_excluded:
+            excluded[DEGRADED_REASON] = degraded_excluded
+        keep &= ~degraded
     rating_text = frame["rating"]
     rating = pd.to_numeric(rating_text, errors="coerce")
     blank = rating_text.isna() | (rating_text.astype("string").str.strip() == "")
@@ -160,7 +185,24 @@ def validate_frame(frame: pd.DataFrame, source: str) -> Ratings:
         )
     rated = set(usable["participant"].tolist())
     without = tuple(p for p in all_participants if p not in rated)
-    return Ratings(usable, source, n_rows_read, excluded, without)
+    return Ratings(usable, source, n_rows_read, excluded, without, degraded_excluded)
+
+
+def _degraded(frame: pd.DataFrame, source: str) -> pd.Series:
+    """The ``degraded`` column as booleans (the CSV's ``true`` / ``false`` or the store's bool)."""
+    if "degraded" not in frame.columns:
+        raise AnalysisInputError(
+            f"{source}: excluding degraded trials needs a 'degraded' column (the link-quality "
+            "flag of crepitus exports); this table has none"
+        )
+    words = frame["degraded"].astype("string").str.strip().str.lower().fillna("")
+    unknown = ~(words.isin(_TRUE_WORDS) | words.isin(_FALSE_WORDS))
+    if bool(unknown.any()):
+        raise AnalysisInputError(
+            f"{source}: column degraded holds {_examples(frame['degraded'][unknown])} in row(s) "
+            f"{_row_numbers(unknown)}; accepted: true, false or empty"
+        )
+    return words.isin(_TRUE_WORDS)
 
 
 def _numeric_column(frame: pd.DataFrame, name: str, keep: pd.Series, source: str) -> np.ndarray:
@@ -186,7 +228,11 @@ def combine(ratings: Sequence[Ratings], source: str) -> Ratings:
     without = tuple(dict.fromkeys(
         p for r in ratings for p in r.participants_without_ratings if p not in rated
     ))
-    return Ratings(frame, source, sum(r.n_rows_read for r in ratings), excluded, without)
+    counts = [r.degraded_excluded for r in ratings if r.degraded_excluded is not None]
+    degraded = sum(counts) if counts else None
+    return Ratings(
+        frame, source, sum(r.n_rows_read for r in ratings), excluded, without, degraded
+    )
 
 
 def _row_numbers(mask: pd.Series, limit: int = 5) -> str:

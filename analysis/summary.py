@@ -38,6 +38,7 @@ def summary(analysis: Analysis) -> dict[str, Any]:
         "n_ratings": len(analysis.ratings.frame),
         "n_rows_read": analysis.ratings.n_rows_read,
         "excluded_rows": dict(analysis.ratings.excluded),
+        "degraded_trials_excluded": analysis.ratings.degraded_excluded,
         "participants_without_ratings": list(analysis.ratings.participants_without_ratings),
         "factors": list(layout.factors),
         "levels": {f: list(v) for f, v in zip(layout.factors, layout.levels, strict=True)},

@@ -30,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="plot this trial's stored telemetry (data folder or database "
                         "inputs); repeatable. Default: up to two rated trials of the best "
                         "combination, when telemetry is stored")
+    parser.add_argument("--exclude-degraded", action="store_true",
+                        help="leave out trials flagged for a degraded device link (the "
+                        "export's 'degraded' column); the report says how many")
     parser.add_argument("--seed", type=int, default=None,
                         help="bootstrap seed (default: a fixed seed, printed in the report)")
     parser.add_argument("--resamples", type=int, default=None,
@@ -56,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise CliError(f"--out {out} exists and is not a folder")
     try:
-        loaded = [load_ratings(path) for path in args.inputs]
+        loaded = [load_ratings(path, args.exclude_degraded) for path in args.inputs]
         traces = [load_trace(path) for path in args.trace]
         stores = [path for path in args.inputs if is_store(path)]
         if args.trial and not stores:
