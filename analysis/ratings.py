@@ -135,20 +135,7 @@ def validate_frame(frame: pd.DataFrame, source: str, exclude_degraded: bool = Fa
         rows = _row_numbers(participant.isna() | (participant == ""))
         raise AnalysisInputError(f"{source}: empty participant in row(s) {rows}")
     all_participants = list(dict.fromkeys(participant.tolist()))
-    excluded: dict[str, int] = {}
-    keep = pd.Series(True, index=frame.index)
-    if "status" in frame.columns:
-        status = frame["status"].astype("string").str.strip().str.lower().fillna("(empty)")
-        for value, count in status[status != "rated"].value_counts().items():
-            excluded[f"status {value}"] = int(count)
-        keep &= status == "rated"
-    degraded_excluded = None
-    if exclude_degraded:
-        degraded = keep & _degraded(frame, source)
-        degraded_excluded = int(degraded.sum())
-        if degraded_excluded:
-            excluded[DEGRADED_REASON] = degraded_excluded
-        keep &= ~degraded
+    keep, excluded, degraded_excluded = _by_status(frame, source, exclude_degraded)
     rating_text = frame["rating"]
     rating = pd.to_numeric(rating_text, errors="coerce")
     blank = rating_text.isna() | (rating_text.astype("string").str.strip() == "")
@@ -186,6 +173,28 @@ def validate_frame(frame: pd.DataFrame, source: str, exclude_degraded: bool = Fa
     rated = set(usable["participant"].tolist())
     without = tuple(p for p in all_participants if p not in rated)
     return Ratings(usable, source, n_rows_read, excluded, without, degraded_excluded)
+
+
+def _by_status(
+    frame: pd.DataFrame, source: str, exclude_degraded: bool
+) -> tuple[pd.Series, dict[str, int], int | None]:
+    """Rows to keep by ``status`` (and ``degraded``), the excluded counts by reason, and the
+    count left out for a degraded link (None when not asked to)."""
+    excluded: dict[str, int] = {}
+    keep = pd.Series(True, index=frame.index)
+    if "status" in frame.columns:
+        status = frame["status"].astype("string").str.strip().str.lower().fillna("(empty)")
+        for value, count in status[status != "rated"].value_counts().items():
+            excluded[f"status {value}"] = int(count)
+        keep &= status == "rated"
+    degraded_excluded = None
+    if exclude_degraded:
+        degraded = keep & _degraded(frame, source)
+        degraded_excluded = int(degraded.sum())
+        if degraded_excluded:
+            excluded[DEGRADED_REASON] = degraded_excluded
+        keep &= ~degraded
+    return keep, excluded, degraded_excluded
 
 
 def _degraded(frame: pd.DataFrame, source: str) -> pd.Series:

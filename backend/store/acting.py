@@ -7,16 +7,24 @@ a trial's trace (:class:`TraceHandoff`), all on the open transaction. It never c
 
 from __future__ import annotations
 
+import logging
 import sqlite3
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 
-from backend.store import repository
+import numpy.typing as npt
+
+from backend.store import records, repository
+from backend.store.quality import parse_quality
 from backend.store.repository import SessionRow, TrialRow
+from backend.store.traces import TraceStore, validate_columns
 from backend.study.design import ExperimentDesign
-from backend.study.snapshots import AuditEntry, SessionView, TrialQuality
+from backend.study.errors import IdempotencyConflict, InvalidTransition, StudyError
+from backend.study.snapshots import AuditEntry, RatingReceipt, SessionView, TrialQuality
 from backend.study.states import Action, SessionState, TrialStatus
-from backend.study.transitions import Outcome, SessionFacts, TrialFacts, decide
+from backend.study.transitions import Outcome, SessionFacts, TrialFacts, after_trial, decide
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,6 +50,36 @@ class TraceHandoff:
 
     def with_quality_problem(self, problem: str) -> TraceHandoff:
         return replace(self, problem=f"the link quality was not recorded: {problem}")
+
+
+def hand_off(
+    traces: TraceStore,
+    running: TrialRow | None,
+    columns: Mapping[str, npt.ArrayLike] | None,
+    quality: Mapping[str, float] | None,
+) -> TraceHandoff:
+    """Validate and write (fsynced) the trace of the ``running`` trial, before the transaction
+    that ends it; say why not if that fails. Never raises for the trace: the trial must end
+    either way (torque is already off, and the participant is waiting to rate)."""
+    if columns is None:
+        return TraceHandoff(problem="no trace was handed over with the end of the trial")
+    if running is None or running.status is not TrialStatus.RUNNING:
+        return TraceHandoff()  # the transition will refuse; nothing to write
+    trial_id = running.trial_id
+    try:
+        arrays = validate_columns(trial_id, columns)
+        path = traces.save(running.session_id, trial_id, arrays)
+    except (StudyError, OSError, ValueError) as error:
+        log.error("trace of trial %s not saved: %s", trial_id, error)
+        return TraceHandoff(trial_id=trial_id, problem=f"the trace was not saved: {error}")
+    handoff = TraceHandoff(trial_id=trial_id, path=path, rows=len(arrays["t"]))
+    if quality is None:
+        return handoff
+    try:
+        return handoff.with_quality(parse_quality(trial_id, quality))
+    except (StudyError, TypeError, ValueError) as error:
+        log.error("quality of trial %s not recorded: %s", trial_id, error)
+        return handoff.with_quality_problem(str(error))
 
 
 class Act:
@@ -92,7 +130,7 @@ class Act:
         trial_id: str | None = None,
         detail: str | None = None,
     ) -> None:
-        repository.insert_audit(
+        records.insert_audit(
             self.connection,
             AuditEntry(
                 entry_id=0,
@@ -137,16 +175,47 @@ class Act:
             if handoff.problem is not None:
                 missing["trace_problem"] = handoff.problem
             return missing
-        repository.insert_telemetry(
-            self.connection, trial_id, handoff.path, handoff.rows, self.now()
-        )
+        records.insert_telemetry(self.connection, trial_id, handoff.path, handoff.rows, self.now())
         said: dict[str, object] = {"trace": "stored", "trace_rows": handoff.rows}
         if handoff.quality is not None:
-            repository.insert_quality(self.connection, trial_id, handoff.quality)
+            records.insert_quality(self.connection, trial_id, handoff.quality)
             said["degraded"] = handoff.quality.degraded
         if handoff.problem is not None:
             said["trace_problem"] = handoff.problem
         return said
+
+    def start(self, trial: TrialRow | None) -> str:
+        """Start the next pending ``trial``; returns its id."""
+        facts = None if trial is None else TrialFacts(trial.trial_id, trial.status)
+        outcome = decide(Action.START_TRIAL, self.facts(), facts)
+        assert trial is not None  # decide refuses a start without a pending trial
+        self.apply(Action.START_TRIAL, outcome, trial.trial_id, started_at=self.now())
+        return trial.trial_id
+
+    def end(self, trial: TrialRow | None, handoff: TraceHandoff) -> None:
+        """End the running ``trial`` and link its trace in the same transaction."""
+        facts = None if trial is None else TrialFacts(trial.trial_id, trial.status)
+        outcome = decide(Action.END_TRIAL, self.facts(), facts)
+        assert trial is not None
+        extra = self.link(trial.trial_id, handoff)
+        self.apply(
+            Action.END_TRIAL, outcome, trial.trial_id, extra, handoff.problem, ended_at=self.now()
+        )
+
+    def void(self, trial: TrialRow, reason: str, handoff: TraceHandoff | None) -> None:
+        """Void ``trial``; a running one ends at once, with its trace linked."""
+        outcome = decide(
+            Action.VOID_TRIAL,
+            self.facts(),
+            TrialFacts(trial.trial_id, trial.status),
+            others_pending=self.others_pending(trial.trial_id),
+        )
+        fields: dict[str, object] = {"reason": reason}
+        extra: dict[str, object] = {}
+        if trial.status is TrialStatus.RUNNING:
+            fields["ended_at"] = self.now()
+            extra = self.link(trial.trial_id, handoff or TraceHandoff())
+        self.apply(Action.VOID_TRIAL, outcome, trial.trial_id, extra, reason, **fields)
 
     def interrupt(
         self,
@@ -173,4 +242,96 @@ class Act:
             detail=reason,
             ended_at=ended_at,
             reason=reason,
+        )
+
+    def repeat(self, trial: TrialRow, reason: str) -> None:
+        """Queue ``trial``'s combination next, replacing its pending re-queued attempts."""
+        outcome = decide(
+            Action.REPEAT_TRIAL, self.facts(), TrialFacts(trial.trial_id, trial.status)
+        )
+        attempts = repository.attempts_of(self.connection, trial.trial_id)
+        done = [a for a in attempts if a.status is not TrialStatus.PENDING]
+        if done:
+            raise InvalidTransition(
+                f"trial {trial.trial_id} was already repeated as {done[0].trial_id} "
+                f"({done[0].status.value}); repeat that one instead if it was cut"
+            )
+        for attempt in attempts:
+            repository.delete_trial(self.connection, attempt.trial_id)
+        new_id = repository.queue_attempt(self.connection, trial, "next")
+        self.audit(
+            Action.REPEAT_TRIAL,
+            {**outcome.before, "pending_attempts": [a.trial_id for a in attempts]},
+            {**outcome.after, "queued_next": new_id},
+            trial_id=trial.trial_id,
+            detail=reason,
+        )
+
+    def rate(self, trial: TrialRow, value: float, key: str) -> RatingReceipt:
+        """Store the rating of the trial awaiting it (on the design's scale)."""
+        session_id = self.session.session_id
+        awaiting = repository.open_trial(self.connection, session_id)
+        outcome = decide(
+            Action.SUBMIT_RATING,
+            self.facts(awaiting=None if awaiting is None else awaiting.trial_id),
+            TrialFacts(trial.trial_id, trial.status),
+            others_pending=self.others_pending(trial.trial_id),
+        )
+        rating = self.design.scale.validate(value)
+        now = self.now()
+        rating_id = records.insert_rating(
+            self.connection, session_id, trial.trial_id, rating, key, self.actor, now
+        )
+        self.apply(Action.SUBMIT_RATING, outcome, trial.trial_id, extra={"rating": rating})
+        return RatingReceipt(
+            rating_id=rating_id,
+            session_id=session_id,
+            trial_id=trial.trial_id,
+            value=rating,
+            idempotency_key=key,
+            recorded_at=now,
+            replayed=False,
+            session_state=outcome.state,
+        )
+
+    def replay(self, previous: records.RatingRow, trial_id: str, value: float) -> RatingReceipt:
+        """The original receipt of a retried submission; a different one under the same key
+        is a conflict, whose message does not say what the key was used for (that may be
+        another session's trial and value)."""
+        try:
+            same_value = self.design.scale.validate(value) == previous.value
+        except StudyError:
+            same_value = False
+        same_trial = (previous.session_id, previous.trial_id) == (self.session.session_id, trial_id)
+        if not (same_trial and same_value):
+            raise IdempotencyConflict(
+                f"idempotency key {previous.idempotency_key!r} was already used for a different "
+                "rating submission; use a new key for each new submission (a retry must repeat "
+                "the session, trial and value exactly)"
+            )
+        return RatingReceipt(
+            rating_id=previous.rating_id,
+            session_id=previous.session_id,
+            trial_id=trial_id,
+            value=previous.value,
+            idempotency_key=previous.idempotency_key,
+            recorded_at=previous.recorded_at,
+            replayed=True,
+            session_state=self.session.state,
+        )
+
+    def recover(self, reason: str) -> None:
+        """After a crash: interrupt the trial left running (its end time unknown), or, with
+        none, put the running session back to ready / completed."""
+        trial = repository.open_trial(self.connection, self.session.session_id)
+        if trial is not None and trial.status is TrialStatus.RUNNING:
+            self.interrupt(trial, reason, ended_at=None)
+            return
+        state = after_trial(self.others_pending(None))
+        self.set_state(state, None)
+        self.audit(
+            "recover",
+            {"state": self.session.state},
+            {"state": state},
+            detail="running session without a running trial",
         )

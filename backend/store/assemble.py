@@ -5,8 +5,9 @@ from __future__ import annotations
 import sqlite3
 
 from backend.model.params import StickSlipParams
-from backend.store import repository
-from backend.store.repository import SessionRow, TrialRecord
+from backend.store import records
+from backend.store.records import TrialRecord
+from backend.store.repository import SessionRow
 from backend.study.design import ExperimentDesign
 from backend.study.snapshots import ExperimentSummary, Note, SessionView, TrialView
 from backend.study.states import TrialStatus
@@ -41,10 +42,10 @@ def trial_view(record: TrialRecord, notes: tuple[Note, ...]) -> TrialView:
 def session_view(
     connection: sqlite3.Connection, session: SessionRow, design: ExperimentDesign
 ) -> SessionView:
-    notes = tuple(repository.notes(connection, session.session_id))
+    notes = tuple(records.notes(connection, session.session_id))
     trials = tuple(
         trial_view(record, tuple(n for n in notes if n.trial_id == record.row.trial_id))
-        for record in repository.trial_records(connection, session.session_id)
+        for record in records.trial_records(connection, session.session_id)
     )
     current = next((t for t in trials if t.status in _OPEN), None)
     if current is None:

@@ -1,6 +1,6 @@
 """Checking a trial's link-quality record (``TrialRecording.quality``) before it is stored.
 
-Keys (:data:`~backend.store.repository.QUALITY_FIELDS`): ``ticks`` (loop ticks),
+Keys (:data:`~backend.store.records.QUALITY_FIELDS`): ``ticks`` (loop ticks),
 ``new_sample_fraction`` (0–1), ``longest_gap_ms`` (ms), ``bad_frames``, ``crc_errors``,
 ``saturated_ticks`` (counts) and ``degraded`` (0/1 or bool, the controller's flag).
 """
@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
-from backend.store.repository import QUALITY_FIELDS
+from backend.store.records import QUALITY_FIELDS
 from backend.study.errors import StudyError
 from backend.study.snapshots import TrialQuality
 

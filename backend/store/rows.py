@@ -10,8 +10,8 @@ from __future__ import annotations
 import sqlite3
 from typing import Final
 
-from backend.store import repository
-from backend.store.repository import TrialRecord
+from backend.store import records, repository
+from backend.store.records import TrialRecord
 
 #: Link-quality columns: ``link_quality`` is the fraction of ticks with a new sample (0–1),
 #: ``degraded`` the controller's flag; all empty for a trial without recorded quality.
@@ -76,11 +76,11 @@ def export_rows(connection: sqlite3.Connection, session_id: str) -> list[dict[st
     """Long-format rows of one session, keyed by :data:`EXPORT_COLUMNS`."""
     session = repository.session(connection, session_id)
     notes: dict[str, list[str]] = {}
-    for note in repository.notes(connection, session_id):
+    for note in records.notes(connection, session_id):
         if note.trial_id is not None:
             notes.setdefault(note.trial_id, []).append(note.text)
     rows: list[dict[str, object]] = []
-    for record in repository.trial_records(connection, session_id):
+    for record in records.trial_records(connection, session_id):
         trial = record.row
         row: dict[str, object] = {
             "participant": session.participant,

@@ -19,9 +19,7 @@ audit log.
 
 from __future__ import annotations
 
-import logging
 import secrets
-import sqlite3
 import threading
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
@@ -31,19 +29,18 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from backend.store import assemble, repository
-from backend.store.acting import Act, TraceHandoff
+from backend.store import assemble, records, repository
+from backend.store.acting import Act, TraceHandoff, hand_off
 from backend.store.database import connect, write_transaction
-from backend.store.export import ratings_stem, write_ratings_csv
-from backend.store.files import create_unique
+from backend.store.export import export_ratings, trace_export_name
 from backend.store.migrations import migrate
 from backend.store.quality import parse_quality
-from backend.store.repository import SessionRow, TrialRow
+from backend.store.repository import SessionRow
 from backend.store.rows import export_rows
 from backend.store.traces import TraceStore, validate_columns
 from backend.study import inputs
 from backend.study.design import ExperimentDesign, load_designs
-from backend.study.errors import IdempotencyConflict, InvalidTransition, NotFound, StudyError
+from backend.study.errors import NotFound
 from backend.study.snapshots import (
     AuditEntry,
     ExperimentSummary,
@@ -52,13 +49,10 @@ from backend.study.snapshots import (
     SessionView,
     TrialView,
 )
-from backend.study.states import Action, SessionState, TrialStatus, require_actor
-from backend.study.transitions import TrialFacts, after_trial, decide
+from backend.study.states import Action, SessionState, require_actor
+from backend.study.transitions import decide
 from backend.study.trials import build_trial_list
 
-log = logging.getLogger(__name__)
-
-_SET_STRIDE = 1_000_000.0
 RECOVERY_REASON = "the server stopped while the trial was running (recovered at restart)"
 
 Columns = Mapping[str, npt.ArrayLike]
@@ -126,7 +120,7 @@ class SessionService:
     @contextmanager
     def _act(self, session_id: str, actor: str, view: bool = True) -> Iterator[Act]:
         """Act on one session: check the actor, take the lock, open the transaction, and
-        hand out the session with its audit writer. With ``view``, ``act.view`` is the
+        hand out the session with its audit writer. With ``view``, ``act.session_view`` is the
         session as committed, read before any other writer can change it."""
         require_actor(actor)
         with self._lock:
@@ -137,6 +131,13 @@ class SessionService:
             if view:
                 act.set_view(self._view(session_id))
 
+    def _hand_off(
+        self, session_id: str, columns: Columns | None, quality: Quality | None
+    ) -> TraceHandoff:
+        with self._lock:
+            running = repository.open_trial(self._connection, session_id)
+        return hand_off(self._traces, running, columns, quality)
+
     def _view(self, session_id: str) -> SessionView:
         session = repository.session(self._connection, session_id)
         return assemble.session_view(self._connection, session, self._design_of(session))
@@ -145,18 +146,7 @@ class SessionService:
         with self._lock, write_transaction(self._connection):
             for session in repository.sessions_in(self._connection, SessionState.RUNNING):
                 act = Act(self._connection, session, "system", self._now, self._design_of(session))
-                trial = repository.open_trial(self._connection, session.session_id)
-                if trial is not None and trial.status is TrialStatus.RUNNING:
-                    act.interrupt(trial, RECOVERY_REASON, ended_at=None)
-                    continue
-                state = after_trial(act.others_pending(None))
-                act.set_state(state, None)
-                act.audit(
-                    "recover",
-                    {"state": session.state},
-                    {"state": state},
-                    detail="running session without a running trial",
-                )
+                act.recover(RECOVERY_REASON)
 
     def _load_design(self, name: str) -> ExperimentDesign:
         designs, errors = load_designs(self._experiments_dir)
@@ -167,34 +157,6 @@ class SessionService:
             f"no valid experiment named {name!r} in {self._experiments_dir}; available: "
             f"{', '.join(sorted(designs)) or 'none'}{problems}"
         )
-
-    def _handoff(
-        self, session_id: str, columns: Columns | None, quality: Quality | None
-    ) -> TraceHandoff:
-        """Validate and write (fsynced) the trace of the session's running trial, before the
-        transaction that ends it; say why not if that fails. Never raises for the trace: the
-        trial must end either way."""
-        if columns is None:
-            return TraceHandoff(problem="no trace was handed over with the end of the trial")
-        with self._lock:
-            running = repository.open_trial(self._connection, session_id)
-        if running is None or running.status is not TrialStatus.RUNNING:
-            return TraceHandoff()  # the transition will refuse; nothing to write
-        trial_id = running.trial_id
-        try:
-            arrays = validate_columns(trial_id, columns)
-            path = self._traces.save(session_id, trial_id, arrays)
-        except (StudyError, OSError, ValueError) as error:
-            log.error("trace of trial %s not saved: %s", trial_id, error)
-            return TraceHandoff(trial_id=trial_id, problem=f"the trace was not saved: {error}")
-        handoff = TraceHandoff(trial_id=trial_id, path=path, rows=len(arrays["t"]))
-        if quality is not None:
-            try:
-                return handoff.with_quality(parse_quality(trial_id, quality))
-            except (StudyError, TypeError, ValueError) as error:
-                log.error("quality of trial %s not recorded: %s", trial_id, error)
-                return handoff.with_quality_problem(str(error))
-        return handoff
 
     # ----------------------------------------------------------------- experiments
 
@@ -233,18 +195,7 @@ class SessionService:
             session_id, code, design.name, design.version, design.to_json(), chosen_seed,
             SessionState.CREATED, None, now, now,
         )
-        trials = [
-            TrialRow(
-                trial_id=repository.new_trial_id(),
-                session_id=session_id,
-                seq=trial.set_number * _SET_STRIDE + trial.index_in_set,
-                set_number=trial.set_number,
-                combination=trial.combination,
-                params_json=repository.params_json(trial.params.as_symbols()),
-                status=TrialStatus.PENDING,
-            )
-            for trial in planned
-        ]
+        trials = repository.planned_rows(session_id, planned)
         with self._lock:
             with write_transaction(self._connection):
                 repository.insert_session(self._connection, row)
@@ -271,12 +222,8 @@ class SessionService:
     def start_trial(self, session_id: str, actor: str) -> TrialView:
         """Start the next pending trial; its ``params`` go to the controller."""
         with self._act(session_id, actor) as act:
-            trial = repository.first_pending(self._connection, session_id)
-            facts = None if trial is None else TrialFacts(trial.trial_id, trial.status)
-            outcome = decide(Action.START_TRIAL, act.facts(), facts)
-            assert trial is not None  # decide refuses a start without a pending trial
-            act.apply(Action.START_TRIAL, outcome, trial.trial_id, started_at=act.now())
-        return next(t for t in act.session_view.trials if t.trial_id == trial.trial_id)
+            trial_id = act.start(repository.first_pending(self._connection, session_id))
+        return next(t for t in act.session_view.trials if t.trial_id == trial_id)
 
     def end_trial(
         self,
@@ -293,16 +240,9 @@ class SessionService:
                 None: the trial is ``trace_missing`` unless a trace is saved later.
             quality: the trial's link quality (see :meth:`save_telemetry`).
         """
-        handoff = self._handoff(session_id, trace, quality)
+        handoff = self._hand_off(session_id, trace, quality)
         with self._act(session_id, actor) as act:
-            trial = repository.open_trial(self._connection, session_id)
-            facts = None if trial is None else TrialFacts(trial.trial_id, trial.status)
-            outcome = decide(Action.END_TRIAL, act.facts(), facts)
-            assert trial is not None
-            act.apply(
-                Action.END_TRIAL, outcome, trial.trial_id, extra=act.link(trial.trial_id, handoff),
-                detail=handoff.problem, ended_at=act.now(),
-            )
+            act.end(repository.open_trial(self._connection, session_id), handoff)
         return act.session_view
 
     def interrupt_trial(
@@ -317,7 +257,7 @@ class SessionService:
         set or repeated next, as the experiment's ``interrupted`` policy says. ``trace`` and
         ``quality`` as in :meth:`end_trial`."""
         why = inputs.text(reason, "reason", "the interruption reason")
-        handoff = self._handoff(session_id, trace, quality)
+        handoff = self._hand_off(session_id, trace, quality)
         with self._act(session_id, actor) as act:
             trial = repository.open_trial(self._connection, session_id)
             act.interrupt(trial, why, ended_at=act.now(), handoff=handoff)
@@ -331,27 +271,7 @@ class SessionService:
         """
         why = inputs.text(reason, "reason", "the repeat reason")
         with self._act(session_id, actor) as act:
-            trial = repository.trial(self._connection, session_id, trial_id)
-            outcome = decide(
-                Action.REPEAT_TRIAL, act.facts(), TrialFacts(trial.trial_id, trial.status)
-            )
-            attempts = repository.attempts_of(self._connection, trial_id)
-            done = [a for a in attempts if a.status is not TrialStatus.PENDING]
-            if done:
-                raise InvalidTransition(
-                    f"trial {trial_id} was already repeated as {done[0].trial_id} "
-                    f"({done[0].status.value}); repeat that one instead if it was cut"
-                )
-            for attempt in attempts:
-                repository.delete_trial(self._connection, attempt.trial_id)
-            new_id = repository.queue_attempt(self._connection, trial, "next")
-            act.audit(
-                Action.REPEAT_TRIAL,
-                {**outcome.before, "pending_attempts": [a.trial_id for a in attempts]},
-                {**outcome.after, "queued_next": new_id},
-                trial_id=trial_id,
-                detail=why,
-            )
+            act.repeat(repository.trial(self._connection, session_id, trial_id), why)
         return act.session_view
 
     def void_trial(
@@ -367,21 +287,9 @@ class SessionService:
         (its ``trace`` and ``quality`` as in :meth:`end_trial`); a voided pending trial is
         skipped. The trial's rating, if any, is kept but not counted."""
         why = inputs.text(reason, "reason", "the void reason")
-        handoff = self._handoff(session_id, trace, quality) if trace is not None else None
+        handoff = self._hand_off(session_id, trace, quality) if trace is not None else None
         with self._act(session_id, actor) as act:
-            trial = repository.trial(self._connection, session_id, trial_id)
-            outcome = decide(
-                Action.VOID_TRIAL,
-                act.facts(),
-                TrialFacts(trial.trial_id, trial.status),
-                others_pending=act.others_pending(trial_id),
-            )
-            fields: dict[str, object] = {"reason": why}
-            extra: dict[str, object] = {}
-            if trial.status is TrialStatus.RUNNING:
-                fields["ended_at"] = act.now()
-                extra = act.link(trial_id, handoff or TraceHandoff())
-            act.apply(Action.VOID_TRIAL, outcome, trial_id, extra=extra, detail=why, **fields)
+            act.void(repository.trial(self._connection, session_id, trial_id), why, handoff)
         return act.session_view
 
     def pause(self, session_id: str, actor: str, reason: str | None = None) -> SessionView:
@@ -403,7 +311,7 @@ class SessionService:
         with self._act(session_id, actor, view=False) as act:
             if trial_id is not None:
                 repository.trial(self._connection, session_id, trial_id)
-            note = repository.insert_note(
+            note = records.insert_note(
                 self._connection, session_id, trial_id, body, actor, act.now()
             )
             act.audit("add_note", {}, {"note_id": note.note_id}, trial_id=trial_id, detail=body)
@@ -423,59 +331,10 @@ class SessionService:
         """
         key = inputs.idempotency_key(idempotency_key)
         with self._act(session_id, actor, view=False) as act:
-            previous = repository.rating_by_key(self._connection, key)
+            previous = records.rating_by_key(self._connection, key)
             if previous is not None:
-                return self._replay(act, previous, trial_id, value)
-            trial = repository.trial(self._connection, session_id, trial_id)
-            awaiting = repository.open_trial(self._connection, session_id)
-            outcome = decide(
-                Action.SUBMIT_RATING,
-                act.facts(awaiting=None if awaiting is None else awaiting.trial_id),
-                TrialFacts(trial.trial_id, trial.status),
-                others_pending=act.others_pending(trial_id),
-            )
-            rating = act.design.scale.validate(value)
-            now = act.now()
-            rating_id = repository.insert_rating(
-                self._connection, session_id, trial_id, rating, key, actor, now
-            )
-            act.apply(Action.SUBMIT_RATING, outcome, trial_id, extra={"rating": rating})
-        return RatingReceipt(
-            rating_id=rating_id,
-            session_id=session_id,
-            trial_id=trial_id,
-            value=rating,
-            idempotency_key=key,
-            recorded_at=now,
-            replayed=False,
-            session_state=outcome.state,
-        )
-
-    def _replay(
-        self, act: Act, previous: repository.RatingRow, trial_id: str, value: float
-    ) -> RatingReceipt:
-        try:
-            same_value = act.design.scale.validate(value) == previous.value
-        except StudyError:
-            same_value = False
-        if previous.session_id != act.session.session_id or previous.trial_id != trial_id or (
-            not same_value
-        ):
-            raise IdempotencyConflict(
-                f"idempotency key {previous.idempotency_key!r} was already used for a different "
-                "rating submission; use a new key for each new submission (a retry must repeat "
-                "the session, trial and value exactly)"
-            )
-        return RatingReceipt(
-            rating_id=previous.rating_id,
-            session_id=previous.session_id,
-            trial_id=trial_id,
-            value=previous.value,
-            idempotency_key=previous.idempotency_key,
-            recorded_at=previous.recorded_at,
-            replayed=True,
-            session_state=act.session.state,
-        )
+                return act.replay(previous, trial_id, value)
+            return act.rate(repository.trial(self._connection, session_id, trial_id), value, key)
 
     # ----------------------------------------------------------------- telemetry
 
@@ -502,18 +361,18 @@ class SessionService:
             trial = repository.trial_by_id(self._connection, trial_id)
             if trial is None:
                 raise NotFound(f"no trial {trial_id!r} to attach telemetry to")
-            _check_no_telemetry(self._connection, trial_id)
+            records.require_no_telemetry(self._connection, trial_id)
         path = self._traces.save(trial.session_id, trial_id, arrays)
         handoff = TraceHandoff(trial_id=trial_id, path=path, rows=len(arrays["t"]), quality=parsed)
         with self._act(trial.session_id, "system", view=False) as act:
-            _check_no_telemetry(self._connection, trial_id)
+            records.require_no_telemetry(self._connection, trial_id)
             after = act.link(trial_id, handoff)
             act.audit("save_telemetry", {}, after, trial_id=trial_id, detail=path)
 
     def load_telemetry(self, trial_id: str) -> dict[str, npt.NDArray[np.generic]]:
         """The stored trace of a trial, by column name."""
         with self._lock:
-            path = repository.telemetry_path(self._connection, trial_id)
+            path = records.telemetry_path(self._connection, trial_id)
         if path is None:
             raise NotFound(f"no telemetry stored for trial {trial_id!r}")
         return self._traces.load(path)
@@ -526,40 +385,17 @@ class SessionService:
         with self._lock:
             session = repository.session(self._connection, session_id)
             rows = export_rows(self._connection, session_id)
-        stem = ratings_stem(session.participant, session.experiment, session.created_at)
-        return create_unique(
-            Path(out_dir), stem, ".csv", lambda handle: write_ratings_csv(handle, rows)
-        )
+        return export_ratings(session, rows, Path(out_dir))
 
     def export_trial_trace_csv(self, trial_id: str, out_dir: Path) -> Path:
         """Write one trial's trace as CSV
         (``<participant>_<experiment>_<date>_trial<NN>_<trial_id>.csv``, phase as words)."""
         with self._lock:
-            trial = repository.trial_by_id(self._connection, trial_id)
-            if trial is None:
-                raise NotFound(f"no trial {trial_id!r}")
-            session = repository.session(self._connection, trial.session_id)
-            overall = next(
-                r.overall_index
-                for r in repository.trial_records(self._connection, trial.session_id)
-                if r.row.trial_id == trial_id
-            )
-            path = repository.telemetry_path(self._connection, trial_id)
-        if path is None:
-            raise NotFound(f"no telemetry stored for trial {trial_id!r}")
-        stem = ratings_stem(session.participant, session.experiment, session.created_at)
-        return self._traces.export_csv(path, Path(out_dir), f"{stem}_trial{overall:02d}_{trial_id}")
+            stem, path = trace_export_name(self._connection, trial_id)
+        return self._traces.export_csv(path, Path(out_dir), stem)
 
     def audit_log(self, session_id: str) -> list[AuditEntry]:
         """The session's audit entries, oldest first. There is no API to change them."""
         with self._lock:
             repository.session(self._connection, session_id)
-            return repository.audit(self._connection, session_id)
-
-
-def _check_no_telemetry(connection: sqlite3.Connection, trial_id: str) -> None:
-    if repository.telemetry_path(connection, trial_id) is not None:
-        raise StudyError(
-            f"telemetry of trial {trial_id} is already stored; a trial has one "
-            "trace (a repeated attempt is a new trial)"
-        )
+            return records.audit(self._connection, session_id)
