@@ -320,12 +320,17 @@ class Act:
             session_state=self.session.state,
         )
 
-    def recover(self, reason: str) -> None:
-        """After a crash: interrupt the trial left running (its end time unknown), or, with
-        none, put the running session back to ready / completed."""
+    def recover(self, reason: str, traces: TraceStore) -> None:
+        """After a crash: interrupt the trial left running (its end time unknown), keeping a
+        trace file that was written before the crash; or, with no running trial, put the
+        running session back to ready / completed."""
         trial = repository.open_trial(self.connection, self.session.session_id)
         if trial is not None and trial.status is TrialStatus.RUNNING:
-            self.interrupt(trial, reason, ended_at=None)
+            written = traces.written(trial.session_id, trial.trial_id)
+            handoff = TraceHandoff(problem="the server stopped before the trace was saved")
+            if written is not None:
+                handoff = TraceHandoff(trial.trial_id, path=written[0], rows=written[1])
+            self.interrupt(trial, reason, ended_at=None, handoff=handoff)
             return
         state = after_trial(self.others_pending(None))
         self.set_state(state, None)

@@ -146,7 +146,7 @@ class SessionService:
         with self._lock, write_transaction(self._connection):
             for session in repository.sessions_in(self._connection, SessionState.RUNNING):
                 act = Act(self._connection, session, "system", self._now, self._design_of(session))
-                act.recover(RECOVERY_REASON)
+                act.recover(RECOVERY_REASON, self._traces)
 
     def _load_design(self, name: str) -> ExperimentDesign:
         designs, errors = load_designs(self._experiments_dir)

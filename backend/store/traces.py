@@ -121,6 +121,17 @@ class TraceStore:
         write_trace(self._data_dir / relative, arrays)
         return relative
 
+    def written(self, session_id: str, trial_id: str) -> tuple[str, int] | None:
+        """A complete trace file of the trial on disk (linked or not): its relative path and
+        row count, or None. A file that does not load is left alone."""
+        relative = self.relative_path(session_id, trial_id)
+        if not (self._data_dir / relative).is_file():
+            return None
+        try:
+            return relative, len(self.load(relative)["t"])
+        except (OSError, ValueError, KeyError):
+            return None
+
     def load(self, relative: str) -> Arrays:
         return read_trace(self._data_dir / relative)
 

@@ -13,6 +13,7 @@ import pytest
 
 from backend.store.public import read_ratings
 from backend.store.service import SessionService
+from backend.store.traces import TraceStore, validate_columns
 from backend.study.states import TrialStatus
 from tests.store.helpers import EXPERIMENTS, make_columns, run_to_rating
 from tests.store.trace_kill_worker import QUALITY
@@ -99,3 +100,40 @@ def test_interrupt_and_void_store_the_trace_in_the_same_step(service: SessionSer
     np.testing.assert_array_equal(service.load_telemetry(voided)["t"], make_columns(40)["t"])
     trials = {t.trial_id: t for t in service.get_session(sid).trials}
     assert not trials[cut].trace_missing and not trials[voided].trace_missing
+
+
+def test_a_trace_written_just_before_a_crash_is_kept_by_recovery(tmp_path: Path) -> None:
+    db_path = tmp_path / "crepitus.sqlite3"
+    first = SessionService(db_path, EXPERIMENTS)
+    session_id = first.create_session("crepitus_rating", "P01", "experimenter", seed=1).session_id
+    trial_id = first.start_trial(session_id, "experimenter").trial_id
+    # what end_trial does before its commit: the trace file is on disk, fsynced ...
+    TraceStore(tmp_path).save(session_id, trial_id, validate_columns(trial_id, make_columns(25)))
+    first.close()  # ... and then the process dies
+    second = SessionService(db_path, EXPERIMENTS)
+    try:
+        trial = second.get_session(session_id).trials[0]
+        assert trial.status is TrialStatus.INTERRUPTED
+        assert trial.has_telemetry and not trial.trace_missing
+        assert len(second.load_telemetry(trial_id)["t"]) == 25
+        assert second.audit_log(session_id)[-1].after["trace"] == "stored"
+    finally:
+        second.close()
+
+
+def test_recovery_without_a_trace_file_says_why_it_is_missing(tmp_path: Path) -> None:
+    db_path = tmp_path / "crepitus.sqlite3"
+    first = SessionService(db_path, EXPERIMENTS)
+    session_id = first.create_session("crepitus_rating", "P01", "experimenter", seed=1).session_id
+    first.start_trial(session_id, "experimenter")
+    first.close()
+    second = SessionService(db_path, EXPERIMENTS)
+    try:
+        assert second.get_session(session_id).trials[0].trace_missing
+        after = second.audit_log(session_id)[-1].after
+        assert (after["trace"], after["trace_problem"]) == (
+            "missing",
+            "the server stopped before the trace was saved",
+        )
+    finally:
+        second.close()
