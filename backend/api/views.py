@@ -5,6 +5,8 @@ Only :func:`session_out` with ``reveal_params=True`` (experimenter routes) copie
 
 from __future__ import annotations
 
+from dataclasses import asdict
+
 from backend.api.models import (
     AnchorOut,
     NoteOut,
@@ -15,10 +17,11 @@ from backend.api.models import (
     SessionOut,
     SessionPhase,
     TrialOut,
+    TrialQualityOut,
 )
 from backend.study.scale import RatingScale
+from backend.study.snapshots import SessionView, TrialView
 from backend.study.states import SessionState, TrialStatus
-from backend.study.views import SessionView, TrialView
 
 _PHASE: dict[SessionState, SessionPhase] = {
     SessionState.CREATED: "idle",
@@ -66,6 +69,8 @@ def trial_out(trial: TrialView, reveal_params: bool) -> TrialOut:
         reason=trial.reason,
         params=params,
         notes=[NoteOut(text=n.text, actor=n.actor, at=n.at) for n in trial.notes],
+        trace_missing=trial.trace_missing,
+        quality=None if trial.quality is None else TrialQualityOut(**asdict(trial.quality)),
     )
 
 
