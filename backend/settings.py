@@ -58,7 +58,8 @@ class Settings(BaseSettings):
         "trial when it runs out.",
     )
     experimenter_secret: str | None = Field(
-        None, min_length=12, description="Experimenter login; generated at start if needed."
+        None, description="Experimenter login (≥ 16 characters, not guessable); generated at "
+        "start if not given."
     )
     require_auth: bool | None = Field(
         None, description="Force login on or off; default: on unless bound to loopback."
@@ -83,6 +84,31 @@ class Settings(BaseSettings):
     client_queue_batches: Annotated[int, Field(ge=1)] = Field(
         32, description="Batches a WebSocket client may lag before its oldest are dropped."
     )
+
+    # -- web security (docs/api.md "Security") ------------------------------------------------
+    allowed_hosts: tuple[str, ...] = Field(
+        (), description="Extra Host names the server answers to, beside the bind address, "
+        "localhost and the public URL's host (DNS rebinding guard)."
+    )
+    trusted_proxy: str | None = Field(
+        None, description="Address(es) of a reverse proxy whose X-Forwarded-For is believed; "
+        "without it the peer address is the client (rate limits key on it)."
+    )
+    max_body_bytes: Annotated[int, Field(ge=1024, le=16 * 1024 * 1024)] = Field(
+        64 * 1024, description="Largest request body in bytes (larger: 413, never read in full)."
+    )
+
+    @field_validator("experimenter_secret")
+    @classmethod
+    def _strong_secret(cls, value: str | None) -> str | None:
+        if value is None:
+            return value
+        from backend.api.auth import secret_weakness
+
+        weakness = secret_weakness(value)
+        if weakness is not None:
+            raise ValueError(weakness)
+        return value
 
     @field_validator("device")
     @classmethod

@@ -1,14 +1,17 @@
 """The FastAPI application: ``create_app(settings)``.
 
-Startup opens the device (torque zero), starts the controller, opens the store, starts the
+Startup opens the device (torque zero), starts the controller, opens the store (and the
+persisted participant and observer tokens), logs invalid experiment files, starts the
 telemetry hub; shutdown reverses it, interrupting a running trial first. Tests may pass their
 own controller and service. The built frontend (``frontend/dist``) is served at ``/``
-(console), ``/participant`` and ``/observe``.
+(console), ``/participant`` and ``/observe``; Swagger UI at ``/docs`` (local assets).
+Requests pass :mod:`backend.api.security` first (Host, Origin, JSON bodies, size, headers).
 """
 
 from __future__ import annotations
 
 import asyncio
+import logging
 from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -17,7 +20,7 @@ from fastapi import FastAPI
 from fastapi.responses import FileResponse, Response
 from fastapi.staticfiles import StaticFiles
 
-from backend.api import errors
+from backend.api import docs, errors
 from backend.api.auth import TokenRegistry, new_secret
 from backend.api.models import ErrorOut
 from backend.api.pairing import PairingBook
@@ -30,27 +33,37 @@ from backend.api.routes import (
     participant,
     report,
     sessions,
+    tickets,
     trials,
 )
+from backend.api.routes.experiments import experiment_list
 from backend.api.runtime import LabRuntime
+from backend.api.security import HostGuard, RequestGuard, allowed_hosts
 from backend.api.telemetry import TelemetryHub
+from backend.api.tickets import TicketBook
 from backend.control import AnyController, Controller, ProcessController
 from backend.control.settings import ControlSettings
 from backend.hardware import Device, load_profile, open_device
+from backend.hardware.profile import DEFAULT_PROFILE_PATH
 from backend.settings import Settings
 from backend.store.public import DB_FILENAME
 from backend.store.service import SessionService
+from backend.store.tokens import TokenStore
+
+log = logging.getLogger(__name__)
 
 #: Error statuses documented on every route (the body is always :class:`ErrorOut`).
 ERROR_RESPONSES: dict[int | str, dict[str, object]] = {
     code: {"model": ErrorOut, "description": text}
     for code, text in {
-        400: "The body could not be parsed (not UTF-8 JSON)",
+        400: "The body could not be parsed (not UTF-8 JSON), or a foreign Host",
         401: "Not logged in, or the token is unknown or expired",
-        403: "The caller's role may not do this",
+        403: "The caller's role may not do this, or a cross-site request",
         404: "No such session, trial or experiment",
         409: "Not allowed in the current state (or the device refuses)",
         422: "The request is not valid: what was wrong and what is accepted",
+        413: "The body is larger than the limit (64 KiB by default)",
+        415: "The body is not JSON",
         429: "Too many attempts",
     }.items()
 }
@@ -77,6 +90,11 @@ def create_app(
             store = await asyncio.to_thread(
                 SessionService, settings.data_dir / DB_FILENAME, settings.experiments_dir
             )
+        token_store = await asyncio.to_thread(TokenStore, store.db_path)
+        await asyncio.to_thread(app.state.tokens.attach, token_store)
+        for bad in await asyncio.to_thread(experiment_list, store, app.state.torque_limit_nm):
+            if not bad.valid:
+                log.warning("experiment %s is not usable: %s", bad.name, bad.error)
         runtime = LabRuntime(settings, ctrl, store)
         runtime.count_tablets = app.state.tokens.count_session
         hub = TelemetryHub(ctrl.subscribe(), settings.live_rate_hz, settings.client_queue_batches)
@@ -91,6 +109,8 @@ def create_app(
             hub.stop()
             if owns_controller:
                 await asyncio.to_thread(ctrl.stop)
+            app.state.tokens.detach()
+            token_store.close()
             if service is None:
                 store.close()
 
@@ -100,19 +120,31 @@ def create_app(
         summary="Run crepitus rating sessions on the patient dummy: console, tablet, telemetry.",
         lifespan=lifespan,
         responses=ERROR_RESPONSES,
+        docs_url=None,
+        redoc_url=None,
     )
     secret = settings.experimenter_secret or new_secret()
     app.state.settings = settings
     app.state.experimenter_secret = secret
     app.state.tokens = TokenRegistry(secret, settings.auth_required)
+    app.state.tickets = TicketBook()
     app.state.pairing = PairingBook(
         settings.pairing_code_ttl_s, settings.pairing_attempts_per_minute
     )
+    profile = load_profile(settings.device_profile or DEFAULT_PROFILE_PATH)
+    app.state.torque_limit_nm = profile.torque_limit
     errors.install(app)
-    routers = (meta, device, experiments, sessions, trials, pairing, participant, report, live)
+    routers = (
+        meta, device, experiments, sessions, trials, pairing, participant, report, tickets, live
+    )
     for module in routers:
         app.include_router(module.router)
+    docs.install(app)
     _mount_frontend(app, settings.frontend_dir)
+    # Added last = outermost: the Host is checked before anything else runs.
+    app.add_middleware(RequestGuard, public_url=settings.public_url,
+                       max_body_bytes=settings.max_body_bytes)  # fmt: skip
+    app.add_middleware(HostGuard, allowed_hosts=allowed_hosts(settings))
     return app
 
 

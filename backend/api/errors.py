@@ -1,8 +1,10 @@
 """Every error as JSON ``{"error", "detail", "accepted"}`` with the right status code.
 
 Study errors map to 404/409/422, auth to 401/403, rate limits to 429 with ``Retry-After``,
-validation errors to 422 listing each bad field and what it accepts. Anything unexpected is
-logged and answered with a JSON 500, so the client never gets an HTML page.
+validation errors to 422 listing each bad field and what it accepts, a body that is not JSON
+to 400. ``accepted`` is always filled: the exception's own ``accepted`` if it has one, else
+what its kind accepts (:data:`ACCEPTED`). Anything unexpected is logged and answered with a
+JSON 500, so the client never gets an HTML page.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from backend.api.auth import AuthError, Forbidden
 from backend.api.pairing import PairingRejected, RateLimited
 from backend.api.routes.report import ReportFailed
 from backend.api.runtime import DeviceRefused
+from backend.api.tickets import ACCEPTED_PATHS, TicketRefused
 from backend.control.controller import ControllerError
 from backend.study.errors import (
     DesignError,
@@ -47,10 +50,33 @@ STATUS: dict[type[Exception], tuple[int, str]] = {
     ReportFailed: (409, "report_failed"),
 }
 
+#: What each error kind accepts, when the exception does not say it more precisely.
+ACCEPTED: dict[str, str] = {
+    "not_found": "an id listed by GET /api/sessions (with its trials) or a name listed by "
+    "GET /api/experiments",
+    "invalid_transition": "an action the session's current phase allows (docs/api.md)",
+    "idempotency_conflict": "a fresh idempotency_key for a new rating; the same key only to "
+    "re-send the same rating",
+    "rating_rejected": "a rating on the experiment's scale (1.00 to 3.00 in steps of 0.05)",
+    "design_error": "an experiment file as docs/experiments.md describes it",
+    "device_refused": "a device with the e-stop released and no faults (POST "
+    "/api/device/estop/clear, /api/device/faults/clear)",
+    "unauthorized": "Authorization: Bearer <the experimenter secret, a participant token from "
+    "POST /api/pair, or an observer token>; ?ticket= from POST /api/tickets on downloads",
+    "pairing_rejected": "the current pairing code shown on the console (6 characters)",
+    "forbidden": "a caller with the role this needs (docs/api.md, Roles)",
+    "rate_limited": "the same request after Retry-After seconds",
+    "report_failed": "a data folder with rated trials, between trials",
+    "ticket_refused": ACCEPTED_PATHS,
+    "http_error": "a path and method listed in /openapi.json",
+    "internal_error": "the same request again; the server log says what failed",
+}
+
 
 def error_response(
     status: int, kind: str, detail: str, accepted: str | None = None
 ) -> JSONResponse:
+    accepted = accepted or ACCEPTED.get(kind) or "see the OpenAPI schema at /openapi.json"
     headers: dict[str, str] = {}
     if status == 401:
         headers["WWW-Authenticate"] = "Bearer"
@@ -60,9 +86,14 @@ def error_response(
 
 
 def _known(request: Request, error: Exception) -> JSONResponse:
+    if isinstance(error, TicketRefused):
+        return error_response(error.status, "ticket_refused", str(error))
     for kind, (status, name) in STATUS.items():
         if isinstance(error, kind):
-            response = error_response(status, name, str(error))
+            accepted = getattr(error, "accepted", None)
+            response = error_response(
+                status, name, str(error), accepted if isinstance(accepted, str) else None
+            )
             if isinstance(error, RateLimited):
                 response.headers["Retry-After"] = str(max(1, round(error.retry_after_s)))
             return response
@@ -73,6 +104,17 @@ def _validation(request: Request, error: Exception) -> JSONResponse:
     assert isinstance(error, RequestValidationError)
     problems = []
     accepted = []
+    invalid_json = [e for e in error.errors() if e.get("type") == "json_invalid"]
+    if invalid_json:
+        ctx = invalid_json[0].get("ctx") or {}
+        where = invalid_json[0].get("loc", ("body", 0))[-1]
+        return error_response(
+            400,
+            "invalid_json",
+            f"the body is not valid JSON: {ctx.get('error', 'decode error')} at character "
+            f"{where}",
+            "a UTF-8 JSON object as the route's schema in /openapi.json describes",
+        )
     for item in error.errors():
         where = ".".join(str(part) for part in item.get("loc", ()))
         problems.append(f"{where}: {item.get('msg', 'invalid')}")
@@ -121,7 +163,7 @@ def _unexpected(request: Request, error: Exception) -> JSONResponse:
 
 def install(app: FastAPI) -> None:
     for kind in (StudyError, DeviceRefused, ControllerError, AuthError, PairingRejected,
-                 Forbidden, RateLimited, ReportFailed):
+                 Forbidden, RateLimited, ReportFailed, TicketRefused):
         app.add_exception_handler(kind, _known)
     app.add_exception_handler(RequestValidationError, _validation)
     app.add_exception_handler(StarletteHTTPException, _http)

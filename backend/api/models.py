@@ -1,5 +1,8 @@
 """Typed request and response bodies of the API (they make the OpenAPI schema).
 
+Request bodies are strict (:class:`_In`): no coercion, so a rating of ``true``, ``"2"`` or
+``" 2.5 "`` and a confirmation of ``1`` are 422s naming the field, never saved as numbers.
+
 Blinding is structural: the participant's models (:class:`ParticipantState`,
 :class:`RatingAck`, :class:`PairingResult`) have no field that could carry a trial's
 parameters, and forbid extra fields. Only :class:`TrialOut` has ``params``, and routes fill it
@@ -10,14 +13,27 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StringConstraints
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, StringConstraints
+
+from backend.api.tickets import TICKET_PATH_PATTERN
 
 
 class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
-Reason = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=500)]
+class _In(BaseModel):
+    """A request body: unknown fields refused, no type coercion (strict)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+
+#: Not only whitespace (it is stripped): the schema says so, so clients can know.
+_SOME_TEXT = r"\S"
+
+Reason = Annotated[
+    str, StringConstraints(strip_whitespace=True, min_length=1, max_length=500, pattern=_SOME_TEXT)
+]
 
 
 class ErrorOut(_Model):
@@ -56,8 +72,17 @@ class DeviceStatusOut(_Model):
     in_trial: bool
 
 
-class ClearEstopIn(_Model):
-    confirm: Literal[True] = Field(description="Must be true: clearing the e-stop is deliberate.")
+def _json_boolean(value: object) -> object:
+    if not isinstance(value, bool):
+        raise ValueError(f"must be the JSON literal true, got {value!r}")
+    return value
+
+
+class ClearEstopIn(_In):
+    # Literal[True] alone lets 1 through (1 == True); the validator insists on a boolean.
+    confirm: Annotated[Literal[True], BeforeValidator(_json_boolean)] = Field(
+        description="Must be true: clearing the e-stop is deliberate."
+    )
 
 
 class ParamsOut(_Model):
@@ -70,16 +95,20 @@ class ParamsOut(_Model):
 
 
 class ExperimentOut(_Model):
+    """An experiment file; an invalid one has ``valid: false``, its ``error`` and no design."""
+
     name: str
-    version: str
-    title: str
-    description: str
-    trial_count: int
-    sets: int
-    trial_seconds: float
+    valid: bool = True
+    error: str | None = Field(None, description="Why the file is not usable (invalid only).")
+    version: str | None
+    title: str | None
+    description: str | None
+    trial_count: int | None
+    sets: int | None
+    trial_seconds: float | None
 
 
-class SessionIn(_Model):
+class SessionIn(_In):
     experiment: Annotated[str, StringConstraints(min_length=1, max_length=200)]
     participant: Annotated[
         str, StringConstraints(strip_whitespace=True, min_length=1, max_length=32)
@@ -126,12 +155,15 @@ class SessionOut(_Model):
     trials: list[TrialOut]
 
 
-class ReasonIn(_Model):
+class ReasonIn(_In):
     reason: Reason
 
 
-class NoteIn(_Model):
-    text: Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=2000)]
+class NoteIn(_In):
+    text: Annotated[
+        str,
+        StringConstraints(strip_whitespace=True, min_length=1, max_length=2000, pattern=_SOME_TEXT),
+    ]
 
 
 class PairingOut(_Model):
@@ -143,7 +175,7 @@ class PairingOut(_Model):
     expires_at: float = Field(description="Unix time in s.")
 
 
-class PairIn(_Model):
+class PairIn(_In):
     code: Annotated[str, StringConstraints(min_length=1, max_length=16)]
 
 
@@ -174,9 +206,11 @@ class ParticipantState(_Model):
     saved_rating: float | None = Field(description="The last rating the server committed.")
 
 
-class RatingIn(_Model):
+class RatingIn(_In):
     trial_id: Annotated[str, StringConstraints(min_length=1, max_length=100)]
-    value: float = Field(description="From 1.00 to 3.00 in steps of 0.05.")
+    value: float = Field(
+        allow_inf_nan=False, description="A JSON number from 1.00 to 3.00 in steps of 0.05."
+    )
     idempotency_key: Annotated[str, StringConstraints(min_length=8, max_length=128)]
 
 
@@ -202,3 +236,29 @@ class AuditOut(_Model):
     action: str
     trial_id: str | None
     detail: str | None
+
+
+class TicketIn(_In):
+    path: Annotated[
+        str, StringConstraints(min_length=1, max_length=300, pattern=TICKET_PATH_PATTERN)
+    ] = Field(
+        description="The exact path the ticket opens once: /api/sessions/<id>/export.csv, "
+        "/api/sessions/<id>/trials/<trial>/trace.csv, /api/report/<file> or /api/live."
+    )
+
+
+class TicketOut(_Model):
+    """A single-use ticket: append ``?ticket=<ticket>`` to ``path`` within 60 s."""
+
+    ticket: str
+    path: str
+    expires_at: str = Field(description="ISO-8601 UTC time after which it is refused.")
+
+
+class TokenOut(_Model):
+    """A paired tablet's or an observer's token, by its public id (never the token)."""
+
+    id: str
+    created_at: str = Field(description="ISO-8601 UTC.")
+    expires_at: str | None = Field(description="ISO-8601 UTC; null: no expiry.")
+    last_seen_at: str | None = Field(description="ISO-8601 UTC; null: never used.")

@@ -1,12 +1,15 @@
 """Pairing a participant tablet with one session by a short code (or its QR code).
 
 A code is single-use, scoped to one session and expires after ``ttl_s``. Attempts are rate
-limited per client address and overall, so the code space (31⁶ ≈ 8.9·10⁸) cannot be walked.
-Thread-safe.
+limited per client (:func:`client_key`: the peer address uvicorn saw, an IPv6 client by its
+/64), never overall: a global cap would let one client flooding wrong codes lock every tablet
+out. Walking the code space (31⁶ ≈ 8.9·10⁸) stays hopeless: even 250 addresses at 10 attempts a
+minute try 25 000 codes in a code's 10 minutes, a chance of 3·10⁻⁵. Thread-safe.
 """
 
 from __future__ import annotations
 
+import ipaddress
 import secrets
 import threading
 import time
@@ -42,6 +45,25 @@ def normalise_code(text: str) -> str:
     return "".join(ch for ch in text.upper() if ch not in " -")
 
 
+def client_key(host: str | None) -> str:
+    """The rate-limit key of a peer address: IPv4 as is, IPv6 by its /64 (one site's block)."""
+    if not host:
+        return "unknown"
+    try:
+        address = ipaddress.ip_address(host)
+    except ValueError:
+        return host
+    if isinstance(address, ipaddress.IPv6Address):
+        if address.ipv4_mapped is not None:
+            return str(address.ipv4_mapped)
+        return str(ipaddress.IPv6Network((address, 64), strict=False))
+    return str(address)
+
+
+#: Keys kept by a limiter before idle ones are forgotten.
+_PRUNE_AT = 4096
+
+
 class SlidingWindowLimiter:
     """At most ``limit`` events per ``window_s`` for each key."""
 
@@ -51,6 +73,10 @@ class SlidingWindowLimiter:
         self._events: dict[str, deque[float]] = {}
 
     def hit(self, key: str, now: float) -> None:
+        if len(self._events) > _PRUNE_AT:
+            horizon = now - self.window_s
+            for idle in [k for k, e in self._events.items() if not e or e[-1] <= horizon]:
+                del self._events[idle]
         events = self._events.setdefault(key, deque())
         while events and events[0] <= now - self.window_s:
             events.popleft()
@@ -71,7 +97,6 @@ class PairingBook:
         self.ttl_s = ttl_s
         self._codes: dict[str, PairingCode] = {}
         self._per_client = SlidingWindowLimiter(attempts_per_minute)
-        self._overall = SlidingWindowLimiter(attempts_per_minute * 6)
         self._lock = threading.Lock()
 
     def issue(self, session_id: str, now: float | None = None) -> PairingCode:
@@ -94,7 +119,6 @@ class PairingBook:
         text = normalise_code(code)
         with self._lock:
             self._per_client.hit(client, now)
-            self._overall.hit("*", now)
             pairing = self._codes.get(text)
             if pairing is None or pairing.expires_at <= now:
                 self._codes.pop(text, None)

@@ -5,6 +5,9 @@ Only :func:`session_out` with ``reveal_params=True`` (experimenter routes) copie
 
 from __future__ import annotations
 
+import math
+from datetime import UTC, datetime
+
 from backend.api.models import (
     NoteOut,
     ParamsOut,
@@ -12,8 +15,10 @@ from backend.api.models import (
     ParticipantState,
     SessionOut,
     SessionPhase,
+    TokenOut,
     TrialOut,
 )
+from backend.store.tokens import TokenRecord
 from backend.study.states import SessionState, TrialStatus
 from backend.study.views import SessionView, TrialView
 
@@ -91,4 +96,21 @@ def participant_state(view: SessionView, seconds_left: float | None) -> Particip
         total_trials=view.planned_trials,
         seconds_left=seconds_left if phase == "trial" else None,
         saved_rating=None if last is None else last.rating,
+    )
+
+
+def iso(at: float | None) -> str | None:
+    """``time.time()`` seconds as ISO-8601 UTC with milliseconds (None and ∞ stay None)."""
+    if at is None or math.isinf(at):
+        return None
+    text = datetime.fromtimestamp(at, UTC).isoformat(timespec="milliseconds")
+    return text.replace("+00:00", "Z")
+
+
+def token_out(record: TokenRecord) -> TokenOut:
+    return TokenOut(
+        id=record.token_id,
+        created_at=iso(record.created_at) or "",
+        expires_at=iso(record.expires_at),
+        last_seen_at=iso(record.last_seen_at),
     )

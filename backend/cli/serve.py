@@ -44,6 +44,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--require-auth", action="store_true", help="ask for the secret even on loopback"
     )
     parser.add_argument("--public-url", default=None, help="base URL for pairing links and QR")
+    parser.add_argument(
+        "--allowed-host", action="append", default=None, metavar="NAME",
+        help="another Host name the server answers to (repeatable; DNS rebinding guard)",
+    )
+    parser.add_argument(
+        "--trusted-proxy", default=None, metavar="ADDRS",
+        help="reverse proxy address(es) whose X-Forwarded-For/-Proto are believed (default: "
+        "none, the peer address is the client)",
+    )
     parser.add_argument("--log-level", default="warning", help="uvicorn log level")
 
 
@@ -62,6 +71,8 @@ def _settings(args: argparse.Namespace) -> Settings:
         "experimenter_secret": args.secret,
         "require_auth": True if args.require_auth else None,
         "public_url": args.public_url,
+        "allowed_hosts": tuple(args.allowed_host) if args.allowed_host else None,
+        "trusted_proxy": args.trusted_proxy,
     }
     try:
         return Settings(**{k: v for k, v in given.items() if v is not None})
@@ -130,7 +141,20 @@ def _serve(args: argparse.Namespace, settings: Settings, app: FastAPI) -> int:
         print(f"  experimenter secret:  {app.state.experimenter_secret}")
     print(f"  API docs:             {base}/docs", flush=True)
     sys.stdout.flush()
-    config = uvicorn.Config(app, log_level=args.log_level, ws="websockets-sansio", lifespan="on")
+    from backend.api.security import install_log_redaction
+
+    # Proxy headers (X-Forwarded-For) only from a configured proxy: otherwise any client could
+    # claim any address and walk around the per-client pairing limit.
+    proxied = settings.trusted_proxy is not None
+    config = uvicorn.Config(
+        app,
+        log_level=args.log_level,
+        ws="websockets-sansio",
+        lifespan="on",
+        proxy_headers=proxied,
+        forwarded_allow_ips=settings.trusted_proxy if proxied else None,
+    )
+    install_log_redaction()  # after Config: it configures uvicorn's loggers
     server = uvicorn.Server(config)
     try:
         server.run(sockets=[sock])

@@ -83,8 +83,23 @@ _V1: Final = (
        BEGIN SELECT RAISE(ABORT, 'ratings are never deleted; void the trial instead'); END""",
 )
 
+#: Participant and observer tokens (hashed), so that paired tablets survive a restart.
+_V_TOKENS: Final = (
+    """CREATE TABLE tokens (
+        token_id TEXT PRIMARY KEY,
+        token_hash TEXT NOT NULL UNIQUE,
+        role TEXT NOT NULL CHECK (role IN ('participant', 'observer')),
+        session_id TEXT,
+        created_at REAL NOT NULL,
+        expires_at REAL NOT NULL,
+        last_seen_at REAL,
+        revoked_at REAL
+    )""",
+    "CREATE INDEX tokens_by_session ON tokens(session_id)",
+)
+
 #: Migration ``i`` takes the schema from version ``i`` to ``i + 1``.
-MIGRATIONS: Final[tuple[tuple[str, ...], ...]] = (_V1,)
+MIGRATIONS: Final[tuple[tuple[str, ...], ...]] = (_V1, _V_TOKENS)
 SCHEMA_VERSION: Final = len(MIGRATIONS)
 
 

@@ -3,11 +3,14 @@
 :func:`load_design` reads one TOML file, checks it against :class:`~backend.study.schema.
 ExperimentSpec` and builds every factor combination as a :class:`StickSlipParams`, so an unsafe
 combination (e.g. T_k ≥ T_smax) is rejected at load, naming the file and the combination.
+A design of more than :data:`MAX_TRIALS` trials is refused before any combination is built
+(a 6.4-million-trial file once froze the server for minutes).
 """
 
 from __future__ import annotations
 
 import itertools
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +21,9 @@ from backend.model.params import SYMBOLS, StickSlipParams
 from backend.study.errors import DesignError
 from backend.study.scale import Anchor, RatingScale
 from backend.study.schema import ExperimentSpec
+
+#: The most trials one session may plan (combinations × sets).
+MAX_TRIALS = 10_000
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,6 +86,13 @@ def _format_validation(source: str, error: ValidationError) -> str:
 
 def _build(spec: ExperimentSpec, source: str) -> ExperimentDesign:
     factor_names = list(spec.factors)
+    planned = math.prod(len(spec.factors[name]) for name in factor_names) * spec.protocol.sets
+    if planned > MAX_TRIALS:
+        sizes = " × ".join(f"{len(spec.factors[n])} ({n})" for n in factor_names)
+        raise DesignError(
+            f"{source}: factors: the design has {sizes} × {spec.protocol.sets} sets = "
+            f"{planned} trials; at most {MAX_TRIALS} are accepted"
+        )
     combinations: list[StickSlipParams] = []
     for levels in itertools.product(*(spec.factors[name] for name in factor_names)):
         values = dict(spec.fixed)

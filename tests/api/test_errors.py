@@ -23,12 +23,15 @@ def test_unknown_experiment_names_the_accepted_ones(client: TestClient) -> None:
     assert "crepitus_rating" in response.json()["detail"]
 
 
-def test_malformed_json_and_wrong_types_are_422_with_the_field(client: TestClient) -> None:
+def test_malformed_json_is_400_and_wrong_types_are_422_with_the_field(
+    client: TestClient,
+) -> None:
     broken = client.post(
         "/api/sessions", content=b"{not json", headers={"Content-Type": "application/json"}
     )
-    assert broken.status_code == 422
-    assert broken.json()["error"] == "invalid_request"
+    assert broken.status_code == 400  # docs/api.md: 400 unparsable body
+    assert broken.json()["error"] == "invalid_json"
+    assert broken.json()["accepted"]
     wrong = client.post("/api/sessions", json={"experiment": 3, "participant": ""})
     assert wrong.status_code == 422
     detail = wrong.json()["detail"]

@@ -21,13 +21,15 @@ from tests.utils.factories import make_settings
 
 _tmp = Path(tempfile.mkdtemp(prefix="crepitus-fuzz-"))
 _participant: dict[str, str] = {}
+# schemathesis calls the app as http://testserver; the pages of that server send its Origin.
 app = create_app(make_settings(_tmp, trial_seconds=0.2))
 schema = schemathesis.openapi.from_asgi("/openapi.json", app)
+SAME_ORIGIN = {"Origin": "http://testserver"}
 
 
 @pytest.fixture(scope="module", autouse=True)
 def running_app() -> Iterator[TestClient]:
-    with TestClient(app) as client:
+    with TestClient(app, headers=SAME_ORIGIN) as client:
         # Give the fuzzer real ids to find: one session with a started and ended trial.
         sid = client.post(
             "/api/sessions", json={"experiment": "crepitus_rating", "participant": "FUZZ"}
@@ -48,7 +50,7 @@ def running_app() -> Iterator[TestClient]:
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
 )
 def test_api_never_fails_and_matches_its_schema(case: schemathesis.Case) -> None:
-    case.call_and_validate()
+    case.call_and_validate(headers=dict(SAME_ORIGIN))
 
 
 @schema.parametrize()
@@ -59,5 +61,5 @@ def test_api_never_fails_and_matches_its_schema(case: schemathesis.Case) -> None
 )
 def test_as_a_participant_too(case: schemathesis.Case) -> None:
     """The same with a paired participant's token: refusals are documented 403s, never 5xx."""
-    response = case.call_and_validate(headers=dict(_participant))
+    response = case.call_and_validate(headers={**SAME_ORIGIN, **_participant})
     assert "T_smax" not in response.text

@@ -16,6 +16,10 @@ from backend.settings import Settings
 
 REPO = Path(__file__).resolve().parents[2]
 EXPERIMENT = "crepitus_rating"
+#: Where Starlette's in-process test client says it is (``http://testserver``, and
+#: ``ws://testserver`` for WebSockets): test apps allow that Host, and the client sends the
+#: Origin a page of that server would (the cross-site guard wants one on POSTs).
+BASE_URL = "http://testserver"
 
 
 def lenient_profile(folder: Path, watchdog_ms: int = 1000) -> Path:
@@ -49,6 +53,7 @@ def make_settings(data_dir: Path, **overrides: Any) -> Settings:
         "data_dir": data_dir,
         "trial_seconds": 0.3,
         "experimenter_secret": "test-secret-0123456789",
+        "allowed_hosts": ("testserver",),
     }
     values.update(overrides)
     return Settings(**values)
@@ -58,7 +63,7 @@ def make_settings(data_dir: Path, **overrides: Any) -> Settings:
 def lab_client(data_dir: Path, **overrides: Any) -> Iterator[TestClient]:
     """A started app (real controller on the simulated device, real store) and its client."""
     app = create_app(make_settings(data_dir, **overrides))
-    with TestClient(app) as client:
+    with TestClient(app, headers={"Origin": BASE_URL}) as client:
         yield client
 
 

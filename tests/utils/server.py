@@ -77,6 +77,7 @@ class LabServer:
         data = None if body is None else json.dumps(body).encode()
         request = urllib.request.Request(self.url + path, data=data, method=method)
         request.add_header("Content-Type", "application/json")
+        request.add_header("Origin", self.url)  # as the server's own pages do
         if token:
             request.add_header("Authorization", f"Bearer {token}")
         try:

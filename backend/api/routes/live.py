@@ -2,6 +2,9 @@
 
 Each client has its own bounded queue (see :mod:`backend.api.telemetry`); a reader task notices
 a closed socket at once. Participants are refused: the torque trace would unblind them.
+A browser authenticates with a single-use ``?ticket=`` for ``/api/live`` (POST /api/tickets), a
+non-browser client with its ``Authorization`` header; the upgrade's ``Origin`` is checked by
+:class:`backend.api.security.RequestGuard` before this runs.
 """
 
 from __future__ import annotations
@@ -11,8 +14,8 @@ import contextlib
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
-from backend.api.auth import AuthError, Role, TokenRegistry
-from backend.api.deps import token_of
+from backend.api.auth import AuthError, Role
+from backend.api.deps import resolve_caller
 from backend.api.telemetry import ClientQueue, TelemetryHub
 
 router = APIRouter(tags=["live"])
@@ -32,12 +35,11 @@ async def _receive(websocket: WebSocket) -> None:
 
 @router.websocket("/api/live")
 async def live(websocket: WebSocket) -> None:
-    tokens: TokenRegistry = websocket.app.state.tokens
     hub: TelemetryHub = websocket.app.state.hub
     # Accept before refusing, so that browsers see the close code (4401/4403), not just 1006.
     await websocket.accept()
     try:
-        principal = tokens.resolve(token_of(websocket))
+        principal = await asyncio.to_thread(resolve_caller, websocket, True)
     except AuthError as error:
         await websocket.close(code=4401, reason=str(error)[:120])
         return

@@ -1,20 +1,27 @@
 """The participant's two endpoints: its screen state and rating the current trial.
 
 Both are scoped to the session the token was paired with, and neither returns parameters.
+When the last rating completes the session, the session's participant tokens are revoked: they
+expire :data:`DONE_GRACE_S` later, so the tablet can still show "done" but nothing more.
 """
 
 from __future__ import annotations
 
 import asyncio
+import time
 
 from fastapi import APIRouter
 
 from backend.api.auth import Principal
-from backend.api.deps import ParticipantDep, RuntimeDep
+from backend.api.deps import ParticipantDep, RuntimeDep, TokensDep
 from backend.api.models import ParticipantState, RatingAck, RatingIn
 from backend.api.views import participant_state
+from backend.study.states import SessionState
 
 router = APIRouter(prefix="/api/participant", tags=["participant"])
+
+#: After the session completes, how long its tablets may still read their "done" screen [s].
+DONE_GRACE_S = 120.0
 
 
 def _session_of(principal: Principal) -> str:
@@ -30,7 +37,9 @@ async def state(runtime: RuntimeDep, caller: ParticipantDep) -> ParticipantState
 
 
 @router.post("/ratings", response_model=RatingAck)
-async def rate(body: RatingIn, runtime: RuntimeDep, caller: ParticipantDep) -> RatingAck:
+async def rate(
+    body: RatingIn, runtime: RuntimeDep, caller: ParticipantDep, tokens: TokensDep
+) -> RatingAck:
     """Rate the trial awaiting a rating; answered only after the COMMIT. Retry-safe by key."""
     receipt = await asyncio.to_thread(
         runtime.service.submit_rating,
@@ -40,6 +49,9 @@ async def rate(body: RatingIn, runtime: RuntimeDep, caller: ParticipantDep) -> R
         body.idempotency_key,
         "participant",
     )
+    if receipt.session_state is SessionState.COMPLETED:
+        session_id = _session_of(caller)
+        await asyncio.to_thread(tokens.expire_session, session_id, time.time() + DONE_GRACE_S)
     return RatingAck(
         trial_id=receipt.trial_id, value=receipt.value, saved=True, duplicate=receipt.replayed
     )

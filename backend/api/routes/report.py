@@ -16,7 +16,7 @@ from pathlib import Path
 from fastapi import APIRouter
 from fastapi.responses import FileResponse
 
-from backend.api.deps import ExperimenterDep, RuntimeDep, SettingsDep
+from backend.api.deps import DownloadDep, ExperimenterDep, RuntimeDep, SettingsDep
 from backend.api.models import ReportOut
 from backend.study.errors import InvalidTransition, NotFound
 
@@ -68,10 +68,18 @@ async def make_report(
 
 
 @router.get("/{path:path}", response_class=FileResponse, include_in_schema=False)
-async def report_file(path: str, settings: SettingsDep, _: ExperimenterDep) -> FileResponse:
-    """A file of the last report (``report.html``, its figures and tables)."""
+async def report_file(path: str, settings: SettingsDep, _: DownloadDep) -> FileResponse:
+    """A file of the last report (``report.html``, its figures and tables); header or
+    ``?ticket=``. A path with a NUL byte, outside the report folder or too long is a 404."""
+    missing = NotFound(f"no report file {path[:200]!r}; make the report first (POST /api/report)")
+    if "\x00" in path:
+        raise missing
     root = report_dir(settings.data_dir).resolve()
-    target = (root / path).resolve()
-    if not target.is_relative_to(root) or not target.is_file():
-        raise NotFound(f"no report file {path!r}; make the report first (POST /api/report)")
+    try:
+        target = (root / path).resolve()
+        found = target.is_relative_to(root) and target.is_file()
+    except (OSError, ValueError):  # ENAMETOOLONG, ELOOP, …
+        found = False
+    if not found:
+        raise missing
     return FileResponse(target)

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import asyncio
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 from fastapi.responses import FileResponse
 
-from backend.api.deps import ExperimenterDep, RuntimeDep, ServiceDep, SettingsDep
+from backend.api.deps import DownloadDep, ExperimenterDep, RuntimeDep, ServiceDep, SettingsDep
+from backend.api.limits import torque_problem
 from backend.api.models import AuditOut, ReasonIn, SessionIn, SessionOut
 from backend.api.runtime import LabRuntime
 from backend.api.views import session_out
+from backend.store.service import SessionService
+from backend.study.errors import DesignError
 from backend.study.views import SessionView
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
@@ -37,8 +40,22 @@ async def list_sessions(runtime: RuntimeDep, _: ExperimenterDep) -> list[Session
     return [experimenter_view(runtime, v) for v in views]
 
 
+def check_torque(service: SessionService, experiment: str, limit_nm: float) -> None:
+    """Refuse an experiment whose torque levels the device cannot present (422, the field)."""
+    for summary in service.list_experiments():
+        if summary.name == experiment:
+            problem = torque_problem(summary, limit_nm)
+            if problem is not None:
+                raise DesignError(f"experiment {experiment!r} ({summary.source}): {problem}")
+
+
 @router.post("", response_model=SessionOut, status_code=201)
-async def create_session(body: SessionIn, runtime: RuntimeDep, _: ExperimenterDep) -> SessionOut:
+async def create_session(
+    body: SessionIn, request: Request, runtime: RuntimeDep, _: ExperimenterDep
+) -> SessionOut:
+    """A new session; refused (422) if the experiment asks for more torque than the device has."""
+    limit: float = request.app.state.torque_limit_nm
+    await asyncio.to_thread(check_torque, runtime.service, body.experiment, limit)
     view = await asyncio.to_thread(
         runtime.service.create_session, body.experiment, body.participant, "experimenter"
     )
@@ -77,9 +94,11 @@ async def audit(session_id: str, service: ServiceDep, _: ExperimenterDep) -> lis
 
 @router.get("/{session_id}/export.csv", response_class=FileResponse, responses=CSV_RESPONSE)
 async def export_csv(
-    session_id: str, service: ServiceDep, settings: SettingsDep, _: ExperimenterDep
+    session_id: str, service: ServiceDep, settings: SettingsDep, _: DownloadDep
 ) -> FileResponse:
-    """The ratings CSV, one row per trial (written to ``<data>/exports/`` and downloaded)."""
+    """The ratings CSV, one row per trial (written to ``<data>/exports/`` and downloaded).
+
+    A link may carry a single-use ``?ticket=`` (POST /api/tickets) instead of the header."""
     path = await asyncio.to_thread(
         service.export_session_csv, session_id, settings.data_dir / "exports"
     )

@@ -7,7 +7,7 @@ import asyncio
 from fastapi import APIRouter
 from fastapi.responses import FileResponse
 
-from backend.api.deps import ExperimenterDep, RuntimeDep, SettingsDep
+from backend.api.deps import DownloadDep, ExperimenterDep, RuntimeDep, SettingsDep
 from backend.api.models import NoteIn, NoteOut, ReasonIn, SessionOut
 from backend.api.routes.sessions import CSV_RESPONSE, experimenter_view
 from backend.study.errors import NotFound
@@ -71,9 +71,9 @@ async def trace_csv(
     trial_id: str,
     runtime: RuntimeDep,
     settings: SettingsDep,
-    _: ExperimenterDep,
+    _: DownloadDep,
 ) -> FileResponse:
-    """The trial's full-rate telemetry (trace columns) as CSV."""
+    """The trial's full-rate telemetry (trace columns) as CSV (header or ``?ticket=``)."""
     view = await asyncio.to_thread(runtime.service.get_session, session_id)
     if trial_id not in {t.trial_id for t in view.trials}:
         raise NotFound(f"trial {trial_id!r} is not part of session {session_id}")

@@ -32,10 +32,10 @@ def test_live_batches_carry_velocity_torque_phase_and_wall_time(client: TestClie
 
 def test_participant_and_unknown_tokens_are_refused(client: TestClient) -> None:
     sid = create_session(client)["id"]
-    token = pair_participant(client, sid)["Authorization"].removeprefix("Bearer ")
-    for query in (f"?token={token}", "?token=bogus"):
+    participant = pair_participant(client, sid)
+    for headers, code in ((participant, 4403), ({"Authorization": "Bearer bogus"}, 4401)):
         with pytest.raises(WebSocketDisconnect) as closed, client.websocket_connect(
-            f"/api/live{query}"
+            "/api/live", headers=headers
         ) as ws:
             ws.receive_json()
-        assert closed.value.code == (4403 if query.endswith(token) else 4401)
+        assert closed.value.code == code

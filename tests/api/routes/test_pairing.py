@@ -75,7 +75,7 @@ def test_observer_token_is_read_only(client: TestClient) -> None:
     assert client.get("/api/device", headers=observer).status_code == 200
     assert client.post("/api/device/estop", headers=observer).status_code == 403
     assert client.get("/api/sessions", headers=observer).status_code == 403
-    with client.websocket_connect(f"/api/live?token={made['token']}") as ws:
+    with client.websocket_connect("/api/live", headers=observer) as ws:
         assert ws.receive_json()["type"] == "telemetry"
 
 
