@@ -68,3 +68,23 @@ def test_sliding_window_counts_only_recent_events() -> None:
 
 def test_normalise_code_drops_spaces_and_dashes() -> None:
     assert normalise_code(" ab3-x7 q ") == "AB3X7Q"
+
+
+def test_a_flood_from_many_other_peers_never_locks_out_the_tablet() -> None:
+    # The old global cap (6 × the per-client limit) fell to 60 peers × 1 wrong code.
+    book = PairingBook(ttl_s=600.0, attempts_per_minute=3)
+    code = book.issue("s1", now=0.0)
+    for peer in range(200):
+        for _ in range(3):
+            with pytest.raises(PairingRejected):
+                book.redeem("WRONG2", f"10.0.{peer // 250}.{peer % 250}", now=1.0)
+    assert book.redeem(code.code, "192.168.1.20", now=2.0).session_id == "s1"
+
+
+def test_ipv6_peers_are_keyed_by_their_64_block_and_ipv4_mapped_as_ipv4() -> None:
+    from backend.api.pairing import client_key
+
+    assert client_key("2001:db8:1:2::5") == client_key("2001:db8:1:2:ffff::9")
+    assert client_key("2001:db8:1:2::5") != client_key("2001:db8:1:3::5")
+    assert client_key("::ffff:192.0.2.7") == "192.0.2.7"
+    assert client_key(None) == "unknown"
