@@ -45,15 +45,20 @@ def test_participant_cannot_use_experimenter_endpoints(
     # Nothing changed on the server, and the live stream refuses the participant too.
     assert server.get("/api/device", token=SECRET)["estopped"] is False
     assert server.get(f"/api/sessions/{sid}", token=SECRET)["phase"] == "idle"
-    code = participant.evaluate(
-        """() => new Promise((resolve) => {
+    # The browser's WebSocket opens /api/live only with a ticket, and none is issued to a
+    # participant (its token in ?token= is not accepted anywhere).
+    status, body = participant.evaluate(
+        """async () => {
           const token = localStorage.getItem("crepitus.participant_token");
-          const ws = new WebSocket(`ws://${location.host}/api/live?token=${token}`);
-          ws.onclose = (event) => resolve(event.code);
-          ws.onmessage = () => resolve("message");
-        })"""
+          const response = await fetch("/api/tickets", {
+            method: "POST", body: JSON.stringify({path: "/api/live"}),
+            headers: {Authorization: `Bearer ${token}`, "Content-Type": "application/json"},
+          });
+          return [response.status, await response.text()];
+        }"""
     )
-    assert code == 4403
+    assert status == 403, body
+    assert '"ticket_refused"' in body
     # The participant page itself offers nothing but its screen.
     expect(participant.locator("button:visible")).to_have_count(0)
     screenshot(participant, "participant_paired_idle")
