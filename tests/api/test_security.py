@@ -5,6 +5,7 @@ The real-server half (a real uvicorn, raw sockets, the access log) is test_secur
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -19,11 +20,11 @@ EVIL = "https://evil.example"
 
 
 @pytest.fixture
-def bare(tmp_path: Path) -> TestClient:
+def bare(tmp_path: Path) -> Iterator[TestClient]:
     """A client that sends no Origin by itself (as curl or a script would)."""
     app = create_app(make_settings(tmp_path))
     with TestClient(app) as client:
-        yield client  # type: ignore[misc]
+        yield client
 
 
 def test_a_foreign_host_is_refused_before_anything_runs(bare: TestClient) -> None:
