@@ -8,22 +8,24 @@ from fastapi.testclient import TestClient
 
 from tests.utils.factories import create_session, pair_participant, wait_for_phase
 
+BAD_RATINGS = (True, "2", "1e0", " 2.5 ", None, [2.0])
 
-@pytest.mark.parametrize("value", [True, "2", "1e0", " 2.5 ", None, [2.0]])
+
 def test_a_rating_that_is_not_a_json_number_is_refused_naming_the_field(
-    client: TestClient, value: object
+    client: TestClient,
 ) -> None:
     sid = create_session(client)["id"]
     participant = pair_participant(client, sid)
     trial = client.post(f"/api/sessions/{sid}/trials/start").json()["current_trial"]["id"]
-    wait_for_phase(client, sid, "awaiting_rating")
-    response = client.post(
-        "/api/participant/ratings",
-        json={"trial_id": trial, "value": value, "idempotency_key": "key-" + "x" * 12},
-        headers=participant,
-    )
-    assert response.status_code == 422, response.text
-    assert "body.value" in response.json()["detail"]
+    wait_for_phase(client, sid, "awaiting_rating")  # one real trial for all the cases
+    for n, value in enumerate(BAD_RATINGS):
+        response = client.post(
+            "/api/participant/ratings",
+            json={"trial_id": trial, "value": value, "idempotency_key": f"key-{n}-" + "x" * 10},
+            headers=participant,
+        )
+        assert response.status_code == 422, (value, response.text)
+        assert "body.value" in response.json()["detail"]
     session = client.get(f"/api/sessions/{sid}").json()
     assert session["done_trials"] == 0 and session["phase"] == "awaiting_rating"
     # An integer is a JSON number: 2 is a rating of 2.00.
