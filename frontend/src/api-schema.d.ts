@@ -122,7 +122,10 @@ export interface paths {
             path?: never;
             cookie?: never;
         };
-        /** List Experiments */
+        /**
+         * List Experiments
+         * @description Valid experiments (``valid: true``) and invalid files with their ``error``.
+         */
         get: operations["list_experiments_api_experiments_get"];
         put?: never;
         post?: never;
@@ -142,7 +145,10 @@ export interface paths {
         /** List Sessions */
         get: operations["list_sessions_api_sessions_get"];
         put?: never;
-        /** Create Session */
+        /**
+         * Create Session
+         * @description A new session; refused (422) if the experiment asks for more torque than the device has.
+         */
         post: operations["create_session_api_sessions_post"];
         delete?: never;
         options?: never;
@@ -228,6 +234,8 @@ export interface paths {
         /**
          * Export Csv
          * @description The ratings CSV, one row per trial (written to ``<data>/exports/`` and downloaded).
+         *
+         *     A link may carry a single-use ``?ticket=`` (POST /api/tickets) instead of the header.
          */
         get: operations["export_csv_api_sessions__session_id__export_csv_get"];
         put?: never;
@@ -355,7 +363,7 @@ export interface paths {
         };
         /**
          * Trace Csv
-         * @description The trial's full-rate telemetry (trace columns) as CSV.
+         * @description The trial's full-rate telemetry (trace columns) as CSV (header or ``?ticket=``).
          */
         get: operations["trace_csv_api_sessions__session_id__trials__trial_id__trace_csv_get"];
         put?: never;
@@ -413,7 +421,11 @@ export interface paths {
             path?: never;
             cookie?: never;
         };
-        get?: never;
+        /**
+         * List Observers
+         * @description Unexpired observer tokens, by public id.
+         */
+        get: operations["list_observers_api_observers_get"];
         put?: never;
         /**
          * New Observer
@@ -421,6 +433,66 @@ export interface paths {
          */
         post: operations["new_observer_api_observers_post"];
         delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/sessions/{session_id}/pairings": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * List Pairings
+         * @description The tablets paired with this session (unexpired participant tokens), by public id.
+         */
+        get: operations["list_pairings_api_sessions__session_id__pairings_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/sessions/{session_id}/pairings/{pairing_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        post?: never;
+        /**
+         * Unpair
+         * @description Unpair one tablet: its token stops working at once.
+         */
+        delete: operations["unpair_api_sessions__session_id__pairings__pairing_id__delete"];
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/observers/{observer_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        post?: never;
+        /**
+         * Revoke Observer
+         * @description Revoke one observer token: it (and its live view) stops working at once.
+         */
+        delete: operations["revoke_observer_api_observers__observer_id__delete"];
         options?: never;
         head?: never;
         patch?: never;
@@ -477,6 +549,27 @@ export interface paths {
          * @description Analyse every rated trial in the data folder and write the HTML report.
          */
         post: operations["make_report_api_report_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/tickets": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * New Ticket
+         * @description A ticket that opens ``path`` once within 60 s, as the caller: for download links and
+         *     the browser's WebSocket, which cannot send the header (docs/api.md, Tickets).
+         */
+        post: operations["new_ticket_api_tickets_post"];
         delete?: never;
         options?: never;
         head?: never;
@@ -561,22 +654,35 @@ export interface components {
             /** Accepted */
             accepted?: string | null;
         };
-        /** ExperimentOut */
+        /**
+         * ExperimentOut
+         * @description An experiment file; an invalid one has ``valid: false``, its ``error`` and no design.
+         */
         ExperimentOut: {
             /** Name */
             name: string;
+            /**
+             * Valid
+             * @default true
+             */
+            valid: boolean;
+            /**
+             * Error
+             * @description Why the file is not usable (invalid only).
+             */
+            error?: string | null;
             /** Version */
-            version: string;
+            version: string | null;
             /** Title */
-            title: string;
+            title: string | null;
             /** Description */
-            description: string;
+            description: string | null;
             /** Trial Count */
-            trial_count: number;
+            trial_count: number | null;
             /** Sets */
-            sets: number;
+            sets: number | null;
             /** Trial Seconds */
-            trial_seconds: number;
+            trial_seconds: number | null;
         };
         /** Health */
         Health: {
@@ -802,6 +908,52 @@ export interface components {
             /** Trials */
             trials: components["schemas"]["TrialOut"][];
         };
+        /** TicketIn */
+        TicketIn: {
+            /**
+             * Path
+             * @description The exact path the ticket opens once: /api/sessions/<id>/export.csv, /api/sessions/<id>/trials/<trial>/trace.csv, /api/report/<file> or /api/live.
+             */
+            path: string;
+        };
+        /**
+         * TicketOut
+         * @description A single-use ticket: append ``?ticket=<ticket>`` to ``path`` within 60 s.
+         */
+        TicketOut: {
+            /** Ticket */
+            ticket: string;
+            /** Path */
+            path: string;
+            /**
+             * Expires At
+             * @description ISO-8601 UTC time after which it is refused.
+             */
+            expires_at: string;
+        };
+        /**
+         * TokenOut
+         * @description A paired tablet's or an observer's token, by its public id (never the token).
+         */
+        TokenOut: {
+            /** Id */
+            id: string;
+            /**
+             * Created At
+             * @description ISO-8601 UTC.
+             */
+            created_at: string;
+            /**
+             * Expires At
+             * @description ISO-8601 UTC; null: no expiry.
+             */
+            expires_at: string | null;
+            /**
+             * Last Seen At
+             * @description ISO-8601 UTC; null: never used.
+             */
+            last_seen_at: string | null;
+        };
         /** TrialOut */
         TrialOut: {
             /** Id */
@@ -826,6 +978,37 @@ export interface components {
             params?: components["schemas"]["ParamsOut"] | null;
             /** Notes */
             notes: components["schemas"]["NoteOut"][];
+            /**
+             * Trace Missing
+             * @description The trial ran but no trace is stored (the audit log says why).
+             * @default false
+             */
+            trace_missing: boolean;
+            /** @description Link quality, when measured. */
+            quality?: components["schemas"]["TrialQualityOut"] | null;
+        };
+        /**
+         * TrialQualityOut
+         * @description How well the device link carried the trial (see docs/storage.md, "Link quality").
+         */
+        TrialQualityOut: {
+            /** Ticks */
+            ticks: number;
+            /**
+             * New Sample Fraction
+             * @description Ticks with a new sample, 0–1.
+             */
+            new_sample_fraction: number;
+            /** Longest Gap Ms */
+            longest_gap_ms: number;
+            /** Bad Frames */
+            bad_frames: number;
+            /** Crc Errors */
+            crc_errors: number;
+            /** Saturated Ticks */
+            saturated_ticks: number;
+            /** Degraded */
+            degraded: boolean;
         };
         /** WhoAmI */
         WhoAmI: {
@@ -866,7 +1049,7 @@ export interface operations {
                     "application/json": components["schemas"]["Health"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -884,7 +1067,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -904,6 +1087,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -949,7 +1150,7 @@ export interface operations {
                     "application/json": components["schemas"]["WhoAmI"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -967,7 +1168,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -987,6 +1188,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1032,7 +1251,7 @@ export interface operations {
                     "application/json": components["schemas"]["DeviceStatusOut"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -1050,7 +1269,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -1070,6 +1289,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1115,7 +1352,7 @@ export interface operations {
                     "application/json": components["schemas"]["DeviceStatusOut"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -1133,7 +1370,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -1153,6 +1390,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1202,7 +1457,7 @@ export interface operations {
                     "application/json": components["schemas"]["DeviceStatusOut"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -1220,7 +1475,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -1240,6 +1495,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1285,7 +1558,7 @@ export interface operations {
                     "application/json": components["schemas"]["DeviceStatusOut"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -1303,7 +1576,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -1323,6 +1596,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1368,7 +1659,7 @@ export interface operations {
                     "application/json": components["schemas"]["ExperimentOut"][];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -1386,7 +1677,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -1406,6 +1697,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1451,7 +1760,7 @@ export interface operations {
                     "application/json": components["schemas"]["SessionOut"][];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -1469,7 +1778,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -1489,6 +1798,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1538,7 +1865,7 @@ export interface operations {
                     "application/json": components["schemas"]["SessionOut"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -1556,7 +1883,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -1576,6 +1903,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1623,7 +1968,7 @@ export interface operations {
                     "application/json": components["schemas"]["SessionOut"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -1641,7 +1986,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -1661,6 +2006,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1712,7 +2075,7 @@ export interface operations {
                     "application/json": components["schemas"]["SessionOut"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -1730,7 +2093,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -1750,6 +2113,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1797,7 +2178,7 @@ export interface operations {
                     "application/json": components["schemas"]["SessionOut"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -1815,7 +2196,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -1835,6 +2216,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1882,7 +2281,7 @@ export interface operations {
                     "application/json": components["schemas"]["AuditOut"][];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -1900,7 +2299,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -1920,6 +2319,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1967,7 +2384,7 @@ export interface operations {
                     "text/csv": string;
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -1985,7 +2402,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -2005,6 +2422,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2052,7 +2487,7 @@ export interface operations {
                     "application/json": components["schemas"]["SessionOut"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -2070,7 +2505,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -2090,6 +2525,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2137,7 +2590,7 @@ export interface operations {
                     "application/json": components["schemas"]["SessionOut"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -2155,7 +2608,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -2175,6 +2628,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2226,7 +2697,7 @@ export interface operations {
                     "application/json": components["schemas"]["SessionOut"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -2244,7 +2715,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -2264,6 +2735,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2316,7 +2805,7 @@ export interface operations {
                     "application/json": components["schemas"]["SessionOut"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -2334,7 +2823,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -2354,6 +2843,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2406,7 +2913,7 @@ export interface operations {
                     "application/json": components["schemas"]["SessionOut"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -2424,7 +2931,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -2444,6 +2951,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2496,7 +3021,7 @@ export interface operations {
                     "application/json": components["schemas"]["NoteOut"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -2514,7 +3039,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -2534,6 +3059,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2582,7 +3125,7 @@ export interface operations {
                     "text/csv": string;
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -2600,7 +3143,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -2620,6 +3163,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2667,7 +3228,7 @@ export interface operations {
                     "application/json": components["schemas"]["PairingOut"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -2685,7 +3246,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -2705,6 +3266,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2754,7 +3333,7 @@ export interface operations {
                     "application/json": components["schemas"]["PairingResult"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -2772,7 +3351,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -2792,6 +3371,125 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The request is not valid: what was wrong and what is accepted */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Too many attempts */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+        };
+    };
+    list_observers_api_observers_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["TokenOut"][];
+                };
+            };
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not logged in, or the token is unknown or expired */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The caller's role may not do this, or a cross-site request */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No such session, trial or experiment */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not allowed in the current state (or the device refuses) */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2837,7 +3535,7 @@ export interface operations {
                     "application/json": components["schemas"]["ObserverOut"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -2855,7 +3553,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -2875,6 +3573,330 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The request is not valid: what was wrong and what is accepted */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Too many attempts */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+        };
+    };
+    list_pairings_api_sessions__session_id__pairings_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                session_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["TokenOut"][];
+                };
+            };
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not logged in, or the token is unknown or expired */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The caller's role may not do this, or a cross-site request */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No such session, trial or experiment */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not allowed in the current state (or the device refuses) */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The request is not valid: what was wrong and what is accepted */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Too many attempts */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+        };
+    };
+    unpair_api_sessions__session_id__pairings__pairing_id__delete: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                session_id: string;
+                pairing_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            204: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not logged in, or the token is unknown or expired */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The caller's role may not do this, or a cross-site request */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No such session, trial or experiment */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not allowed in the current state (or the device refuses) */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The request is not valid: what was wrong and what is accepted */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Too many attempts */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+        };
+    };
+    revoke_observer_api_observers__observer_id__delete: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                observer_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            204: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not logged in, or the token is unknown or expired */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The caller's role may not do this, or a cross-site request */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No such session, trial or experiment */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not allowed in the current state (or the device refuses) */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2920,7 +3942,7 @@ export interface operations {
                     "application/json": components["schemas"]["ParticipantState"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -2938,7 +3960,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -2958,6 +3980,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3007,7 +4047,7 @@ export interface operations {
                     "application/json": components["schemas"]["RatingAck"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -3025,7 +4065,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -3045,6 +4085,24 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3090,7 +4148,7 @@ export interface operations {
                     "application/json": components["schemas"]["ReportOut"];
                 };
             };
-            /** @description The body could not be parsed (not UTF-8 JSON) */
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -3108,7 +4166,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorOut"];
                 };
             };
-            /** @description The caller's role may not do this */
+            /** @description The caller's role may not do this, or a cross-site request */
             403: {
                 headers: {
                     [name: string]: unknown;
@@ -3128,6 +4186,129 @@ export interface operations {
             };
             /** @description Not allowed in the current state (or the device refuses) */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The request is not valid: what was wrong and what is accepted */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Too many attempts */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+        };
+    };
+    new_ticket_api_tickets_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["TicketIn"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["TicketOut"];
+                };
+            };
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not logged in, or the token is unknown or expired */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The caller's role may not do this, or a cross-site request */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No such session, trial or experiment */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not allowed in the current state (or the device refuses) */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
                 headers: {
                     [name: string]: unknown;
                 };

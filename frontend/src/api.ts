@@ -24,46 +24,14 @@ export type ReportMade = Schemas["ReportOut"];
 export type Scale = Schemas["ScaleOut"];
 export type Whoami = Schemas["WhoAmI"];
 
-// ---- the contract of issue 9 (items 2, 7, 10, 11), served by the API branch ------------------
-// Written against the agreed contract until the generated schema has these models; once it
-// does, replace each by its `Schemas[...]` alias (the intersections below then add nothing).
-
 /** A trial's link quality (issue 9 item 11); absent for trials recorded before it existed. */
-export interface LinkQuality {
-  new_sample_fraction: number;
-  longest_gap_ms: number;
-  bad_frames: number;
-  crc_errors: number;
-  saturated_ticks: number;
-  degraded: boolean;
-}
-
-/** Optional trial fields of issue 9 items 10 and 11. */
-export interface TrialHealth {
-  trace_missing?: boolean | null;
-  quality?: LinkQuality | null;
-}
-
-export type Trial = Schemas["TrialOut"] & TrialHealth;
-export type Session = Omit<Schemas["SessionOut"], "trials" | "current_trial"> & {
-  trials: Trial[];
-  current_trial: Trial | null;
-};
-
-/** `POST /api/tickets` → a single-use ticket for one download or the live stream (item 2). */
-export interface Ticket {
-  ticket: string;
-  path: string;
-  expires_at: string | number;
-}
-
-/** One paired tablet of a session (`GET /api/sessions/{sid}/pairings`, item 7). */
-export interface TabletPairing {
-  id: string;
-  created_at: string | number;
-  expires_at: string | number | null;
-  last_seen_at: string | number | null;
-}
+export type LinkQuality = Schemas["TrialQualityOut"];
+export type Trial = Schemas["TrialOut"];
+export type Session = Schemas["SessionOut"];
+/** `POST /api/tickets` → a single-use ticket for one download or the live stream. */
+export type Ticket = Schemas["TicketOut"];
+/** One paired tablet of a session (`GET /api/sessions/{sid}/pairings`). */
+export type TabletPairing = Schemas["TokenOut"];
 
 // ---- the client -------------------------------------------------------------------------------
 

@@ -27,6 +27,7 @@ function trial(n: number, over: Partial<Trial> = {}): Trial {
     started_at: null,
     ended_at: null,
     reason: null,
+    trace_missing: false,
     params: { T_k: 0.1, T_smax: 0.8, J: 0.0025, k_r: 100 },
     notes: [],
     ...over,
@@ -152,6 +153,7 @@ describe("the headline", () => {
 
 describe("the trials table", () => {
   const quality = (over: Partial<LinkQuality> = {}): LinkQuality => ({
+    ticks: 5000,
     new_sample_fraction: 0.964,
     longest_gap_ms: 3.2,
     bad_frames: 0,
@@ -213,12 +215,12 @@ describe("tablets", () => {
     const now = Date.UTC(2026, 11, 13, 10, 5);
     const clock = (ms: number) => new Date(ms).toISOString().slice(11, 16);
     const line = pairingLine(
-      { id: "p1", created_at: "2026-12-13T10:00:00Z", expires_at: null, last_seen_at: now / 1000 - 30 },
+      { id: "p1", created_at: "2026-12-13T10:00:00Z", expires_at: null, last_seen_at: new Date(now - 30_000).toISOString() },
       now,
       clock,
     );
     expect(line).toBe("Tablet paired at 10:00 · last seen 30 s ago");
-    expect(pairingLine({ id: "p2", created_at: now / 1000, expires_at: null, last_seen_at: null }, now, clock)).toBe(
+    expect(pairingLine({ id: "p2", created_at: new Date(now).toISOString(), expires_at: null, last_seen_at: null }, now, clock)).toBe(
       "Tablet paired at 10:05 · not seen yet",
     );
     expect(ago(now - 1000, now)).toBe("just now");
