@@ -10,7 +10,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from backend.api.auth import AuthError, secret_weakness
-from tests.api.test_serve_cli import run_cli
+from tests.utils.cli import run_serve as run_cli
 from tests.utils.factories import REPO, create_session, lab_client, pair_participant, wait_for_phase
 
 

@@ -2,20 +2,10 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
+from tests.utils.cli import run_serve as run_cli
 from tests.utils.server import SECRET, LabServer
-
-
-def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "backend.cli", "serve", *args],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
 
 
 def test_serve_prints_the_urls_and_answers(tmp_path: Path) -> None:
