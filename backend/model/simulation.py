@@ -6,6 +6,11 @@
 * **Virtual hand** (:class:`~backend.model.drive.VirtualHand`): the full loop the dummy runs —
   encoder → motion estimate → stick-slip model → actuator chain → motor current → knee physics.
 
+The rendering is either the paper's crepitus (:class:`StickSlipParams`, exact in-step phase
+events) or a :class:`~backend.model.render.RenderModel` of symptom components, whose trace adds
+one torque column per component (``torque_<name>``) and whose phase events are taken at the
+samples where the first stick-slip component's phase changes.
+
 Pure: simulated time only, no clock, no I/O. Each call builds its own state.
 """
 
@@ -17,12 +22,13 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from backend.model import stick_slip
+from backend.model import render, stick_slip
 from backend.model.actuator import ActuatorChain
 from backend.model.drive import Trajectory, VirtualHand
 from backend.model.estimator import MotionEstimator
 from backend.model.knee import KneeConfig, KneePlant
 from backend.model.params import StickSlipParams
+from backend.model.render import RenderModel
 
 #: The trace columns, in order (see docs/interfaces.md).
 TRACE_COLUMNS = ("t", "phi", "phi_dot", "theta", "torque", "phase", "command", "hand_torque")
@@ -32,7 +38,8 @@ TRACE_COLUMNS = ("t", "phi", "phi_dot", "theta", "torque", "phase", "command", "
 class Trace:
     """A simulated trace at the control rate.
 
-    ``columns`` maps each name of :data:`TRACE_COLUMNS` to an array: t [s], φ [rad],
+    ``columns`` maps each name of :data:`TRACE_COLUMNS` (then of ``component_columns``, the
+    per-component torques of a render model [N·m]) to an array: t [s], φ [rad],
     φ̇ [rad/s], θ [rad], presented torque T [N·m], phase (1 stick, 0 slip), motor current
     command [A], hand torque on the leg [N·m] (0 in prescribed mode). ``events`` holds every
     phase change as (time [s], phase) with its exact in-step instant.
@@ -40,13 +47,14 @@ class Trace:
 
     columns: dict[str, npt.NDArray[np.float64]]
     events: tuple[tuple[float, stick_slip.Phase], ...]
+    component_columns: tuple[str, ...] = ()
 
     def __len__(self) -> int:
         return len(self.columns["t"])
 
 
 def simulate(
-    params: StickSlipParams,
+    params: StickSlipParams | RenderModel,
     drive: VirtualHand | Trajectory,
     duration: float,
     dt: float = 0.001,
@@ -57,7 +65,7 @@ def simulate(
     """Run the rendering for ``duration`` [s] at control period ``dt`` [s].
 
     Args:
-        params: the crepitus parameters.
+        params: the crepitus parameters, or a render model.
         drive: prescribed shaft motion, or a virtual hand moving the simulated knee.
         duration: simulated time [s], > 0.
         dt: control period [s], > 0.
@@ -72,6 +80,8 @@ def simulate(
     if dt > duration:
         raise ValueError(f"dt ({dt} s) must not exceed duration ({duration} s)")
     chain = actuator if actuator is not None else ActuatorChain()
+    if isinstance(params, RenderModel):
+        return _simulate_model(params, drive, duration, dt, knee, chain, estimator)
     n = round(duration / dt)
     out: dict[str, list[float]] = {name: [0.0] * (n + 1) for name in TRACE_COLUMNS}
     events: list[tuple[float, stick_slip.Phase]] = []
@@ -125,6 +135,84 @@ def simulate(
             command = chain.current(torque, velocity)
             _record(out, i, i * dt, phi, velocity, state, torque, command, 0.0)
     return Trace({name: np.asarray(values) for name, values in out.items()}, tuple(events))
+
+
+def _simulate_model(
+    model: RenderModel,
+    drive: VirtualHand | Trajectory,
+    duration: float,
+    dt: float,
+    knee: KneeConfig | None,
+    chain: ActuatorChain,
+    estimator: MotionEstimator | None,
+) -> Trace:
+    n = round(duration / dt)
+    names = TRACE_COLUMNS + model.columns
+    out: dict[str, list[float]] = {name: [0.0] * (n + 1) for name in names}
+    parts = [out[column] for column in model.columns]
+    events: list[tuple[float, stick_slip.Phase]] = []
+    model_step = render.step
+    plant: KneePlant | None = None
+    trajectory: Trajectory | None = None
+    counts_per_radian = 1.0
+    est = estimator if estimator is not None else MotionEstimator()
+    if isinstance(drive, VirtualHand):
+        plant = KneePlant(knee, drive)
+        counts_per_radian = plant.config.counts_per_radian
+        phi = round(plant.link_angle * counts_per_radian) / counts_per_radian
+        est.reset(phi)
+        velocity = 0.0
+    else:
+        trajectory = drive
+        phi, velocity, _ = trajectory.kinematics(0.0)
+    state = render.initial_state(model, phi, velocity)
+    theta, phase = render.theta_phase(model, state)
+    torque = 0.0
+    command = 0.0 if plant is not None else chain.current(0.0, velocity)
+    _record_values(out, 0, 0.0, phi, velocity, theta, 0.0, phase, command, 0.0)
+    for i in range(1, n + 1):
+        if trajectory is None:
+            assert plant is not None
+            plant.step(command, dt)
+            phi = round(plant.link_angle * counts_per_radian) / counts_per_radian
+            velocity, acceleration = est.update(phi, dt)
+        else:
+            phi, velocity, acceleration = trajectory.kinematics(i * dt)
+        state, torque = model_step(model, state, phi, velocity, acceleration, dt)
+        previous = phase
+        theta, phase = render.theta_phase(model, state)
+        if phase != previous:
+            events.append((i * dt, stick_slip.Phase(phase)))
+        command = chain.current(torque, velocity)
+        hand = plant.hand_torque if plant is not None else 0.0
+        _record_values(out, i, i * dt, phi, velocity, theta, torque, phase, command, hand)
+        for column, value in zip(parts, state.torques, strict=True):
+            column[i] = value
+    return Trace(
+        {name: np.asarray(values) for name, values in out.items()}, tuple(events), model.columns
+    )
+
+
+def _record_values(
+    out: dict[str, list[float]],
+    i: int,
+    t: float,
+    phi: float,
+    velocity: float,
+    theta: float,
+    torque: float,
+    phase: int,
+    command: float,
+    hand: float,
+) -> None:
+    out["t"][i] = t
+    out["phi"][i] = phi
+    out["phi_dot"][i] = velocity
+    out["theta"][i] = theta
+    out["torque"][i] = torque
+    out["phase"][i] = phase
+    out["command"][i] = command
+    out["hand_torque"][i] = hand
 
 
 def _record(
