@@ -10,7 +10,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Final, Protocol
+
+#: The therapist's grasp is taken this far from the knee axis, on the distal shank [m].
+HAND_LEVER_ARM: Final = 0.35
+#: Arm endpoint stiffness during slow movement [N/m]: the low end of the relaxed range
+#: (Mussa-Ivaldi, Hogan and Bizzi 1985; Gomi and Kawato 1997 measured lower stiffness during
+#: movement than in posture); the grasp and the wearer's calf tissue add compliance in series.
+HAND_ENDPOINT_STIFFNESS: Final = 100.0
+#: Arm endpoint viscosity during movement [N·s/m] (Tsuji et al. 1995: of the order of 10 N·s/m).
+HAND_ENDPOINT_DAMPING: Final = 10.0
+#: The hand's impedance about the knee: endpoint value × lever arm² (k·r², b·r²), rounded.
+HAND_STIFFNESS: Final = 12.0  # 100 N/m × (0.35 m)² = 12.25 N·m/rad
+HAND_DAMPING: Final = 1.2  # 10 N·s/m × (0.35 m)² = 1.23 N·m·s/rad
 
 
 def _check(name: str, value: float, rule: str, ok: bool) -> None:
@@ -69,7 +81,10 @@ class VirtualHand:
     """A therapist's hand flexing and extending the lower leg by impedance tracking.
 
     τ_hand = clamp(stiffness·(q_ref − q) + damping·(q̇_ref − q̇), ±max_torque), applied to the
-    leg. The reference defaults to a slow flexion/extension around 0.6 rad.
+    leg. The reference defaults to a slow flexion/extension around 0.6 rad. The default
+    impedance, 12 N·m/rad and 1.2 N·m·s/rad, is a relaxed arm's endpoint impedance during slow
+    movement (about 100 N/m and 10 N·s/m) at a grasp 0.35 m from the knee; docs/model.md shows
+    how the knee's velocity modulation depends on it.
 
     Attributes:
         reference: the intended motion of the leg.
@@ -79,8 +94,8 @@ class VirtualHand:
     """
 
     reference: Trajectory = Sinusoid(amplitude=0.5, frequency=0.5, center=0.6)
-    stiffness: float = 30.0
-    damping: float = 3.0
+    stiffness: float = HAND_STIFFNESS
+    damping: float = HAND_DAMPING
     max_torque: float = 15.0
 
     def __post_init__(self) -> None:
