@@ -1,8 +1,13 @@
 """``crepitus simulate``: run the crepitus rendering offline and write its trace.
 
-    crepitus simulate --params T_k=0.1,T_smax=0.8,J=0.0025,k_r=100 \\
-        --drive constant|sine|hand [--velocity 1.0] [--amplitude 0.6 --frequency 0.5] \\
-        --duration 5 --dt 0.001 --out trace.csv [--plot trace.png]
+    crepitus simulate [--params T_k=0.1,T_smax=0.8,J=0.0025,k_r=100 | --model FILE.toml |
+        --preset NAME] --drive constant|sine|hand [--velocity 1.0] \\
+        [--amplitude 0.6 --frequency 0.5 --center 0.0] --duration 5 --dt 0.001 \\
+        --out trace.csv [--plot trace.png]
+
+``--params`` renders the paper's crepitus; ``--model`` and ``--preset`` a render model of
+symptom components (docs/model.md), validated against the RE35 dummy's limits at ``--dt``. The
+CSV has the trace columns (``torque`` is the sum) and one ``torque_<component>`` column each.
 """
 
 from __future__ import annotations
@@ -13,8 +18,12 @@ import math
 from pathlib import Path
 
 from backend.cli import CliError
+from backend.model.actuator import ActuatorChain, TorqueSaturation
+from backend.model.components import RE35_LIMITS
 from backend.model.drive import ConstantVelocity, Sinusoid, Trajectory, VirtualHand
 from backend.model.params import PAPER_BEST, SYMBOLS, StickSlipParams
+from backend.model.presets import load_model, load_preset, preset_names
+from backend.model.render import RenderModel, RenderModelError, validate
 from backend.model.simulation import TRACE_COLUMNS, Trace, simulate
 
 NAME = "simulate"
@@ -23,11 +32,17 @@ HELP = "Simulate the crepitus rendering (prescribed motion or virtual hand) and 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     best = ",".join(f"{k}={v:g}" for k, v in PAPER_BEST.as_symbols().items())
-    parser.add_argument(
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument(
         "--params",
-        default=best,
         help=f"model parameters as SYMBOL=VALUE pairs, symbols {', '.join(SYMBOLS)} "
         f"(default: the paper's best, {best})",
+    )
+    source.add_argument(
+        "--model", type=Path, help="a render model: a TOML file of [[component]] tables"
+    )
+    source.add_argument(
+        "--preset", help=f"a named render model from presets/ ({', '.join(preset_names())})"
     )
     parser.add_argument(
         "--drive",
@@ -42,6 +57,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--frequency", type=float, default=0.5, help="Hz, for --drive sine and hand"
+    )
+    parser.add_argument(
+        "--center",
+        type=float,
+        help="rad, centre of the motion for --drive sine (default 0) and hand (default 0.6)",
     )
     parser.add_argument("--duration", type=float, default=5.0, help="simulated seconds")
     parser.add_argument("--dt", type=float, default=0.001, help="control period in seconds")
@@ -78,27 +98,51 @@ def _finite(name: str, value: float, positive: bool = True) -> None:
         raise CliError(f"--{name} must be {rule}, got {value}")
 
 
+def load_rendering(args: argparse.Namespace) -> StickSlipParams | RenderModel:
+    """The paper's parameters (``--params``) or a render model (``--model``/``--preset``),
+    validated at ``--dt``; raises CliError with one line."""
+    if args.model is None and args.preset is None:
+        return parse_params(args.params or "")
+    option = "--model" if args.model is not None else "--preset"
+    try:
+        model = load_model(args.model) if args.model is not None else load_preset(args.preset)
+        validate(model, args.dt, RE35_LIMITS)
+    except RenderModelError as error:
+        raise CliError(f"{option}: {error}") from None
+    return model
+
+
 def run(args: argparse.Namespace) -> int:
-    params = parse_params(args.params)
     _finite("duration", args.duration)
     _finite("dt", args.dt)
     _finite("velocity", args.velocity, positive=False)
     _finite("amplitude", args.amplitude)
     _finite("frequency", args.frequency)
+    if args.center is not None:
+        _finite("center", args.center, positive=False)
     if args.dt > args.duration:
         raise CliError(f"--dt ({args.dt} s) must not exceed --duration ({args.duration} s)")
     if args.duration / args.dt > 5e7:
         raise CliError("--duration/--dt asks for more than 50 million steps; use a larger --dt")
+    params = load_rendering(args)
     drive: VirtualHand | Trajectory
     if args.drive == "constant":
         drive = ConstantVelocity(velocity=args.velocity)
     elif args.drive == "sine":
-        drive = Sinusoid(amplitude=args.amplitude, frequency=args.frequency)
+        center = 0.0 if args.center is None else args.center
+        drive = Sinusoid(amplitude=args.amplitude, frequency=args.frequency, center=center)
     else:
+        center = 0.6 if args.center is None else args.center
         drive = VirtualHand(
-            reference=Sinusoid(amplitude=args.amplitude, frequency=args.frequency, center=0.6)
+            reference=Sinusoid(amplitude=args.amplitude, frequency=args.frequency, center=center)
         )
-    trace = simulate(params, drive, duration=args.duration, dt=args.dt)
+    if isinstance(params, RenderModel):
+        # The device's own torque limit (profiles/re35_dummy.toml), which the model is
+        # validated against, rather than the chain's conservative 1.5 N·m default.
+        chain = ActuatorChain(saturation=TorqueSaturation(limit=RE35_LIMITS.torque_limit))
+        trace = simulate(params, drive, duration=args.duration, dt=args.dt, actuator=chain)
+    else:
+        trace = simulate(params, drive, duration=args.duration, dt=args.dt)
     try:
         write_trace_csv(trace, args.out)
         if args.plot is not None:
@@ -114,20 +158,33 @@ def run(args: argparse.Namespace) -> int:
 
 
 def write_trace_csv(trace: Trace, path: Path) -> None:
-    """Write the trace with a header row; ``phase`` as the words ``stick``/``slip``."""
+    """Write the trace with a header row; ``phase`` as the words ``stick``/``slip``.
+
+    After the trace columns comes one ``torque_<component>`` column per component [N·m]; the
+    paper-model path is the one-component case, ``torque_crepitus``.
+    """
+    extra = trace.component_columns or ("torque_crepitus",)
+    header = (*TRACE_COLUMNS, *extra)
     columns = [trace.columns[name] for name in TRACE_COLUMNS]
+    if trace.component_columns:
+        columns += [trace.columns[name] for name in extra]
+    else:
+        columns.append(trace.columns["torque"])
     phase_index = TRACE_COLUMNS.index("phase")
     with path.open("w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(TRACE_COLUMNS)
+        writer.writerow(header)
         for row in zip(*columns, strict=True):
             cells: list[str] = [f"{value:.9g}" for value in row]
             cells[phase_index] = "stick" if row[phase_index] else "slip"
             writer.writerow(cells)
 
 
-def _title(params: StickSlipParams, drive: str) -> str:
-    """Parameters in the paper's symbols (N·m, kg·m², N·m/rad), and the drive."""
+def _title(params: StickSlipParams | RenderModel, drive: str) -> str:
+    """Parameters in the paper's symbols (N·m, kg·m², N·m/rad), or the components, and the
+    drive."""
+    if isinstance(params, RenderModel):
+        return " + ".join(params.names) + f" ({drive})"
     symbols = params.as_symbols()
     return ", ".join(f"{k}={v:g}" for k, v in symbols.items()) + f" ({drive})"
 

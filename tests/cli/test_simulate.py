@@ -69,3 +69,89 @@ def test_unwritable_output_is_a_clear_error(tmp_path: Path) -> None:
     result = crepitus("simulate", "--duration", "0.1", "--out", str(tmp_path / "no" / "x.csv"))
     assert result.returncode == 2
     assert "cannot write output" in result.stderr
+
+
+def test_params_path_adds_its_one_component_column(tmp_path: Path) -> None:
+    out = tmp_path / "trace.csv"
+    result = crepitus("simulate", "--drive", "constant", "--duration", "0.2", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    with out.open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert list(rows[0])[-1] == "torque_crepitus"
+    assert all(row["torque_crepitus"] == row["torque"] for row in rows)
+
+
+def test_model_file_writes_one_torque_column_per_component(tmp_path: Path) -> None:
+    model = tmp_path / "model.toml"
+    model.write_text(
+        '[[component]]\nkind = "crepitus"\nwindow = [0.4, 1.0]\ndirection = "flexion"\n'
+        '[[component]]\nkind = "rigidity"\ntorque = 0.5\n'
+        '[[component]]\nkind = "rigidity"\ntorque = 0.2\n'
+    )
+    out = tmp_path / "trace.csv"
+    result = crepitus(
+        "simulate", "--model", str(model), "--drive", "sine", "--center", "0.7",
+        "--amplitude", "0.5", "--duration", "2", "--out", str(out), "--plot",
+        str(tmp_path / "p.png"),
+    )
+    assert result.returncode == 0, result.stderr
+    with out.open() as handle:
+        rows = list(csv.DictReader(handle))
+    parts = ["torque_crepitus", "torque_rigidity", "torque_rigidity_2"]
+    assert list(rows[0])[-3:] == parts
+    for row in rows:
+        assert float(row["torque"]) == pytest.approx(sum(float(row[p]) for p in parts), abs=1e-8)
+    phis = [float(row["phi"]) for row in rows]
+    assert min(phis) == pytest.approx(0.2, abs=1e-3) and max(phis) == pytest.approx(1.2, abs=1e-3)
+    # Crepitus acts only in its window and in flexion; the rigidity everywhere.
+    outside = [r for r in rows if not 0.4 < float(r["phi"]) < 1.0 or float(r["phi_dot"]) <= 0]
+    assert outside and all(float(r["torque_crepitus"]) == 0.0 for r in outside)
+    assert max(abs(float(r["torque_rigidity"])) for r in outside) == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("preset", ["spasticity-mas2", "crepitus-grinding"])
+def test_presets_run_on_the_hand(tmp_path: Path, preset: str) -> None:
+    out = tmp_path / "trace.csv"
+    result = crepitus("simulate", "--preset", preset, "--duration", "0.5", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    with out.open() as handle:
+        header = next(csv.reader(handle))
+    assert header[:8] == ["t", "phi", "phi_dot", "theta", "torque", "phase", "command",
+                          "hand_torque"]
+    assert all(name.startswith("torque_") for name in header[8:]) and header[8:]
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--preset", "nope"], "unknown preset 'nope' (available: contracture-firm,"),
+        (["--preset", "x", "--params", "T_k=0.1"], "not allowed with argument"),
+        (["--model", "/nonexistent/m.toml"], "--model: cannot read render model"),
+        (["--center", "inf"], "--center must be a finite number"),
+    ],
+)
+def test_bad_model_options_are_one_line(tmp_path: Path, args: list[str], message: str) -> None:
+    result = crepitus("simulate", "--out", str(tmp_path / "x.csv"), *args)
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_bad_model_file_names_component_and_field(tmp_path: Path) -> None:
+    model = tmp_path / "bad.toml"
+    model.write_text('[[component]]\nkind = "rigidity"\ntorque = -1\n')
+    result = crepitus("simulate", "--model", str(model), "--out", str(tmp_path / "x.csv"))
+    assert result.returncode == 2
+    assert "component 1 (rigidity): rigidity: torque [N·m] must be > 0, got -1" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_model_too_stiff_for_the_period_is_refused(tmp_path: Path) -> None:
+    model = tmp_path / "stiff.toml"
+    model.write_text('[[component]]\nkind = "rigidity"\npresliding_stiffness = 2000\n')
+    args = ["simulate", "--model", str(model), "--duration", "0.1", "--out",
+            str(tmp_path / "x.csv")]
+    refused = crepitus(*args, "--dt", "0.001")
+    assert refused.returncode == 2
+    assert "presliding_stiffness is too stiff for dt = 0.001 s" in refused.stderr
+    assert crepitus(*args, "--dt", "0.0001").returncode == 0
