@@ -9,6 +9,13 @@
   textbook implementation), measured in the same run.
 * ``python_reference_ns``: a plain float loop's cost per iteration, measured in the same run,
   so numbers from a loaded 2-core machine can be judged against the machine's speed then.
+* ``symptoms``: the symptom library (issue 12), all on one prescribed flexion–extension
+  (0.9 ± 0.8 rad at 0.5 Hz, 1 kHz) and as ratios to the crepitus-only step measured on the same
+  motion in the same run (``baseline_ns``, ``stick_slip.step`` with the paper's best):
+  ``component_step`` per component kind (its own ``step``, the preset that uses it),
+  ``preset_step`` per preset (``render.step`` on the whole model), ``largest_preset`` (the
+  costliest; goal ≤ 3× the baseline) and ``hand_sim`` (real-time factor of the hand-driven
+  simulator with that preset against the crepitus-only simulator).
 
 Run: ``.venv/bin/python benchmarks/model.py``.
 """
@@ -20,10 +27,14 @@ import json
 import math
 import statistics
 import time
+from collections.abc import Callable
+from typing import Any
 
-from backend.model import stick_slip
+from backend.model import render, stick_slip
 from backend.model.drive import VirtualHand
 from backend.model.params import PAPER_BEST, PAPER_REFERENCE, StickSlipParams
+from backend.model.presets import load_preset, preset_names
+from backend.model.render import RenderModel
 from backend.model.simulation import simulate
 
 REPEATS = 7
@@ -129,6 +140,79 @@ def period_error(params: StickSlipParams, v: float = 1.0, dt: float = 1e-3) -> d
     return result
 
 
+def _motion(n: int, dt: float = 1e-3) -> list[tuple[float, float, float]]:
+    w = 2 * math.pi * 0.5
+    return [
+        (0.9 + 0.8 * math.sin(w * i * dt), 0.8 * w * math.cos(w * i * dt),
+         -0.8 * w * w * math.sin(w * i * dt))
+        for i in range(1, n + 1)
+    ]
+
+
+def _time_steps(
+    step: Callable[..., tuple[Any, float]], params: Any, state: Any,
+    motion: list[tuple[float, float, float]],
+) -> float:
+    """Median ns per step over REPEATS passes of the motion."""
+    dt = 1e-3
+    samples = []
+    for _ in range(REPEATS):
+        s = state
+        t0 = time.process_time_ns()
+        for phi, v, a in motion:
+            s, _ = step(params, s, phi, v, a, dt)
+        samples.append((time.process_time_ns() - t0) / len(motion))
+    return statistics.median(samples)
+
+
+def _hand_factor(rendering: StickSlipParams | RenderModel, duration: float = 3.0) -> float:
+    factors = []
+    for _ in range(REPEATS):
+        t0 = time.process_time()
+        simulate(rendering, VirtualHand(), duration=duration, dt=1e-3)
+        factors.append(duration / (time.process_time() - t0))
+    return statistics.median(factors)
+
+
+def symptoms(n: int = 20_000) -> dict[str, Any]:
+    """Costs of the symptom library relative to the crepitus-only step, same motion, same run."""
+    motion = _motion(n)
+    phi0 = motion[0][0]
+    baseline = _time_steps(stick_slip.step, PAPER_BEST, stick_slip.initial_state(phi0), motion)
+    models = {name: load_preset(name) for name in preset_names()}
+    components: dict[str, dict[str, float | str]] = {}
+    for name, model in models.items():
+        for component in model.components:
+            if component.kind in components:
+                continue
+            spec = component.spec
+            cost = _time_steps(
+                spec.step, component.params, spec.initial_state(component.params, phi0, 0.0),
+                motion,
+            )
+            components[component.kind] = {
+                "preset": name, "ns": cost, "ratio": cost / baseline,
+            }
+    presets: dict[str, dict[str, float]] = {}
+    for name, model in models.items():
+        cost = _time_steps(render.step, model, render.initial_state(model, phi0), motion)
+        presets[name] = {"ns": cost, "ratio": cost / baseline}
+    largest = max(presets, key=lambda name: presets[name]["ns"])
+    crepitus_factor = _hand_factor(PAPER_BEST)
+    largest_factor = _hand_factor(models[largest])
+    return {
+        "baseline_ns": baseline,
+        "component_step": components,
+        "preset_step": presets,
+        "largest_preset": {"name": largest, **presets[largest], "ratio_goal": 3.0},
+        "hand_sim": {
+            "crepitus_only_realtime_factor": crepitus_factor,
+            "largest_preset_realtime_factor": largest_factor,
+            "ratio": largest_factor / crepitus_factor,
+        },
+    }
+
+
 def main() -> None:
     reference = python_reference_ns()
     best = step_ns(PAPER_BEST)
@@ -143,6 +227,7 @@ def main() -> None:
             "paper_best": period_error(PAPER_BEST),
             "paper_reference": period_error(PAPER_REFERENCE),
         },
+        "symptoms": symptoms(),
     }
     print(json.dumps(report, indent=2))
 

@@ -90,7 +90,7 @@ class RenderModel:
     """
 
     components: tuple[Component, ...]
-    steps: tuple[tuple[Any, Any], ...] = field(init=False, repr=False, compare=False)
+    steps: tuple[tuple[Any, Any, int], ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         components = tuple(self.components)
@@ -103,7 +103,14 @@ class RenderModel:
                 f"component names must be unique, repeated: {', '.join(repeated)}"
             )
         object.__setattr__(self, "components", components)
-        object.__setattr__(self, "steps", tuple((c.spec.step, c.params) for c in components))
+        steps: list[tuple[Any, Any, int]] = []
+        for index, c in enumerate(components):
+            shared = _followed(c, components[:index])
+            if shared < 0:
+                steps.append((c.spec.step, c.params, -1))
+            else:
+                steps.append((c.spec.step_following, c.params, shared))
+        object.__setattr__(self, "steps", tuple(steps))
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -152,18 +159,33 @@ def step(
     φ̈ [rad/s²] at the end of the period dt [s] (> 0).
     """
     if len(model.steps) == 1:
-        fn, params = model.steps[0]
+        fn, params, _ = model.steps[0]
         new, torque = fn(params, state.states[0], phi, phi_dot, phi_ddot, dt)
         return RenderState((new,), (torque,)), torque
-    states = []
+    states: list[Any] = []
     torques = []
     total = 0.0
-    for (fn, params), sub in zip(model.steps, state.states, strict=True):
-        new, torque = fn(params, sub, phi, phi_dot, phi_ddot, dt)
+    for (fn, params, shared), sub in zip(model.steps, state.states, strict=True):
+        if shared < 0:
+            new, torque = fn(params, sub, phi, phi_dot, phi_ddot, dt)
+        else:  # follows an earlier, equal component: reuse its new state
+            new, torque = fn(params, sub, states[shared], phi, phi_dot, phi_ddot, dt)
         states.append(new)
         torques.append(torque)
         total += torque
     return RenderState(tuple(states), tuple(torques)), total
+
+
+def _followed(component: Component, earlier: tuple[Component, ...]) -> int:
+    """Index of an earlier component equal to the one ``component`` steps inside itself, or −1."""
+    spec = component.spec
+    if spec.follows is None or spec.step_following is None:
+        return -1
+    kind, params = spec.follows(component.params)
+    for index, other in enumerate(earlier):
+        if other.kind == kind and other.params == params:
+            return index
+    return -1
 
 
 def theta_phase(model: RenderModel, state: RenderState) -> tuple[float, int]:

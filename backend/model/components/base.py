@@ -96,6 +96,11 @@ class ComponentKind:
             component without a stick-slip object.
         check_limits: (params, limits, dt) → None, raising :class:`ComponentError` for a
             parameter the device or the period cannot render (besides the passivity bound).
+        follows: params → (kind, params) of a model this component steps inside itself (the
+            slip transient's trigger), so that a render model holding an equal component can
+            share that component's new state instead of stepping it twice.
+        step_following: as ``step``, given that followed model's new state as the third
+            argument; it returns exactly what ``step`` returns.
     """
 
     kind: str
@@ -109,6 +114,10 @@ class ComponentKind:
     peak_torque: Callable[[Any], float]
     theta_phase: Callable[[Any], tuple[float, int]] | None = None
     check_limits: Callable[[Any, DeviceLimits, float], None] | None = None
+    follows: Callable[[Any], tuple[str, Any]] | None = None
+    step_following: Callable[[Any, Any, Any, float, float, float, float], tuple[Any, float]] | (
+        None
+    ) = None
 
 
 def number(kind: str, name: str, value: object, unit: str, rule: str, ok: bool = True) -> float:

@@ -126,7 +126,7 @@ class CrepitusParams:
 
 class CrepitusState(NamedTuple):
     """φ [rad] at this instant and one stick-slip state per object; each object's ``phi`` is
-    its gated shaft angle ψ [rad] (ψ = φ on the plain path)."""
+    its gated shaft angle ψ [rad]. (The plain path's state is a bare StickSlipState.)"""
 
     phi: float
     channels: tuple[StickSlipState, ...]
@@ -151,8 +151,13 @@ def direction_weight(sign: int, phi_dot: float, velocity: float) -> float:
     return smoothstep(sign * phi_dot / velocity)
 
 
-def initial_state(params: CrepitusParams, phi: float, phi_dot: float) -> CrepitusState:
-    """Every object stuck with its spring relaxed (T = 0), ψ = φ [rad]."""
+def initial_state(
+    params: CrepitusParams, phi: float, phi_dot: float
+) -> CrepitusState | StickSlipState:
+    """Every object stuck with its spring relaxed (T = 0), ψ = φ [rad]. On the plain path the
+    state is the paper model's own :class:`StickSlipState`."""
+    if params.plain:
+        return stick_slip.initial_state(phi, 0.0)
     return CrepitusState(
         phi, tuple(stick_slip.initial_state(phi, 0.0) for _ in params.channels)
     )
@@ -160,18 +165,15 @@ def initial_state(params: CrepitusParams, phi: float, phi_dot: float) -> Crepitu
 
 def step(
     params: CrepitusParams,
-    state: CrepitusState,
+    state: CrepitusState | StickSlipState,
     phi: float,
     phi_dot: float,
     phi_ddot: float,
     dt: float,
-) -> tuple[CrepitusState, float]:
+) -> tuple[CrepitusState | StickSlipState, float]:
     """Advance by one period dt [s] to φ [rad], φ̇ [rad/s], φ̈ [rad/s²]; returns (state, T [N·m])."""
-    if params.plain:
-        channel, torque = stick_slip.step(
-            params.model, state.channels[0], phi, phi_dot, phi_ddot, dt
-        )
-        return CrepitusState(phi, (channel,)), torque
+    if isinstance(state, StickSlipState):  # the plain path: the paper model itself
+        return stick_slip.step(params.model, state, phi, phi_dot, phi_ddot, dt)
     g_mid = window_weight(params, 0.5 * (state.phi + phi))
     g_end = window_weight(params, phi)
     dphi = phi - state.phi
@@ -228,9 +230,9 @@ def as_table(params: CrepitusParams) -> dict[str, Any]:
     return out
 
 
-def theta_phase(state: CrepitusState) -> tuple[float, int]:
+def theta_phase(state: CrepitusState | StickSlipState) -> tuple[float, int]:
     """θ [rad] and phase of the first object."""
-    first = state.channels[0]
+    first = state if isinstance(state, StickSlipState) else state.channels[0]
     return first.theta, int(first.phase)
 
 

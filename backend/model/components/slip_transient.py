@@ -111,6 +111,21 @@ def step(
     """One period dt [s]; returns the state and the transient torque T [N·m]."""
     spec = TRIGGERS[params.trigger_kind]
     trigger, _ = spec.step(params.trigger, state.trigger, phi, phi_dot, phi_ddot, dt)
+    return step_following(params, state, trigger, phi, phi_dot, phi_ddot, dt)
+
+
+def step_following(
+    params: SlipTransientParams,
+    state: SlipTransientState,
+    trigger: Any,
+    phi: float,
+    phi_dot: float,
+    phi_ddot: float,
+    dt: float,
+) -> tuple[SlipTransientState, float]:
+    """As :func:`step`, given the trigger's new state (stepped by an equal component of the
+    same render model, so the trigger is not stepped twice). Same result as :func:`step`."""
+    spec = TRIGGERS[params.trigger_kind]
     assert spec.theta_phase is not None
     slipping = spec.theta_phase(trigger)[1] == 0
     if slipping and not state.slipping:
@@ -195,4 +210,6 @@ KIND_SPEC = ComponentKind(
     stiffness=lambda p: 0.0,
     peak_torque=lambda p: p.max_torque,
     check_limits=check_limits,
+    follows=lambda p: (p.trigger_kind, p.trigger),
+    step_following=step_following,
 )

@@ -11,6 +11,7 @@ from backend.model import render
 from backend.model.components import ComponentError, DeviceLimits
 from backend.model.components.crepitus import CrepitusParams
 from backend.model.components.slip_transient import SlipTransientParams, energy_per_event
+from backend.model.presets import load_preset
 from backend.model.render import Component, RenderModel
 from tests.model.components.helpers import constant, run, sine, spectrum_peak
 
@@ -86,3 +87,15 @@ def test_frequency_is_checked_against_the_period_and_the_bandwidth() -> None:
         render.validate(model(frequency=120.0), 1e-4, DeviceLimits(current_bandwidth_hz=400.0))
     with pytest.raises(ComponentError, match=r"decay \[s\] must be in \(0, 1\]"):
         SlipTransientParams(trigger=TRIGGER, decay=0.0)
+
+
+def test_sharing_the_trigger_with_an_equal_component_changes_nothing(dt: float) -> None:
+    """A transient following an equal roughness reuses its state; the torque is the same as
+    the transient stepping its own copy of the trigger."""
+    grinding = load_preset("crepitus-grinding")
+    assert grinding.steps[1][2] == 0  # the slip transient follows component 0
+    alone = RenderModel((grinding.components[1],))
+    shared = run(grinding, sine(0.7, 0.5, 0.9), dt, 2.0)
+    single = run(alone, sine(0.7, 0.5, 0.9), dt, 2.0)
+    assert np.array_equal(shared.parts[:, 1], single.parts[:, 0])
+    assert np.count_nonzero(single.parts[:, 0]) > 0.1 * len(single.t)
