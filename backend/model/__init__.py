@@ -5,6 +5,9 @@
 * :mod:`backend.model.actuator`: gear-friction compensation, saturation, torque → current.
 * :mod:`backend.model.estimator`: velocity and acceleration from encoder angles.
 * :mod:`backend.model.drive` and :mod:`backend.model.knee`: the simulated dummy and wearer.
+* :mod:`backend.model.components`: the symptom library's rendering components.
+* :mod:`backend.model.render`: render models, ordered components whose torques sum.
+* :mod:`backend.model.presets`: the named render models of ``presets/``.
 """
 
 from backend.model.params import PAPER_BEST, PAPER_REFERENCE, SYMBOLS, UNITS, StickSlipParams

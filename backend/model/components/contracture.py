@@ -10,10 +10,10 @@ the stiffness grows e-fold (the exponential toe region of soft tissue, Fung 1967
 the damping, faded in by the smoothstep S so nothing steps at the limit. The end-feels
 (Cyriax's soft, firm, hard; Magee, Orthopedic Physical Assessment) set the defaults:
 
-| end-feel | K₀ [N·m/rad] | δ [rad] | B [N·m·s/rad] | travel to 2 N·m |
+| end-feel | K₀ [N·m/rad] | δ [rad] | B [N·m·s/rad] | travel to 2.4 N·m |
 |---|---|---|---|---|
-| soft (tissue approximation) | 2 | 0.25 | 0.1 | ≈ 0.45 rad |
-| firm (capsular, ligamentous) | 5 | 0.08 | 0.2 | ≈ 0.15 rad |
+| soft (tissue approximation) | 2 | 0.25 | 0.1 | ≈ 0.44 rad |
+| firm (capsular, ligamentous) | 5 | 0.08 | 0.2 | ≈ 0.16 rad |
 | hard (bony block) | 20 | 0.02 | 0.3 | ≈ 0.04 rad |
 
 Passivity: the spring depends on φ alone (a potential) and the damper dissipates; the clamp is
