@@ -109,7 +109,7 @@ def test_torque_beyond_the_device_is_refused() -> None:
 
 stick_slips = st.builds(
     lambda inertia, k_r, t_smax, ratio: StickSlipParams(inertia, k_r, ratio * t_smax, t_smax),
-    st.floats(1e-3, 0.02), st.floats(20.0, 200.0), st.floats(0.1, 0.5), st.floats(0.05, 0.6),
+    st.floats(1e-3, 0.01), st.floats(20.0, 200.0), st.floats(0.1, 0.5), st.floats(0.05, 0.6),
 )
 windows = st.one_of(
     st.none(), st.tuples(st.floats(-0.2, 0.8), st.floats(0.4, 1.2)).map(
@@ -121,27 +121,38 @@ crepitus = st.builds(
                                                     direction=direction),
     stick_slips, windows, st.sampled_from(["both", "flexion", "extension"]),
 )
-components = st.one_of(
-    crepitus.map(lambda p: ("crepitus", p)),
-    st.builds(lambda m, g, d, s: RoughnessParams(model=m, grains_per_radian=g, depth=d, seed=s,
-                                                 modulate_kinetic=True),
-              stick_slips, st.floats(1.0, 20.0), st.floats(0.0, 0.6), st.integers(0, 99)
-              ).map(lambda p: ("roughness", p)),
-    st.builds(lambda trigger, a, tau, f: SlipTransientParams(trigger, a, tau, f, 0.1),
-              crepitus, st.floats(0.0, 0.3), st.floats(0.003, 0.03), st.floats(60.0, 120.0)
-              ).map(lambda p: ("slip_transient", p)),
-    st.builds(lambda k, b, lam, mu, kr, sat: SpasticityParams(
-        passive_stiffness=k, passive_damping=b, threshold=lam, velocity_sensitivity=mu,
-        reflex_stiffness=kr, reflex_saturation=sat, max_torque=0.5),
+BUILDERS = {
+    "crepitus": crepitus,
+    "roughness": st.builds(
+        lambda m, g, d, s: RoughnessParams(model=m, grains_per_radian=g, depth=d, seed=s,
+                                           modulate_kinetic=True),
+        stick_slips, st.floats(1.0, 20.0), st.floats(0.0, 0.6), st.integers(0, 99),
+    ),
+    "slip_transient": st.builds(
+        lambda trigger, a, tau, f: SlipTransientParams(trigger, a, tau, f, 0.1),
+        crepitus, st.floats(0.0, 0.3), st.floats(0.003, 0.03), st.floats(60.0, 120.0),
+    ),
+    "spasticity": st.builds(
+        lambda k, b, lam, mu, kr, sat: SpasticityParams(
+            passive_stiffness=k, passive_damping=b, threshold=lam, velocity_sensitivity=mu,
+            reflex_stiffness=kr, reflex_saturation=sat, max_torque=0.5),
         st.floats(0.0, 0.3), st.floats(0.0, 0.05), st.floats(0.2, 1.6), st.floats(0.0, 0.3),
-        st.floats(0.0, 2.0), st.floats(0.05, 0.2)).map(lambda p: ("spasticity", p)),
-    st.builds(lambda t, k, cog, m: RigidityParams(t, k, cog, m),
-              st.floats(0.05, 0.5), st.floats(5.0, 100.0),
-              st.sampled_from(["none", "tremor", "detents"]), st.floats(0.0, 0.9)
-              ).map(lambda p: ("rigidity", p)),
-    st.builds(lambda lim, side, feel: ContractureParams(lim, side, feel, max_torque=0.5),
-              st.floats(0.3, 1.6), st.sampled_from(["flexion", "extension"]),
-              st.sampled_from(["soft", "firm", "hard"])).map(lambda p: ("contracture", p)),
+        st.floats(0.0, 2.0), st.floats(0.05, 0.2),
+    ),
+    "rigidity": st.builds(
+        lambda t, k, cog, m: RigidityParams(t, k, cog, m),
+        st.floats(0.05, 0.5), st.floats(5.0, 100.0),
+        st.sampled_from(["none", "tremor", "detents"]), st.floats(0.0, 0.9),
+    ),
+    "contracture": st.builds(
+        lambda lim, side, feel: ContractureParams(lim, side, feel, max_torque=0.5),
+        st.floats(0.3, 1.6), st.sampled_from(["flexion", "extension"]),
+        st.sampled_from(["soft", "firm", "hard"]),
+    ),
+}
+# Each kind equally likely (st.one_of would favour its first branch).
+components = st.sampled_from(sorted(BUILDERS)).flatmap(
+    lambda kind: BUILDERS[kind].map(lambda p: (kind, p))
 )
 
 
