@@ -50,3 +50,27 @@ def test_bad_durations_are_refused() -> None:
         simulate(PAPER_BEST, VirtualHand(), duration=0.0)
     with pytest.raises(ValueError, match="must not exceed duration"):
         simulate(PAPER_BEST, VirtualHand(), duration=0.01, dt=0.1)
+
+
+@pytest.mark.parametrize("dt", [1e-3, 1e-4])
+def test_hand_drives_a_composed_render_model(dt: float) -> None:
+    """Crepitus in flexion mid-range plus lead-pipe rigidity, through the whole simulated loop."""
+    from backend.model.presets import load_preset
+    from backend.model.render import from_dict
+
+    parts = [load_preset(name).as_dict()["component"][0]
+             for name in ("crepitus-flexion-mid-range", "rigidity-lead-pipe")]
+    model = from_dict({"component": parts})
+    trace = simulate(model, VirtualHand(), duration=4.0, dt=dt)
+    columns = trace.columns
+    assert trace.component_columns == ("torque_crepitus", "torque_rigidity")
+    assert np.allclose(columns["torque"], columns["torque_crepitus"] + columns["torque_rigidity"],
+                       atol=1e-12)
+    assert np.all(columns["torque_crepitus"][columns["phi_dot"] < 0] == 0.0)  # flexion only
+    outside = (columns["phi"] <= 0.5) | (columns["phi"] >= 1.3)
+    assert np.all(columns["torque_crepitus"][outside] == 0.0)
+    flexing_inside = (columns["phi"] > 0.6) & (columns["phi"] < 1.2) & (columns["phi_dot"] > 0.2)
+    assert np.max(columns["torque_crepitus"][flexing_inside]) == pytest.approx(0.8, abs=0.01)
+    assert 0.1 < np.mean(columns["phase"][flexing_inside]) < 0.9
+    assert np.max(np.abs(columns["torque_rigidity"])) <= 0.8 + 1e-12
+    assert np.all(np.isfinite(columns["phi_dot"]))
