@@ -33,7 +33,6 @@ from backend.model import stick_slip
 from backend.model.components.base import (
     ComponentError,
     ComponentKind,
-    DeviceLimits,
     check_keys,
     choice,
     number,
@@ -234,10 +233,6 @@ def theta_phase(state: CrepitusState | StickSlipState) -> tuple[float, int]:
     """θ [rad] and phase of the first object."""
     first = state if isinstance(state, StickSlipState) else state.channels[0]
     return first.theta, int(first.phase)
-
-
-def check_limits(params: CrepitusParams, limits: DeviceLimits, dt: float) -> None:
-    """Nothing beyond the generic bounds: T_smax is checked as the peak torque."""
 
 
 KIND_SPEC = ComponentKind(
