@@ -1,0 +1,49 @@
+# The crepitus firmware: the host shared library and the STM32F405 ELF.
+#   make            both
+#   make host       build/host/libcrepitus_fw.so (for backend/hardware/firmware_core.py)
+#   make stm32f4    build/stm32f4/crepitus.elf (real board)
+#   make qemu       build/qemu/crepitus.elf (netduinoplus2 in QEMU, with the test-only plant)
+#   make fuzz       build/fuzz/fuzz_frames (ASan + UBSan random-frame driver)
+CC ?= cc
+ARM_CC := arm-none-eabi-gcc
+ARM_SIZE := arm-none-eabi-size
+WARN := -std=c11 -Wall -Wextra -Werror -Wshadow -Wdouble-promotion -Wstrict-prototypes \
+        -Wmissing-prototypes -Wno-missing-prototypes
+CORE := core/model.c core/actuator.c core/wire.c core/messages.c core/firmware.c
+HDRS := hal.h $(wildcard core/*.h)
+ARM_FLAGS := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -O2 -ffunction-sections \
+             -fdata-sections -ffreestanding -fno-math-errno -fsingle-precision-constant
+ARM_LD := -nostartfiles -Wl,--gc-sections -specs=nano.specs -specs=nosys.specs \
+          -T ports/stm32f4/stm32f405.ld
+STM32 := ports/stm32f4/startup.c ports/stm32f4/board.c
+
+.PHONY: all host stm32f4 qemu fuzz clean
+all: host stm32f4 qemu
+
+host: build/host/libcrepitus_fw.so
+stm32f4: build/stm32f4/crepitus.elf
+qemu: build/qemu/crepitus.elf
+fuzz: build/fuzz/fuzz_frames
+
+build/host/libcrepitus_fw.so: $(CORE) ports/host/host_port.c $(HDRS)
+	@mkdir -p $(@D)
+	$(CC) $(WARN) -O2 -fPIC -shared -fvisibility=hidden -fno-math-errno -o $@ \
+	    $(CORE) ports/host/host_port.c -lm
+
+build/stm32f4/crepitus.elf: $(CORE) $(STM32) ports/stm32f4/*.h ports/stm32f4/stm32f405.ld $(HDRS)
+	@mkdir -p $(@D)
+	$(ARM_CC) $(WARN) $(ARM_FLAGS) $(ARM_LD) -Wl,-Map=$(@D)/crepitus.map -o $@ $(CORE) $(STM32) -lm
+	$(ARM_SIZE) $@
+
+build/qemu/crepitus.elf: $(CORE) $(STM32) ports/stm32f4/*.h ports/stm32f4/stm32f405.ld $(HDRS)
+	@mkdir -p $(@D)
+	$(ARM_CC) $(WARN) $(ARM_FLAGS) -DCR_QEMU=1 $(ARM_LD) -o $@ $(CORE) $(STM32) -lm
+	$(ARM_SIZE) $@
+
+build/fuzz/fuzz_frames: $(CORE) tests/fuzz_frames.c ports/host/host_port.c $(HDRS)
+	@mkdir -p $(@D)
+	$(CC) $(WARN) -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all \
+	    -o $@ $(CORE) tests/fuzz_frames.c -lm
+
+clean:
+	rm -rf build

@@ -1,0 +1,269 @@
+/*
+ * model.c - the stick-slip model step, float32 port of backend/model/stick_slip.py.
+ *
+ * The relative-velocity gap of a slip is evaluated as g(t) = g0 + s*(a*t + x0*w*sin(w*t)
+ * + 2*v_obj0*sin^2(w*t/2)), which is the Python expression rearranged so that float32 does not
+ * lose the small terms against the velocities (1 - cos(w*t) = 2 sin^2(w*t/2)).
+ */
+#include "model.h"
+
+#include <math.h>
+
+#define CR_ROOT_ITERATIONS 40
+#define CR_PI_F 3.14159265358979f
+
+void cr_model_init(cr_model_state *state, float phi, float phi_dot)
+{
+    state->theta = 0.0f;
+    state->theta_dot = phi_dot;
+    state->phi = phi;
+    state->phi_dot = phi_dot;
+    state->phase = CR_PHASE_STICK;
+    state->direction = 0;
+}
+
+float cr_model_torque(const cr_model_params *params, const cr_model_state *state)
+{
+    if (state->phase == CR_PHASE_SLIP) {
+        return (float)state->direction * params->kinetic;
+    }
+    float torque = params->stiffness * state->theta;
+    float limit = params->max_static;
+    return torque > limit ? limit : (torque < -limit ? -limit : torque);
+}
+
+static void record(cr_model_events *events, float offset, uint8_t phase)
+{
+    if (events == 0) {
+        return;
+    }
+    if (events->count < CR_MAX_EVENTS) {
+        events->offset[events->count] = offset;
+        events->phase[events->count] = phase;
+    }
+    events->count++;
+}
+
+typedef struct {
+    float omega, x0, v_obj0, accel, sign, g0;
+    int onset;
+} slip_gap;
+
+/* s*(phi_dot(t) - theta_dot(t)) - g0 */
+static float gap_delta(const slip_gap *g, float t)
+{
+    float wt = g->omega * t;
+    float half = sinf(0.5f * wt);
+    return g->sign * (g->accel * t + g->x0 * g->omega * sinf(wt) + 2.0f * g->v_obj0 * half * half);
+}
+
+static float gap(const slip_gap *g, float t, float slope0)
+{
+    if (!g->onset) {
+        return g->g0 + gap_delta(g, t);
+    }
+    if (t <= 0.0f) {
+        return slope0 > 0.0f ? slope0 : 1e-30f;
+    }
+    return gap_delta(g, t) / t;
+}
+
+static float illinois(const slip_gap *g, float slope0, float lo, float hi, float f_lo, float f_hi)
+{
+    if (f_hi == 0.0f) {
+        return hi;
+    }
+    int side = 0;
+    for (int i = 0; i < CR_ROOT_ITERATIONS; i++) {
+        float mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
+        if (!(lo < mid && mid < hi)) {
+            mid = 0.5f * (lo + hi);
+            if (!(lo < mid && mid < hi)) {
+                break; /* adjacent floats: done */
+            }
+        }
+        float f_mid = gap(g, mid, slope0);
+        if (f_mid > 0.0f) {
+            lo = mid;
+            f_lo = f_mid;
+            if (side == 1) {
+                f_hi *= 0.5f;
+            }
+            side = 1;
+        } else {
+            hi = mid;
+            f_hi = f_mid;
+            if (side == -1) {
+                f_lo *= 0.5f;
+            }
+            side = -1;
+            if (f_mid == 0.0f) {
+                break;
+            }
+        }
+        if (hi - lo <= 1e-12f + 4e-7f * hi) {
+            break;
+        }
+    }
+    return hi;
+}
+
+/* First time in (0, span] at which the slip gap reaches zero, or a negative value for none. */
+static float slip_end(slip_gap *g, float span)
+{
+    float w2 = g->omega * g->omega;
+    float slope0 = g->sign * (g->accel + g->x0 * w2);
+    if (!g->onset) {
+        float scale = fabsf(g->g0) + fabsf(g->v_obj0) + 1.0f;
+        g->onset = fabsf(g->g0) <= 1e-6f * scale && slope0 > 0.0f;
+        if (!g->onset && g->g0 <= 0.0f) {
+            return 0.0f;
+        }
+    }
+    float chunk = (CR_PI_F / 4.0f) / g->omega;
+    if (span <= chunk) { /* common case: the slip goes on through this step */
+        float delta = gap_delta(g, span);
+        float value = g->onset ? delta : g->g0 + delta;
+        if (value > 0.0f) {
+            return -1.0f;
+        }
+    }
+    float lo = 0.0f;
+    float g_lo = gap(g, lo, slope0);
+    /* The scan is bounded: span/chunk chunks, span <= dt. */
+    while (lo < span) {
+        float hi = lo + chunk < span ? lo + chunk : span;
+        if (!(hi > lo)) {
+            break;
+        }
+        float g_hi = gap(g, hi, slope0);
+        if (g_hi <= 0.0f) {
+            return illinois(g, slope0, lo, hi, g_lo, g_hi);
+        }
+        lo = hi;
+        g_lo = g_hi;
+    }
+    return -1.0f;
+}
+
+float cr_model_step(const cr_model_params *params, cr_model_state *state, float phi,
+                    float phi_dot, float phi_ddot, float dt, cr_model_events *events)
+{
+    const float k_r = params->stiffness;
+    const float t_smax = params->max_static;
+    const float t_k = params->kinetic;
+    const float inertia = params->inertia;
+    if (events != 0) {
+        events->count = 0;
+    }
+    if (!(dt > 0.0f) || !isfinite(phi) || !isfinite(phi_dot) || !isfinite(phi_ddot)) {
+        /* Nothing sensible to integrate: stay stuck, relaxed (T = 0). */
+        cr_model_init(state, isfinite(phi) ? phi : 0.0f, 0.0f);
+        return 0.0f;
+    }
+    const float inertial = inertia * phi_ddot;
+    if (state->phase == CR_PHASE_STICK) { /* fast path: stuck through the whole step */
+        float theta_end = state->theta + (phi - state->phi);
+        float friction_end = k_r * theta_end + inertial;
+        if (-t_smax < friction_end && friction_end < t_smax) {
+            state->theta = theta_end;
+            state->theta_dot = phi_dot;
+            state->phi = phi;
+            state->phi_dot = phi_dot;
+            state->direction = 0;
+            return cr_model_torque(params, state);
+        }
+    }
+    const float v0 = state->phi_dot;
+    const float dphi_rate = (phi - state->phi) / dt;
+    float theta = state->theta;
+    float theta_dot = state->theta_dot;
+    uint8_t phase = state->phase;
+    int direction = state->direction;
+    float tau = 0.0f;
+    int onset = 0;
+
+    for (uint32_t i = 0; i < CR_MAX_TRANSITIONS; i++) {
+        if (phase == CR_PHASE_STICK) {
+            float theta_end = theta + dphi_rate * (dt - tau);
+            float friction_end = k_r * theta_end + inertial;
+            if (-t_smax < friction_end && friction_end < t_smax) {
+                state->theta = theta_end;
+                state->theta_dot = phi_dot;
+                state->phase = CR_PHASE_STICK;
+                state->direction = 0;
+                state->phi = phi;
+                state->phi_dot = phi_dot;
+                return cr_model_torque(params, state);
+            }
+            direction = friction_end > 0.0f ? 1 : -1;
+            float friction_start = k_r * theta + inertial;
+            float threshold = (float)direction * t_smax;
+            float crossing;
+            if ((float)direction * friction_start >= t_smax) {
+                crossing = tau;
+            } else {
+                float fraction = (threshold - friction_start) / (friction_end - friction_start);
+                crossing = tau + fraction * (dt - tau);
+            }
+            tau = crossing;
+            theta = (threshold - inertial) / k_r; /* eq. 6 */
+            theta_dot = v0 + phi_ddot * tau;      /* eq. 5 */
+            phase = CR_PHASE_SLIP;
+            onset = 1;
+            record(events, tau, CR_PHASE_SLIP);
+            continue;
+        }
+        /* Slip: x = theta - s*T_k/k_r is a free harmonic oscillator (eqs. 7-8). */
+        float omega = sqrtf(k_r / inertia);
+        float offset = (float)direction * t_k / k_r;
+        float x0 = theta - offset;
+        slip_gap g;
+        g.omega = omega;
+        g.x0 = x0;
+        g.v_obj0 = theta_dot;
+        g.accel = phi_ddot;
+        g.sign = (float)direction;
+        g.g0 = g.sign * ((v0 + phi_ddot * tau) - theta_dot);
+        g.onset = onset;
+        float end = slip_end(&g, dt - tau);
+        if (end < 0.0f) {
+            float span = dt - tau;
+            float c = cosf(omega * span);
+            float s = sinf(omega * span);
+            state->theta = offset + x0 * c + (theta_dot / omega) * s;
+            state->theta_dot = -x0 * omega * s + theta_dot * c;
+            state->phase = CR_PHASE_SLIP;
+            state->direction = (int8_t)direction;
+            state->phi = phi;
+            state->phi_dot = phi_dot;
+            return cr_model_torque(params, state);
+        }
+        float c = cosf(omega * end);
+        float s = sinf(omega * end);
+        theta = offset + x0 * c + (theta_dot / omega) * s;
+        tau += end;
+        theta_dot = v0 + phi_ddot * tau; /* eq. 4: the object has caught the shaft */
+        phase = CR_PHASE_STICK;
+        direction = 0;
+        onset = 0;
+        record(events, tau, CR_PHASE_STICK);
+        if (tau >= dt) {
+            state->theta = theta;
+            state->theta_dot = phi_dot;
+            state->phase = CR_PHASE_STICK;
+            state->direction = 0;
+            state->phi = phi;
+            state->phi_dot = phi_dot;
+            return cr_model_torque(params, state);
+        }
+    }
+    /* Unreachable for physical parameters: stop safely in the slip phase (T = +-T_k). */
+    state->theta = theta;
+    state->theta_dot = theta_dot;
+    state->phase = phase;
+    state->direction = (int8_t)(direction != 0 ? direction : 1);
+    state->phi = phi;
+    state->phi_dot = phi_dot;
+    return cr_model_torque(params, state);
+}

@@ -1,0 +1,326 @@
+/*
+ * host_port.c - the firmware core as a shared library for the Python side (ctypes).
+ *
+ * The "board" is a struct the caller owns (cr_host_size() bytes, no allocation here): the
+ * caller sets the encoder count, the measured current and the e-stop input, feeds received
+ * bytes, runs ticks and polls, and collects the bytes to send and the applied output. A model
+ * of the STM32's independent watchdog (IWDG) lives here too: cr_host_elapse() lets board time
+ * pass without running the core (a hung MCU); once it passes the IWDG time since the last kick,
+ * the core is reset and the output comes up off, with RESET latched.
+ *
+ * Also exported for tests and benchmarks: batch runs of the model (cr_model_run) and the wire
+ * layer (cr_wire_*), so the same C code is checked against the Python oracle.
+ */
+#include <string.h>
+
+#include "../../core/firmware.h"
+
+#define CR_EXPORT __attribute__((visibility("default")))
+#define RX_CAP 8192u
+#define TX_CAP 16384u
+
+struct cr_board {
+    int32_t encoder;
+    float measured;
+    bool estop;
+    float current;     /* the set-point at the HAL [A] */
+    bool enable;
+    uint8_t rx[RX_CAP];
+    size_t rx_head, rx_tail;
+    uint8_t tx[TX_CAP];
+    size_t tx_len;
+    uint32_t rx_overflows;
+    uint64_t board_us;       /* board time, runs even while the core is hung */
+    uint64_t last_kick_us;
+    uint32_t iwdg_us;        /* 0: no IWDG */
+    uint32_t resets;
+};
+
+typedef struct {
+    cr_board board;
+    cr_fw fw;
+    cr_config cfg;
+} cr_host;
+
+CR_EXPORT size_t cr_host_size(void) { return sizeof(cr_host); }
+
+CR_EXPORT void cr_host_init(cr_host *h, const cr_config *cfg, uint32_t iwdg_us)
+{
+    memset(h, 0, sizeof(*h));
+    h->cfg = *cfg;
+    h->board.iwdg_us = iwdg_us;
+    if (iwdg_us > 0) {
+        h->cfg.capabilities |= CR_CAP_IWDG;
+    }
+    cr_fw_init(&h->fw, &h->cfg, &h->board, CR_RESET_POWER_ON);
+}
+
+CR_EXPORT void cr_host_set_inputs(cr_host *h, int32_t encoder, float measured, bool estop)
+{
+    h->board.encoder = encoder;
+    h->board.measured = measured;
+    h->board.estop = estop;
+}
+
+CR_EXPORT size_t cr_host_rx(cr_host *h, const uint8_t *data, size_t n)
+{
+    cr_board *b = &h->board;
+    size_t accepted = 0;
+    for (; accepted < n; accepted++) {
+        size_t next = (b->rx_head + 1u) % RX_CAP;
+        if (next == b->rx_tail) {
+            b->rx_overflows += (uint32_t)(n - accepted);
+            break;
+        }
+        b->rx[b->rx_head] = data[accepted];
+        b->rx_head = next;
+    }
+    return accepted;
+}
+
+CR_EXPORT size_t cr_host_tx(cr_host *h, uint8_t *out, size_t cap)
+{
+    cr_board *b = &h->board;
+    size_t n = b->tx_len < cap ? b->tx_len : cap;
+    memcpy(out, b->tx, n);
+    memmove(b->tx, b->tx + n, b->tx_len - n);
+    b->tx_len -= n;
+    return n;
+}
+
+CR_EXPORT void cr_host_tick(cr_host *h)
+{
+    h->board.board_us += h->fw.tick_us;
+    cr_fw_tick(&h->fw);
+}
+
+CR_EXPORT void cr_host_poll(cr_host *h) { cr_fw_poll(&h->fw); }
+
+/* Board time passes with the core hung (no tick, no poll). Returns 1 if the IWDG reset it. */
+CR_EXPORT int cr_host_elapse(cr_host *h, uint32_t us)
+{
+    cr_board *b = &h->board;
+    b->board_us += us;
+    if (b->iwdg_us > 0 && b->board_us - b->last_kick_us > b->iwdg_us) {
+        b->resets++;
+        b->last_kick_us = b->board_us;
+        b->tx_len = 0; /* a reset loses what the UART had not sent */
+        b->rx_head = b->rx_tail = 0;
+        cr_fw_init(&h->fw, &h->cfg, b, CR_RESET_WATCHDOG);
+        return 1;
+    }
+    return 0;
+}
+
+typedef struct {
+    uint64_t time_us;
+    float current;       /* applied set-point [A] */
+    uint8_t enable;
+    uint8_t rendering;
+    uint8_t phase;
+    uint8_t watchdog_armed;
+    uint16_t faults;
+    uint16_t status;
+    float torque, phi, phi_dot, theta;
+    uint32_t slip_events;
+    uint32_t commands_received;
+    uint32_t samples_sent;
+    uint32_t output_overflows;
+    uint32_t rx_overflows;
+    uint32_t resets;
+    uint32_t tick_hz;
+    cr_decoder_stats decoder;
+} cr_host_status;
+
+CR_EXPORT void cr_host_status_get(const cr_host *h, cr_host_status *s)
+{
+    const cr_fw *fw = &h->fw;
+    s->time_us = fw->time_us;
+    s->current = h->board.enable ? h->board.current : 0.0f;
+    s->enable = h->board.enable;
+    s->rendering = fw->rendering;
+    s->phase = fw->state.phase;
+    s->watchdog_armed = fw->watchdog_armed;
+    s->faults = fw->faults;
+    s->status = 0;
+    s->torque = fw->rendering ? fw->torque : 0.0f;
+    s->phi = fw->phi;
+    s->phi_dot = fw->estimator.velocity;
+    s->theta = fw->state.theta;
+    s->slip_events = fw->slip_events;
+    s->commands_received = fw->commands_received;
+    s->samples_sent = fw->samples_sent;
+    s->output_overflows = fw->output_overflows;
+    s->rx_overflows = h->board.rx_overflows;
+    s->resets = h->board.resets;
+    s->tick_hz = fw->cfg.tick_hz;
+    s->decoder = fw->decoder.stats;
+}
+
+/* -- HAL ---------------------------------------------------------------------------------- */
+
+int32_t hal_encoder_count(cr_board *b) { return b->encoder; }
+float hal_measured_current(cr_board *b) { return b->measured; }
+void hal_set_current(cr_board *b, float current_a) { b->current = current_a; }
+void hal_set_output_enable(cr_board *b, bool enable) { b->enable = enable; }
+bool hal_estop_input(cr_board *b) { return b->estop; }
+void hal_watchdog_kick(cr_board *b) { b->last_kick_us = b->board_us; }
+void hal_critical_enter(cr_board *b) { (void)b; }
+void hal_critical_exit(cr_board *b) { (void)b; }
+
+size_t hal_uart_read(cr_board *b, uint8_t *buf, size_t cap)
+{
+    size_t n = 0;
+    while (n < cap && b->rx_tail != b->rx_head) {
+        buf[n++] = b->rx[b->rx_tail];
+        b->rx_tail = (b->rx_tail + 1u) % RX_CAP;
+    }
+    return n;
+}
+
+size_t hal_uart_write(cr_board *b, const uint8_t *buf, size_t n)
+{
+    size_t room = TX_CAP - b->tx_len;
+    size_t k = n < room ? n : room;
+    memcpy(b->tx + b->tx_len, buf, k);
+    b->tx_len += k;
+    return k;
+}
+
+/* -- the model, in batches (parity tests, benchmarks, `simulate --renderer firmware`) ------- */
+
+typedef struct {
+    uint32_t step;  /* index of the step (0-based) the event fell in */
+    float offset;   /* [s] into that step */
+    uint8_t phase;
+} cr_event_out;
+
+/* Steps the model over n given shaft samples; outputs may be NULL. Returns events written. */
+CR_EXPORT size_t cr_model_run(const cr_model_params *params, cr_model_state *state, size_t n,
+                              const float *phi, const float *phi_dot, const float *phi_ddot,
+                              float dt, float *torque, uint8_t *phase, float *theta,
+                              cr_event_out *events, size_t events_cap, uint32_t *event_total)
+{
+    size_t written = 0;
+    uint32_t total = 0;
+    cr_model_events ev;
+    for (size_t i = 0; i < n; i++) {
+        float t = cr_model_step(params, state, phi[i], phi_dot[i], phi_ddot[i], dt, &ev);
+        if (torque != 0) {
+            torque[i] = t;
+        }
+        if (phase != 0) {
+            phase[i] = state->phase;
+        }
+        if (theta != 0) {
+            theta[i] = state->theta;
+        }
+        total += ev.count;
+        for (uint32_t k = 0; k < ev.count && k < CR_MAX_EVENTS; k++) {
+            if (events != 0 && written < events_cap) {
+                events[written].step = (uint32_t)i;
+                events[written].offset = ev.offset[k];
+                events[written].phase = ev.phase[k];
+                written++;
+            }
+        }
+    }
+    if (event_total != 0) {
+        *event_total = total;
+    }
+    return written;
+}
+
+CR_EXPORT float cr_model_step_export(const cr_model_params *params, cr_model_state *state,
+                                     float phi, float phi_dot, float phi_ddot, float dt)
+{
+    return cr_model_step(params, state, phi, phi_dot, phi_ddot, dt, 0);
+}
+
+CR_EXPORT float cr_actuator_current_export(const cr_actuator *a, float presented, float velocity)
+{
+    return cr_actuator_current(a, presented, velocity, 0);
+}
+
+/* -- the wire layer ----------------------------------------------------------------------- */
+
+CR_EXPORT uint16_t cr_wire_crc16(const uint8_t *data, size_t n) { return cr_crc16(data, n); }
+
+/* Decode a byte stream into payloads laid end to end in out; lengths[i] per payload. */
+CR_EXPORT size_t cr_wire_decode_stream(const uint8_t *data, size_t n, uint8_t *out, size_t cap,
+                                       uint32_t *lengths, size_t max_frames,
+                                       cr_decoder_stats *stats)
+{
+    cr_decoder d;
+    cr_decoder_init(&d);
+    d.first = false; /* a transcript starts at a frame boundary */
+    uint8_t payload[CR_MAX_PAYLOAD];
+    size_t frames = 0;
+    size_t used = 0;
+    for (size_t i = 0; i < n; i++) {
+        size_t len = cr_decoder_feed(&d, data[i], payload);
+        if (len > 0 && frames < max_frames && len <= cap - used) {
+            memcpy(out + used, payload, len);
+            lengths[frames++] = (uint32_t)len;
+            used += len;
+        }
+    }
+    if (stats != 0) {
+        *stats = d.stats;
+    }
+    return frames;
+}
+
+CR_EXPORT size_t cr_wire_encode_hello(const cr_msg_hello *m, uint8_t *out, size_t cap)
+{
+    return cr_msg_encode_hello(m, out, cap);
+}
+CR_EXPORT size_t cr_wire_encode_sample(const cr_msg_sample *m, uint8_t type, uint8_t *out,
+                                       size_t cap)
+{
+    return cr_msg_encode_sample(m, type, out, cap);
+}
+CR_EXPORT size_t cr_wire_encode_fault(const cr_msg_fault *m, uint8_t *out, size_t cap)
+{
+    return cr_msg_encode_fault(m, out, cap);
+}
+CR_EXPORT size_t cr_wire_encode_reply(const cr_msg_reply *m, uint8_t *out, size_t cap)
+{
+    return cr_msg_encode_reply(m, out, cap);
+}
+CR_EXPORT size_t cr_wire_encode_hello_request(const cr_msg_hello_request *m, uint8_t *out,
+                                              size_t cap)
+{
+    return cr_msg_encode_hello_request(m, out, cap);
+}
+CR_EXPORT size_t cr_wire_encode_command(const cr_msg_command *m, uint8_t *out, size_t cap)
+{
+    return cr_msg_encode_command(m, out, cap);
+}
+CR_EXPORT size_t cr_wire_encode_render_params(const cr_msg_render_params *m, uint8_t *out,
+                                              size_t cap)
+{
+    return cr_msg_encode_render_params(m, out, cap);
+}
+CR_EXPORT size_t cr_wire_encode_render_control(const cr_msg_render_control *m, uint8_t *out,
+                                               size_t cap)
+{
+    return cr_msg_encode_render_control(m, out, cap);
+}
+CR_EXPORT int cr_wire_decode_command(const uint8_t *body, size_t n, cr_msg_command *m)
+{
+    return cr_msg_decode_command(body, n, m);
+}
+CR_EXPORT int cr_wire_decode_hello_request(const uint8_t *body, size_t n, cr_msg_hello_request *m)
+{
+    return cr_msg_decode_hello_request(body, n, m);
+}
+CR_EXPORT int cr_wire_decode_render_params(const uint8_t *body, size_t n, cr_msg_render_params *m)
+{
+    return cr_msg_decode_render_params(body, n, m);
+}
+CR_EXPORT int cr_wire_decode_render_control(const uint8_t *body, size_t n,
+                                            cr_msg_render_control *m)
+{
+    return cr_msg_decode_render_control(body, n, m);
+}
