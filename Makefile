@@ -1,6 +1,6 @@
 # The two commands of the README:  `make lab`  and  `make test`.
 PY := .venv/bin/python
-.PHONY: lab test setup setup-test lint
+.PHONY: lab test setup setup-test lint firmware
 
 setup:
 	bash scripts/setup.sh
@@ -11,5 +11,10 @@ setup-test:
 lab: setup
 	$(PY) -m backend.cli serve --device sim
 
-test: setup-test
+test: setup-test firmware
 	bash scripts/test.sh
+
+# The reference firmware: the host library (Python side) and the STM32F405 ELF
+# (firmware/build/stm32f4/crepitus.elf), plus the QEMU build (firmware/build/qemu/).
+firmware:
+	$(MAKE) -C firmware all

@@ -16,12 +16,28 @@ if [ -f frontend/package.json ]; then
     (cd frontend && npm ci --no-audit --no-fund --loglevel=error && npm run --silent build)
 fi
 
-if [ "$want_test" = 1 ] && [ ! -x /usr/bin/chromium ]; then
+apt_install() {
     if [ "$(id -u)" = 0 ]; then
         apt-get update -qq
-        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "$@" >/dev/null
     else
         sudo apt-get update -qq
-        sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+        sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "$@" >/dev/null
     fi
+}
+
+if [ "$want_test" = 1 ] && [ ! -x /usr/bin/chromium ]; then
+    apt_install chromium
 fi
+
+# The reference firmware (firmware/): Debian's Cortex-M cross compiler with newlib-nano, and
+# QEMU for booting the STM32F405 build (netduinoplus2). The host library needs only gcc.
+missing=()
+command -v arm-none-eabi-gcc >/dev/null || missing+=(gcc-arm-none-eabi)
+[ -d /usr/lib/arm-none-eabi/newlib ] || missing+=(libnewlib-arm-none-eabi)
+command -v qemu-system-arm >/dev/null || missing+=(qemu-system-arm)
+command -v gcc >/dev/null || missing+=(gcc)
+if [ "${#missing[@]}" -gt 0 ]; then
+    apt_install "${missing[@]}"
+fi
+make -s -C firmware host
