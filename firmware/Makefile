@@ -40,7 +40,7 @@ build/qemu/crepitus.elf: $(CORE) $(STM32) ports/stm32f4/*.h ports/stm32f4/stm32f
 	$(ARM_CC) $(WARN) $(ARM_FLAGS) -DCR_QEMU=1 $(ARM_LD) -o $@ $(CORE) $(STM32) -lm
 	$(ARM_SIZE) $@
 
-build/fuzz/fuzz_frames: $(CORE) tests/fuzz_frames.c ports/host/host_port.c $(HDRS)
+build/fuzz/fuzz_frames: $(CORE) tests/fuzz_frames.c $(HDRS)
 	@mkdir -p $(@D)
 	$(CC) $(WARN) -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all \
 	    -o $@ $(CORE) tests/fuzz_frames.c -lm

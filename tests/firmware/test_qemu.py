@@ -1,0 +1,120 @@
+"""The cross-built ELF boots in QEMU (netduinoplus2, an STM32F405) and speaks to SerialDevice."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+import serial
+
+from backend.hardware.device import Command, DeviceFault, Sample, StatusFlag
+from backend.hardware.profile import load_profile
+from backend.hardware.serial_device import SerialDevice
+
+
+@pytest.fixture
+def qemu_pty(firmware_build: Path) -> Iterator[str]:
+    process = subprocess.Popen(
+        [
+            "qemu-system-arm",
+            "-M",
+            "netduinoplus2",
+            "-nographic",
+            "-monitor",
+            "none",
+            "-serial",
+            "pty",
+            "-kernel",
+            str(firmware_build / "qemu" / "crepitus.elf"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        assert process.stdout is not None
+        line = process.stdout.readline()
+        match = re.search(r"(/dev/pts/\d+)", line)
+        assert match, f"qemu did not print a pty: {line!r}"
+        path = match.group(1)
+        # QEMU polls a pty for a connected reader about once a second and drops bytes while it
+        # sees none, so one handle stays open (and unread) for the whole test. Wait until the
+        # firmware streams through it (QEMU prints the pty before the CPU runs).
+        with serial.Serial(path, timeout=0.1) as keeper:
+            deadline = time.monotonic() + 10.0
+            while not keeper.read(64) and time.monotonic() < deadline:
+                pass
+            yield path
+    finally:
+        if process.stdout is not None:
+            process.stdout.close()
+        process.terminate()
+        try:
+            process.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(timeout=5)
+
+
+def wait_for(device: SerialDevice, condition: Callable[[Sample], bool]) -> Sample:
+    """The first sample meeting ``condition`` within 5 s of wall time (QEMU may run slower
+    than real time on a loaded host; the device's own clock is what its watchdog counts)."""
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline:
+        sample = device.read_sample()
+        if sample is not None and condition(sample):
+            return sample
+        time.sleep(0.005)
+    raise AssertionError(f"no such sample within 5 s; last {device.read_sample()}")
+
+
+def test_the_elf_handshakes_streams_latches_estop_and_watchdog(qemu_pty: str) -> None:
+    device = SerialDevice(qemu_pty, load_profile())
+    info = device.open()
+    try:
+        assert info.device_id == "re35-dummy"
+        first = device.read_sample()
+        deadline = time.monotonic() + 2.0
+        seq = 0
+        while time.monotonic() < deadline:
+            seq += 1
+            device.write_command(Command(seq, 0.2, enable=True, estop=False))
+            time.sleep(0.005)
+        sample = device.read_sample()
+        assert sample is not None and first is not None
+        assert sample.seq - first.seq > 500  # about 1 kHz of device samples for 2 s
+        assert sample.status & StatusFlag.ENABLED
+        assert abs(sample.current - 0.2) < 1e-6  # the test plant's ideal amplifier
+        # Heartbeats stop: the device watchdog zeroes the output and latches.
+        sample = wait_for(device, lambda s: bool(s.faults & DeviceFault.WATCHDOG))
+        assert sample.current == 0.0 and not sample.status & StatusFlag.ENABLED
+        # Clear, then e-stop: it latches until cleared, whatever the commands ask.
+        for _ in range(5):
+            seq += 1
+            device.write_command(Command(seq, 0.0, enable=False, estop=False, clear_faults=True))
+            time.sleep(0.005)
+        seq += 1
+        device.write_command(Command(seq, 0.0, enable=False, estop=True))
+        for _ in range(40):
+            seq += 1
+            device.write_command(Command(seq, 0.3, enable=True, estop=False))
+            time.sleep(0.005)
+        sample = wait_for(device, lambda s: s.last_command_seq == seq)
+        assert sample.faults & DeviceFault.ESTOP and not sample.status & StatusFlag.ENABLED
+        assert sample.current == 0.0
+        # Corrupted bytes on the wire are counted and dropped, and the stream resynchronises.
+        bad_before = device.stats.bad_frames
+        device._write(b"\x05\x01\x99\x42\x17")  # a frame with a broken CRC
+        device._write(b"\x00")
+        received = device.samples_received
+        deadline = time.monotonic() + 5.0  # QEMU may run slower than real time on a busy host
+        while device.samples_received < received + 50 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert device.samples_received >= received + 50
+        assert device.stats.bad_frames == bad_before  # the device, not the host, dropped it
+    finally:
+        device.close()
