@@ -14,7 +14,7 @@ from pathlib import Path
 from backend.cli import CliError
 from backend.control.calibration import CalibrationError, SweepPlan, calibrate
 from backend.hardware.device import Device
-from backend.hardware.emulated import EmulatedSerialDevice
+from backend.hardware.emulator_device import EmulatedSerialDevice
 from backend.hardware.knee_sim import KneeTruth
 from backend.hardware.profile import DEFAULT_PROFILE_PATH, ProfileError, dump_profile, load_profile
 from backend.hardware.serial_device import DeviceError, SerialDevice

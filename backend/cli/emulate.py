@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from backend.cli import CliError
-from backend.hardware.emulator import FaultInjection, FirmwareEmulator
+from backend.hardware.firmware_pty import FaultInjection, FirmwareEmulator
 from backend.hardware.knee_sim import KneeTruth, build_firmware
 from backend.hardware.profile import DEFAULT_PROFILE_PATH, ProfileError, load_profile
 

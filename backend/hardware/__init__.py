@@ -46,7 +46,7 @@ def open_device(spec: str, profile: DeviceProfile | None = None) -> Device:
     :data:`DEFAULT_PROFILE_PATH`. A serial device checks the profile against the handshake
     when opened and raises :class:`ProfileError` naming the mismatched field.
     """
-    from backend.hardware.emulated import EmulatedSerialDevice
+    from backend.hardware.emulator_device import EmulatedSerialDevice
     from backend.hardware.serial_device import SerialDevice
     from backend.hardware.simulated import SimulatedDevice
 

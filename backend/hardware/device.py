@@ -20,6 +20,7 @@ class StatusFlag(enum.IntFlag):
     FAULTED = 1 << 2  #: at least one fault is latched (see ``Sample.faults``)
     CURRENT_LIMITED = 1 << 3  #: the setpoint was clamped to the device current limit
     WATCHDOG_ARMED = 1 << 4  #: commands are arriving; the watchdog is counting
+    RENDERING = 1 << 5  #: the device renders the model itself (protocol 2)
 
 
 class DeviceFault(enum.IntFlag):
@@ -31,6 +32,9 @@ class DeviceFault(enum.IntFlag):
     OVERCURRENT = 1 << 2  #: measured current above the device limit
     ENCODER = 1 << 3  #: encoder signal lost
     COMMAND_INVALID = 1 << 4  #: a command with a non-finite setpoint
+    JOINT_RANGE = 1 << 5  #: φ left the allowed range while the device rendered
+    VELOCITY = 1 << 6  #: |φ̇| over the limit while the device rendered
+    RESET = 1 << 7  #: the independent watchdog reset a hung firmware
     INTERNAL = 1 << 15  #: firmware internal error
 
 
@@ -60,6 +64,10 @@ class Sample(NamedTuple):
         last_command_seq: sequence number of the last command the device applied.
         host_time: ``time.monotonic()`` when the host received the sample [s]; used for
             staleness checks.
+        torque: T, the torque the device presented [N·m], while it renders (protocol 2);
+            None from devices that do not render.
+        phase: the device model's phase (1 stick, 0 slip) while it renders; else None.
+        slip_events: slips the device has rendered since rendering started.
     """
 
     seq: int
@@ -71,6 +79,9 @@ class Sample(NamedTuple):
     faults: int
     last_command_seq: int
     host_time: float
+    torque: float | None = None
+    phase: int | None = None
+    slip_events: int = 0
 
 
 class Command(NamedTuple):

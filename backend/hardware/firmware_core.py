@@ -1,7 +1,7 @@
 """The C firmware core (``firmware/``) loaded into Python through its host port, with ctypes.
 
 This is the one firmware: the STM32 build and this shared library compile the same
-``firmware/core`` sources. :class:`FirmwareCore` is one device's core with its board (encoder,
+``firmware/core`` sources. :class:`HostCore` is one device's core with its board (encoder,
 current set-point, enable, e-stop, UART buffers, an IWDG model); the Python plant supplies the
 encoder count and the measured current, the caller moves time forward in ticks. :class:`CModel`
 steps the float32 stick-slip model alone, in batches (parity tests, ``simulate --renderer
@@ -131,6 +131,15 @@ class HostStatus(ctypes.Structure):
         ("resets", ctypes.c_uint32),
         ("tick_hz", ctypes.c_uint32),
         ("decoder", DecoderStats),
+        ("encoder_count", ctypes.c_int32),
+        ("measured", ctypes.c_float),
+        ("last_command_seq", ctypes.c_uint32),
+        ("last_command_us", ctypes.c_uint64),
+        ("watchdog_ms", ctypes.c_uint16),
+        ("render_watchdog_ms", ctypes.c_uint16),
+        ("enabled", ctypes.c_uint8),
+        ("protocol", ctypes.c_uint8),
+        ("sample_seq", ctypes.c_uint32),
     ]
 
 
@@ -176,6 +185,8 @@ def library() -> ctypes.CDLL:
     lib.cr_host_poll.argtypes = [p]
     lib.cr_host_elapse.argtypes = [p, ctypes.c_uint32]
     lib.cr_host_elapse.restype = ctypes.c_int
+    lib.cr_host_step.argtypes = [p, ctypes.c_int32, f32, ctypes.c_bool]
+    lib.cr_host_step.restype = f32
     lib.cr_host_status_get.argtypes = [p, ctypes.POINTER(HostStatus)]
     lib.cr_model_run.argtypes = [
         ctypes.POINTER(ModelParams),
@@ -311,12 +322,19 @@ def make_config(
     if tick_hz % sample_hz:
         raise ValueError(f"tick_hz ({tick_hz}) must be a multiple of sample_hz ({sample_hz})")
     return Config(
-        ident, counts_per_rev, gear_ratio, current_limit, watchdog_ms, tick_hz, sample_hz,
-        max_protocol, 0,
+        ident,
+        counts_per_rev,
+        gear_ratio,
+        current_limit,
+        watchdog_ms,
+        tick_hz,
+        sample_hz,
+        max_protocol,
+        0,
     )
 
 
-class FirmwareCore:
+class HostCore:
     """One C firmware core on the host board. Not thread-safe: one owner calls it.
 
     Args:
@@ -333,6 +351,7 @@ class FirmwareCore:
         self._status = HostStatus()
         self._lib.cr_host_init(self._handle, ctypes.byref(config), iwdg_us)
         self.tick_us = 1_000_000 // config.tick_hz
+        self._step = self._lib.cr_host_step
 
     def set_inputs(self, encoder_count: int, measured_current: float, estop: bool) -> None:
         """The board inputs for the next tick: raw count, current [A], e-stop input."""
@@ -350,6 +369,10 @@ class FirmwareCore:
     def tick(self) -> None:
         """One period of the periodic tick (``tick_us``)."""
         self._lib.cr_host_tick(self._handle)
+
+    def step(self, encoder_count: int, measured_current: float, estop: bool) -> float:
+        """Poll, then one tick with these inputs; returns the applied current [A]."""
+        return float(self._step(self._handle, int(encoder_count), measured_current, estop))
 
     def poll(self) -> None:
         """The main loop's work: received frames handled, watchdog kicked."""

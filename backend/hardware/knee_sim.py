@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from backend.hardware.firmware import FirmwareCore
+from backend.hardware.firmware_board import FirmwareBoard
 from backend.hardware.profile import DeviceProfile
 from backend.model.drive import Sinusoid, Trajectory, VirtualHand
 from backend.model.knee import KneeConfig, KneePlant
@@ -103,15 +103,16 @@ def build_firmware(
     profile: DeviceProfile,
     drive: VirtualHand | Trajectory | None = None,
     truth: KneeTruth | None = None,
-    substep_us: int = 250,
-) -> FirmwareCore:
-    """A :class:`FirmwareCore` reporting the profile's constants, with the simulated knee."""
-    return FirmwareCore(
+    substep_us: int = 100,
+) -> FirmwareBoard:
+    """The C firmware (:class:`FirmwareBoard`) reporting the profile's constants, with the
+    simulated knee stepped at its tick (``substep_us`` [µs], 100 = the 10 kHz default)."""
+    return FirmwareBoard(
         build_plant(profile, drive, truth, substep_us * 1e-6),
         device_id=profile.device_id,
         counts_per_rev=profile.counts_per_rev,
         gear_ratio=profile.gear_ratio,
         current_limit=profile.current_limit,
         watchdog_ms=profile.watchdog_ms,
-        substep_us=substep_us,
+        tick_hz=1_000_000 // substep_us,
     )

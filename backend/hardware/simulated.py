@@ -1,9 +1,9 @@
 """The simulated device: the virtual knee and its firmware, in-process, the embedded default.
 
-The physics runs at a fine internal step (250 µs) and is advanced to the wall clock on every
+The physics runs at the firmware's tick (100 µs) and is advanced to the wall clock on every
 read and write, so the controller sees a plant moving in real time, not a copy of itself. The
-same :class:`~backend.hardware.firmware.FirmwareCore` as the emulator's provides the watchdog,
-the e-stop latch and the fault latch.
+same C firmware as the emulator's (:class:`~backend.hardware.firmware_board.FirmwareBoard`)
+provides the watchdog, the e-stop latch and the fault latch.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import time
 from typing import Final
 
 from backend.hardware.device import Command, DeviceInfo, Sample
-from backend.hardware.firmware import FirmwareCore
+from backend.hardware.firmware_board import FirmwareBoard
 from backend.hardware.knee_sim import KneeTruth, build_firmware
 from backend.hardware.profile import DeviceProfile, load_profile
 from backend.hardware.protocol import CommandFlag, CommandMessage, HelloRequest
@@ -43,7 +43,7 @@ class SimulatedDevice:
         self.profile = profile if profile is not None else load_profile()
         self._drive = drive
         self._truth = truth
-        self.core: FirmwareCore = build_firmware(self.profile, drive, truth)
+        self.core: FirmwareBoard = build_firmware(self.profile, drive, truth)
         self._lock = threading.Lock()
         self._t0_ns = 0
         self._open = False

@@ -105,7 +105,7 @@ static float clampf(float v, float limit)
     return v > limit ? limit : (v < -limit ? -limit : v);
 }
 
-static uint16_t status_word(const cr_fw *fw)
+uint16_t cr_fw_status_word(const cr_fw *fw)
 {
     uint16_t status = 0;
     if (fw->output_on) {
@@ -137,7 +137,7 @@ static void send_sample(cr_fw *fw, int32_t count, float measured)
     m.time_us = fw->time_us;
     m.encoder_count = count;
     m.current = measured;
-    m.status = status_word(fw);
+    m.status = cr_fw_status_word(fw);
     m.faults = fw->faults;
     m.last_command_seq = fw->last_command_seq;
     m.phi = fw->phi;
@@ -257,7 +257,7 @@ static void handle_hello_request(cr_fw *fw, const cr_msg_hello_request *req)
     cr_msg_hello m;
     memset(&m, 0, sizeof(m));
     memcpy(m.device_id, fw->cfg.device_id, sizeof(m.device_id));
-    m.firmware[0] = fw->protocol >= 2 ? CR_FIRMWARE_MAJOR : 1u;
+    m.firmware[0] = CR_FIRMWARE_MAJOR;
     m.firmware[1] = CR_FIRMWARE_MINOR;
     m.firmware[2] = CR_FIRMWARE_PATCH;
     m.counts_per_rev = fw->cfg.counts_per_rev;

@@ -129,6 +129,8 @@ void cr_fw_init(cr_fw *fw, const cr_config *cfg, cr_board *board, cr_reset_cause
 void cr_fw_tick(cr_fw *fw);
 /* Handle one complete payload (version..crc). Used by cr_fw_poll and by tests. */
 void cr_fw_handle_payload(cr_fw *fw, const uint8_t *payload, size_t n);
+/* The SAMPLE status word now (CR_ST_ bits). */
+uint16_t cr_fw_status_word(const cr_fw *fw);
 /* Main loop: read UART bytes, handle frames, kick the hardware watchdog if ticks advance. */
 void cr_fw_poll(cr_fw *fw);
 

@@ -11,7 +11,7 @@ import pytest
 from backend.cli import main
 from backend.control.calibration import CalibrationError, SweepPlan, calibrate
 from backend.hardware.device import Sample
-from backend.hardware.emulated import EmulatedSerialDevice
+from backend.hardware.emulator_device import EmulatedSerialDevice
 from backend.hardware.knee_sim import KneeTruth
 from backend.hardware.profile import (
     DEFAULT_PROFILE_PATH,

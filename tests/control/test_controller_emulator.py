@@ -7,7 +7,7 @@ import pytest
 
 from backend.control import Controller, ControlSettings
 from backend.hardware.device import DeviceFault
-from backend.hardware.emulated import EmulatedSerialDevice
+from backend.hardware.emulator_device import EmulatedSerialDevice
 from backend.model.params import PAPER_BEST
 from tests.control.devices import TOLERANT_STALE_MS, relaxed_profile, wait_for
 

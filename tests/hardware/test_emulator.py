@@ -6,7 +6,7 @@ from collections.abc import Callable, Iterator
 import pytest
 
 from backend.hardware.device import Command, DeviceFault, StatusFlag
-from backend.hardware.emulator import FaultInjection, FirmwareEmulator
+from backend.hardware.firmware_pty import FaultInjection, FirmwareEmulator
 from backend.hardware.knee_sim import build_firmware
 from backend.hardware.profile import DeviceProfile, load_profile
 from backend.hardware.protocol import PROTOCOL_VERSION
@@ -76,7 +76,7 @@ def test_handshake_mismatch_with_the_profile_names_the_field() -> None:
 
 def test_no_firmware_means_a_clear_handshake_error() -> None:
     emulator = FirmwareEmulator(build_firmware(load_profile()))
-    emulator.stall(5.0)
+    emulator.stall(5.0, watchdog=False)  # a board whose firmware is not running
     path = emulator.start()
     try:
         with pytest.raises(DeviceError, match="no handshake reply"):
@@ -207,7 +207,8 @@ def test_host_closes_and_reopens_the_same_pty(link: Link) -> None:
 
 
 def test_writes_never_block_when_the_firmware_stops_reading(link: Link) -> None:
-    link.emulator.stall(2.0)  # the firmware reads nothing: the pty buffer fills up
+    # A firmware that hangs for good (no IWDG to end it) reads nothing: the pty fills up.
+    link.emulator.stall(2.0, watchdog=False)
     start = time.monotonic()
     slowest = 0.0
     for _ in range(3000):

@@ -1,7 +1,9 @@
+"""The C firmware core on a simulated board (the logic every device path runs)."""
+
 import pytest
 
 from backend.hardware.device import DeviceFault, StatusFlag
-from backend.hardware.firmware import FirmwareCore
+from backend.hardware.firmware_board import FirmwareBoard
 from backend.hardware.protocol import CommandFlag, CommandMessage, HelloRequest
 
 ENABLE = int(CommandFlag.ENABLE)
@@ -20,16 +22,15 @@ class RecordingPlant:
         self.motor_current = current_command_a
 
 
-def make_core(watchdog_ms: int = 20) -> tuple[FirmwareCore, RecordingPlant]:
+def make_core(watchdog_ms: int = 20) -> tuple[FirmwareBoard, RecordingPlant]:
     plant = RecordingPlant()
-    core = FirmwareCore(
+    core = FirmwareBoard(
         plant,
         device_id="unit",
         counts_per_rev=2000,
         gear_ratio=86.0,
         current_limit=1.0,
         watchdog_ms=watchdog_ms,
-        substep_us=250,
     )
     return core, plant
 
@@ -124,3 +125,38 @@ def test_watchdog_lapse_with_the_output_off_latches_nothing() -> None:
     assert plant.currents[-1] == pytest.approx(0.4)
     core.advance(230_000)
     assert core.faults & DeviceFault.WATCHDOG and plant.currents[-1] == 0.0
+
+
+def test_a_hung_core_is_reset_by_the_independent_watchdog_and_comes_up_at_zero() -> None:
+    """The MCU hangs with a current applied: the IWDG (10 ms) resets it, not the host."""
+    core, plant = make_core(watchdog_ms=200)
+    core.handle_command(CommandMessage(1, 0.5, ENABLE, 0), 0)
+    core.advance(5_000)
+    assert plant.currents[-1] == pytest.approx(0.5)
+    assert not core.advance_hung(12_000)  # 7 ms hung: below the IWDG time, the output holds
+    assert plant.currents[-1] == pytest.approx(0.5) and core.resets == 0
+    assert core.advance_hung(40_000)  # the rest of a 35 ms stall
+    assert core.resets == 1 and plant.currents[-1] == 0.0
+    # Zero from the reset on, well before the stall ends (about 10 ms after the last kick).
+    assert sum(1 for c in plant.currents if c != 0.0) * core.tick_us < 5_000 + 11_000
+    core.advance(45_000)
+    assert plant.currents[-1] == 0.0
+    assert core.faults & DeviceFault.RESET
+    assert any(r.faults & DeviceFault.RESET for r in core.take_fault_reports())
+    core.handle_command(CommandMessage(2, 0.5, ENABLE, 0), 45_000)
+    core.advance(46_000)
+    assert plant.currents[-1] == 0.0  # latched until an explicit clear
+
+
+def test_version_1_firmware_behaviour_is_kept_for_old_hosts() -> None:
+    plant = RecordingPlant()
+    core = FirmwareBoard(
+        plant,
+        device_id="unit",
+        counts_per_rev=2000,
+        gear_ratio=86.0,
+        current_limit=1.0,
+        max_protocol=1,
+    )
+    hello = core.handle_hello_request(HelloRequest(2, 0), 0)
+    assert hello.protocol_version == 1

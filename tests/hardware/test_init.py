@@ -1,7 +1,7 @@
 import pytest
 
 from backend.hardware import open_device
-from backend.hardware.emulated import EmulatedSerialDevice
+from backend.hardware.emulator_device import EmulatedSerialDevice
 from backend.hardware.serial_device import SerialDevice
 from backend.hardware.simulated import SimulatedDevice
 

@@ -130,6 +130,15 @@ typedef struct {
     uint32_t resets;
     uint32_t tick_hz;
     cr_decoder_stats decoder;
+    int32_t encoder_count;
+    float measured;
+    uint32_t last_command_seq;
+    uint64_t last_command_us;
+    uint16_t watchdog_ms;
+    uint16_t render_watchdog_ms;
+    uint8_t enabled;
+    uint8_t protocol;
+    uint32_t sample_seq;
 } cr_host_status;
 
 CR_EXPORT void cr_host_status_get(const cr_host *h, cr_host_status *s)
@@ -142,7 +151,7 @@ CR_EXPORT void cr_host_status_get(const cr_host *h, cr_host_status *s)
     s->phase = fw->state.phase;
     s->watchdog_armed = fw->watchdog_armed;
     s->faults = fw->faults;
-    s->status = 0;
+    s->status = cr_fw_status_word(fw);
     s->torque = fw->rendering ? fw->torque : 0.0f;
     s->phi = fw->phi;
     s->phi_dot = fw->estimator.velocity;
@@ -155,6 +164,27 @@ CR_EXPORT void cr_host_status_get(const cr_host *h, cr_host_status *s)
     s->resets = h->board.resets;
     s->tick_hz = fw->cfg.tick_hz;
     s->decoder = fw->decoder.stats;
+    s->encoder_count = h->board.encoder;
+    s->measured = h->board.measured;
+    s->last_command_seq = fw->last_command_seq;
+    s->last_command_us = fw->last_command_us;
+    s->watchdog_ms = fw->watchdog_ms;
+    s->render_watchdog_ms = fw->params.render_watchdog_ms;
+    s->enabled = fw->enabled;
+    s->protocol = fw->protocol;
+    s->sample_seq = fw->sample_seq;
+}
+
+/* One tick with its inputs, then the main loop's poll; returns the applied current [A]. */
+CR_EXPORT float cr_host_step(cr_host *h, int32_t encoder, float measured, bool estop)
+{
+    h->board.encoder = encoder;
+    h->board.measured = measured;
+    h->board.estop = estop;
+    cr_fw_poll(&h->fw);
+    h->board.board_us += h->fw.tick_us;
+    cr_fw_tick(&h->fw);
+    return h->board.enable ? h->board.current : 0.0f;
 }
 
 /* -- HAL ---------------------------------------------------------------------------------- */

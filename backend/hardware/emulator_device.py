@@ -1,12 +1,12 @@
-"""The ``emulator`` device spec: the firmware emulator on a pty, in-process, with a
-:class:`~backend.hardware.serial_device.SerialDevice` talking to it — the real serial path
+"""The ``emulator`` device spec: the C firmware behind a pty (:mod:`firmware_pty`), in-process,
+with a :class:`~backend.hardware.serial_device.SerialDevice` talking to it — the real serial path
 (pyserial, COBS, CRC, watchdog) without hardware.
 """
 
 from __future__ import annotations
 
 from backend.hardware.device import DeviceInfo
-from backend.hardware.emulator import FaultInjection, FirmwareEmulator
+from backend.hardware.firmware_pty import FaultInjection, FirmwareEmulator
 from backend.hardware.knee_sim import KneeTruth, build_firmware
 from backend.hardware.profile import DeviceProfile
 from backend.hardware.serial_device import SerialDevice

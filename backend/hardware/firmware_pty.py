@@ -1,14 +1,17 @@
-"""The firmware emulator: the dummy's MCU behind a pseudo-terminal.
+"""The C firmware behind a pseudo-terminal: the firmware emulator.
 
-It opens a pty (``os.openpty``), serves the master side from one thread and behaves as the
-firmware would: handshake, samples at 1 kHz, watchdog, e-stop and fault latching, with the
-simulated knee as the physics (:class:`~backend.hardware.firmware.FirmwareCore`). The host side
-opens the slave path with :class:`~backend.hardware.serial_device.SerialDevice`, exactly as it
-would open ``/dev/ttyACM0``.
+It opens a pty (``os.openpty``) and serves the master side from one thread. The bytes go to
+and from the C firmware core (``firmware/``, through :class:`~backend.hardware.firmware_board.
+FirmwareBoard`), which runs at its own tick rate (10 kHz) in real time, with the simulated knee
+as the plant: handshake, samples at 1 kHz, watchdog, e-stop and fault latching, device-side
+rendering. The host side opens the slave path with
+:class:`~backend.hardware.serial_device.SerialDevice`, exactly as it would open
+``/dev/ttyACM0``.
 
 Fault injection: drop or corrupt bytes at a rate (both directions), stall the firmware for N ms
-(nothing is read, sent or computed, as if the MCU hung), or disconnect for N ms (the link is
-dead both ways while the physics and the watchdog run on).
+(the core reads, sends and computes nothing, as if the MCU hung; the leg moves on, and the
+modelled independent watchdog resets the core after 10 ms with the output off), or disconnect
+for N ms (the link is dead both ways while the physics and the watchdog run on).
 """
 
 from __future__ import annotations
@@ -25,13 +28,8 @@ from typing import Final
 
 import numpy as np
 
-from backend.hardware.firmware import FirmwareCore
-from backend.hardware.protocol import (
-    CommandMessage,
-    FrameDecoder,
-    HelloRequest,
-    encode,
-)
+from backend.hardware.firmware_board import FirmwareBoard
+from backend.hardware.protocol import CommandMessage, FrameDecoder
 from backend.hardware.realtime import make_current_thread_realtime
 
 #: Longest physics catch-up after the emulator thread itself was delayed [µs].
@@ -68,11 +66,12 @@ class EmulatorStats:
 
 
 class FirmwareEmulator:
-    """Serve a :class:`FirmwareCore` on a fresh pseudo-terminal.
+    """Serve a :class:`FirmwareBoard` (the C core and its plant) on a fresh pseudo-terminal.
 
     Args:
-        core: the firmware state and physics.
-        sample_rate_hz: samples per second (1 kHz).
+        core: the firmware on its simulated board.
+        sample_rate_hz: how often the loop serves the link [Hz] (the core's own sample rate is
+            1 kHz; its tick rate is the board's).
         injection: byte drop/corruption rates.
         realtime_priority: SCHED_FIFO priority for the serving thread, if the OS grants it.
 
@@ -82,7 +81,7 @@ class FirmwareEmulator:
 
     def __init__(
         self,
-        core: FirmwareCore,
+        core: FirmwareBoard,
         *,
         sample_rate_hz: float = 1000.0,
         injection: FaultInjection | None = None,
@@ -104,11 +103,13 @@ class FirmwareEmulator:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._stall_until_ns = 0
+        self._stall_watchdog = True
         self._resync = False
         self._disconnected_until_ns = 0
         self._t0_ns = 0
         self._sent_seq = np.zeros(_LATENCY_SLOTS, dtype=np.int64)
         self._sent_at_ns = np.zeros(_LATENCY_SLOTS, dtype=np.int64)
+        self._last_seq = 0
 
     # -- lifecycle ----------------------------------------------------------------------------
 
@@ -148,8 +149,12 @@ class FirmwareEmulator:
 
     # -- fault injection ----------------------------------------------------------------------
 
-    def stall(self, duration_s: float) -> None:
-        """Freeze the firmware for ``duration_s``: nothing read, sent or simulated."""
+    def stall(self, duration_s: float, watchdog: bool = True) -> None:
+        """Hang the firmware for ``duration_s``: nothing read, sent or computed by the core
+        while the leg moves on with the last set-point. The modelled IWDG resets the core after
+        its time (output off, RESET latched) and so ends the hang; ``watchdog`` False hangs a
+        board without an armed IWDG for the whole time (a firmware that is not running)."""
+        self._stall_watchdog = watchdog
         self._stall_until_ns = time.monotonic_ns() + round(duration_s * 1e9)
 
     def disconnect(self, duration_s: float) -> None:
@@ -176,11 +181,15 @@ class FirmwareEmulator:
         while not self._stop.is_set():
             now = time.monotonic_ns()
             if now < self._stall_until_ns:
-                time.sleep((self._stall_until_ns - now) / 1e9)
+                # The MCU is hung: nothing read or sent, but the leg moves and the IWDG counts.
+                now_us = (now - self._t0_ns) // 1000
+                if core.advance_hung(now_us, self._stall_watchdog):
+                    self._stall_until_ns = now  # the watchdog reset ends the hang
+                time.sleep(0.001)
                 next_tick = time.monotonic_ns() + period
-                core.jump_to(self.now_us())
                 continue
-            # Wait for bytes until the next sample is due; commands are handled on arrival.
+            # Wait for bytes until the next period is due; bytes are handed to the core on
+            # arrival and handled at its next poll.
             wait = (next_tick - now) / 1e9
             if wait > 0:
                 try:
@@ -193,16 +202,20 @@ class FirmwareEmulator:
             now = time.monotonic_ns()
             now_us = (now - self._t0_ns) // 1000
             if now_us - core.time_us > MAX_CATCH_UP_US:
+                self.stats.late_ticks += 1
                 core.jump_to(now_us - MAX_CATCH_UP_US)
             core.advance(now_us)
-            message = core.sample()
-            self._send(encode(message))
-            slot = message.seq % _LATENCY_SLOTS
-            self._sent_seq[slot] = message.seq
-            self._sent_at_ns[slot] = now
-            self.stats.samples_sent += 1
-            for report in core.take_fault_reports():
-                self._send(encode(report))
+            out = core.transmit()
+            if out:
+                self._send(out)
+            seq = int(core.status().sample_seq)
+            if seq != self._last_seq:
+                # The sequence restarts at 0 after a watchdog reset of the core.
+                self.stats.samples_sent += seq - self._last_seq if seq > self._last_seq else seq
+                self._last_seq = seq
+                slot = seq % _LATENCY_SLOTS
+                self._sent_seq[slot] = seq
+                self._sent_at_ns[slot] = now
             next_tick += period
             if now - next_tick > period:
                 self.stats.late_ticks += 1
@@ -223,12 +236,17 @@ class FirmwareEmulator:
         data = self._mangle(data)
         core = self.core
         now_us = (now - self._t0_ns) // 1000
+        # Run the core up to now first, so the command is handled at its arrival time.
+        if now_us - core.time_us > MAX_CATCH_UP_US:
+            core.jump_to(now_us - MAX_CATCH_UP_US)
+        core.advance(now_us)
+        core.receive(data)
+        core.poll()
+        out = core.transmit()
+        if out:
+            self._send(out)
         for message in self.decoder.feed(data):
             if isinstance(message, CommandMessage):
-                # Handle before advancing: if this thread itself was late, the command has been
-                # waiting in the pty and must not count as a missed heartbeat.
-                core.handle_command(message, now_us)
-                core.advance(now_us)
                 self.stats.commands_received += 1
                 slot = message.sample_seq % _LATENCY_SLOTS
                 if message.sample_seq and self._sent_seq[slot] == message.sample_seq:
@@ -236,9 +254,6 @@ class FirmwareEmulator:
                     self._sent_seq[slot] = 0  # count each sample once
                     if len(self.stats.latencies_us) > 200_000:
                         del self.stats.latencies_us[:100_000]
-            elif isinstance(message, HelloRequest):
-                core.advance(now_us)
-                self._send(encode(core.handle_hello_request(message, now_us)))
 
     def _mangle(self, data: bytes) -> bytes:
         drop = self.injection.drop_rate
