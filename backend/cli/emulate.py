@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from backend.cli import CliError
-from backend.hardware.firmware_pty import FaultInjection, FirmwareEmulator
+from backend.hardware.firmware_pty import EMULATOR_TICK_US, FaultInjection, FirmwareEmulator
 from backend.hardware.knee_sim import KneeTruth, build_firmware
 from backend.hardware.profile import DEFAULT_PROFILE_PATH, ProfileError, load_profile
 
@@ -120,7 +120,9 @@ def run(args: argparse.Namespace) -> int:
         signal.signal(signal.SIGINT, signal.default_int_handler),
         signal.signal(signal.SIGTERM, _interrupt),
     )
-    emulator = FirmwareEmulator(build_firmware(profile, truth=truth), injection=injection)
+    emulator = FirmwareEmulator(
+        build_firmware(profile, truth=truth, substep_us=EMULATOR_TICK_US), injection=injection
+    )
     path = emulator.start()
     print(path, flush=True)
     print(f"crepitus emulate: {profile.device_id} on {path}; Ctrl-C to stop", file=sys.stderr)

@@ -6,7 +6,7 @@ with a :class:`~backend.hardware.serial_device.SerialDevice` talking to it — t
 from __future__ import annotations
 
 from backend.hardware.device import DeviceInfo
-from backend.hardware.firmware_pty import FaultInjection, FirmwareEmulator
+from backend.hardware.firmware_pty import EMULATOR_TICK_US, FaultInjection, FirmwareEmulator
 from backend.hardware.knee_sim import KneeTruth, build_firmware
 from backend.hardware.profile import DeviceProfile
 from backend.hardware.serial_device import SerialDevice
@@ -34,7 +34,8 @@ class EmulatedSerialDevice(SerialDevice):
 
     def open(self) -> DeviceInfo:
         self.emulator = FirmwareEmulator(
-            build_firmware(self.profile, self._drive, self._truth), injection=self._injection
+            build_firmware(self.profile, self._drive, self._truth, EMULATOR_TICK_US),
+            injection=self._injection,
         )
         self.url = self.emulator.start()
         try:

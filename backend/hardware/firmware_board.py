@@ -34,6 +34,8 @@ from backend.hardware.protocol import (
 )
 
 DEFAULT_WATCHDOG_MS: Final = 20
+#: Ticks between drains of the core's UART buffer (16 KiB) in long catch-ups.
+_COLLECT_TICKS: Final = 100
 
 
 class Plant(Protocol):
@@ -113,10 +115,14 @@ class FirmwareBoard:
         dt = self._tick_s
         current = self._current
         estop = self.estop_input
+        ticks = 0
         while self.time_us + self.tick_us <= now_us:
             plant.step(current, dt)
             current = step(plant.encoder_count, plant.motor_current, estop)
             self.time_us += self.tick_us
+            ticks += 1
+            if ticks % _COLLECT_TICKS == 0:
+                self._collect()  # keep the core's UART buffer from overflowing
         self._current = current
         self._collect()
 
@@ -152,8 +158,10 @@ class FirmwareBoard:
         count, measured = plant.encoder_count, plant.motor_current
         step = self.core.step
         current = self._current
-        for _ in range(run):
+        for tick in range(run):
             current = step(count, measured, self.estop_input)
+            if tick % _COLLECT_TICKS == _COLLECT_TICKS - 1:
+                self._collect()
         self._current = current
         self._skipped_us += (ticks - run) * self.tick_us
         self.time_us += ticks * self.tick_us

@@ -32,6 +32,8 @@ from backend.hardware.firmware_board import FirmwareBoard
 from backend.hardware.protocol import CommandMessage, FrameDecoder
 from backend.hardware.realtime import make_current_thread_realtime
 
+#: The emulated MCU's tick [µs]: the firmware's 10 kHz default render rate.
+EMULATOR_TICK_US: Final = 100
 #: Longest physics catch-up after the emulator thread itself was delayed [µs].
 MAX_CATCH_UP_US: Final = 50_000
 _LATENCY_SLOTS: Final = 4096

@@ -103,10 +103,11 @@ def build_firmware(
     profile: DeviceProfile,
     drive: VirtualHand | Trajectory | None = None,
     truth: KneeTruth | None = None,
-    substep_us: int = 100,
+    substep_us: int = 250,
 ) -> FirmwareBoard:
     """The C firmware (:class:`FirmwareBoard`) reporting the profile's constants, with the
-    simulated knee stepped at its tick (``substep_us`` [µs], 100 = the 10 kHz default)."""
+    simulated knee stepped at its tick (``substep_us`` [µs]; the emulator uses 100, the
+    firmware's 10 kHz default)."""
     return FirmwareBoard(
         build_plant(profile, drive, truth, substep_us * 1e-6),
         device_id=profile.device_id,

@@ -1,9 +1,12 @@
 """The serial wire protocol: COBS framing, CRC-16, typed messages (see docs/protocol.md).
 
-A frame on the wire is ``COBS(version ‖ type ‖ body ‖ crc16) ‖ 0x00``. The CRC is CRC-16/XMODEM
-(the ``crc`` package) over ``version ‖ type ‖ body``, big-endian. Bodies are little-endian
-``struct`` layouts. :class:`FrameDecoder` accepts arbitrary byte chunks, counts and drops
-corrupted or truncated frames, resynchronises at the next 0x00 and never raises.
+A frame on the wire is ``COBS(format ‖ type ‖ body ‖ crc16) ‖ 0x00``; the format byte is
+always 1. The protocol version (2 here; version-1 firmware keeps working) is agreed in the
+handshake: the host states the one it speaks, the device answers with the one it will use.
+The CRC is CRC-16/XMODEM (the ``crc`` package) over ``format ‖ type ‖ body``, big-endian.
+Bodies are little-endian ``struct`` layouts. :class:`FrameDecoder` accepts arbitrary byte
+chunks, counts and drops corrupted or truncated frames, resynchronises at the next 0x00 and
+never raises.
 """
 
 from __future__ import annotations
@@ -18,7 +21,10 @@ from typing import Final, NamedTuple
 from cobs import cobs
 from crc import Calculator, Crc16
 
-PROTOCOL_VERSION: Final = 1
+#: The protocol version this host speaks (stated in HELLO_REQUEST; devices may answer 1).
+PROTOCOL_VERSION: Final = 2
+#: The first payload byte of every frame (the framing format, the same in versions 1 and 2).
+FRAME_VERSION: Final = 1
 DELIMITER: Final = b"\x00"
 #: Longest decoded payload accepted; anything longer is a framing error.
 MAX_PAYLOAD: Final = 128
@@ -32,8 +38,33 @@ class MessageType(enum.IntEnum):
     HELLO_REQUEST = 0x01  #: host → device: start a session, set the watchdog
     HELLO = 0x02  #: device → host: handshake reply
     SAMPLE = 0x10  #: device → host, at the sample rate
+    RENDER_SAMPLE = 0x11  #: device → host, at the sample rate, in a version-2 session
     COMMAND = 0x20  #: host → device, every control period (the heartbeat)
     FAULT = 0x30  #: device → host, when a fault latches
+    RENDER_PARAMS = 0x40  #: host → device, between trials: the model and its limits (v2)
+    REPLY = 0x41  #: device → host: accepted, or refused naming the field (v2)
+    RENDER_CONTROL = 0x42  #: host → device: start or stop device-side rendering (v2)
+
+
+class Capability(enum.IntFlag):
+    """HELLO.capabilities bits (version 2)."""
+
+    NONE = 0
+    RENDER = 1 << 0  #: the device renders the model itself (RENDER_PARAMS, RENDER_CONTROL)
+    IWDG = 1 << 1  #: an independent hardware watchdog resets a hung firmware
+
+
+class ReplyResult(enum.IntEnum):
+    """REPLY.result codes."""
+
+    OK = 0
+    OUT_OF_RANGE = 1  #: a field outside its accepted range
+    PASSIVITY = 2  #: k_r above the Colgate–Schenkel bound 2·b/T at the device's period
+    NOT_DELIVERABLE = 3  #: more torque than the device can deliver
+    BUSY = 4  #: parameters sent while rendering
+    NO_PARAMS = 5  #: start without accepted parameters
+    FAULTED = 6  #: start with a fault or e-stop latched
+    MALFORMED = 7  #: a body of the wrong length
 
 
 class HelloRequest(NamedTuple):
@@ -44,7 +75,8 @@ class HelloRequest(NamedTuple):
 
 
 class Hello(NamedTuple):
-    """Device → host handshake reply."""
+    """Device → host handshake reply. The last three fields exist from version 2 on:
+    :class:`Capability` bits, the device's render (tick) rate and its sample rate [Hz]."""
 
     device_id: str
     firmware_version: tuple[int, int, int]
@@ -53,6 +85,9 @@ class Hello(NamedTuple):
     current_limit: float
     protocol_version: int
     watchdog_ms: int
+    capabilities: int = 0
+    render_rate_hz: int = 0
+    sample_rate_hz: int = 1000
 
 
 class SampleMessage(NamedTuple):
@@ -65,6 +100,106 @@ class SampleMessage(NamedTuple):
     status: int
     faults: int
     last_command_seq: int
+
+
+class RenderSampleMessage(NamedTuple):
+    """Device → host in a version-2 session: a SAMPLE plus the device's rendering.
+
+    φ [rad], φ̇ [rad/s], θ [rad], presented torque T [N·m] (0 when not rendering), phase
+    (1 stick, 0 slip) and the slips rendered since rendering started.
+    """
+
+    seq: int
+    time_us: int
+    encoder_count: int
+    current: float
+    status: int
+    faults: int
+    last_command_seq: int
+    phi: float
+    phi_dot: float
+    theta: float
+    torque: float
+    phase: int
+    slip_events: int
+
+
+#: RENDER_PARAMS fields after ``seq``, in wire order; REPLY.field indexes this tuple.
+RENDER_PARAM_FIELDS: Final = (
+    "inertia",
+    "rotary_stiffness",
+    "kinetic_torque",
+    "max_static_torque",
+    "gear_friction",
+    "compensation_gain",
+    "smoothing_velocity",
+    "torque_per_amp",
+    "torque_limit",
+    "rad_per_count",
+    "joint_zero",
+    "joint_min",
+    "joint_max",
+    "velocity_limit",
+    "damping",
+    "velocity_cutoff_hz",
+    "acceleration_cutoff_hz",
+    "motor_sign",
+    "render_watchdog_ms",
+)
+
+
+class RenderParams(NamedTuple):
+    """Host → device between trials (version 2): what the device renders, and its limits.
+
+    The model (J [kg·m²], k_r [N·m/rad], T_k, T_smax [N·m]); the actuator chain (gear friction
+    [N·m], compensation gain, smoothing velocity [rad/s], joint torque per amp [N·m/A], joint
+    torque limit [N·m]); the encoder (signed rad per raw count, joint zero [rad]); the safety
+    limits (joint range [rad], velocity [rad/s]); the physical damping b [N·m·s/rad] the
+    passivity check counts on; the estimator cut-offs [Hz]; the motor direction (±1) and the
+    watchdog while rendering [ms] (0: the device default, 250 ms).
+    """
+
+    seq: int
+    inertia: float
+    rotary_stiffness: float
+    kinetic_torque: float
+    max_static_torque: float
+    gear_friction: float
+    compensation_gain: float
+    smoothing_velocity: float
+    torque_per_amp: float
+    torque_limit: float
+    rad_per_count: float
+    joint_zero: float
+    joint_min: float
+    joint_max: float
+    velocity_limit: float
+    damping: float
+    velocity_cutoff_hz: float
+    acceleration_cutoff_hz: float
+    motor_sign: int
+    render_watchdog_ms: int
+
+
+class Reply(NamedTuple):
+    """Device → host answer to RENDER_PARAMS or RENDER_CONTROL (``request`` is its type).
+
+    ``result`` is a :class:`ReplyResult`; a refusal names ``field`` (an index into
+    :data:`RENDER_PARAM_FIELDS`, 255 for none) and the ``bound`` the device applied.
+    """
+
+    seq: int
+    request: int
+    result: int
+    field: int
+    bound: float
+
+
+class RenderControl(NamedTuple):
+    """Host → device: ``start`` 1 starts device-side rendering, 0 stops it (output off)."""
+
+    seq: int
+    start: int
 
 
 class CommandMessage(NamedTuple):
@@ -103,11 +238,26 @@ class CommandFlag(enum.IntFlag):
         return flags
 
 
-Message = HelloRequest | Hello | SampleMessage | CommandMessage | FaultReport
+Message = (
+    HelloRequest
+    | Hello
+    | SampleMessage
+    | RenderSampleMessage
+    | CommandMessage
+    | FaultReport
+    | RenderParams
+    | Reply
+    | RenderControl
+)
 
 _HELLO_REQUEST = struct.Struct("<BH")
 _HELLO = struct.Struct("<16s3BIffBH")
+_HELLO_V2_TAIL = struct.Struct("<IHH")
 _SAMPLE = struct.Struct("<IQifHHI")
+_RENDER_SAMPLE = struct.Struct("<IQifHHIffffBI")
+_RENDER_PARAMS = struct.Struct("<I17fbH")
+_REPLY = struct.Struct("<IBBBf")
+_RENDER_CONTROL = struct.Struct("<IB")
 _COMMAND = struct.Struct("<IfBI")
 _FAULT_HEAD = struct.Struct("<QH")
 _MAX_REASON = 48
@@ -126,7 +276,7 @@ def _encode_body(message: Message) -> tuple[MessageType, bytes]:
         ident = message.device_id.encode("ascii")
         if len(ident) > 16:
             raise ValueError(f"device_id must be ≤ 16 ASCII bytes, got {message.device_id!r}")
-        return MessageType.HELLO, _HELLO.pack(
+        body = _HELLO.pack(
             ident,
             *message.firmware_version,
             message.counts_per_rev,
@@ -135,6 +285,21 @@ def _encode_body(message: Message) -> tuple[MessageType, bytes]:
             message.protocol_version,
             message.watchdog_ms,
         )
+        if message.protocol_version >= 2:
+            body += _HELLO_V2_TAIL.pack(
+                message.capabilities, message.render_rate_hz, message.sample_rate_hz
+            )
+        return MessageType.HELLO, body
+    if isinstance(message, RenderSampleMessage):
+        return MessageType.RENDER_SAMPLE, _RENDER_SAMPLE.pack(
+            message.seq & 0xFFFFFFFF, *message[1:]
+        )
+    if isinstance(message, RenderParams):
+        return MessageType.RENDER_PARAMS, _RENDER_PARAMS.pack(*message)
+    if isinstance(message, Reply):
+        return MessageType.REPLY, _REPLY.pack(*message)
+    if isinstance(message, RenderControl):
+        return MessageType.RENDER_CONTROL, _RENDER_CONTROL.pack(*message)
     if isinstance(message, SampleMessage):
         return MessageType.SAMPLE, _SAMPLE.pack(
             message.seq & 0xFFFFFFFF,
@@ -159,7 +324,7 @@ def _encode_body(message: Message) -> tuple[MessageType, bytes]:
 def encode(message: Message) -> bytes:
     """One complete frame for ``message``, delimiter included."""
     kind, body = _encode_body(message)
-    payload = bytes((PROTOCOL_VERSION, kind)) + body
+    payload = bytes((FRAME_VERSION, kind)) + body
     payload += _CRC.checksum(payload).to_bytes(2, "big")
     return bytes(cobs.encode(payload)) + DELIMITER
 
@@ -175,8 +340,10 @@ def parse_payload(payload: bytes) -> Message:
         raise ProtocolError(f"payload of {len(payload)} bytes is shorter than the 4-byte minimum")
     if _CRC.checksum(payload[:-2]) != int.from_bytes(payload[-2:], "big"):
         raise ProtocolError("CRC-16 mismatch")
-    if payload[0] != PROTOCOL_VERSION:
-        raise ProtocolError(f"protocol version {payload[0]}, this host speaks {PROTOCOL_VERSION}")
+    if payload[0] != FRAME_VERSION:
+        raise ProtocolError(
+            f"frame format (protocol version byte) {payload[0]}, expected {FRAME_VERSION}"
+        )
     try:
         kind = MessageType(payload[1])
     except ValueError:
@@ -186,7 +353,12 @@ def parse_payload(payload: bytes) -> Message:
         _check(_HELLO_REQUEST, body, kind)
         return HelloRequest(*_HELLO_REQUEST.unpack(body))
     if kind is MessageType.HELLO:
-        _check(_HELLO, body, kind)
+        if len(body) == _HELLO.size + _HELLO_V2_TAIL.size:
+            tail = _HELLO_V2_TAIL.unpack(body[_HELLO.size :])
+            body = body[: _HELLO.size]
+        else:
+            _check(_HELLO, body, kind)
+            tail = (0, 0, 1000)
         ident, major, minor, patch, cpr, gear, limit, version, watchdog = _HELLO.unpack(body)
         return Hello(
             ident.rstrip(b"\x00").decode("ascii", "replace"),
@@ -196,7 +368,20 @@ def parse_payload(payload: bytes) -> Message:
             limit,
             version,
             watchdog,
+            *tail,
         )
+    if kind is MessageType.RENDER_SAMPLE:
+        _check(_RENDER_SAMPLE, body, kind)
+        return RenderSampleMessage(*_RENDER_SAMPLE.unpack(body))
+    if kind is MessageType.RENDER_PARAMS:
+        _check(_RENDER_PARAMS, body, kind)
+        return RenderParams(*_RENDER_PARAMS.unpack(body))
+    if kind is MessageType.REPLY:
+        _check(_REPLY, body, kind)
+        return Reply(*_REPLY.unpack(body))
+    if kind is MessageType.RENDER_CONTROL:
+        _check(_RENDER_CONTROL, body, kind)
+        return RenderControl(*_RENDER_CONTROL.unpack(body))
     if kind is MessageType.SAMPLE:
         _check(_SAMPLE, body, kind)
         return SampleMessage(*_SAMPLE.unpack(body))
@@ -207,7 +392,13 @@ def parse_payload(payload: bytes) -> Message:
     if len(body) < _FAULT_HEAD.size or len(body) > _FAULT_HEAD.size + _MAX_REASON:
         raise ProtocolError(f"FAULT body of {len(body)} bytes is out of range")
     time_us, faults = _FAULT_HEAD.unpack(body[: _FAULT_HEAD.size])
-    return FaultReport(time_us, faults, body[_FAULT_HEAD.size :].decode("ascii", "replace"))
+    reason = body[_FAULT_HEAD.size :]
+    # The reason is printable ASCII. This also refuses two frames merged by a corrupted
+    # delimiter: CRC-16/XMODEM of a frame followed by its own CRC (and a 0x00) is 0, so such a
+    # merge would pass the CRC of the frame behind it.
+    if not all(0x20 <= byte < 0x7F for byte in reason):
+        raise ProtocolError("FAULT reason is not printable ASCII")
+    return FaultReport(time_us, faults, reason.decode("ascii"))
 
 
 @dataclass

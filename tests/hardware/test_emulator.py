@@ -6,7 +6,7 @@ from collections.abc import Callable, Iterator
 import pytest
 
 from backend.hardware.device import Command, DeviceFault, StatusFlag
-from backend.hardware.firmware_pty import FaultInjection, FirmwareEmulator
+from backend.hardware.firmware_pty import EMULATOR_TICK_US, FaultInjection, FirmwareEmulator
 from backend.hardware.knee_sim import build_firmware
 from backend.hardware.profile import DeviceProfile, load_profile
 from backend.hardware.protocol import PROTOCOL_VERSION
@@ -25,7 +25,9 @@ def wait_for(condition: Callable[[], bool], timeout_s: float = 2.0) -> bool:
 class Link:
     def __init__(self, profile: DeviceProfile, injection: FaultInjection | None = None) -> None:
         self.profile = profile
-        self.emulator = FirmwareEmulator(build_firmware(profile), injection=injection)
+        self.emulator = FirmwareEmulator(
+            build_firmware(profile, substep_us=EMULATOR_TICK_US), injection=injection
+        )
         self.path = self.emulator.start()
         self.device = SerialDevice(self.path, profile)
         self.seq = 0
@@ -75,7 +77,7 @@ def test_handshake_mismatch_with_the_profile_names_the_field() -> None:
 
 
 def test_no_firmware_means_a_clear_handshake_error() -> None:
-    emulator = FirmwareEmulator(build_firmware(load_profile()))
+    emulator = FirmwareEmulator(build_firmware(load_profile(), substep_us=EMULATOR_TICK_US))
     emulator.stall(5.0, watchdog=False)  # a board whose firmware is not running
     path = emulator.start()
     try:

@@ -27,6 +27,6 @@ def test_emulator_spec_opens_a_real_pty_and_closes_cleanly() -> None:
     try:
         assert isinstance(device, EmulatedSerialDevice)
         assert device.url.startswith("/dev/")
-        assert info.protocol_version == 1
+        assert info.protocol_version == 2  # the C firmware answers the host's version 2
     finally:
         device.close()

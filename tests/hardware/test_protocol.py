@@ -7,6 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from backend.hardware.protocol import (
+    FRAME_VERSION,
     PROTOCOL_VERSION,
     CommandFlag,
     CommandMessage,
@@ -49,7 +50,7 @@ def test_every_message_round_trips_through_one_frame(message: object) -> None:
 def test_frame_layout_is_version_type_body_crc_big_endian() -> None:
     frame = encode(MESSAGES[2])
     payload = cobs.decode(frame[:-1])
-    assert payload[0] == PROTOCOL_VERSION
+    assert payload[0] == FRAME_VERSION
     assert payload[1] == MessageType.SAMPLE
     assert int.from_bytes(payload[-2:], "big") == INDEPENDENT_CRC.checksum(payload[:-2])
 
@@ -99,11 +100,11 @@ def test_parse_payload_names_what_is_wrong() -> None:
     payload = cobs.decode(encode(MESSAGES[0])[:-1])
     with pytest.raises(ProtocolError, match="CRC"):
         parse_payload(payload[:-1] + bytes([payload[-1] ^ 1]))
-    wrong_version = bytes([PROTOCOL_VERSION + 1]) + payload[1:-2]
+    wrong_version = bytes([FRAME_VERSION + 1]) + payload[1:-2]
     wrong_version += INDEPENDENT_CRC.checksum(wrong_version).to_bytes(2, "big")
-    with pytest.raises(ProtocolError, match="protocol version"):
+    with pytest.raises(ProtocolError, match="protocol version byte"):
         parse_payload(wrong_version)
-    unknown = bytes([PROTOCOL_VERSION, 0x7F])
+    unknown = bytes([FRAME_VERSION, 0x7F])
     unknown += INDEPENDENT_CRC.checksum(unknown).to_bytes(2, "big")
     with pytest.raises(ProtocolError, match="unknown message type"):
         parse_payload(unknown)

@@ -1,0 +1,146 @@
+"""Protocol 2 end to end: SerialDevice ↔ pty ↔ the C firmware rendering the model itself."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+
+import pytest
+
+from backend.hardware.device import Command, DeviceFault, Sample, StatusFlag
+from backend.hardware.emulator_device import EmulatedSerialDevice
+from backend.hardware.firmware_board import FirmwareBoard
+from backend.hardware.firmware_pty import FirmwareEmulator
+from backend.hardware.knee_sim import build_plant
+from backend.hardware.profile import load_profile
+from backend.hardware.serial_device import DeviceError, SerialDevice
+from backend.model.params import PAPER_BEST, StickSlipParams
+
+PROFILE = load_profile()
+
+
+def wait_for(
+    device: SerialDevice, condition: Callable[[Sample], bool], timeout_s: float = 2.0
+) -> Sample:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        sample = device.read_sample()
+        if sample is not None and condition(sample):
+            return sample
+        time.sleep(0.001)
+    raise AssertionError(f"no such sample within {timeout_s} s; last {device.read_sample()}")
+
+
+@pytest.fixture
+def device() -> Iterator[EmulatedSerialDevice]:
+    dev = EmulatedSerialDevice(PROFILE)
+    dev.open()
+    yield dev
+    dev.close()
+
+
+class Heartbeat:
+    def __init__(self, device: SerialDevice) -> None:
+        self.device = device
+        self.seq = 0
+
+    def run(self, duration_s: float, enable: bool = True) -> list[Sample]:
+        samples = []
+        end = time.monotonic() + duration_s
+        while time.monotonic() < end:
+            self.seq += 1
+            self.device.write_command(Command(self.seq, 0.0, enable=enable, estop=False))
+            sample = self.device.read_sample()
+            if sample is not None:
+                samples.append(sample)
+            time.sleep(0.001)
+        return samples
+
+
+def test_handshake_offers_device_rendering_at_10_khz(device: EmulatedSerialDevice) -> None:
+    assert device.renders_on_device
+    assert device.render_rate_hz == 10_000
+    assert device.info is not None and device.info.protocol_version == 2
+
+
+def test_the_device_renders_the_trial_and_reports_torque_phase_and_slips(
+    device: EmulatedSerialDevice,
+) -> None:
+    device.upload_render_params(PAPER_BEST)
+    device.start_render()
+    beat = Heartbeat(device)
+    samples = beat.run(1.5)
+    rendering = [s for s in samples if s.status & StatusFlag.RENDERING]
+    assert len(rendering) > 200
+    torques = [s.torque for s in rendering if s.torque is not None]
+    assert max(abs(t) for t in torques) <= PAPER_BEST.max_static_torque + 1e-6
+    assert {s.phase for s in rendering} == {0, 1}  # stick and slip both rendered
+    assert rendering[-1].slip_events > 0
+    assert any(s.current != 0.0 for s in rendering)
+    device.stop_render()
+    sample = wait_for(device, lambda s: not s.status & StatusFlag.RENDERING)
+    assert sample.faults == 0
+    assert wait_for(device, lambda s: abs(s.current) < 1e-3).torque is None
+
+
+def test_a_refused_parameter_is_named_in_words(device: EmulatedSerialDevice) -> None:
+    # k_r = 5000 N·m/rad breaks 2·b/T = 2 · 0.1 · 10 kHz = 2000 N·m/rad.
+    stiff = StickSlipParams(0.0025, 5000.0, 0.1, 0.8)
+    with pytest.raises(DeviceError, match=r"k_r \(rotary_stiffness\) = 5000 N·m/rad.*passivity"):
+        device.upload_render_params(stiff)
+    too_strong = StickSlipParams(0.0025, 100.0, 0.1, 2.9)
+    with pytest.raises(DeviceError, match=r"T_smax \(max_static_torque\) = 2.9 N·m.*deliver"):
+        device.upload_render_params(too_strong)
+    with pytest.raises(DeviceError, match="no parameters uploaded"):
+        device.start_render()
+
+
+def test_a_150_ms_host_stall_leaves_the_torque_running_and_a_longer_one_latches(
+    device: EmulatedSerialDevice,
+) -> None:
+    device.upload_render_params(PAPER_BEST)
+    device.start_render()
+    beat = Heartbeat(device)
+    beat.run(0.3)
+    before = device.read_sample()
+    assert before is not None and before.status & StatusFlag.RENDERING
+    time.sleep(0.15)  # the host's loop stalls: no heartbeats
+    after = beat.run(0.2)
+    assert all(s.faults == 0 for s in after)
+    assert all(s.status & StatusFlag.RENDERING for s in after)
+    # No gap: the device sampled (and rendered) straight through the host's stall.
+    seqs = [s.seq for s in after]
+    assert seqs[0] - before.seq >= 100
+    # Longer than the device watchdog (250 ms): output off, WATCHDOG latched.
+    time.sleep(0.4)
+    sample = wait_for(device, lambda s: bool(s.faults & DeviceFault.WATCHDOG))
+    assert not sample.status & StatusFlag.ENABLED and not sample.status & StatusFlag.RENDERING
+    assert device.emulator is not None
+    assert device.emulator.core.applied_current == 0.0
+
+
+def test_old_firmware_keeps_working_with_host_rendering() -> None:
+    board = FirmwareBoard(
+        build_plant(PROFILE, substep_s=1e-4),
+        device_id=PROFILE.device_id,
+        counts_per_rev=PROFILE.counts_per_rev,
+        gear_ratio=PROFILE.gear_ratio,
+        current_limit=PROFILE.current_limit,
+        max_protocol=1,
+    )
+    with FirmwareEmulator(board) as emulator:
+        device = SerialDevice(emulator.path, PROFILE)
+        info = device.open()
+        try:
+            assert info.protocol_version == 1 and not device.renders_on_device
+            with pytest.raises(DeviceError, match="does not render"):
+                device.upload_render_params(PAPER_BEST)
+            beat = Heartbeat(device)
+            for _ in range(3):
+                beat.seq += 1
+                device.write_command(Command(beat.seq, 0.2, enable=True, estop=False))
+                time.sleep(0.005)
+            sample = wait_for(device, lambda s: bool(s.status & StatusFlag.ENABLED))
+            assert sample.torque is None and sample.phase is None
+        finally:
+            device.close()
