@@ -29,7 +29,8 @@ void hal_set_output_enable(cr_board *board, bool enable);
 bool hal_estop_input(cr_board *board);
 /* Read up to cap received UART bytes into buf; returns how many (0 if none). */
 size_t hal_uart_read(cr_board *board, uint8_t *buf, size_t cap);
-/* Queue n bytes for transmission; returns how many were accepted (never blocks). */
+/* Queue n bytes for transmission, all of them or none (so a full buffer never cuts a
+ * frame); returns n or 0. Never blocks. */
 size_t hal_uart_write(cr_board *board, const uint8_t *buf, size_t n);
 /* Kick the independent hardware watchdog. */
 void hal_watchdog_kick(cr_board *board);

@@ -1,16 +1,24 @@
 """``crepitus emulate``: the dummy's firmware on a pseudo-terminal.
 
-Prints the pty path, then serves handshake, 1 kHz samples, watchdog, e-stop and fault latching
-with the simulated knee until Ctrl-C (or ``--duration``). Point the server at it with
-``crepitus serve --device serial:/dev/pts/N``.
+Prints the pty path, then serves the C firmware (handshake, 1 kHz samples, watchdog, e-stop and
+fault latching, device-side rendering at 10 kHz) with the simulated knee until Ctrl-C (or
+``--duration``). Point the server at it with ``crepitus serve --device serial:/dev/pts/N``.
+
+``--qemu`` boots the STM32F405 build itself (``firmware/build/qemu/crepitus.elf``, with its
+test-only plant: a prescribed shaft motion) in ``qemu-system-arm -M netduinoplus2`` with its
+USART on a pty, and prints that path instead.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import re
+import shutil
 import signal
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -92,6 +100,76 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--duration", type=float, default=0.0, help="stop after this many seconds (0: until Ctrl-C)"
     )
+    parser.add_argument(
+        "--qemu",
+        action="store_true",
+        help="boot the STM32F405 firmware ELF in qemu-system-arm (netduinoplus2) instead",
+    )
+
+
+#: The QEMU build of the firmware (make -C firmware qemu).
+QEMU_ELF = Path(__file__).resolve().parents[2] / "firmware" / "build" / "qemu" / "crepitus.elf"
+
+
+def run_qemu(duration: float) -> int:
+    """Boot the firmware ELF in QEMU with USART1 on a pty; print the path; serve until done."""
+    if shutil.which("qemu-system-arm") is None:
+        raise CliError("--qemu needs qemu-system-arm (scripts/setup.sh installs it)")
+    if not QEMU_ELF.exists():
+        build = subprocess.run(
+            ["make", "-s", "-C", str(QEMU_ELF.parents[2]), "qemu"], capture_output=True, text=True
+        )
+        if build.returncode != 0:
+            raise CliError(f"cannot build {QEMU_ELF}: {build.stderr.strip()}")
+    process = subprocess.Popen(
+        [
+            "qemu-system-arm",
+            "-M",
+            "netduinoplus2",
+            "-nographic",
+            "-monitor",
+            "none",
+            "-serial",
+            "pty",
+            "-kernel",
+            str(QEMU_ELF),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    assert process.stdout is not None
+    line = process.stdout.readline()
+    match = re.search(r"(/dev/pts/\d+)", line)
+    if match is None:
+        process.kill()
+        raise CliError(f"qemu-system-arm did not print a pty: {line.strip()!r}")
+    path = match.group(1)
+    # QEMU drops USART output while no reader holds the pty; keep one (unread) handle open.
+    keeper = open(path, "rb", buffering=0)  # noqa: SIM115 - held for the whole run
+    previous = (
+        signal.signal(signal.SIGINT, signal.default_int_handler),
+        signal.signal(signal.SIGTERM, _interrupt),
+    )
+    print(path, flush=True)
+    print(f"crepitus emulate --qemu: {QEMU_ELF.name} on {path}; Ctrl-C to stop", file=sys.stderr)
+    start = time.monotonic()
+    try:
+        while (duration == 0 or time.monotonic() - start < duration) and process.poll() is None:
+            time.sleep(0.05)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.signal(signal.SIGINT, previous[0])
+        signal.signal(signal.SIGTERM, previous[1])
+        keeper.close()
+        process.terminate()
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            process.wait(timeout=5)
+        if process.poll() is None:
+            process.kill()
+        process.stdout.close()
+    return 0
 
 
 def _interrupt(signum: int, frame: object) -> None:
@@ -99,6 +177,24 @@ def _interrupt(signum: int, frame: object) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.duration < 0:
+        raise CliError(f"--duration must be ≥ 0 s, got {args.duration}")
+    if args.qemu:
+        injected = (
+            args.drop_rate
+            or args.corrupt_rate
+            or args.stall_at is not None
+            or args.disconnect_at is not None
+            or args.link_free
+            or args.gear_friction is not None
+            or args.joint_zero is not None
+        )
+        if injected:
+            raise CliError(
+                "--qemu runs the real firmware binary: fault injection and --link-free, "
+                "--gear-friction, --joint-zero apply only to the in-process emulator"
+            )
+        return run_qemu(args.duration)
     try:
         profile = load_profile(args.profile)
     except ProfileError as error:
@@ -162,6 +258,7 @@ def run(args: argparse.Namespace) -> int:
             sorted(latencies)[int(0.99 * (len(latencies) - 1))] if latencies else None
         ),
         "faults": emulator.core.faults,
+        "watchdog_resets": emulator.core.resets,
     }
     print(json.dumps(summary), file=sys.stderr)
     return 0

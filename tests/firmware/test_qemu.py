@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import re
+import signal
 import subprocess
+import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -77,16 +79,19 @@ def test_the_elf_handshakes_streams_latches_estop_and_watchdog(qemu_pty: str) ->
     info = device.open()
     try:
         assert info.device_id == "re35-dummy"
-        first = device.read_sample()
-        deadline = time.monotonic() + 2.0
+        first = wait_for(device, lambda s: True)
+        # 2 s of device time (QEMU without KVM may run slower than real time on a busy host).
+        deadline = time.monotonic() + 60.0
         seq = 0
-        while time.monotonic() < deadline:
+        sample = first
+        while sample.device_time_us - first.device_time_us < 2_000_000:
+            assert time.monotonic() < deadline, "QEMU did not run 2 s of device time in 60 s"
             seq += 1
             device.write_command(Command(seq, 0.2, enable=True, estop=False))
-            time.sleep(0.005)
-        sample = device.read_sample()
-        assert sample is not None and first is not None
-        assert sample.seq - first.seq > 500  # about 1 kHz of device samples for 2 s
+            time.sleep(0.002)
+            sample = device.read_sample() or sample
+        assert sample.seq - first.seq >= 1900  # 1 kHz of samples on the device's clock
+        assert device.stats.bad_frames == 0
         assert sample.status & StatusFlag.ENABLED
         assert abs(sample.current - 0.2) < 1e-6  # the test plant's ideal amplifier
         # Heartbeats stop: the device watchdog zeroes the output and latches.
@@ -118,3 +123,31 @@ def test_the_elf_handshakes_streams_latches_estop_and_watchdog(qemu_pty: str) ->
         assert device.stats.bad_frames == bad_before  # the device, not the host, dropped it
     finally:
         device.close()
+
+
+def test_crepitus_emulate_qemu_prints_a_pty_the_lab_can_open(firmware_build: Path) -> None:
+    process = subprocess.Popen(
+        [sys.executable, "-m", "backend.cli", "emulate", "--qemu", "--duration", "20"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert process.stdout is not None
+        path = process.stdout.readline().strip()
+        assert path.startswith("/dev/pts/"), path
+        device = SerialDevice(path, load_profile())
+        info = device.open()
+        try:
+            assert info.protocol_version == 2 and device.renders_on_device
+            assert wait_for(device, lambda s: s.seq > 0).encoder_count != 0
+        finally:
+            device.close()
+    finally:
+        process.send_signal(signal.SIGINT)
+        process.wait(timeout=10)
+        if process.stdout is not None:
+            process.stdout.close()
+        if process.stderr is not None:
+            process.stderr.close()
+    assert process.returncode == 0

@@ -211,7 +211,7 @@ size_t hal_uart_read(cr_board *b, uint8_t *buf, size_t cap)
 size_t hal_uart_write(cr_board *b, const uint8_t *buf, size_t n)
 {
     size_t room = TX_CAP - b->tx_len;
-    size_t k = n < room ? n : room;
+    size_t k = n <= room ? n : 0; /* the whole frame or nothing */
     memcpy(b->tx + b->tx_len, buf, k);
     b->tx_len += k;
     return k;

@@ -136,6 +136,10 @@ size_t hal_uart_read(cr_board *b, uint8_t *buf, size_t cap)
 
 size_t hal_uart_write(cr_board *b, const uint8_t *buf, size_t n)
 {
+    uint32_t used = (b->tx_head + TX_CAP - b->tx_tail) % TX_CAP;
+    if (n > TX_CAP - 1u - used) {
+        return 0; /* the whole frame or nothing */
+    }
     size_t k = 0;
     for (; k < n; k++) {
         uint32_t next = (b->tx_head + 1u) % TX_CAP;
