@@ -47,6 +47,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dt", type=float, default=0.001, help="control period in seconds")
     parser.add_argument("--out", type=Path, required=True, help="trace CSV to write")
     parser.add_argument("--plot", type=Path, help="also draw velocity and torque to this PNG")
+    parser.add_argument(
+        "--renderer",
+        choices=("python", "firmware"),
+        default="python",
+        help="python: the float64 reference model; firmware: the C firmware core's float32 "
+        "model through its host port, stepped at --dt (default: python)",
+    )
 
 
 def parse_params(text: str) -> StickSlipParams:
@@ -98,7 +105,15 @@ def run(args: argparse.Namespace) -> int:
         drive = VirtualHand(
             reference=Sinusoid(amplitude=args.amplitude, frequency=args.frequency, center=0.6)
         )
-    trace = simulate(params, drive, duration=args.duration, dt=args.dt)
+    if args.renderer == "firmware":
+        from backend.hardware.firmware_core import FirmwareLibraryError, simulate_firmware
+
+        try:
+            trace = simulate_firmware(params, drive, duration=args.duration, dt=args.dt)
+        except FirmwareLibraryError as error:
+            raise CliError(str(error)) from None
+    else:
+        trace = simulate(params, drive, duration=args.duration, dt=args.dt)
     try:
         write_trace_csv(trace, args.out)
         if args.plot is not None:

@@ -14,6 +14,7 @@ The library is ``firmware/build/host/libcrepitus_fw.so``, built by ``make firmwa
 from __future__ import annotations
 
 import ctypes
+import math
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,12 +23,20 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
+from backend.model.actuator import ActuatorChain
+from backend.model.drive import Trajectory, VirtualHand
+from backend.model.estimator import MotionEstimator
+from backend.model.knee import KneePlant
 from backend.model.params import StickSlipParams
+from backend.model.simulation import TRACE_COLUMNS, Trace
+from backend.model.stick_slip import Phase
 
 FIRMWARE_DIR: Final = Path(__file__).resolve().parents[2] / "firmware"
 LIBRARY_PATH: Final = FIRMWARE_DIR / "build" / "host" / "libcrepitus_fw.so"
 #: Default tick (render) rate of the firmware [Hz].
 DEFAULT_TICK_HZ: Final = 10_000
+#: Events the C model records per step (``CR_MAX_EVENTS``).
+CR_MAX_EVENTS: Final = 8
 #: Time without a watchdog kick after which the modelled IWDG resets the core [µs].
 DEFAULT_IWDG_US: Final = 10_000
 
@@ -408,3 +417,73 @@ def decode_stream(data: bytes, max_frames: int = 1024) -> tuple[list[bytes], Dec
         payloads.append(out.raw[position : position + lengths[i]])
         position += lengths[i]
     return payloads, stats
+
+
+def simulate_firmware(
+    params: StickSlipParams,
+    drive: VirtualHand | Trajectory,
+    duration: float,
+    dt: float = 0.001,
+) -> Trace:
+    """:func:`backend.model.simulation.simulate` with the C core's float32 model as renderer.
+
+    The same trace (columns, events) as the Python renderer: prescribed motion feeds the true
+    φ, φ̇, φ̈; the virtual hand runs the simulated knee, the estimator and the actuator chain,
+    with the model step done by the firmware core at period ``dt`` [s].
+    """
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be > 0 s, got {duration!r}")
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be > 0 s, got {dt!r}")
+    if dt > duration:
+        raise ValueError(f"dt ({dt} s) must not exceed duration ({duration} s)")
+    chain = ActuatorChain()
+    n = round(duration / dt)
+    columns = {name: np.zeros(n + 1) for name in TRACE_COLUMNS}
+    events: list[tuple[float, Phase]] = []
+    t: npt.NDArray[np.float64] = np.arange(n + 1, dtype=np.float64) * dt
+    columns["t"] = t
+    if isinstance(drive, VirtualHand):
+        plant = KneePlant(None, drive)
+        per_rad = plant.config.counts_per_radian
+        estimator = MotionEstimator()
+        phi = round(plant.link_angle * per_rad) / per_rad
+        estimator.reset(phi)
+        model = CModel(params, phi=phi)
+        columns["phi"][0] = phi
+        columns["phase"][0] = 1
+        command = 0.0
+        for i in range(1, n + 1):
+            plant.step(command, dt)
+            phi = round(plant.link_angle * per_rad) / per_rad
+            velocity, acceleration = estimator.update(phi, dt)
+            batch = model.run([phi], [velocity], [acceleration], dt, events_cap=CR_MAX_EVENTS)
+            torque = float(batch.torque[0])
+            events.extend(((i - 1) * dt + offset, Phase(p)) for _, offset, p in batch.events)
+            command = chain.current(torque, velocity)
+            columns["phi"][i] = phi
+            columns["phi_dot"][i] = velocity
+            columns["theta"][i] = float(batch.theta[0])
+            columns["torque"][i] = torque
+            columns["phase"][i] = int(batch.phase[0])
+            columns["command"][i] = command
+            columns["hand_torque"][i] = plant.hand_torque
+    else:
+        kinematics = np.array([drive.kinematics(float(x)) for x in t])
+        phi0, v0, _ = kinematics[0]
+        model = CModel(params, phi=float(phi0), phi_dot=float(v0))
+        run = model.run(kinematics[1:, 0], kinematics[1:, 1], kinematics[1:, 2], dt)
+        columns["phi"] = kinematics[:, 0].copy()
+        columns["phi_dot"] = kinematics[:, 1].copy()
+        columns["theta"][1:] = run.theta
+        columns["torque"][1:] = run.torque
+        columns["phase"][0] = 1
+        columns["phase"][1:] = run.phase
+        columns["command"] = np.array(
+            [
+                chain.current(float(T), float(v))
+                for T, v in zip(columns["torque"], columns["phi_dot"], strict=True)
+            ]
+        )
+        events = [(step * dt + offset, Phase(p)) for step, offset, p in run.events]
+    return Trace(columns, tuple(events))
