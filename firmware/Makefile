@@ -4,6 +4,7 @@
 #   make stm32f4    build/stm32f4/crepitus.elf (real board)
 #   make qemu       build/qemu/crepitus.elf (netduinoplus2 in QEMU, with the test-only plant)
 #   make fuzz       build/fuzz/fuzz_frames (ASan + UBSan random-frame driver)
+#   make bench      build/bench/crepitus_bench.elf (step cost in QEMU -icount)
 CC ?= cc
 ARM_CC := arm-none-eabi-gcc
 ARM_SIZE := arm-none-eabi-size
@@ -17,13 +18,14 @@ ARM_LD := -nostartfiles -Wl,--gc-sections -specs=nano.specs -specs=nosys.specs \
           -T ports/stm32f4/stm32f405.ld
 STM32 := ports/stm32f4/startup.c ports/stm32f4/board.c
 
-.PHONY: all host stm32f4 qemu fuzz clean
+.PHONY: all host stm32f4 qemu fuzz bench clean
 all: host stm32f4 qemu
 
 host: build/host/libcrepitus_fw.so
 stm32f4: build/stm32f4/crepitus.elf
 qemu: build/qemu/crepitus.elf
 fuzz: build/fuzz/fuzz_frames
+bench: build/bench/crepitus_bench.elf
 
 build/host/libcrepitus_fw.so: $(CORE) ports/host/host_port.c $(HDRS)
 	@mkdir -p $(@D)
@@ -39,6 +41,10 @@ build/qemu/crepitus.elf: $(CORE) $(STM32) ports/stm32f4/*.h ports/stm32f4/stm32f
 	@mkdir -p $(@D)
 	$(ARM_CC) $(WARN) $(ARM_FLAGS) -DCR_QEMU=1 $(ARM_LD) -o $@ $(CORE) $(STM32) -lm
 	$(ARM_SIZE) $@
+
+build/bench/crepitus_bench.elf: $(CORE) $(STM32) ports/stm32f4/*.h ports/stm32f4/stm32f405.ld $(HDRS)
+	@mkdir -p $(@D)
+	$(ARM_CC) $(WARN) $(ARM_FLAGS) -DCR_QEMU=1 -DCR_BENCH=1 -DCR_TICK_HZ=10000u $(ARM_LD) -o $@ $(CORE) $(STM32) -lm
 
 build/fuzz/fuzz_frames: $(CORE) tests/fuzz_frames.c $(HDRS)
 	@mkdir -p $(@D)

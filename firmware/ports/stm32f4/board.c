@@ -14,8 +14,13 @@
 #include "../../core/firmware.h"
 #include "regs.h"
 
+/* The tick (render) rate. benchmarks/firmware.py measures the worst step at about 4500
+ * Cortex-M4 instructions (~27 us at 168 MHz): 10 kHz would leave 73 % of the period, short of
+ * the 90 % headroom rule, which holds up to 3.7 kHz. 2 kHz is the fastest rate that keeps it
+ * with a whole number of ticks per 1 kHz sample. Build with -DCR_TICK_HZ=10000u to trade
+ * headroom for rate. */
 #ifndef CR_TICK_HZ
-#define CR_TICK_HZ 10000u
+#define CR_TICK_HZ 2000u
 #endif
 #define TX_CAP 2048u
 #define RX_CAP 512u
@@ -75,6 +80,13 @@ void hal_critical_exit(cr_board *b)
     (void)b;
     primask_restore(critical_state);
 }
+
+#ifndef CR_BENCH
+#define CR_BENCH 0
+#endif
+#if CR_BENCH && !CR_QEMU
+#error "the step benchmark runs in QEMU (CR_QEMU=1)"
+#endif
 
 #if CR_QEMU
 /* Test-only plant: the shaft follows 0.75 + 0.6 sin(2 pi 0.5 t) rad, an ideal amplifier. */
@@ -244,6 +256,132 @@ static void watchdog_start(void)
     IWDG_KR = 0xAAAAu;
 }
 
+#if CR_BENCH
+/* Step-cost benchmark (QEMU with -icount shift=0: one instruction per virtual ns). SysTick runs
+ * free at the 168 MHz core clock without an interrupt; each tick's cost is read from it. The
+ * shaft follows the test plant; the paper's best combination is rendered. Prints one JSON line
+ * on USART1 and stops. */
+#define BENCH_TICKS 20000u
+#define BENCH_BINS 4096u
+static uint16_t bench_hist[BENCH_BINS];
+
+static void bench_print(const char *text)
+{
+    while (*text) {
+        while (!(USART_SR & USART_SR_TXE)) {
+        }
+        USART_DR = (uint8_t)*text++;
+    }
+}
+
+static void bench_number(uint32_t v)
+{
+    char digits[11];
+    int n = 0;
+    do {
+        digits[n++] = (char)('0' + v % 10u);
+        v /= 10u;
+    } while (v && n < 10);
+    char out[12];
+    for (int i = 0; i < n; i++) {
+        out[i] = digits[n - 1 - i];
+    }
+    out[n] = 0;
+    bench_print(out);
+}
+
+static void bench(void)
+{
+    static const float values[CR_RENDER_FLOATS] = {
+        0.0025f, 100.0f, 0.1f, 0.8f, 0.2f, 0.8f, 0.05f, 1.869984f, 2.80498f,
+        3.6531e-5f, 0.0f, -0.35f, 2.4f, 12.0f, 0.1f, 50.0f, 20.0f};
+    cr_msg_render_params params;
+    params.seq = 1;
+    memcpy(params.value, values, sizeof(values));
+    params.motor_sign = 1;
+    params.render_watchdog_ms = 1000u;
+    uint8_t frame[CR_MAX_ENCODED + 1u];
+    uint8_t payload[CR_MAX_PAYLOAD];
+    cr_msg_render_control start = {2u, 1u};
+    cr_msg_command beat = {1u, 0.0f, CR_CMD_ENABLE, 0u};
+    cr_msg_hello_request hello = {2u, 1000u};
+    size_t (*encoders[4])(const void *, uint8_t *, size_t) = {0};
+    (void)encoders;
+    const void *messages[4] = {&hello, &params, &start, &beat};
+    for (int m = 0; m < 4; m++) {
+        size_t n = m == 0   ? cr_msg_encode_hello_request(messages[0], frame, sizeof(frame))
+                   : m == 1 ? cr_msg_encode_render_params(messages[1], frame, sizeof(frame))
+                   : m == 2 ? cr_msg_encode_render_control(messages[2], frame, sizeof(frame))
+                            : cr_msg_encode_command(messages[3], frame, sizeof(frame));
+        cr_decoder d;
+        cr_decoder_init(&d);
+        d.first = false;
+        for (size_t i = 0; i < n; i++) {
+            size_t len = cr_decoder_feed(&d, frame[i], payload);
+            if (len > 0) {
+                cr_fw_handle_payload(&fw, payload, len);
+            }
+        }
+    }
+    SYST_RVR = 0xFFFFFFu;
+    SYST_CVR = 0;
+    SYST_CSR = 5u; /* processor clock, no interrupt */
+    uint32_t worst = 0;
+    uint32_t over = 0;
+    for (uint32_t i = 0; i < BENCH_TICKS; i++) {
+        if ((i % 1000u) == 0) {
+            cr_fw_handle_payload(&fw, payload, 0); /* no-op: keeps the loop honest */
+            beat.seq++;
+            size_t n = cr_msg_encode_command(&beat, frame, sizeof(frame));
+            cr_decoder d;
+            cr_decoder_init(&d);
+            d.first = false;
+            for (size_t k = 0; k < n; k++) {
+                size_t len = cr_decoder_feed(&d, frame[k], payload);
+                if (len > 0) {
+                    cr_fw_handle_payload(&fw, payload, len);
+                }
+            }
+        }
+        uint32_t before = SYST_CVR;
+        cr_fw_tick(&fw);
+        uint32_t after = SYST_CVR;
+        uint32_t counts = (before - after) & 0xFFFFFFu;
+        worst = counts > worst ? counts : worst;
+        if (counts < BENCH_BINS) {
+            bench_hist[counts]++;
+        } else {
+            over++;
+        }
+        board.tx_head = board.tx_tail = 0; /* samples are not the subject here */
+    }
+    uint32_t seen = 0;
+    uint32_t median = 0;
+    for (uint32_t c = 0; c < BENCH_BINS; c++) {
+        seen += bench_hist[c];
+        if (seen * 2u >= BENCH_TICKS) {
+            median = c;
+            break;
+        }
+    }
+    bench_print("{\"ticks\": ");
+    bench_number(BENCH_TICKS);
+    bench_print(", \"systick_hz\": 168000000, \"worst_counts\": ");
+    bench_number(worst);
+    bench_print(", \"median_counts\": ");
+    bench_number(median);
+    bench_print(", \"over_bins\": ");
+    bench_number(over);
+    bench_print(", \"slip_events\": ");
+    bench_number(fw.slip_events);
+    bench_print(", \"faults\": ");
+    bench_number(fw.faults);
+    bench_print("}\n");
+    for (;;) {
+    }
+}
+#endif
+
 int main(void)
 {
     cr_reset_cause cause = (RCC_CSR & RCC_CSR_IWDGRSTF) ? CR_RESET_WATCHDOG : CR_RESET_POWER_ON;
@@ -251,6 +389,9 @@ int main(void)
     clocks();
     peripherals();
     cr_fw_init(&fw, &config, &board, cause); /* output off, set-point mid-scale */
+#if CR_BENCH
+    bench();
+#endif
     watchdog_start();
     SYST_RVR = board.core_hz / CR_TICK_HZ - 1u;
     SYST_CVR = 0;
