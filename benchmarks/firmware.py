@@ -6,10 +6,11 @@
   (goal ≥ 20×).
 * ``cortex_m4``: instructions per firmware tick (estimator, model, actuator chain, safety, the
   1 kHz sample's encoding) counted in QEMU with ``-icount shift=0`` (one instruction per
-  virtual ns, read from SysTick at 168 MHz) over 20 000 ticks at 10 kHz of a crepitus trace (the test
-  plant's hand-like sine, paper's best combination, rendering on); worst and median, converted
-  to µs at 168 MHz assuming one instruction per cycle, and the fastest tick rate that keeps the
-  worst step under 10 % of the period (goal: worst < 10 µs, so 10 kHz keeps 90 % headroom).
+  virtual ns, read from SysTick at 168 MHz) over 20 000 ticks at 10 kHz of a crepitus trace
+  (the test plant's hand-like sine, paper's best combination, rendering on); worst and median,
+  converted to µs at 168 MHz assuming one instruction per cycle, and the fastest tick rate that
+  keeps the worst step under 10 % of the period (goal: worst < 10 µs, so 10 kHz keeps 90 %
+  headroom).
 * ``size``: ``arm-none-eabi-size`` of ``firmware/build/stm32f4/crepitus.elf``: flash
   (text + data) and RAM (data + bss + stack) in bytes (goal ≤ 64 KiB and ≤ 16 KiB).
 
