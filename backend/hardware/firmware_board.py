@@ -174,8 +174,9 @@ class FirmwareBoard:
         self.core.receive(data)
 
     def poll(self) -> None:
-        """The main loop now: handle what was received."""
+        """The main loop now: handle what was received (a new set-point applies at once)."""
         self.core.poll()
+        self._current = self.core.applied_current
         self._collect()
 
     def transmit(self) -> bytes:

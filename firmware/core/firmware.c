@@ -300,12 +300,11 @@ static void handle_command(cr_fw *fw, const cr_msg_command *c)
     float setpoint = enable ? c->current_setpoint : 0.0f;
     fw->current_limited = fabsf(setpoint) > fw->cfg.current_limit;
     fw->setpoint = clampf(setpoint, fw->cfg.current_limit);
-    if (!enable) {
-        fw->applied = 0.0f;
-        fw->output_on = false;
-        hal_set_current(fw->board, 0.0f);
-        hal_set_output_enable(fw->board, false);
-    }
+    /* The new set-point reaches the amplifier now, not at the next tick. */
+    fw->applied = fw->setpoint;
+    fw->output_on = enable;
+    hal_set_current(fw->board, fw->applied);
+    hal_set_output_enable(fw->board, enable);
 }
 
 /* Validate uploaded parameters; returns CR_OK or an error with the field and bound set. */
