@@ -42,7 +42,7 @@ build/qemu/crepitus.elf: $(CORE) $(STM32) ports/stm32f4/*.h ports/stm32f4/stm32f
 	$(ARM_CC) $(WARN) $(ARM_FLAGS) -DCR_QEMU=1 $(ARM_LD) -o $@ $(CORE) $(STM32) -lm
 	$(ARM_SIZE) $@
 
-build/bench/crepitus_bench.elf: $(CORE) $(STM32) ports/stm32f4/*.h ports/stm32f4/stm32f405.ld $(HDRS)
+build/bench/crepitus_bench.elf: $(CORE) $(STM32) ports/stm32f4/*.h ports/stm32f4/stm32f405.ld $(HDRS) Makefile
 	@mkdir -p $(@D)
 	$(ARM_CC) $(WARN) $(ARM_FLAGS) -DCR_QEMU=1 -DCR_BENCH=1 -DCR_TICK_HZ=10000u $(ARM_LD) -o $@ $(CORE) $(STM32) -lm
 
