@@ -16,6 +16,7 @@ import serial
 from backend.hardware.device import Command, DeviceFault, Sample, StatusFlag
 from backend.hardware.profile import load_profile
 from backend.hardware.serial_device import SerialDevice
+from backend.model.params import PAPER_BEST
 
 
 @pytest.fixture
@@ -79,26 +80,33 @@ def test_the_elf_handshakes_streams_latches_estop_and_watchdog(qemu_pty: str) ->
     info = device.open()
     try:
         assert info.device_id == "re35-dummy"
-        first = wait_for(device, lambda s: True)
+        assert device.renders_on_device and device.render_rate_hz == 2000
+        device.upload_render_params(PAPER_BEST)
+        device.start_render()
+        first = wait_for(device, lambda s: bool(s.status & StatusFlag.RENDERING))
         # 2 s of device time (QEMU without KVM may run slower than real time on a busy host).
         deadline = time.monotonic() + 60.0
         seq = 0
         sample = first
+        phases = set()
         while sample.device_time_us - first.device_time_us < 2_000_000:
             assert time.monotonic() < deadline, "QEMU did not run 2 s of device time in 60 s"
             seq += 1
-            device.write_command(Command(seq, 0.2, enable=True, estop=False))
+            device.write_command(Command(seq, 0.0, enable=True, estop=False))  # heartbeat
             time.sleep(0.002)
             sample = device.read_sample() or sample
+            phases.add(sample.phase)
         assert sample.seq - first.seq >= 1900  # 1 kHz of samples on the device's clock
         # (A rare corrupted frame on a loaded host's pty is counted, not asserted away: main's
         # emulator test sees the same; the resynchronisation is checked below.)
         assert device.stats.frames >= 1900
-        assert sample.status & StatusFlag.ENABLED
-        assert abs(sample.current - 0.2) < 1e-6  # the test plant's ideal amplifier
+        assert sample.status & StatusFlag.RENDERING and sample.faults == 0
+        assert phases >= {0, 1} and sample.slip_events > 0  # the device rendered stick-slip
+        assert sample.torque is not None and abs(sample.torque) <= 0.8 + 1e-6
         # Heartbeats stop: the device watchdog zeroes the output and latches.
         sample = wait_for(device, lambda s: bool(s.faults & DeviceFault.WATCHDOG))
         assert sample.current == 0.0 and not sample.status & StatusFlag.ENABLED
+        assert not sample.status & StatusFlag.RENDERING
         # Clear, then e-stop: it latches until cleared, whatever the commands ask.
         for _ in range(5):
             seq += 1
