@@ -15,7 +15,7 @@ from backend.cli import CliError
 from backend.control.calibration import CalibrationError, SweepPlan, calibrate
 from backend.hardware import open_device, parse_device_spec
 from backend.hardware.device import Device, DeviceError
-from backend.hardware.emulated import EmulatedSerialDevice
+from backend.hardware.emulator_device import EmulatedSerialDevice
 from backend.hardware.profile import DEFAULT_PROFILE_PATH, ProfileError, dump_profile, load_profile
 from backend.hardware.profiled_knee import KneeTruth
 from backend.hardware.sim_device import SimulatedDevice

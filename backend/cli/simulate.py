@@ -67,6 +67,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dt", type=float, default=0.001, help="control period in seconds")
     parser.add_argument("--out", type=Path, required=True, help="trace CSV to write")
     parser.add_argument("--plot", type=Path, help="also draw velocity and torque to this PNG")
+    parser.add_argument(
+        "--renderer",
+        choices=("python", "firmware"),
+        default="python",
+        help="python: the float64 reference model; firmware: the C firmware core's float32 "
+        "model through its host port, stepped at --dt (default: python)",
+    )
 
 
 def parse_params(text: str) -> StickSlipParams:
@@ -136,7 +143,19 @@ def run(args: argparse.Namespace) -> int:
         drive = VirtualHand(
             reference=Sinusoid(amplitude=args.amplitude, frequency=args.frequency, center=center)
         )
-    if isinstance(params, RenderModel):
+    if args.renderer == "firmware":
+        if isinstance(params, RenderModel):
+            raise CliError(
+                "--renderer firmware renders the paper's crepitus model (--params) only; "
+                "render a --model or --preset with --renderer python"
+            )
+        from backend.hardware.firmware_core import FirmwareLibraryError, simulate_firmware
+
+        try:
+            trace = simulate_firmware(params, drive, duration=args.duration, dt=args.dt)
+        except FirmwareLibraryError as error:
+            raise CliError(str(error)) from None
+    elif isinstance(params, RenderModel):
         # The device's own torque limit (profiles/re35_dummy.toml), which the model is
         # validated against, rather than the chain's conservative 1.5 N·m default.
         chain = ActuatorChain(saturation=TorqueSaturation(limit=RE35_LIMITS.torque_limit))

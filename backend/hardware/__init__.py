@@ -3,9 +3,11 @@ and the firmware emulator. :func:`open_device` builds a device from a spec strin
 
 Files: ``device.py`` (the protocol), ``sim_device.py`` (the in-process simulated device, the
 default), ``profiled_knee.py`` (the simulated knee physics behind a profile, shared by the
-simulated device and the emulator), ``emulator.py`` (the firmware emulator on a pty),
-``emulated.py`` (the ``emulator`` spec: a serial device talking to that emulator),
-``serial_device.py``, ``protocol.py``, ``firmware.py``, ``profile.py``, ``realtime.py``."""
+simulated device and the emulator), ``firmware_core.py`` (ctypes binding of the C firmware core
+in ``firmware/``), ``firmware_board.py`` (that core with the simulated knee behind its HAL),
+``firmware_pty.py`` (the firmware emulator: the board on a pty), ``emulator_device.py`` (the
+``emulator`` spec: a serial device talking to that emulator), ``serial_device.py``,
+``protocol.py``, ``profile.py``, ``realtime.py``."""
 
 from __future__ import annotations
 
@@ -78,7 +80,7 @@ def open_device(spec: str, profile: DeviceProfile | None = None) -> Device:
     :data:`DEFAULT_PROFILE_PATH`. A serial device checks the profile against the handshake
     when opened and raises :class:`ProfileError` naming the mismatched field.
     """
-    from backend.hardware.emulated import EmulatedSerialDevice
+    from backend.hardware.emulator_device import EmulatedSerialDevice
     from backend.hardware.serial_device import SerialDevice
     from backend.hardware.sim_device import SimulatedDevice
 

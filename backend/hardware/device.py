@@ -40,6 +40,7 @@ class StatusFlag(enum.IntFlag):
     FAULTED = 1 << 2  #: at least one fault is latched (see ``Sample.faults``)
     CURRENT_LIMITED = 1 << 3  #: the setpoint was clamped to the device current limit
     WATCHDOG_ARMED = 1 << 4  #: commands are arriving; the watchdog is counting
+    RENDERING = 1 << 5  #: the device renders the model itself (protocol 2)
 
 
 class DeviceFault(enum.IntFlag):
@@ -51,6 +52,9 @@ class DeviceFault(enum.IntFlag):
     OVERCURRENT = 1 << 2  #: measured current above the device limit
     ENCODER = 1 << 3  #: encoder signal lost
     COMMAND_INVALID = 1 << 4  #: a command with a non-finite setpoint
+    JOINT_RANGE = 1 << 5  #: φ left the allowed range while the device rendered
+    VELOCITY = 1 << 6  #: |φ̇| over the limit while the device rendered
+    RESET = 1 << 7  #: the independent watchdog reset a hung firmware
     INTERNAL = 1 << 15  #: firmware internal error
 
 

@@ -1,12 +1,12 @@
 """The in-process simulated device: the virtual knee and its firmware, the embedded default.
 
-Not to be confused with the firmware *emulator* (``emulator.py``, the same firmware behind a
-pseudo-terminal, reached over the real serial path by ``emulated.py``). The physics runs at a
-fine internal step (250 µs) and is advanced to the device's :class:`~backend.clock.Clock` on
-every read and write, so the controller sees a plant moving in (real or virtual) time, not a
-copy of itself. The
-same :class:`~backend.hardware.firmware.FirmwareCore` as the emulator's provides the watchdog,
-the e-stop latch and the fault latch.
+Not to be confused with the firmware *emulator* (``firmware_pty.py``, the same C firmware
+behind a pseudo-terminal, reached over the real serial path by ``emulator_device.py``). The
+physics runs at a fine internal step (250 µs) and is advanced to the device's
+:class:`~backend.clock.Clock` on every read and write, so the controller sees a plant moving in
+(real or virtual) time, not a copy of itself. The same C firmware as the emulator's
+(:class:`~backend.hardware.firmware_board.FirmwareBoard`) provides the watchdog, the e-stop
+latch and the fault latch.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from typing import Final
 
 from backend.clock import REAL_CLOCK, Clock
 from backend.hardware.device import Command, DeviceError, DeviceInfo, LinkCounters, Sample
-from backend.hardware.firmware import FirmwareCore
+from backend.hardware.firmware_board import FirmwareBoard
 from backend.hardware.profile import DeviceProfile, load_profile
 from backend.hardware.profiled_knee import KneeTruth, build_firmware
 from backend.hardware.protocol import CommandFlag, CommandMessage, HelloRequest
@@ -49,7 +49,7 @@ class SimulatedDevice:
         self.profile = profile if profile is not None else load_profile()
         self._drive = drive
         self._truth = truth
-        self.core: FirmwareCore = build_firmware(self.profile, drive, truth)
+        self.core: FirmwareBoard = build_firmware(self.profile, drive, truth)
         self._lock = threading.Lock()
         self._t0_ns = 0
         self._open = False

@@ -1,7 +1,7 @@
 import pytest
 
 from backend.hardware import DeviceSpec, open_device, parse_device_spec
-from backend.hardware.emulated import EmulatedSerialDevice
+from backend.hardware.emulator_device import EmulatedSerialDevice
 from backend.hardware.serial_device import SerialDevice
 from backend.hardware.sim_device import SimulatedDevice
 
@@ -36,6 +36,6 @@ def test_emulator_spec_opens_a_real_pty_and_closes_cleanly() -> None:
     try:
         assert isinstance(device, EmulatedSerialDevice)
         assert device.url.startswith("/dev/")
-        assert info.protocol_version == 1
+        assert info.protocol_version == 2  # the C firmware answers the host's version 2
     finally:
         device.close()

@@ -1,12 +1,12 @@
-"""The ``emulator`` device spec: the firmware emulator on a pty, in-process, with a
-:class:`~backend.hardware.serial_device.SerialDevice` talking to it — the real serial path
+"""The ``emulator`` device spec: the C firmware behind a pty (:mod:`firmware_pty`), in-process,
+with a :class:`~backend.hardware.serial_device.SerialDevice` talking to it — the real serial path
 (pyserial, COBS, CRC, watchdog) without hardware.
 """
 
 from __future__ import annotations
 
 from backend.hardware.device import DeviceInfo
-from backend.hardware.emulator import FaultInjection, FirmwareEmulator
+from backend.hardware.firmware_pty import EMULATOR_TICK_US, FaultInjection, FirmwareEmulator
 from backend.hardware.profile import DeviceProfile
 from backend.hardware.profiled_knee import KneeTruth, build_firmware
 from backend.hardware.serial_device import SerialDevice
@@ -34,7 +34,8 @@ class EmulatedSerialDevice(SerialDevice):
 
     def open(self) -> DeviceInfo:
         self.emulator = FirmwareEmulator(
-            build_firmware(self.profile, self._drive, self._truth), injection=self._injection
+            build_firmware(self.profile, self._drive, self._truth, EMULATOR_TICK_US),
+            injection=self._injection,
         )
         self.url = self.emulator.start()
         try:
