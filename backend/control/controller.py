@@ -283,7 +283,7 @@ class Controller:
 
     def _renderer(self, params: StickSlipParams) -> tuple[Update, float]:
         device = self.device
-        if device.renders_on_device:
+        if device.renders_on_device and self.settings.renderer == "auto":
             try:
                 device.upload_render_params(params)
             except (OSError, RuntimeError, ValueError) as error:

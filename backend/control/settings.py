@@ -37,6 +37,9 @@ class ControlSettings:
             (``SamplePhaseLock``), so each command follows its sample by ``sample_phase_ms``.
             Only used with devices that stream (``streams_samples`` True, the serial devices).
         sample_phase_ms: wanted delay from a sample's arrival to the tick that uses it [ms].
+        renderer: ``"auto"`` renders on the device whenever its handshake offers it (the
+            default: immune to host stalls), ``"host"`` always renders the Python model in this
+            loop (the reference, and the baseline the benchmarks compare with).
         profile: the device profile; None = the device's or the default.
     """
 
@@ -57,9 +60,14 @@ class ControlSettings:
     realtime_priority: int | None = 60
     lock_to_samples: bool = True
     sample_phase_ms: float = 0.3
+    renderer: str = "auto"
     profile: DeviceProfile | None = None
 
     def __post_init__(self) -> None:
+        if self.renderer not in ("auto", "host"):
+            raise ValueError(
+                f"ControlSettings.renderer must be 'auto' or 'host', got {self.renderer!r}"
+            )
         positive = {
             "rate_hz": self.rate_hz,
             "velocity_cutoff_hz": self.velocity_cutoff_hz,

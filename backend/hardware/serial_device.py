@@ -16,6 +16,7 @@ without a lock. Writes go under a lock.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import os
 import threading
@@ -253,6 +254,8 @@ class SerialDevice:
             protocol_version=hello.protocol_version,
             watchdog_ms=hello.watchdog_ms,
         )
+        # renders_on_device reads self.info, so the rate goes in once the handshake is known.
+        self.info = dataclasses.replace(self.info, render_rate_hz=float(self.render_rate_hz))
         return self.info
 
     def close(self) -> None:
