@@ -11,10 +11,10 @@ setup-test:
 lab: setup
 	$(PY) -m backend.cli serve --device sim
 
-test: setup-test firmware
+test: firmware
 	bash scripts/test.sh
 
 # The reference firmware: the host library (Python side) and the STM32F405 ELF
 # (firmware/build/stm32f4/crepitus.elf), plus the QEMU build (firmware/build/qemu/).
-firmware:
+firmware: setup-test
 	$(MAKE) -C firmware all

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Sets up everything the lab needs on a fresh machine: a virtual environment with the pinned
-# Python packages, the frontend build, and (with --test) Debian's Chromium for browser tests.
+# Python packages, the frontend build, the firmware's host library, and (with --test) Debian's
+# Chromium for browser tests and the ARM cross compiler and QEMU for the firmware tests.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 want_test=0
@@ -30,13 +31,16 @@ if [ "$want_test" = 1 ] && [ ! -x /usr/bin/chromium ]; then
     apt_install chromium
 fi
 
-# The reference firmware (firmware/): Debian's Cortex-M cross compiler with newlib-nano, and
-# QEMU for booting the STM32F405 build (netduinoplus2). The host library needs only gcc.
+# The reference firmware (firmware/): the lab needs only gcc, for the host library that the
+# simulated dummy and the emulator run. The tests (and `make firmware`) also need Debian's
+# Cortex-M cross compiler with newlib-nano, and QEMU to boot the STM32F405 build.
 missing=()
-command -v arm-none-eabi-gcc >/dev/null || missing+=(gcc-arm-none-eabi)
-[ -d /usr/lib/arm-none-eabi/newlib ] || missing+=(libnewlib-arm-none-eabi)
-command -v qemu-system-arm >/dev/null || missing+=(qemu-system-arm)
 command -v gcc >/dev/null || missing+=(gcc)
+if [ "$want_test" = 1 ]; then
+    command -v arm-none-eabi-gcc >/dev/null || missing+=(gcc-arm-none-eabi)
+    [ -d /usr/lib/arm-none-eabi/newlib ] || missing+=(libnewlib-arm-none-eabi)
+    command -v qemu-system-arm >/dev/null || missing+=(qemu-system-arm)
+fi
 if [ "${#missing[@]}" -gt 0 ]; then
     apt_install "${missing[@]}"
 fi
