@@ -1,0 +1,13 @@
+"""Adaptive designs (issue 14): best-parameter search from ratings and discrimination thresholds.
+
+- :mod:`.schema`: the TOML of an adaptive design (``kind = "optimize" | "threshold"``) and its
+  checks against the device's torque limit and the passivity bound.
+- :mod:`.space`: the continuous parameter box and its normalized coordinates.
+- :mod:`.optimize`: the Gaussian-process chooser (pure ``next_trial(state)`` /
+  ``update(state, answer)`` on JSON-serialisable state).
+- :mod:`.threshold`: the QUEST+ chooser of two-interval trials.
+- :mod:`.surface` and :mod:`.simulate`: the offline check, ``crepitus adaptive simulate``.
+
+The grid designs of :mod:`backend.study.design` are untouched; adaptive files live in
+``experiments/adaptive/`` so the grid loader (which reads ``experiments/*.toml``) never sees them.
+"""

@@ -1,0 +1,276 @@
+"""The ``optimize`` chooser: the next stimulus from the ratings so far, and the recommendation.
+
+The state is data, not an object with a life: :class:`OptimizeState` holds the design and the
+answer history and converts to and from JSON-serialisable dicts (``to_dict``/``from_dict``), so
+the lab can persist it after every answer. Every function here is pure: ``next_trial(state)``
+depends only on the state (random choices are seeded by the design's seed and the trial number),
+so a state rebuilt from the stored answers gives exactly the same next trial as one that never
+left memory. Thread-safe (nothing is shared).
+
+The procedure (docs/adaptive.md):
+1. ``initial_trials`` stimuli of a scrambled Sobol sequence (``scipy.stats.qmc``, design seed).
+2. Then, for each trial, the GP surrogate (:mod:`.surrogate`) is conditioned on every rating and
+   the stimulus maximising the acquisition is chosen among a fixed Sobol candidate set, points
+   around the current best posterior mean and the stimuli already presented: expected
+   improvement over the best posterior mean at a presented stimulus (``ei``), or UCB μ + β·σ.
+3. The session stops at the budget, or once the posterior probability that the incumbent is
+   within ``stop_tolerance`` of the best exceeds ``stop_probability``.
+4. The recommendation is the argmax of the posterior mean over a dense candidate set, with its
+   95 % credible interval.
+
+Group mode: answers carry a participant code; all participants share f, each has an offset b_p.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from scipy.stats import norm, qmc
+
+from backend.study.adaptive import surrogate
+from backend.study.adaptive.schema import OptimizeSpec
+from backend.study.adaptive.space import FloatArray, ParameterSpace
+from backend.study.errors import RatingRejected
+from backend.study.scale import RatingScale
+
+#: Candidate set sizes: the acquisition's Sobol set, the local cloud around the best mean, and
+#: the recommendation's dense set.
+ACQUISITION_CANDIDATES = 1024
+LOCAL_CANDIDATES = 256
+LOCAL_SPREAD = 0.07
+RECOMMEND_CANDIDATES = 4096
+#: Joint posterior draws for the stopping probability.
+STOP_DRAWS = 256
+STOP_CANDIDATES = 256
+
+
+@dataclass(frozen=True, slots=True)
+class Answer:
+    """One committed rating: the presented stimulus (paper symbols), the rating, who gave it."""
+
+    stimulus: Mapping[str, float]
+    rating: float
+    participant: str = "P1"
+
+
+@dataclass(frozen=True, slots=True)
+class Recommendation:
+    """The best stimulus by posterior mean.
+
+    Attributes:
+        stimulus: paper symbol → value (its unit).
+        mean: posterior mean rating there.
+        lower / upper: the 95 % credible interval of the mean rating there.
+        probability_best: P(its true mean is within ``stop_tolerance`` of the best).
+    """
+
+    stimulus: dict[str, float]
+    mean: float
+    lower: float
+    upper: float
+    probability_best: float
+
+
+@dataclass(frozen=True, slots=True)
+class OptimizeState:
+    """The chooser's whole state: the design and every answer, in order."""
+
+    spec: OptimizeSpec
+    history: tuple[Answer, ...] = field(default=())
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable: ``kind``, ``design`` and ``history`` (stimulus, rating,
+        participant per answer)."""
+        return {
+            "kind": "optimize",
+            "design": self.spec.model_dump(mode="json"),
+            "history": [
+                {"stimulus": dict(a.stimulus), "rating": a.rating, "participant": a.participant}
+                for a in self.history
+            ],
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> OptimizeState:
+        spec = OptimizeSpec.model_validate(data["design"])
+        history = tuple(
+            Answer(
+                stimulus={k: float(v) for k, v in item["stimulus"].items()},
+                rating=float(item["rating"]),
+                participant=str(item["participant"]),
+            )
+            for item in data["history"]
+        )
+        return cls(spec, history)
+
+
+def start(spec: OptimizeSpec) -> OptimizeState:
+    """The state before the first trial."""
+    return OptimizeState(spec)
+
+
+def _scale(spec: OptimizeSpec) -> RatingScale:
+    return RatingScale(spec.scale.min, spec.scale.max, spec.scale.step, anchors=())
+
+
+def update(state: OptimizeState, answer: Answer) -> OptimizeState:
+    """The state after one more committed rating.
+
+    Raises:
+        RatingRejected: a rating off the design's scale, or a stimulus outside the box.
+    """
+    rating = _scale(state.spec).validate(answer.rating)
+    space = ParameterSpace.of(state.spec)
+    if set(answer.stimulus) != set(space.symbols):
+        raise RatingRejected(
+            f"answer stimulus has {sorted(answer.stimulus)}; expected {sorted(space.symbols)}"
+        )
+    u = space.to_unit(dict(answer.stimulus))
+    if not np.all((u >= -1e-9) & (u <= 1 + 1e-9)):
+        raise RatingRejected(f"answer stimulus {dict(answer.stimulus)} is outside the design box")
+    kept = Answer(dict(answer.stimulus), rating, answer.participant)
+    return OptimizeState(state.spec, (*state.history, kept))
+
+
+@lru_cache(maxsize=64)
+def _sobol(dimension: int, seed: int, count: int) -> FloatArray:
+    """The first ``count`` points of a scrambled Sobol sequence (cached; read-only)."""
+    sampler = qmc.Sobol(dimension, scramble=True, seed=seed)
+    points = sampler.random(1 << max(0, (count - 1).bit_length()))[:count]
+    points.setflags(write=False)
+    return points
+
+
+def _participants(state: OptimizeState) -> dict[str, int]:
+    index: dict[str, int] = {}
+    for answer in state.history:
+        index.setdefault(answer.participant, len(index))
+    return index
+
+
+def _fit(state: OptimizeState, space: ParameterSpace) -> surrogate.Surrogate:
+    options = state.spec.optimize
+    who = _participants(state)
+    u = np.array([space.to_unit(dict(a.stimulus)) for a in state.history])
+    ratings = np.array([a.rating for a in state.history])
+    participants = np.array([who[a.participant] for a in state.history], dtype=np.int64)
+    return surrogate.fit(
+        u,
+        ratings,
+        participants,
+        signal_sd=options.signal_sd,
+        length_scale=options.length_scale,
+        noise_sd=options.noise_sd,
+        participant_sd=options.participant_sd,
+    )
+
+
+def _presented(state: OptimizeState, space: ParameterSpace) -> FloatArray:
+    return np.array([space.to_unit(dict(a.stimulus)) for a in state.history])
+
+
+def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float]:
+    """The stimulus (paper symbol → value) to present next to ``participant``.
+
+    A pure function of ``state`` and ``participant``: the same history gives the same stimulus.
+    """
+    spec = state.spec
+    space = ParameterSpace.of(spec)
+    n = len(state.history)
+    if n < spec.optimize.initial_trials:
+        return space.from_unit(_sobol(space.dimension, spec.seed, spec.optimize.initial_trials)[n])
+    model = _fit(state, space)
+    who = _participants(state).get(participant, -1)
+    presented = _presented(state, space)
+    rng = np.random.default_rng([spec.seed, n])
+    base = _sobol(space.dimension, spec.seed + 1, ACQUISITION_CANDIDATES)
+    mean_base, _ = model.predict(base, who)
+    local = np.clip(
+        base[int(np.argmax(mean_base))]
+        + rng.normal(0.0, LOCAL_SPREAD, (LOCAL_CANDIDATES, space.dimension)),
+        0.0,
+        1.0,
+    )
+    candidates = np.vstack([base, local, presented])
+    mean, sd = model.predict(candidates, who)
+    options = spec.optimize
+    if options.acquisition == "ucb":
+        score = mean + options.ucb_beta * sd
+    else:
+        incumbent = float(np.max(model.predict(presented, who)[0]))
+        gap = mean - incumbent
+        z = gap / np.maximum(sd, 1e-12)
+        score = gap * norm.cdf(z) + sd * norm.pdf(z)
+    return space.from_unit(candidates[int(np.argmax(score))])
+
+
+def _recommend_candidates(
+    state: OptimizeState, space: ParameterSpace, model: surrogate.Surrogate, who: int
+) -> FloatArray:
+    base = _sobol(space.dimension, state.spec.seed + 2, RECOMMEND_CANDIDATES)
+    presented = _presented(state, space)
+    coarse = np.vstack([base, presented])
+    best = coarse[int(np.argmax(model.predict(coarse, who)[0]))]
+    rng = np.random.default_rng([state.spec.seed, len(state.history), 1])
+    local = np.clip(
+        best + rng.normal(0.0, LOCAL_SPREAD / 2, (LOCAL_CANDIDATES, space.dimension)), 0.0, 1.0
+    )
+    return np.vstack([coarse, local])
+
+
+def _probability_best(
+    state: OptimizeState,
+    model: surrogate.Surrogate,
+    candidates: FloatArray,
+    incumbent: FloatArray,
+    who: int,
+) -> float:
+    """P(f(incumbent) ≥ max f − tolerance) from joint posterior draws (seeded)."""
+    mean, sd = model.predict(candidates, who)
+    top = candidates[np.argsort(-(mean + 2.0 * sd))[:STOP_CANDIDATES]]
+    points = np.vstack([incumbent[None, :], top])
+    seed = state.spec.seed + len(state.history)
+    draws = model.sample(points, STOP_DRAWS, seed=seed, participant=who)
+    within = draws[0] >= draws.max(axis=0) - state.spec.optimize.stop_tolerance
+    return float(np.mean(within))
+
+
+def recommend(state: OptimizeState, participant: str | None = None) -> Recommendation:
+    """The posterior-mean argmax for ``participant`` (``None``: the group surface f).
+
+    Raises:
+        ValueError: no answers yet.
+    """
+    if not state.history:
+        raise ValueError("no ratings yet: nothing to recommend")
+    space = ParameterSpace.of(state.spec)
+    model = _fit(state, space)
+    who = -1 if participant is None else _participants(state).get(participant, -1)
+    candidates = _recommend_candidates(state, space, model, who)
+    mean, _ = model.predict(candidates, who)
+    chosen = space.snap(candidates[int(np.argmax(mean))])
+    chosen_mean, chosen_sd = model.predict(chosen[None, :], who)
+    probability = _probability_best(state, model, candidates, chosen, who)
+    m, s = float(chosen_mean[0]), float(chosen_sd[0])
+    return Recommendation(
+        stimulus=space.from_unit(chosen),
+        mean=m,
+        lower=m - 1.96 * s,
+        upper=m + 1.96 * s,
+        probability_best=probability,
+    )
+
+
+def finished(state: OptimizeState) -> bool:
+    """Whether the session is over: the budget is spent or the stopping rule holds."""
+    spec = state.spec
+    n = len(state.history)
+    if n >= spec.budget:
+        return True
+    if n < max(spec.optimize.initial_trials, 2) or spec.optimize.stop_probability >= 1.0:
+        return False
+    return recommend(state).probability_best > spec.optimize.stop_probability

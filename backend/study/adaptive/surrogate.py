@@ -1,0 +1,128 @@
+"""The Gaussian-process surrogate of the rating surface (scikit-learn's GaussianProcessRegressor).
+
+rating = m + f(u) + b_p + ε, with
+- m the mean of the ratings so far (the prior mean);
+- f ~ GP(0, s²·Matérn-5/2(‖u − u'‖/ℓ)) over the normalized box u ∈ [0, 1]^d;
+- b_p ~ N(0, τ²) a per-participant offset (group mode; one participant gives a constant shift);
+- ε ~ N(0, σ²) the trial noise.
+
+The hyperparameters s, ℓ, σ and τ are set, not fitted: with 20 noisy ratings a maximum-likelihood
+fit of four hyperparameters is unstable (measured: it lost to the 54-trial grid, while the set
+values below beat it). The values come from the paper (docs/adaptive.md): σ = 0.3 from its SD 0.33;
+s = 0.6 from the spread of its cell means (main effects up to ±0.28 per factor, three factors);
+ℓ = 0.5 because its levels, each a just-perceivable step from the reference, lie 0.2–0.4 apart
+in normalized units and the ratings change smoothly over two or three such steps.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import Hyperparameter, Kernel, Matern
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class GroupKernel(Kernel):  # type: ignore[misc]
+    """s²·Matérn-5/2 on the first ``dimension`` columns plus τ²·[same participant].
+
+    The last input column is the participant's index (a float); a negative index is a
+    participant never seen, so it shares no offset with anyone. Hyperparameters are fixed.
+    """
+
+    def __init__(
+        self,
+        dimension: int = 1,
+        signal_variance: float = 0.36,
+        length_scale: float = 0.5,
+        participant_variance: float = 0.0,
+    ) -> None:
+        self.dimension = dimension
+        self.signal_variance = signal_variance
+        self.length_scale = length_scale
+        self.participant_variance = participant_variance
+
+    @property
+    def hyperparameter_length_scale(self) -> Hyperparameter:
+        return Hyperparameter("length_scale", "numeric", "fixed")
+
+    def _matern(self) -> Matern:
+        return Matern(length_scale=self.length_scale, length_scale_bounds="fixed", nu=2.5)
+
+    def __call__(
+        self, X: FloatArray, Y: FloatArray | None = None, eval_gradient: bool = False
+    ) -> FloatArray | tuple[FloatArray, FloatArray]:
+        d = self.dimension
+        other = X if Y is None else Y
+        spatial = self.signal_variance * self._matern()(X[:, :d], other[:, :d])
+        same = (X[:, d][:, None] == other[:, d][None, :]) & (X[:, d][:, None] >= 0)
+        k = spatial + self.participant_variance * same
+        if eval_gradient:
+            return k, np.empty((X.shape[0], X.shape[0], 0))
+        return np.asarray(k, dtype=np.float64)
+
+    def diag(self, X: FloatArray) -> FloatArray:
+        known = X[:, self.dimension] >= 0
+        return np.asarray(
+            self.signal_variance + self.participant_variance * known, dtype=np.float64
+        )
+
+    def is_stationary(self) -> bool:
+        return False
+
+
+@dataclass(frozen=True, slots=True)
+class Surrogate:
+    """A fitted surrogate; ``predict`` gives the posterior of rating − noise at stimuli."""
+
+    model: GaussianProcessRegressor
+    prior_mean: float
+    dimension: int
+    participant_variance: float
+
+    def predict(self, u: FloatArray, participant: int = -1) -> tuple[FloatArray, FloatArray]:
+        """Posterior mean and SD [rating points] of f + b_p at normalized ``u`` (n × d).
+
+        ``participant = -1`` gives the group surface f alone (the offset's prior removed).
+        """
+        column = np.full((u.shape[0], 1), float(participant))
+        mean, sd = self.model.predict(np.hstack([u, column]), return_std=True)
+        # An index never seen (−1) shares no offset with any rating, so this is f's posterior.
+        return np.asarray(mean, dtype=np.float64) + self.prior_mean, np.asarray(sd, np.float64)
+
+    def sample(
+        self, u: FloatArray, draws: int, seed: int, participant: int = -1
+    ) -> FloatArray:
+        """Joint posterior draws of f + b_p at ``u``: an array (len(u), draws)."""
+        column = np.full((u.shape[0], 1), float(participant))
+        samples = self.model.sample_y(np.hstack([u, column]), draws, random_state=seed)
+        return np.asarray(samples, dtype=np.float64) + self.prior_mean
+
+
+def fit(
+    u: FloatArray,
+    ratings: FloatArray,
+    participants: npt.NDArray[np.int64],
+    *,
+    signal_sd: float,
+    length_scale: float,
+    noise_sd: float,
+    participant_sd: float,
+) -> Surrogate:
+    """Condition the GP on normalized stimuli ``u`` (n × d), their ratings and participants."""
+    dimension = u.shape[1]
+    grouped = len(set(participants.tolist())) > 1
+    tau2 = participant_sd**2 if grouped else 0.0
+    kernel = GroupKernel(dimension, signal_sd**2, length_scale, tau2)
+    model = GaussianProcessRegressor(kernel, alpha=noise_sd**2, optimizer=None)
+    prior_mean = float(np.mean(ratings))
+    X = np.hstack([u, participants.astype(np.float64)[:, None]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        model.fit(X, ratings - prior_mean)
+    return Surrogate(model, prior_mean, dimension, tau2)
