@@ -150,5 +150,5 @@ def test_grid_loader_does_not_see_adaptive_designs() -> None:
 
 
 def test_bad_toml_is_reported(tmp_path: Path) -> None:
-    with pytest.raises(DesignError, match="x.toml: not valid TOML"):
+    with pytest.raises(DesignError, match=r"x\.toml: not valid TOML"):
         parse_adaptive("kind = ", "x.toml", LIMITS)
