@@ -17,14 +17,15 @@ import argparse
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from backend.cli import CliError
 from backend.hardware.profile import DEFAULT_PROFILE_PATH, ProfileError, load_profile
 from backend.model.knee import KneeConfig
-from backend.study.adaptive.schema import DeviceLimits, OptimizeSpec, load_adaptive
-from backend.study.adaptive.simulate import Observer, simulate_optimize, simulate_threshold
-from backend.study.adaptive.surface import load_surface
 from backend.study.errors import DesignError
+
+if TYPE_CHECKING:
+    from backend.study.adaptive.simulate import Observer
 
 NAME = "adaptive"
 HELP = "Adaptive designs (optimize, threshold): simulate sessions offline."
@@ -54,6 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def parse_observer(text: str) -> Observer:
     """``threshold=0.05,slope=3.5[,lapse=0.0]``; raises CliError with one line."""
+    from backend.study.adaptive.simulate import Observer
     values: dict[str, float] = {}
     for item in filter(None, (part.strip() for part in text.split(","))):
         key, sep, raw = item.partition("=")
@@ -77,6 +79,14 @@ def parse_observer(text: str) -> Observer:
 
 
 def run(args: argparse.Namespace) -> int:
+    # Imported here: every crepitus command imports this module at start, and scikit-learn,
+    # questplus and xarray take seconds to import.
+    from pydantic import ValidationError
+
+    from backend.study.adaptive.schema import DeviceLimits, OptimizeSpec, load_adaptive
+    from backend.study.adaptive.simulate import simulate_optimize, simulate_threshold
+    from backend.study.adaptive.surface import load_surface
+
     if args.sessions < 1:
         raise CliError(f"--sessions must be ≥ 1, got {args.sessions}")
     if not (math.isfinite(args.noise_sd) and args.noise_sd >= 0):
@@ -92,8 +102,9 @@ def run(args: argparse.Namespace) -> int:
             spec = type(spec).model_validate({**spec.model_dump(), "budget": args.trials})
     except DesignError as error:
         raise CliError(str(error)) from None
-    except ValueError as error:
-        raise CliError(f"--trials: {str(error).splitlines()[-1].strip()}") from None
+    except ValidationError as error:
+        first = error.errors(include_url=False)[0]
+        raise CliError(f"--trials: {first['msg'].removeprefix('Value error, ')}") from None
     if isinstance(spec, OptimizeSpec):
         if args.surface is None or args.observer is not None:
             raise CliError(

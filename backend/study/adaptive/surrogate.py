@@ -98,10 +98,22 @@ class Surrogate:
     def sample(
         self, u: FloatArray, draws: int, seed: int, participant: int = -1
     ) -> FloatArray:
-        """Joint posterior draws of f + b_p at ``u``: an array (len(u), draws)."""
+        """Joint posterior draws of f + b_p at ``u``: an array (len(u), draws).
+
+        Drawn as mean + L·z, L the Cholesky factor of the posterior covariance (with a 1e-9
+        jitter; an eigen-decomposition if near-duplicate points still defeat it), z from
+        ``numpy.random.default_rng(seed)``.
+        """
         column = np.full((u.shape[0], 1), float(participant))
-        samples = self.model.sample_y(np.hstack([u, column]), draws, random_state=seed)
-        return np.asarray(samples, dtype=np.float64) + self.prior_mean
+        mean, cov = self.model.predict(np.hstack([u, column]), return_cov=True)
+        cov = np.asarray(cov, dtype=np.float64) + 1e-9 * np.eye(u.shape[0])
+        try:
+            factor = np.linalg.cholesky(cov)
+        except np.linalg.LinAlgError:  # near-duplicate points: a symmetric square root instead
+            values, vectors = np.linalg.eigh(cov)
+            factor = vectors * np.sqrt(np.clip(values, 0.0, None))
+        z = np.random.default_rng(seed).standard_normal((u.shape[0], draws))
+        return np.asarray(mean, dtype=np.float64)[:, None] + factor @ z + self.prior_mean
 
 
 def fit(

@@ -1,0 +1,183 @@
+"""Benchmark of the adaptive designs (issue 14). Prints one JSON object; not a timed test.
+
+* ``optimize``: per surface, the median regret of ``experiments/adaptive/adaptive_best.toml``
+  with 20 and with 54 trials, against the paper's 27 × 2 grid (54 trials, best cell mean) with
+  the same simulated rater (noise SD 0.3, rounded to 0.05, clipped to 1–3), measured in the same
+  run. Surfaces: the two shipped ones and ``--random`` random smooth surfaces drawn here (bumps,
+  quadratic bowls, sums of random cosines; optima inside and on the box), none of which the
+  defaults were tuned on. Targets: 20-trial median regret ≤ the grid's, 54-trial ≤ half of it.
+* ``threshold``: recovery (estimate within 25 %) of ``threshold_t_smax.toml`` in 40 trials,
+  observer α = 0.05 N·m, β = 3.5; target ≥ 80 %.
+* ``chooser_ms``: median wall time of ``next_trial(state)`` (an answer committed → the next
+  trial ready) at trial 20 and trial 60; target ≤ 200 ms.
+
+Run: ``.venv/bin/python benchmarks/adaptive.py [--sessions 200] [--random 6]
+[--random-sessions 60]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import itertools
+import json
+import statistics
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from backend.study.adaptive import optimize, threshold
+from backend.study.adaptive.schema import DeviceLimits, OptimizeSpec, ThresholdSpec, load_adaptive
+from backend.study.adaptive.simulate import (
+    Observer,
+    rater,
+    simulate_optimize,
+    simulate_threshold,
+)
+from backend.study.adaptive.space import ParameterSpace
+from backend.study.adaptive.surface import Surface, load_surface
+
+ROOT = Path(__file__).resolve().parents[1]
+LIMITS = DeviceLimits(torque_limit=2.8, period=0.001, damping=0.3)
+NOISE_SD = 0.3
+
+
+def random_surface(seed: int, space: ParameterSpace) -> Callable[[np.ndarray], float]:
+    """A random smooth rating surface over the normalized box (ratings 1–3)."""
+    rng = np.random.default_rng([20261213, seed])
+    kind = seed % 3
+    d = space.dimension
+    if kind == 0:  # a bump, optimum anywhere in the box's inner 70 %
+        centre = rng.uniform(0.15, 0.85, d)
+        width = rng.uniform(0.3, 0.5, d)
+        base, amplitude = rng.uniform(1.1, 1.5), rng.uniform(1.0, 1.4)
+        return lambda u: float(
+            base + amplitude * np.exp(-0.5 * np.sum(((u - centre) / width) ** 2))
+        )
+    if kind == 1:  # a quadratic bowl, optimum possibly on the boundary
+        centre = rng.uniform(-0.1, 1.1, d)
+        curvature = rng.uniform(1.0, 3.0, d)
+        top = rng.uniform(2.4, 2.8)
+        return lambda u: float(np.clip(top - np.sum(curvature * (u - centre) ** 2), 1.0, 3.0))
+    frequencies = rng.normal(0.0, 1.0 / 0.6, (30, d))
+    phases = rng.uniform(0, 2 * np.pi, 30)
+    weights = rng.normal(0.0, 1.0, 30)
+    probe = np.random.default_rng(0).uniform(0, 1, (4000, d))
+    values = np.cos(probe @ frequencies.T + phases) @ weights
+    low, high = float(values.min()), float(values.max())
+    return lambda u: float(
+        1.2 + 1.5 * ((np.cos(u @ frequencies.T + phases) @ weights) - low) / (high - low)
+    )
+
+
+def write_surface(path: Path, space: ParameterSpace, mean: Callable[[np.ndarray], float]) -> None:
+    """The surface on a 9-point-per-axis grid of the box, as SURFACE.csv."""
+    axis = np.linspace(0.0, 1.0, 9)
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow([*space.symbols, "mean"])
+        for point in itertools.product(axis, repeat=space.dimension):
+            u = np.array(point)
+            stimulus = space.from_unit(u)
+            writer.writerow([*stimulus.values(), f"{mean(space.to_unit(stimulus)):.4f}"])
+
+
+def optimize_targets(spec: OptimizeSpec, surface: Surface, sessions: int) -> dict[str, object]:
+    out: dict[str, object] = {}
+    for trials in (20, 54):
+        budgeted = OptimizeSpec.model_validate({**spec.model_dump(), "budget": trials})
+        result = simulate_optimize(budgeted, surface, NOISE_SD, sessions, seed=1)
+        out[f"median_regret_{trials}"] = round(result["median_regret"], 4)
+        out[f"recovered_{trials}"] = result["recovered"]
+        out["baseline_grid_median_regret"] = round(result["baseline_grid_median_regret"], 4)
+        out["baseline_grid_recovered"] = result["baseline_grid_recovered"]
+    baseline = float(out["baseline_grid_median_regret"])  # type: ignore[arg-type]
+    out["target_20_met"] = float(out["median_regret_20"]) <= baseline  # type: ignore[arg-type]
+    out["target_54_met"] = float(out["median_regret_54"]) <= baseline / 2  # type: ignore[arg-type]
+    return out
+
+
+def chooser_ms(spec: OptimizeSpec, surface: Surface, trials: int, repeats: int) -> float:
+    rate = rater(spec, NOISE_SD)
+    long = OptimizeSpec.model_validate({**spec.model_dump(), "budget": trials + 1})
+    samples = []
+    for r in range(repeats):
+        rng = np.random.default_rng([7, r])
+        state = optimize.start(long)
+        for _ in range(trials):
+            stimulus = optimize.next_trial(state)
+            answer = optimize.Answer(stimulus, rate(surface.mean(stimulus), rng))
+            state = optimize.update(state, answer)
+        t0 = time.perf_counter()
+        optimize.next_trial(state)
+        samples.append((time.perf_counter() - t0) * 1000.0)
+    return statistics.median(samples)
+
+
+def threshold_chooser_ms(spec: ThresholdSpec, trials: int, repeats: int) -> float:
+    observer = Observer(0.05, 3.5)
+    samples = []
+    for r in range(repeats):
+        rng = np.random.default_rng([8, r])
+        state = threshold.start(spec)
+        for _ in range(trials):
+            trial = threshold.next_trial(state)
+            correct = rng.random() < observer.p_correct(trial.difference)
+            state = threshold.update(
+                state, trial, "first" if correct == trial.comparison_first else "second"
+            )
+        t0 = time.perf_counter()
+        threshold.next_trial(state)
+        samples.append((time.perf_counter() - t0) * 1000.0)
+    return statistics.median(samples)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--sessions", type=int, default=200, help="sessions per shipped surface")
+    parser.add_argument("--random", type=int, default=6, help="random surfaces")
+    parser.add_argument("--random-sessions", type=int, default=60, help="sessions per random one")
+    parser.add_argument("--speed-repeats", type=int, default=7)
+    args = parser.parse_args(argv)
+    best = load_adaptive(ROOT / "experiments/adaptive/adaptive_best.toml", LIMITS)
+    limen = load_adaptive(ROOT / "experiments/adaptive/threshold_t_smax.toml", LIMITS)
+    assert isinstance(best, OptimizeSpec) and isinstance(limen, ThresholdSpec)
+    symbols = tuple(best.parameters)
+    space = ParameterSpace.of(best)
+    report: dict[str, object] = {"noise_sd": NOISE_SD}
+    surfaces: dict[str, object] = {}
+    for name in ("paper", "interior"):
+        surface = load_surface(ROOT / f"experiments/surfaces/{name}.csv", symbols)
+        surfaces[name] = optimize_targets(best, surface, args.sessions)
+        print(name, surfaces[name], file=sys.stderr, flush=True)
+    with tempfile.TemporaryDirectory() as folder:
+        for seed in range(args.random):
+            path = Path(folder) / f"random_{seed}.csv"
+            write_surface(path, space, random_surface(seed, space))
+            surface = load_surface(path, symbols)
+            surfaces[f"random_{seed}"] = optimize_targets(best, surface, args.random_sessions)
+            print(seed, surfaces[f"random_{seed}"], file=sys.stderr, flush=True)
+    report["optimize"] = surfaces
+    result = simulate_threshold(limen, Observer(0.05, 3.5), args.sessions, seed=1)
+    report["threshold"] = {
+        "recovered_40": result["recovered"],
+        "median_threshold_error": round(result["median_threshold_error"], 4),
+        "target_met": result["recovered"] >= 0.8,
+    }
+    interior = load_surface(ROOT / "experiments/surfaces/interior.csv", symbols)
+    report["chooser_ms"] = {
+        "optimize_trial_20": round(chooser_ms(best, interior, 20, args.speed_repeats), 1),
+        "optimize_trial_60": round(chooser_ms(best, interior, 60, args.speed_repeats), 1),
+        "threshold_trial_20": round(threshold_chooser_ms(limen, 20, args.speed_repeats), 1),
+        "threshold_trial_60": round(threshold_chooser_ms(limen, 60, args.speed_repeats), 1),
+    }
+    print(json.dumps(report, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
