@@ -1,9 +1,11 @@
 """``crepitus analyze``: the paper's ANOVA and best parameters, extra models, HTML reports.
 
-Each INPUT is a ratings CSV, a data folder or a database. One input writes one report in
-``--out``; several write one report per input under ``--out/inputs/<name>/`` plus the combined
-report in ``--out`` itself. The analysis package is imported only when the command runs, so
-other subcommands start without loading statsmodels and matplotlib.
+Each INPUT is a ratings CSV, a data folder or a database; or all INPUTs are answers CSVs
+(training mode, recognised by their columns, analysed together as one class: one report in
+``--out``). One ratings input writes one report in ``--out``; several write one report per
+input under ``--out/inputs/<name>/`` plus the combined report in ``--out`` itself. The
+analysis package is imported only when the command runs, so other subcommands start without
+loading statsmodels and matplotlib.
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ HELP = "Analyse ratings (ANOVA, best parameters, mixed/ordinal models) and write
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("inputs", nargs="+", type=Path, metavar="INPUT",
-                        help="ratings CSV, data folder or database (several allowed)")
+                        help="ratings CSV, data folder, database or answers CSV "
+                        "(several allowed)")
     parser.add_argument("--out", type=Path, required=True, metavar="DIR",
                         help="report folder (report.html, summary.json, tables/, figures/)")
     parser.add_argument("--factors", default=None, metavar="T_k,T_smax,J",
@@ -55,6 +58,9 @@ def run(args: argparse.Namespace) -> int:
     out: Path = args.out
     if out.exists() and not out.is_dir():
         raise CliError(f"--out {out} exists and is not a folder")
+    training = _training_inputs(args)
+    if training:
+        return _run_training(training, out)
     try:
         loaded = [load_ratings(path) for path in args.inputs]
         traces = [load_trace(path) for path in args.trace]
@@ -82,6 +88,32 @@ def run(args: argparse.Namespace) -> int:
                     path, args.trial, best_params=analysis.ranking[0].params
                 )
             write_report(analysis, folder, shown, title)
+    except AnalysisInputError as error:
+        raise CliError(str(error)) from None
+    except OSError as error:
+        raise CliError(f"could not write the report: {error}") from None
+    print(out / "report.html")
+    return 0
+
+
+def _training_inputs(args: argparse.Namespace) -> list[Path]:
+    """The inputs when they are answers CSVs (training mode); [] for ratings inputs."""
+    from analysis.training.answers import is_answers_csv
+
+    answers = [path for path in args.inputs if is_answers_csv(path)]
+    if answers and len(answers) != len(args.inputs):
+        raise CliError("give either answers CSVs (training mode) or ratings inputs, not both")
+    if answers and (args.trace or args.trial or args.factors):
+        raise CliError("--factors, --trace and --trial apply to ratings, not to answers CSVs")
+    return answers
+
+
+def _run_training(paths: list[Path], out: Path) -> int:
+    from analysis.errors import AnalysisInputError
+    from analysis.training.report import run
+
+    try:
+        run(paths, out)
     except AnalysisInputError as error:
         raise CliError(str(error)) from None
     except OSError as error:
