@@ -1,7 +1,10 @@
 """Time to write the full ``crepitus analyze`` report (prints JSON).
 
-Cases: the paper-sized study (5 participants × 27 combinations × 2 sets) and a generated
-1,000-participant study. The statsmodels import is timed apart in a fresh interpreter. The
+Cases: the paper-sized study (5 participants × 27 combinations × 2 sets), a generated
+1,000-participant study, and training mode: a generated class of 200 trainees × 20 sessions ×
+10 cases (two questions each, 80,000 answers), timed as the analysis alone (validation and
+every statistic) and as the whole report, with the mixed-model fit alone as a stage. The
+statsmodels import is timed apart in a fresh interpreter. The
 baseline, measured in the same run, is the paper's ANOVA alone through statsmodels
 ``ols`` + ``anova_lm`` on the same cell means; ``ratio`` = report time / baseline.
 Run: ``.venv/bin/python benchmarks/analysis.py [--repeats N]``.
@@ -47,10 +50,40 @@ def _times(action: Callable[[], object], repeats: int) -> dict[str, float]:
     }
 
 
+def _training(repeats: int) -> dict[str, object]:
+    from analysis.training.answers import validate_answers
+    from analysis.training.learning import learning_model, trainee_answers
+    from analysis.training.pipeline import analyze_answers
+    from analysis.training.report import write_training_report
+    from analysis.training.synthetic import TrainingStudy, generate_answers
+
+    frame = generate_answers(TrainingStudy(n_trainees=200, n_sessions=20, n_cases=10)).frame
+    answers = validate_answers(frame, "class")
+
+    def analysis(frame: object = frame) -> object:
+        return analyze_answers(validate_answers(frame, "class"))  # type: ignore[arg-type]
+
+    with tempfile.TemporaryDirectory() as folder:
+        def report(answers: object = answers, folder: str = folder) -> object:
+            return write_training_report(analyze_answers(answers),  # type: ignore[arg-type]
+                                         Path(folder))
+
+        report_times = _times(report, repeats)
+    rows = trainee_answers(answers)
+    return {
+        "n_answers": len(frame),
+        "analysis": _times(analysis, repeats),
+        "report": report_times,
+        "stages": {"mixed_model_s": _times(partial(learning_model, rows), 1)["median_s"]},
+    }
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=5, help="repeats of the 5-participant case")
     parser.add_argument("--large-repeats", type=int, default=3, help="repeats of the large case")
+    parser.add_argument("--training-repeats", type=int, default=3,
+                        help="repeats of the training class (200 × 20 × 10)")
     args = parser.parse_args()
 
     import_s = {m: _import_time_s(m) for m in ("statsmodels.api", "matplotlib", "pandas")}
@@ -95,6 +128,10 @@ def main() -> int:
             "ratio_median": report_times["median_s"] / base_times["median_s"],
             "stages": stages,
         }
+    results["training_200x20x10"] = _training(args.training_repeats)
+    ratings_s = results["participants_1000"]["report"]["median_s"]  # type: ignore[index]
+    results["training_200x20x10"]["ratio_to_ratings_1000_report"] = (  # type: ignore[index]
+        results["training_200x20x10"]["report"]["median_s"] / ratings_s)  # type: ignore[index]
     print(json.dumps(results, indent=2))
     return 0
 
