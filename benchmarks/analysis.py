@@ -2,10 +2,9 @@
 
 Cases: the paper-sized study (5 participants × 27 combinations × 2 sets), a generated
 1,000-participant study, and training mode: a generated class of 200 trainees × 20 sessions ×
-10 cases (two questions each, 80,000 answers), timed as the analysis alone (validation and
-every statistic) and as the whole report, with the mixed-model fit alone as a stage. The
-statsmodels import is timed apart in a fresh interpreter. The
-baseline, measured in the same run, is the paper's ANOVA alone through statsmodels
+10 cases (two questions each, 80,000 answers): validation and every statistic, each stage
+timed, and the report writing apart. The statsmodels import is timed apart in a fresh
+interpreter. The baseline, measured in the same run, is the paper's ANOVA alone through statsmodels
 ``ols`` + ``anova_lm`` on the same cell means; ``ratio`` = report time / baseline.
 Run: ``.venv/bin/python benchmarks/analysis.py [--repeats N]``.
 """
@@ -51,30 +50,49 @@ def _times(action: Callable[[], object], repeats: int) -> dict[str, float]:
 
 
 def _training(repeats: int) -> dict[str, object]:
+    """The training class: each stage of the analysis timed, medians over ``repeats`` runs."""
+    from analysis.training.accuracy import accuracy
     from analysis.training.answers import validate_answers
-    from analysis.training.learning import learning_model, trainee_answers
-    from analysis.training.pipeline import analyze_answers
+    from analysis.training.confusion import confusions
+    from analysis.training.consistency import consistencies
+    from analysis.training.kappa import weighted_kappas
+    from analysis.training.learning import learning
+    from analysis.training.pipeline import TrainingAnalysis
     from analysis.training.report import write_training_report
     from analysis.training.synthetic import TrainingStudy, generate_answers
 
     frame = generate_answers(TrainingStudy(n_trainees=200, n_sessions=20, n_cases=10)).frame
-    answers = validate_answers(frame, "class")
-
-    def analysis(frame: object = frame) -> object:
-        return analyze_answers(validate_answers(frame, "class"))  # type: ignore[arg-type]
-
+    stages: dict[str, list[float]] = {}
+    totals: list[float] = []
+    result = None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        answers = validate_answers(frame, "class")
+        marks = {"validate_s": time.perf_counter()}
+        parts = []
+        for name, stage in (("accuracy_s", accuracy), ("confusion_s", confusions),
+                            ("weighted_kappa_s", weighted_kappas),
+                            ("clinician_consistency_s", consistencies),
+                            ("learning_with_mixed_model_s", learning)):
+            parts.append(stage(answers))
+            marks[name] = time.perf_counter()
+        totals.append(time.perf_counter() - start)
+        previous = start
+        for name, mark in marks.items():
+            stages.setdefault(name, []).append(mark - previous)
+            previous = mark
+        result = TrainingAnalysis(answers, *parts)  # type: ignore[arg-type]
+    assert result is not None
     with tempfile.TemporaryDirectory() as folder:
-        def report(answers: object = answers, folder: str = folder) -> object:
-            return write_training_report(analyze_answers(answers),  # type: ignore[arg-type]
-                                         Path(folder))
-
-        report_times = _times(report, repeats)
-    rows = trainee_answers(answers)
+        report = _times(partial(write_training_report, result, Path(folder)), 1)
     return {
         "n_answers": len(frame),
-        "analysis": _times(analysis, repeats),
-        "report": report_times,
-        "stages": {"mixed_model_s": _times(partial(learning_model, rows), 1)["median_s"]},
+        "n_trainees": 200, "n_sessions": 20, "n_cases": 10,
+        "analysis": {"median_s": statistics.median(totals), "min_s": min(totals),
+                     "repeats": repeats},
+        "stages_median_s": {name: statistics.median(v) for name, v in stages.items()},
+        "report_writing_s": report["median_s"],
+        "mixed_model": result.learning.model.method,
     }
 
 
@@ -131,7 +149,7 @@ def main() -> int:
     results["training_200x20x10"] = _training(args.training_repeats)
     ratings_s = results["participants_1000"]["report"]["median_s"]  # type: ignore[index]
     results["training_200x20x10"]["ratio_to_ratings_1000_report"] = (  # type: ignore[index]
-        results["training_200x20x10"]["report"]["median_s"] / ratings_s)  # type: ignore[index]
+        results["training_200x20x10"]["analysis"]["median_s"] / ratings_s)  # type: ignore[index]
     print(json.dumps(results, indent=2))
     return 0
 
