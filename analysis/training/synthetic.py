@@ -61,7 +61,7 @@ class Generated:
 
 def _case_truths(n_cases: int) -> tuple[list[str], list[str]]:
     symptoms = [SYMPTOMS[i % len(SYMPTOMS)] for i in range(n_cases)]
-    grades = [MAS_LEVELS[(i * 2 + 1) % len(MAS_LEVELS)] for i in range(n_cases)]
+    grades = [MAS_LEVELS[(5 * i + 2) % len(MAS_LEVELS)] for i in range(n_cases)]
     return symptoms, grades
 
 
