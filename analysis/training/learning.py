@@ -5,8 +5,10 @@ not learning). The model is logit P(correct) = β₀ + β₁·(session_index −
 u_trainee ~ N(0, σ²): a random intercept per trainee, fitted by statsmodels
 ``BinomialBayesMixedGLM`` (variational Bayes, ``fit_vb``; the default vague priors). β₀ is the
 log-odds of a correct answer in the first session, β₁ the change per session; the report gives
-the posterior means and SDs, the odds ratio per session and σ. When the model cannot be fitted
-(no variation in correctness, a single session index, a single trainee) it says why instead.
+the posterior means and SDs, the odds ratio per session and σ. Fitting warnings (e.g. "VB
+fitting did not converge") are kept for the report rather than raised. When the model cannot
+be fitted (no variation in correctness, a single session index, a single trainee) it says why
+instead.
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ class LearningModel:
     odds_ratio_per_session: float
     p_slope_positive: float
     trainee_sd: float
+    warnings: tuple[str, ...] = ()
     skipped_reason: str | None = None
 
 
@@ -96,8 +99,8 @@ def learning_model(rows: pd.DataFrame) -> LearningModel:
     exog_vc = sparse.csr_matrix((np.ones(n_obs), (np.arange(n_obs), codes)),
                                 shape=(n_obs, trainees))
     exog = np.column_stack([np.ones(n_obs), rows["session_index"].to_numpy(np.float64) - 1.0])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         try:
             model = BinomialBayesMixedGLM(rows["correct"].to_numpy(np.float64), exog, exog_vc,
                                           np.zeros(trainees, dtype=np.int64),
@@ -112,17 +115,18 @@ def learning_model(rows: pd.DataFrame) -> LearningModel:
     if not (np.isfinite(mean).all() and np.isfinite(sd).all()):
         return _skipped(n_obs, trainees, sessions, "the mixed model fit did not converge")
     slope, slope_sd = float(mean[1]), float(sd[1])
+    messages = tuple(dict.fromkeys(str(w.message).splitlines()[0].rstrip(".") for w in caught))
     return LearningModel(
         METHOD, n_obs, trainees, sessions, float(mean[0]), float(sd[0]), slope, slope_sd,
         math.exp(slope), float(stats.norm.cdf(slope / slope_sd)) if slope_sd > 0 else math.nan,
-        float(np.exp(np.asarray(result.vcp_mean, dtype=np.float64)[0])),
+        float(np.exp(np.asarray(result.vcp_mean, dtype=np.float64)[0])), messages,
     )
 
 
 def _skipped(n_obs: int, trainees: int, sessions: int, reason: str) -> LearningModel:
     nan = float("nan")
     return LearningModel(METHOD, n_obs, trainees, sessions, nan, nan, nan, nan, nan, nan, nan,
-                         reason)
+                         (), reason)
 
 
 def learning(answers: Answers) -> Learning:
