@@ -93,6 +93,8 @@ def _training(repeats: int) -> dict[str, object]:
         "stages_median_s": {name: statistics.median(v) for name, v in stages.items()},
         "report_writing_s": report["median_s"],
         "mixed_model": result.learning.model.method,
+        "mixed_model_warnings": list(result.learning.model.warnings),
+        "slope_per_session": result.learning.model.slope_per_session,
     }
 
 
