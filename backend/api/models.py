@@ -71,6 +71,11 @@ class DeviceStatusOut(_Model):
     lateness_max_ms: float
     overruns: int
     in_trial: bool
+    link_bad_frames: int = Field(description="Frames the host refused since the link opened.")
+    link_crc_errors: int = Field(description="Of those, frames with a CRC error.")
+    last_trial_quality: TrialQualityOut | None = Field(
+        description="The link quality of the last trial the controller ended; null before one."
+    )
 
 
 def _json_boolean(value: object) -> object:

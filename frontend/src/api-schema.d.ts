@@ -641,6 +641,18 @@ export interface components {
             overruns: number;
             /** In Trial */
             in_trial: boolean;
+            /**
+             * Link Bad Frames
+             * @description Frames the host refused since the link opened.
+             */
+            link_bad_frames: number;
+            /**
+             * Link Crc Errors
+             * @description Of those, frames with a CRC error.
+             */
+            link_crc_errors: number;
+            /** @description The link quality of the last trial the controller ended; null before one. */
+            last_trial_quality: components["schemas"]["TrialQualityOut"] | null;
         };
         /**
          * ErrorOut

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 from fastapi import APIRouter
 
 from backend.api.deps import ExperimenterDep, RuntimeDep, ViewerDep
-from backend.api.models import ClearEstopIn, DeviceStatusOut
+from backend.api.models import ClearEstopIn, DeviceStatusOut, TrialQualityOut
 from backend.api.runtime import LabRuntime
 
 router = APIRouter(prefix="/api/device", tags=["device"])
@@ -26,6 +28,22 @@ def device_status(runtime: LabRuntime) -> DeviceStatusOut:
         lateness_max_ms=s.lateness_max_ms,
         overruns=s.overruns,
         in_trial=runtime.active is not None,
+        link_bad_frames=s.link_bad_frames,
+        link_crc_errors=s.link_crc_errors,
+        last_trial_quality=_quality_out(s.last_trial_quality),
+    )
+
+
+def _quality_out(quality: Mapping[str, float] | None) -> TrialQualityOut | None:
+    """The controller's quality mapping (counts as floats, degraded 1/0) as the API model."""
+    if quality is None:
+        return None
+    counts = ("ticks", "bad_frames", "crc_errors", "saturated_ticks")
+    return TrialQualityOut(
+        **{name: int(quality[name]) for name in counts},
+        new_sample_fraction=quality["new_sample_fraction"],
+        longest_gap_ms=quality["longest_gap_ms"],
+        degraded=quality["degraded"] >= 0.5,
     )
 
 

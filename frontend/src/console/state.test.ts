@@ -8,6 +8,7 @@ import {
   pairingLine,
   paramRows,
   qualityCell,
+  linkChip,
   ratingBox,
   tabletsLine,
   targetTrial,
@@ -72,6 +73,9 @@ const device = (over: Partial<DeviceStatus> = {}): DeviceStatus => ({
   lateness_max_ms: 0.5,
   overruns: 0,
   in_trial: false,
+  link_bad_frames: 0,
+  link_crc_errors: 0,
+  last_trial_quality: null,
   ...over,
 });
 
@@ -234,5 +238,20 @@ describe("tablets", () => {
       ["J", "0.0025 kg·m²"],
       ["k_r", "100 N·m/rad"],
     ]);
+  });
+});
+
+describe("the device panel's link chip", () => {
+  it("is clean before any trial and says how the last trial's samples arrived", () => {
+    expect(linkChip(device())).toEqual({ text: "link clean", state: "ok" });
+    const q = { ticks: 5000, new_sample_fraction: 0.684, longest_gap_ms: 21.6, bad_frames: 40, crc_errors: 12, saturated_ticks: 0, degraded: true };
+    expect(linkChip(device({ link_bad_frames: 40, link_crc_errors: 12, last_trial_quality: q }))).toEqual({
+      text: "40 bad frames · last trial 68 % samples",
+      state: "warn",
+    });
+    expect(linkChip(device({ last_trial_quality: { ...q, bad_frames: 0, degraded: false, new_sample_fraction: 1 } }))).toEqual({
+      text: "link clean · last trial 100 % samples",
+      state: "ok",
+    });
   });
 });

@@ -191,3 +191,17 @@ export function pairingLine(p: TabletPairing, now: number, clock: (ms: number) =
   const since = paired === null ? "Tablet" : `Tablet paired at ${clock(paired)}`;
   return `${since} · ${seen === null ? "not seen yet" : `last seen ${ago(seen, now)}`}`;
 }
+
+export interface LinkChip {
+  text: string;
+  state: "ok" | "warn";
+}
+
+/** The device panel's link chip (issue 9 item 11): refused frames so far, and the last trial's
+ * share of ticks with a new sample; "warn" when frames were refused or that trial was degraded. */
+export function linkChip(d: DeviceStatus): LinkChip {
+  const q = d.last_trial_quality;
+  const parts = [d.link_bad_frames ? `${d.link_bad_frames} bad frames` : "link clean"];
+  if (q) parts.push(`last trial ${(q.new_sample_fraction * 100).toFixed(0)} % samples`);
+  return { text: parts.join(" · "), state: d.link_bad_frames || q?.degraded ? "warn" : "ok" };
+}

@@ -3,7 +3,7 @@
 import type { DeviceStatus, Experiment, Session } from "../api";
 import { byId, el } from "../dom";
 import type { ConsoleState, TrialRow } from "./state";
-import { controls, headline, pairingLine, paramRows, ratingBox, shownTrial, tabletsLine, trialRows } from "./state";
+import { controls, headline, linkChip, pairingLine, paramRows, ratingBox, shownTrial, tabletsLine, trialRows } from "./state";
 
 /** A banner message that hides itself after 6 s. */
 export function flash(text: string, kind: "info" | "error" = "info"): void {
@@ -42,6 +42,8 @@ export function renderDevice(d: DeviceStatus): void {
   chip("dev-conn", d.connected ? "connected" : "disconnected", d.connected ? "ok" : "bad");
   chip("dev-rate", `${d.loop_rate_hz.toFixed(0)} Hz`, d.loop_rate_hz > 900 ? "ok" : "warn");
   chip("dev-late", `late p99 ${d.lateness_p99_ms.toFixed(2)} ms`, d.lateness_p99_ms < 1 ? "ok" : "warn");
+  const link = linkChip(d);
+  chip("dev-link", link.text, link.state);
   chip("dev-faults", d.faults.length ? `faults: ${d.faults.join(", ")}` : "no faults", d.faults.length ? "bad" : "ok");
   byId("clear-faults").hidden = d.faults.length === 0;
   byId("estop-banner").hidden = !d.estopped;
