@@ -21,7 +21,12 @@ SECRET = "e2e-secret-0123456789"
 
 
 class LabServer:
-    """``with LabServer(tmp) as server: server.url ...``; stops with SIGINT (graceful)."""
+    """``with LabServer(tmp) as server: server.url ...``; stops with SIGINT (graceful).
+
+    :meth:`kill` ends it with SIGKILL (no shutdown code runs, as in a crash or a power cut) and
+    :meth:`restart` starts it again on the same port and data folder, so open pages reach it at
+    the same origin.
+    """
 
     def __init__(self, data_dir: Path, trial_seconds: float = 0.3, *extra: str) -> None:
         self.data_dir = data_dir
@@ -37,6 +42,26 @@ class LabServer:
         self.process: subprocess.Popen[str] | None = None
         self.url = ""
         self.output: list[str] = []
+
+    def kill(self) -> None:
+        """SIGKILL the server and wait until it is gone (its port is then closed)."""
+        assert self.process is not None and self.process.poll() is None, "server not running"
+        self.process.kill()
+        self.process.wait(timeout=10)
+        if self.process.stdout is not None:
+            self.output.extend(self.process.stdout.readlines())
+            self.process.stdout.close()
+
+    def restart(self) -> None:
+        """Start the killed or stopped server again, on the same port and data folder; returns
+        once /api/health answers."""
+        assert self.process is not None and self.process.poll() is not None, "still running"
+        port = self.url.rsplit(":", 1)[1]
+        self.args[self.args.index("--port") + 1] = port
+        self.output.append(f"---- restarted on port {port} ----\n")
+        self.url = ""
+        self.__enter__()
+        assert self.url.endswith(f":{port}"), (self.url, port)
 
     def __enter__(self) -> LabServer:
         # A loaded CI machine stalls for 100+ ms now and then; in a real lab 15 ms stands.
