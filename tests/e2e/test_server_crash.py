@@ -35,6 +35,7 @@ from tests.utils.waiting import wait_for
 pytestmark = pytest.mark.e2e
 
 RATINGS = "**/api/participant/ratings"
+STATE = "**/api/participant/state"
 TOKEN_STORE = "crepitus.participant_token"
 
 # Set when the pairing screen is shown at any time after it is installed: the tablet must never
@@ -80,18 +81,30 @@ def test_a_rating_in_flight_when_the_server_is_killed_is_resent_and_stored_once(
         else None,
     )
     committed: list[int] = []
+    dying = False  # from the commit to the kill: the server is as good as dead
 
     def crash_in_flight(route: Route, request: Request) -> None:
+        nonlocal dying
         if moment == "lost_before_commit":
             server.kill()
             route.continue_()  # to a closed port: the tablet gets a network error
         else:
+            dying = True
             answer = route.fetch()  # reaches the live server, which commits the rating
             committed.append(answer.status)
             server.kill()
+            dying = False
             route.abort("connectionreset")  # the answer never reaches the tablet
 
+    def state_unless_dying(route: Route, request: Request) -> None:
+        """A server killed right at its commit answers no state poll after it."""
+        if dying:
+            route.abort("connectionrefused")
+        else:
+            route.continue_()
+
     participant.route(RATINGS, crash_in_flight, times=1)
+    participant.route(STATE, state_unless_dying)
     start_trial(console)
     await_rating_screen(participant, console, server)
     sid = server.get("/api/sessions", token=SECRET)[0]["id"]
@@ -108,6 +121,7 @@ def test_a_rating_in_flight_when_the_server_is_killed_is_resent_and_stored_once(
     expect(participant.locator("#value")).to_have_text("2.35")
     expect(participant.locator("#waiting-text")).not_to_contain_text("Saved")
     assert len(kept_ratings(participant)) == 1
+    participant.unroute(STATE)
     screenshot(participant, f"participant_server_killed_{moment}")
 
     # Restarted on the same port and data folder: the same page re-sends it by itself.

@@ -135,6 +135,6 @@ class LabServer:
             except subprocess.TimeoutExpired:
                 process.kill()
                 process.wait(timeout=5)
-        if process.stdout is not None:
+        if process.stdout is not None and not process.stdout.closed:  # closed by kill()
             self.output.extend(process.stdout.readlines())
             process.stdout.close()
