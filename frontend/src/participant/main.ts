@@ -9,7 +9,7 @@ import { Api, describeError } from "../api";
 import type { ParticipantState, RatingAck, Scale } from "../api";
 import { byId, el, fragmentParam } from "../dom";
 import { anchorsHighFirst, formatRating, label, middle, newIdempotencyKey, nudge, retryDelayS, snap, ticks } from "../rating";
-import { adoptLegacy, afterFailure, forget, keep, pendingFor, pendingOfSession } from "./pending";
+import { adoptLegacy, afterFailure, forget, keep, pendingFor, pendingOfSession, resendOnceReachable } from "./pending";
 import type { PendingRating } from "./pending";
 
 const TOKEN_STORE = "crepitus.participant_token";
@@ -28,6 +28,7 @@ export function initParticipant(store: Storage = localStorage): void {
   let choiceTrial: string | null = null;
   let sending = false;
   let wake: (() => void) | null = null; // ends the retry pause early (paired again, back online)
+  let sendError: unknown = null; // why the send now pausing failed
   let savedUntil = 0;
   const slider = byId<HTMLInputElement>("scale");
 
@@ -178,6 +179,7 @@ export function initParticipant(store: Storage = localStorage): void {
             continue;
           }
           setNet(false);
+          sendError = error;
           byId("save-state").textContent = "Saving… (retrying)";
           await new Promise<void>((resolve) => {
             wake = resolve;
@@ -247,6 +249,7 @@ export function initParticipant(store: Storage = localStorage): void {
       setNet(true);
       render(state);
       if (kept().length && !sending) void sendPending();
+      else if (resendOnceReachable(sendError)) wake?.(); // e.g. the server restarted: send now
     } catch (error) {
       if (afterFailure(error) === "pair") unpaired();
       else setNet(false);

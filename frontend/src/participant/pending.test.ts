@@ -8,6 +8,7 @@ import {
   keep,
   pendingFor,
   pendingOfSession,
+  resendOnceReachable,
   type KeyStore,
   type PendingRating,
 } from "./pending";
@@ -101,5 +102,19 @@ describe("after a failed send", () => {
   });
   it("gives up on a definite refusal", () => {
     for (const status of [400, 403, 404, 409, 422]) expect(afterFailure(apiError(status))).toBe("refused");
+  });
+});
+
+describe("resendOnceReachable", () => {
+  it("sends at once when the server answers again after a send got no answer", () => {
+    expect(resendOnceReachable(new TypeError("Failed to fetch"))).toBe(true);
+    expect(resendOnceReachable(new DOMException("aborted", "AbortError"))).toBe(true);
+  });
+  it("keeps the back-off when the server answered the send", () => {
+    for (const status of [429, 500, 503]) expect(resendOnceReachable(apiError(status))).toBe(false);
+  });
+  it("never for a send that did not fail, was refused or needs pairing", () => {
+    expect(resendOnceReachable(null)).toBe(false);
+    for (const status of [401, 409, 422]) expect(resendOnceReachable(apiError(status))).toBe(false);
   });
 });

@@ -100,3 +100,11 @@ export function afterFailure(error: unknown): "retry" | "pair" | "refused" {
   if (error.status === 429 || error.status >= 500) return "retry";
   return "refused";
 }
+
+/** Whether a send waiting out its retry pause after `error` should go now, because another
+ *  request (the state poll) just got an answer: only when the send got no answer at all (the
+ *  network was down, the server was restarting), so the server is back. A 5xx or a 429 keeps
+ *  its back-off: the server answered and asked for patience. */
+export function resendOnceReachable(error: unknown): boolean {
+  return error != null && afterFailure(error) === "retry" && !(error instanceof ApiError);
+}
