@@ -25,6 +25,10 @@ _participant: dict[str, str] = {}
 app = create_app(make_settings(_tmp, trial_seconds=0.2))
 schema = schemathesis.openapi.from_asgi("/openapi.json", app)
 SAME_ORIGIN = {"Origin": "http://testserver"}
+# POST /api/report runs `crepitus analyze` in a child process: seconds of imports and fitting,
+# far more on a loaded machine. This test is about answers (no 5xx, the schema), not speed
+# (benchmarks/web.py), so a call may take that long instead of schemathesis's 10 s default.
+CALL_TIMEOUT_S = 120.0
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -50,7 +54,7 @@ def running_app() -> Iterator[TestClient]:
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
 )
 def test_api_never_fails_and_matches_its_schema(case: schemathesis.Case) -> None:
-    case.call_and_validate(headers=dict(SAME_ORIGIN))
+    case.call_and_validate(headers=dict(SAME_ORIGIN), timeout=CALL_TIMEOUT_S)
 
 
 @schema.parametrize()
@@ -61,5 +65,7 @@ def test_api_never_fails_and_matches_its_schema(case: schemathesis.Case) -> None
 )
 def test_as_a_participant_too(case: schemathesis.Case) -> None:
     """The same with a paired participant's token: refusals are documented 403s, never 5xx."""
-    response = case.call_and_validate(headers={**SAME_ORIGIN, **_participant})
+    response = case.call_and_validate(
+        headers={**SAME_ORIGIN, **_participant}, timeout=CALL_TIMEOUT_S
+    )
     assert "T_smax" not in response.text
