@@ -63,6 +63,8 @@ class ControllerStatus:
     ``link_bad_frames`` and ``link_crc_errors`` count the link's losses since the device was
     opened; ``last_trial_quality`` is the quality of the last trial collected with
     ``end_trial`` (keys of :data:`backend.control.telemetry.QUALITY_KEYS`), None before one.
+    ``renderer`` (``"host"`` or ``"device"``) and ``render_rate_hz`` [Hz] say what renders
+    the running trial, else the last one started; None and 0 before the first trial.
     """
 
     device_kind: str
@@ -81,6 +83,8 @@ class ControllerStatus:
     link_bad_frames: int = 0
     link_crc_errors: int = 0
     last_trial_quality: Mapping[str, float] | None = None
+    renderer: str | None = None
+    render_rate_hz: float = 0.0
 
 
 def wait_first_sample(device: Device, clock: Clock, timeout_s: float) -> Sample:
@@ -113,13 +117,15 @@ def actuator_for(profile: DeviceProfile, torque_limit: float | None) -> Actuator
 
 
 def supervisor_for(profile: DeviceProfile, s: ControlSettings) -> SafetySupervisor:
-    """The limits of ``s``, each None taken from ``profile``."""
+    """The limits of ``s``, each None taken from ``profile``; the stale limit while the device
+    renders is the profile's ``render_watchdog_ms``."""
     return SafetySupervisor(
         current_limit=s.current_limit if s.current_limit is not None else profile.current_limit,
         joint_min=s.joint_min if s.joint_min is not None else profile.joint_min,
         joint_max=s.joint_max if s.joint_max is not None else profile.joint_max,
         velocity_limit=s.velocity_limit if s.velocity_limit is not None else profile.velocity_limit,
         stale_s=s.stale_sample_ms / 1000.0,
+        render_stale_s=profile.render_watchdog_ms / 1000.0,
     )
 
 
@@ -151,6 +157,8 @@ class Controller:
         self._stop = threading.Event()
         self._previous_switch_interval: float | None = None
         self._last_quality: Mapping[str, float] | None = None
+        #: (renderer, rate [Hz]) of the running trial, else of the last one started.
+        self._last_renderer: tuple[str, float] | None = None
         #: True once the loop thread runs with SCHED_FIFO (see ``realtime_priority``).
         self.realtime = False
 
@@ -280,6 +288,7 @@ class Controller:
         refusal = self.requests.put(Trial(trial_key, update, recorder))
         if refusal is not None:
             raise ControllerError(refusal)
+        self._last_renderer = (update.renderer, rate)
 
     def _renderer(self, params: StickSlipParams) -> tuple[Update, float]:
         device = self.device
@@ -364,4 +373,6 @@ class Controller:
             link_bad_frames=link.bad_frames,
             link_crc_errors=link.crc_errors,
             last_trial_quality=self._last_quality,
+            renderer=self._last_renderer[0] if self._last_renderer is not None else None,
+            render_rate_hz=self._last_renderer[1] if self._last_renderer is not None else 0.0,
         )

@@ -128,13 +128,16 @@ class ControlLoop:
         if self.clear_ticks:
             flags |= _CLEARING
         sample = self.device.read_sample()
-        stale = self.supervisor.check_sample(sample, now)
+        trial = requests.trial
+        # While the device renders, its render watchdog, not the host's 15 ms, bounds a gap.
+        device_rendering = trial is not None and trial.update.renderer == "device"
+        stale = self.supervisor.check_sample(sample, now, device_rendering)
         if stale is not None:
             flags |= _STALE
             # During a trial a stale link zeroes the command and latches a fault. Between
             # trials the command is zero anyway: the gap shows as `connected: False` and a
             # STALE flag, but a host hiccup between trials does not leave the lab faulted.
-            if requests.trial is not None:
+            if trial is not None:
                 requests.latch(stale)
         previous = self.measured
         if sample is None:
@@ -185,9 +188,7 @@ class ControlLoop:
 
     # -- update -------------------------------------------------------------------------------
 
-    def update(
-        self, measured: Measured, period: float, flags: int
-    ) -> tuple[Output, bool, int]:
+    def update(self, measured: Measured, period: float, flags: int) -> tuple[Output, bool, int]:
         """Check the motion, follow the trial slot and run the trial's update if allowed."""
         requests = self.requests
         fault = self.supervisor.check_motion(measured.phi, measured.phi_dot, measured.phi_ddot)

@@ -41,7 +41,12 @@ class SafetySupervisor:
         joint_min: lowest allowed φ [rad].
         joint_max: highest allowed φ [rad].
         velocity_limit: largest allowed |φ̇| [rad/s].
-        stale_s: a sample older than this is stale [s].
+        stale_s: a sample older than this is stale [s] (host rendering, and between trials).
+        render_stale_s: the stale limit while the device renders the trial itself [s]: the
+            device's render watchdog (profile ``render_watchdog_ms``). The host's commands are
+            then only heartbeats and the device keeps presenting the torque through a host
+            stall, so a late sample is no reason to cut the trial until the device itself
+            would stop. Never tighter than ``stale_s``; None = ``stale_s``.
     """
 
     current_limit: float
@@ -49,18 +54,32 @@ class SafetySupervisor:
     joint_max: float
     velocity_limit: float
     stale_s: float
+    render_stale_s: float | None = None
 
-    def check_sample(self, sample: Sample | None, now: float) -> str | None:
+    def stale_limit(self, device_rendering: bool) -> float:
+        """The stale-sample limit [s]: ``render_stale_s`` while the device renders."""
+        if device_rendering and self.render_stale_s is not None:
+            return max(self.stale_s, self.render_stale_s)
+        return self.stale_s
+
+    def check_sample(
+        self, sample: Sample | None, now: float, device_rendering: bool = False
+    ) -> str | None:
         """Missing or stale sample (``now`` on the loop's clock [s]).
 
-        A sample exactly ``stale_s`` old is still fresh: the ages are differences of float
-        seconds, so they are compared with 1 ns of slack for the rounding.
+        ``device_rendering``: the running trial is rendered on the device, so the limit is
+        :meth:`stale_limit` (the device's render watchdog) instead of ``stale_s``. A sample
+        exactly at the limit is still fresh: the ages are differences of float seconds, so they
+        are compared with 1 ns of slack for the rounding.
         """
         if sample is None:
             return "no_samples"
         age = now - sample.host_time
-        if age > self.stale_s + 1e-9:
-            return f"stale_samples: latest sample {age * 1e3:.0f} ms old"
+        limit = self.stale_limit(device_rendering)
+        if age > limit + 1e-9:
+            return (
+                f"stale_samples: latest sample {age * 1e3:.0f} ms old (limit {limit * 1e3:.0f} ms)"
+            )
         return None
 
     @staticmethod

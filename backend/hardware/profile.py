@@ -46,7 +46,13 @@ class DeviceProfile:
         gear_friction: kinetic friction of the reduction gear, joint side [N·m] (paper: ≈ 0.2).
         compensation_gain: fraction of ``gear_friction`` the controller cancels, 0…1; below 1 so
             the remaining friction damps the rendered stiffness (passivity).
-        watchdog_ms: device watchdog time [ms].
+        watchdog_ms: device watchdog time [ms] while the host renders (its commands carry the
+            current).
+        render_watchdog_ms: device watchdog time [ms] while the device renders the model
+            itself (the host's commands are only heartbeats), 1…1000, 250 by default (key
+            optional in ``[device]``). The controller uses it as its stale-sample limit during
+            device-rendered trials: a host stall shorter than this neither drops the torque nor
+            cuts the trial.
         min_new_sample_fraction: a trial in which fewer than this fraction of control ticks
             got a new sample is flagged ``degraded`` in its quality (section ``[quality]``,
             optional, 0.9 by default).
@@ -68,6 +74,7 @@ class DeviceProfile:
     gear_friction: float
     compensation_gain: float
     watchdog_ms: int
+    render_watchdog_ms: int = 250
     min_new_sample_fraction: float = 0.9
 
     @property
@@ -99,7 +106,7 @@ class DeviceProfile:
 
 # section → field names; the TOML file is organised in these sections.
 _SECTIONS: Final[dict[str, tuple[str, ...]]] = {
-    "device": ("device_id", "watchdog_ms"),
+    "device": ("device_id", "watchdog_ms", "render_watchdog_ms"),
     "encoder": ("counts_per_rev", "gear_ratio", "encoder_sign"),
     "motor": (
         "torque_constant",
@@ -114,7 +121,15 @@ _SECTIONS: Final[dict[str, tuple[str, ...]]] = {
 }
 #: Sections a profile file may leave out (their fields keep the dataclass defaults).
 _OPTIONAL_SECTIONS: Final = frozenset({"quality"})
-_INT_FIELDS: Final = {"counts_per_rev", "encoder_sign", "motor_sign", "watchdog_ms"}
+#: Keys a section may leave out (they keep the dataclass defaults).
+_OPTIONAL_KEYS: Final = frozenset({"render_watchdog_ms"})
+_INT_FIELDS: Final = {
+    "counts_per_rev",
+    "encoder_sign",
+    "motor_sign",
+    "watchdog_ms",
+    "render_watchdog_ms",
+}
 
 
 def _validate(profile: DeviceProfile, where: str) -> None:
@@ -143,6 +158,8 @@ def _validate(profile: DeviceProfile, where: str) -> None:
         raise bad("compensation_gain", "must be between 0 and 1")
     if not 1 <= profile.watchdog_ms <= 1000:
         raise bad("watchdog_ms", "must be an integer between 1 and 1000 ms")
+    if not 1 <= profile.render_watchdog_ms <= 1000:
+        raise bad("render_watchdog_ms", "must be an integer between 1 and 1000 ms")
     if not 0.0 <= profile.min_new_sample_fraction <= 1.0:
         raise bad("min_new_sample_fraction", "must be between 0 and 1")
 
@@ -174,6 +191,8 @@ def parse_profile(text: str, where: str = "<profile>") -> DeviceProfile:
             )
         for name in names:
             if name not in table:
+                if name in _OPTIONAL_KEYS:
+                    continue
                 raise ProfileError(f"{where}: [{section}] missing key {name}")
             values[name] = _coerce(table[name], name, f"{where}: [{section}] {name}")
     profile = DeviceProfile(**values)  # type: ignore[arg-type]

@@ -64,8 +64,6 @@ HANDSHAKE_TIMEOUT_S: Final = 0.25
 HANDSHAKE_ATTEMPTS: Final = 4
 #: Protocol versions this host can drive.
 SUPPORTED_VERSIONS: Final = (1, 2)
-#: Device watchdog while the device renders [ms] unless the profile sets ``render_watchdog_ms``.
-DEFAULT_RENDER_WATCHDOG_MS: Final = 250
 #: Physical viscous damping of the link and the strapped leg the passivity check counts on
 #: [N·m·s/rad] (the simulated leg has 0.3; a conservative third of it).
 DEFAULT_PHYSICAL_DAMPING: Final = 0.1
@@ -102,7 +100,7 @@ class SerialDevice:
         watchdog_ms: watchdog time to request at the handshake (0: the device default).
         baudrate: for real UARTs; ignored by ptys, USB CDC and sockets.
         render_watchdog_ms: the device watchdog while it renders [ms], 1…1000; None: the
-            profile's ``render_watchdog_ms`` if it has one, else 250 ms.
+            profile's ``render_watchdog_ms`` (250 ms by default).
         physical_damping: b [N·m·s/rad] for the device's passivity check of k_r (≥ 0).
 
     ``read_sample`` and ``write_command`` are safe from one control thread while the reader
@@ -121,9 +119,7 @@ class SerialDevice:
         physical_damping: float = DEFAULT_PHYSICAL_DAMPING,
     ) -> None:
         if render_watchdog_ms is None:
-            render_watchdog_ms = int(
-                getattr(profile, "render_watchdog_ms", DEFAULT_RENDER_WATCHDOG_MS)
-            )
+            render_watchdog_ms = profile.render_watchdog_ms
         if not 1 <= render_watchdog_ms <= 1000:
             raise ValueError(
                 f"render_watchdog_ms must be between 1 and 1000 ms, got {render_watchdog_ms}"

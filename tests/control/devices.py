@@ -3,10 +3,12 @@ tamper with what the controller reads and a log of what it writes."""
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 from backend.clock import VirtualClock
 from backend.hardware.device import Command, LinkCounters, Sample
+from backend.hardware.emulator_device import EmulatedSerialDevice
 from backend.hardware.profile import DeviceProfile, load_profile
 from backend.hardware.sim_device import SimulatedDevice
 
@@ -58,3 +60,60 @@ class TamperedDevice(SimulatedDevice):
 
     def commands(self) -> list[tuple[Sample | None, Command]]:
         return list(self.log)
+
+
+class StallingEmulatedDevice(EmulatedSerialDevice):
+    """The emulator device, with a host stall to inject and a log of every sample received.
+
+    ``stall_once(seconds)`` makes the next ``read_sample`` (called by the control loop) block
+    for ``seconds`` of real time, as if the host's loop thread were descheduled. When it wakes,
+    its first two reads still give the sample from before the stall, as after a whole-host stall
+    when the loop runs again before the serial reader has caught up with the queued bytes; the
+    stale-sample check sees that sample's true age. The firmware emulator and the serial reader
+    run on meanwhile (their threads release the GIL while the loop sleeps), as the MCU would.
+
+    ``received`` logs every sample the serial reader published (``(host_time, sample)``), not
+    only the ones the loop read; ``stall_started``/``stall_ended`` are the stall's
+    ``time.monotonic()`` bounds (the clock of ``Sample.host_time``).
+    """
+
+    def __init__(self, profile: DeviceProfile) -> None:
+        super().__init__(profile)
+        self.received: list[Sample] = []
+        self.stall_started = 0.0
+        self.stall_ended = 0.0
+        self._stall_s = 0.0
+        self._held: Sample | None = None
+        self._held_reads = 0
+
+    # The reader thread publishes each sample by assigning ``_latest``: log it on the way.
+    @property  # type: ignore[override]
+    def _latest(self) -> Sample | None:
+        return self.__dict__.get("_published")
+
+    @_latest.setter
+    def _latest(self, sample: Sample | None) -> None:
+        self.__dict__["_published"] = sample
+        if sample is not None:
+            self.received.append(sample)
+
+    def stall_once(self, seconds: float) -> None:
+        self._stall_s = seconds
+
+    def read_sample(self) -> Sample | None:
+        if self._stall_s > 0.0:
+            seconds, self._stall_s = self._stall_s, 0.0
+            self._held = super().read_sample()
+            self.stall_started = time.monotonic()
+            time.sleep(seconds)
+            self.stall_ended = time.monotonic()
+            self._held_reads = 1  # this read and the next give the pre-stall sample
+            return self._held
+        if self._held_reads > 0:
+            self._held_reads -= 1
+            return self._held
+        return super().read_sample()
+
+    def samples_between(self, start: float, end: float) -> list[Sample]:
+        """The samples received with ``start <= host_time <= end`` (``time.monotonic()``)."""
+        return [s for s in list(self.received) if start <= s.host_time <= end]

@@ -133,7 +133,7 @@ def test_stale_samples_fault_at_the_shipped_15_ms(
     assert controller.status().faults == () and last_enabled(device)
     controller.step()  # 16 ms
     faults = controller.status().faults
-    assert len(faults) == 1 and faults[0] == "stale_samples: latest sample 16 ms old"
+    assert faults == ("stale_samples: latest sample 16 ms old (limit 15 ms)",)
     assert reasons == [faults[0]]
     assert not last_enabled(device)
     device.freeze = False

@@ -115,3 +115,30 @@ def test_an_estop_stops_the_device_renderer_at_once() -> None:
         assert controller.end_trial().renderer == "device"
     finally:
         controller.stop()
+
+
+def test_while_the_device_renders_the_stale_limit_is_its_render_watchdog() -> None:
+    """The host's second line fits device rendering: no fresh sample for 150 ms (over the 15 ms
+    host limit) does not cut a device-rendered trial; past the render watchdog it does."""
+    clock = VirtualClock()
+    device = RenderingDevice(clock)
+    assert device.profile.render_watchdog_ms == 250
+    controller = stepped(device)
+    reasons: list[str] = []
+    controller.add_fault_listener(reasons.append)
+    try:
+        controller.start_trial(PAPER_BEST, "stale")
+        controller.run_for(0.05)
+        device.freeze = True  # the same sample again and again: host_time no longer advances
+        controller.run_for(0.150)
+        assert controller.status().faults == () and reasons == []
+        assert device.commands()[-1][1].enable  # the heartbeat goes on
+        controller.run_for(0.100)  # the frozen sample is now 250 ms old: still within
+        assert controller.status().faults == ()
+        controller.step()
+        assert reasons == ["stale_samples: latest sample 251 ms old (limit 250 ms)"]
+        assert device.calls[-1] == "stop" and not device.commands()[-1][1].enable
+        device.freeze = False
+        assert controller.end_trial().renderer == "device"
+    finally:
+        controller.stop()

@@ -11,7 +11,7 @@ from backend.hardware.device import Command, DeviceFault, Sample, StatusFlag
 from backend.hardware.emulator_device import EmulatedSerialDevice
 from backend.hardware.firmware_board import FirmwareBoard
 from backend.hardware.firmware_pty import FirmwareEmulator
-from backend.hardware.profile import load_profile
+from backend.hardware.profile import ProfileError, dump_profile, load_profile, parse_profile
 from backend.hardware.profiled_knee import build_plant
 from backend.hardware.serial_device import DeviceError, SerialDevice
 from backend.model.params import PAPER_BEST, StickSlipParams
@@ -144,3 +144,21 @@ def test_old_firmware_keeps_working_with_host_rendering() -> None:
             assert sample.torque is None and sample.phase is None
         finally:
             device.close()
+
+
+def test_the_render_watchdog_is_a_bounded_profile_setting_the_device_uses() -> None:
+    assert PROFILE.render_watchdog_ms == 250
+    shorter = PROFILE.with_updates(render_watchdog_ms=120)
+    assert parse_profile(dump_profile(shorter)) == shorter
+    assert SerialDevice("loop://", shorter).render_params(PAPER_BEST).render_watchdog_ms == 120
+    # Optional in [device]: an older profile file without it gets the 250 ms default.
+    text = dump_profile(PROFILE).replace("render_watchdog_ms = 250\n", "")
+    assert "render_watchdog_ms" not in text
+    assert parse_profile(text).render_watchdog_ms == 250
+    for bad in (0, 1001):
+        with pytest.raises(ProfileError, match=r"render_watchdog_ms = .*between 1 and 1000 ms"):
+            PROFILE.with_updates(render_watchdog_ms=bad)
+    with pytest.raises(ProfileError, match=r"\[device\] render_watchdog_ms must be an integer"):
+        parse_profile(
+            dump_profile(PROFILE).replace("render_watchdog_ms = 250", "render_watchdog_ms = 2.5")
+        )
