@@ -13,25 +13,49 @@
   headroom).
 * ``size``: ``arm-none-eabi-size`` of ``firmware/build/stm32f4/crepitus.elf``: flash
   (text + data) and RAM (data + bss + stack) in bytes (goal ≤ 64 KiB and ≤ 16 KiB).
+* ``cut_trials``: a simulated session of ``--trials`` trials (54 by default: the paper's 27
+  combinations twice, shuffled) through the emulator (``ProcessController("emulator")``, the
+  server's default set-up, shipped settings: 15 ms stale limit, 20 ms watchdog, 250 ms render
+  watchdog), once rendered on the device (``renderer="auto"``) and once on the host
+  (``renderer="host"``), while the server process runs ``benchmarks/loop.py``'s CPU load (a
+  CPU-bound thread and a JSON-encoding live consumer) plus two CPU-bound processes, as
+  ``benchmarks/loop.py --cut-trials`` does. Trials are
+  short, ``--trial-seconds`` (2 s by default), to bound the run to a few minutes (54 × 2 × 2 s
+  of trials plus start-ups: about 4 minutes); the two renderers alternate in halves of the
+  session (device, host, device, host) so the machine's drifting load hits both. Counts the
+  trials cut by a fault (goal 0 with device rendering) and their reasons.
 
-Run: ``.venv/bin/python benchmarks/firmware.py`` (builds the firmware first).
+Run: ``.venv/bin/python benchmarks/firmware.py [--part all|core|cut-trials] [--trials N]``
+(builds the firmware first).
 """
 
 from __future__ import annotations
 
+import argparse
+import itertools
 import json
+import random
 import re
 import statistics
 import subprocess
+import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 
-from backend.hardware.firmware_core import FIRMWARE_DIR, CModel
-from backend.model import stick_slip
-from backend.model.params import PAPER_BEST
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from analysis.synthetic import PAPER_LEVELS, PAPER_ROTARY_STIFFNESS  # noqa: E402
+from backend.control import ControllerError, ControlSettings  # noqa: E402
+from backend.control.process import ProcessController  # noqa: E402
+from backend.hardware.firmware_core import FIRMWARE_DIR, CModel  # noqa: E402
+from backend.model import stick_slip  # noqa: E402
+from backend.model.params import PAPER_BEST, StickSlipParams  # noqa: E402
+from benchmarks.loop import cpu_load, websocket_like_consumer  # noqa: E402
 
 REPEATS = 7
 STEPS = 100_000
@@ -125,17 +149,154 @@ def size() -> dict[str, int]:
     return {"flash_bytes": flash, "ram_bytes": ram, "stack_bytes": sections.get(".stack", 0)}
 
 
+def session(trials: int, seed: int = 11) -> list[StickSlipParams]:
+    """The paper's 27 combinations (T_k × T_smax × J, k_r = 100 N·m/rad), repeated and
+    shuffled to ``trials`` trials."""
+    combos = [
+        StickSlipParams(
+            inertia=j,
+            rotary_stiffness=PAPER_ROTARY_STIFFNESS,
+            kinetic_torque=t_k,
+            max_static_torque=t_smax,
+        )
+        for t_k, t_smax, j in itertools.product(
+            PAPER_LEVELS["T_k"], PAPER_LEVELS["T_smax"], PAPER_LEVELS["J"]
+        )
+    ]
+    order = [combos[i % len(combos)] for i in range(trials)]
+    random.Random(seed).shuffle(order)
+    return order
+
+
+def _start(controller: ProcessController, params: StickSlipParams, key: str) -> str | None:
+    """Start a trial (clearing the previous trial's faults first); the refusal, or None."""
+    error = "not tried"
+    for _ in range(5):
+        controller.clear_faults()
+        time.sleep(0.02)
+        try:
+            controller.start_trial(params, key)
+        except ControllerError as refused:
+            error = str(refused)
+            continue
+        return None
+    return error
+
+
+def _cut_trials_block(
+    renderer: str, block: list[StickSlipParams], trial_s: float
+) -> list[dict[str, object]]:
+    """Back-to-back trials of ``block`` on one controller process; one row per trial."""
+    controller = ProcessController("emulator", ControlSettings(renderer=renderer))
+    controller.start()
+    stop = threading.Event()
+    consumed: dict[str, int] = {}
+    consumer = threading.Thread(
+        target=websocket_like_consumer, args=(controller, stop, consumed), daemon=True
+    )
+    consumer.start()
+    rows: list[dict[str, object]] = []
+    try:
+        for i, params in enumerate(block):
+            refusal = _start(controller, params, f"{renderer}-{i}")
+            if refusal is not None:
+                rows.append({"renderer": renderer, "started": False, "refusal": refusal})
+                continue
+            time.sleep(trial_s)
+            recording = controller.end_trial()
+            faults = controller.status().faults
+            rows.append(
+                {
+                    "renderer": recording.renderer,
+                    "started": True,
+                    "cut": faults[0].split(":")[0] if faults else None,
+                    "longest_gap_ms": float(recording.quality["longest_gap_ms"]),
+                    "new_sample_fraction": float(recording.quality["new_sample_fraction"]),
+                }
+            )
+    finally:
+        stop.set()
+        consumer.join(timeout=2)
+        controller.stop()
+    return rows
+
+
+def _cut_summary(rows: list[dict[str, object]]) -> dict[str, object]:
+    started = [r for r in rows if r["started"]]
+    reasons = [str(r["cut"]) for r in started if r["cut"] is not None]
+    gaps = [float(r["longest_gap_ms"]) for r in started]  # type: ignore[arg-type]
+    return {
+        "trials": len(rows),
+        "started": len(started),
+        "not_started": [r["refusal"] for r in rows if not r["started"]],
+        "cut": len(reasons),
+        "cut_reasons": {reason: reasons.count(reason) for reason in sorted(set(reasons))},
+        "renderers_recorded": sorted({str(r["renderer"]) for r in started}),
+        "longest_gap_ms_median": round(statistics.median(gaps), 2) if gaps else None,
+        "longest_gap_ms_max": round(max(gaps), 2) if gaps else None,
+    }
+
+
+def cut_trials(trials: int, trial_s: float) -> dict[str, object]:
+    """The session rendered on the device and on the host under load; the trials cut."""
+    order = session(trials)
+    halves = [order[: trials // 2], order[trials // 2 :]]
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    stop = threading.Event()
+    load = threading.Thread(target=cpu_load, args=(stop,), daemon=True)
+    load.start()
+    rows: dict[str, list[dict[str, object]]] = {"auto": [], "host": []}
+    started = time.monotonic()
+    try:
+        # Blocks alternate: device, host, device, host (each renderer gets the whole session).
+        for half in halves:
+            for renderer in ("auto", "host"):
+                rows[renderer] += _cut_trials_block(renderer, half, trial_s)
+    finally:
+        stop.set()
+        load.join(timeout=2)
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
+    return {
+        "trials_per_renderer": trials,
+        "trial_seconds": trial_s,
+        "load": "benchmarks/loop.py's cpu_load thread and websocket_like_consumer in this "
+        "process, 2 CPU-bound processes",
+        "device_rendering": _cut_summary(rows["auto"]),
+        "host_rendering": _cut_summary(rows["host"]),
+        "wall_seconds": round(time.monotonic() - started, 1),
+    }
+
+
 def main() -> None:
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    parser.add_argument(
+        "--part",
+        choices=("all", "core", "cut-trials"),
+        default="all",
+        help="core: step cost and size; cut-trials: the session under load (default: both)",
+    )
+    parser.add_argument("--trials", type=int, default=54, help="trials per renderer (54)")
+    parser.add_argument(
+        "--trial-seconds", type=float, default=2.0, help="length of each trial [s] (2)"
+    )
+    args = parser.parse_args()
+    if args.trials < 2 or not args.trial_seconds > 0:
+        parser.error("--trials must be ≥ 2 and --trial-seconds > 0")
     subprocess.run(["make", "-s", "-C", str(FIRMWARE_DIR), "all", "bench"], check=True)
     result: dict[str, object] = {}
-    for label, dt in (("1kHz", 1e-3), ("10kHz", 1e-4)):
-        c_ns = host_step_ns(dt)
-        py_ns = python_step_ns(dt)
-        result[f"host_step_ns_{label}"] = round(c_ns, 1)
-        result[f"python_step_ns_{label}"] = round(py_ns, 1)
-        result[f"speedup_{label}"] = round(py_ns / c_ns, 1)
-    result["cortex_m4"] = cortex_m4()
-    result["size"] = size()
+    if args.part in ("all", "core"):
+        for label, dt in (("1kHz", 1e-3), ("10kHz", 1e-4)):
+            c_ns = host_step_ns(dt)
+            py_ns = python_step_ns(dt)
+            result[f"host_step_ns_{label}"] = round(c_ns, 1)
+            result[f"python_step_ns_{label}"] = round(py_ns, 1)
+            result[f"speedup_{label}"] = round(py_ns / c_ns, 1)
+        result["cortex_m4"] = cortex_m4()
+        result["size"] = size()
+    if args.part in ("all", "cut-trials"):
+        result["cut_trials"] = cut_trials(args.trials, args.trial_seconds)
     print(json.dumps(result, indent=1))
 
 
