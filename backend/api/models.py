@@ -71,6 +71,15 @@ class DeviceStatusOut(_Model):
     lateness_max_ms: float
     overruns: int
     in_trial: bool
+    renderer: str | None = Field(
+        None,
+        description="What renders the running trial, else the last one started: 'device' (the "
+        "firmware renders the model, the host sends heartbeats) or 'host' (the 1 kHz loop); "
+        "null before the first trial.",
+    )
+    render_rate_hz: float = Field(
+        0.0, description="The rate of that renderer [Hz]; 0 before the first trial."
+    )
 
 
 def _json_boolean(value: object) -> object:

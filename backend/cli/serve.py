@@ -30,6 +30,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--controller", choices=("thread", "process"), default=None,
         help="run the 1 kHz loop in its own process (default) or in a server thread",
     )
+    parser.add_argument(
+        "--renderer", choices=("auto", "host"), default=None,
+        help="auto (default): render the model on the device whenever its firmware offers it "
+        "(immune to host stalls); host: always render in the 1 kHz loop (the reference)",
+    )
     parser.add_argument("--host", default=None, help="interface to bind (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=None, help="TCP port (default 8000; 0: any)")
     parser.add_argument("--data", type=Path, default=None, help="data folder (default: per user)")
@@ -74,6 +79,9 @@ def _settings(args: argparse.Namespace) -> Settings:
         "allowed_hosts": tuple(args.allowed_host) if args.allowed_host else None,
         "trusted_proxy": args.trusted_proxy,
     }
+    if args.renderer is not None:
+        # Merged with CREPITUS_CONTROL__* from the environment; the flag wins.
+        given["control"] = {"renderer": args.renderer}
     try:
         return Settings(**{k: v for k, v in given.items() if v is not None})
     except ValidationError as error:
@@ -134,7 +142,11 @@ def _serve(args: argparse.Namespace, settings: Settings, app: FastAPI) -> int:
     shown = _lan_address() if settings.host in ("0.0.0.0", "::") else settings.host
     base = (settings.public_url or f"http://{shown}:{port}").rstrip("/")
     key = f"#key={app.state.experimenter_secret}" if settings.auth_required else ""
-    print(f"crepitus serve: device {settings.device}, data {settings.data_dir}", flush=True)
+    print(
+        f"crepitus serve: device {settings.device}, renderer {settings.control.renderer}, "
+        f"data {settings.data_dir}",
+        flush=True,
+    )
     print(f"  experimenter console: {base}/{key}", flush=True)
     print(f"  participant tablet:   {base}/participant  (pair with the code on the console)")
     if settings.auth_required:

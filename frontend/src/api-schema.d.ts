@@ -641,6 +641,17 @@ export interface components {
             overruns: number;
             /** In Trial */
             in_trial: boolean;
+            /**
+             * Renderer
+             * @description What renders the running trial, else the last one started: 'device' (the firmware renders the model, the host sends heartbeats) or 'host' (the 1 kHz loop); null before the first trial.
+             */
+            renderer?: string | null;
+            /**
+             * Render Rate Hz
+             * @description The rate of that renderer [Hz]; 0 before the first trial.
+             * @default 0
+             */
+            render_rate_hz: number;
         };
         /**
          * ErrorOut

@@ -26,6 +26,8 @@ def device_status(runtime: LabRuntime) -> DeviceStatusOut:
         lateness_max_ms=s.lateness_max_ms,
         overruns=s.overruns,
         in_trial=runtime.active is not None,
+        renderer=s.renderer,
+        render_rate_hz=s.render_rate_hz,
     )
 
 

@@ -72,6 +72,8 @@ const device = (over: Partial<DeviceStatus> = {}): DeviceStatus => ({
   lateness_max_ms: 0.5,
   overruns: 0,
   in_trial: false,
+  renderer: null,
+  render_rate_hz: 0,
   ...over,
 });
 
