@@ -25,8 +25,11 @@
   session (device, host, device, host) so the machine's drifting load hits both. Counts the
   trials cut by a fault (goal 0 with device rendering) and their reasons.
 
-Run: ``.venv/bin/python benchmarks/firmware.py [--part all|core|cut-trials] [--trials N]``
-(builds the firmware first).
+  ``--device pty`` runs ``crepitus emulate`` in its own process instead, as the MCU is its own
+  chip: with ``emulator`` a stall of the whole controller process also stalls the emulated MCU.
+
+Run: ``.venv/bin/python benchmarks/firmware.py [--part all|core|cut-trials] [--trials N]
+[--trial-seconds S] [--device emulator|pty]`` (builds the firmware first).
 """
 
 from __future__ import annotations
@@ -55,7 +58,12 @@ from backend.control.process import ProcessController  # noqa: E402
 from backend.hardware.firmware_core import FIRMWARE_DIR, CModel  # noqa: E402
 from backend.model import stick_slip  # noqa: E402
 from backend.model.params import PAPER_BEST, StickSlipParams  # noqa: E402
-from benchmarks.loop import cpu_load, websocket_like_consumer  # noqa: E402
+from benchmarks.loop import (  # noqa: E402
+    cpu_load,
+    start_emulator,
+    stop_emulator,
+    websocket_like_consumer,
+)
 
 REPEATS = 7
 STEPS = 100_000
@@ -184,11 +192,26 @@ def _start(controller: ProcessController, params: StickSlipParams, key: str) -> 
 
 
 def _cut_trials_block(
-    renderer: str, block: list[StickSlipParams], trial_s: float
+    renderer: str, block: list[StickSlipParams], trial_s: float, device: str
 ) -> list[dict[str, object]]:
-    """Back-to-back trials of ``block`` on one controller process; one row per trial."""
-    controller = ProcessController("emulator", ControlSettings(renderer=renderer))
-    controller.start()
+    """Back-to-back trials of ``block`` on one controller process; one row per trial.
+
+    ``device`` ``"emulator"``: the emulator as a thread of the controller process (the
+    server's ``--device emulator``); ``"pty"``: ``crepitus emulate`` in its own process, as the
+    MCU is its own chip (``--device serial:PATH``).
+    """
+    emulator = None
+    spec = "emulator"
+    if device == "pty":
+        emulator, path = start_emulator()
+        spec = f"serial:{path}"
+    controller = ProcessController(spec, ControlSettings(renderer=renderer))
+    try:
+        controller.start()
+    except BaseException:
+        if emulator is not None:
+            stop_emulator(emulator)
+        raise
     stop = threading.Event()
     consumed: dict[str, int] = {}
     consumer = threading.Thread(
@@ -218,6 +241,8 @@ def _cut_trials_block(
         stop.set()
         consumer.join(timeout=2)
         controller.stop()
+        if emulator is not None:
+            stop_emulator(emulator)
     return rows
 
 
@@ -237,7 +262,7 @@ def _cut_summary(rows: list[dict[str, object]]) -> dict[str, object]:
     }
 
 
-def cut_trials(trials: int, trial_s: float) -> dict[str, object]:
+def cut_trials(trials: int, trial_s: float, device: str = "emulator") -> dict[str, object]:
     """The session rendered on the device and on the host under load; the trials cut."""
     order = session(trials)
     halves = [order[: trials // 2], order[trials // 2 :]]
@@ -251,7 +276,7 @@ def cut_trials(trials: int, trial_s: float) -> dict[str, object]:
         # Blocks alternate: device, host, device, host (each renderer gets the whole session).
         for half in halves:
             for renderer in ("auto", "host"):
-                rows[renderer] += _cut_trials_block(renderer, half, trial_s)
+                rows[renderer] += _cut_trials_block(renderer, half, trial_s, device)
     finally:
         stop.set()
         load.join(timeout=2)
@@ -259,6 +284,7 @@ def cut_trials(trials: int, trial_s: float) -> dict[str, object]:
             hog.kill()
             hog.wait()
     return {
+        "device": device,
         "trials_per_renderer": trials,
         "trial_seconds": trial_s,
         "load": "benchmarks/loop.py's cpu_load thread and websocket_like_consumer in this "
@@ -281,6 +307,13 @@ def main() -> None:
     parser.add_argument(
         "--trial-seconds", type=float, default=2.0, help="length of each trial [s] (2)"
     )
+    parser.add_argument(
+        "--device",
+        choices=("emulator", "pty"),
+        default="emulator",
+        help="cut trials through the emulator in the controller process (default) or "
+        "`crepitus emulate` in its own process",
+    )
     args = parser.parse_args()
     if args.trials < 2 or not args.trial_seconds > 0:
         parser.error("--trials must be ≥ 2 and --trial-seconds > 0")
@@ -296,7 +329,7 @@ def main() -> None:
         result["cortex_m4"] = cortex_m4()
         result["size"] = size()
     if args.part in ("all", "cut-trials"):
-        result["cut_trials"] = cut_trials(args.trials, args.trial_seconds)
+        result["cut_trials"] = cut_trials(args.trials, args.trial_seconds, args.device)
     print(json.dumps(result, indent=1))
 
 
