@@ -139,7 +139,9 @@ class ProcessController:
         while True:
             try:
                 kind, payload = events.recv()
-            except (EOFError, OSError):
+            except (EOFError, OSError, TypeError):
+                # TypeError: ``stop`` closed the connection while this thread was in recv
+                # (multiprocessing then reads from a handle that is None).
                 return
             if kind == "live":
                 self._fanout.publish(payload)

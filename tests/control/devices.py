@@ -103,8 +103,11 @@ class StallingEmulatedDevice(EmulatedSerialDevice):
     def read_sample(self) -> Sample | None:
         if self._stall_s > 0.0:
             seconds, self._stall_s = self._stall_s, 0.0
-            self._held = super().read_sample()
             self.stall_started = time.monotonic()
+            held = super().read_sample()
+            # The latest sample as the stall begins: taken as just received, so that its age
+            # when the loop wakes is the stall's, not also the serial reader's lag of the moment.
+            self._held = held._replace(host_time=self.stall_started) if held is not None else None
             time.sleep(seconds)
             self.stall_ended = time.monotonic()
             self._held_reads = 1  # this read and the next give the pre-stall sample
@@ -117,3 +120,17 @@ class StallingEmulatedDevice(EmulatedSerialDevice):
     def samples_between(self, start: float, end: float) -> list[Sample]:
         """The samples received with ``start <= host_time <= end`` (``time.monotonic()``)."""
         return [s for s in list(self.received) if start <= s.host_time <= end]
+
+    def longest_silence(self) -> list[Sample]:
+        """The longest run of consecutive samples that acknowledge the same command: what the
+        device sent, by its own account, while no command reached it (a host stall)."""
+        samples = list(self.received)
+        best: list[Sample] = []
+        run: list[Sample] = []
+        for sample in samples:
+            if run and sample.last_command_seq != run[-1].last_command_seq:
+                run = []
+            run.append(sample)
+            if len(run) > len(best):
+                best = list(run)
+        return best

@@ -54,6 +54,8 @@ class StalledTrial:
 
     def run(self, stall_s: float, before_s: float = 0.4, after_s: float = 0.4) -> TrialRecording:
         """A trial: ``before_s`` of rendering, one loop stall of ``stall_s``, ``after_s``."""
+        self.device.stall_started = self.device.stall_ended = 0.0
+        self.cuts.clear()
         self.controller.start_trial(PAPER_BEST, "stalled")
         time.sleep(before_s)
         self.device.stall_once(stall_s)
@@ -88,10 +90,10 @@ def test_a_150_ms_host_stall_neither_drops_the_device_torque_nor_cuts_the_trial(
     t = recording.columns["t"]
     assert np.max(np.diff(t)) >= STALL_S - 0.01
     # ... but the device went on sampling and rendering straight through it: every sample it
-    # sent during the stall shows the renderer on, the output enabled, no fault, the torque it
-    # presented, and no gap in its own clock.
-    during = device.samples_between(device.stall_started, device.stall_ended)
-    assert len(during) >= 100  # 1 kHz for 150 ms
+    # sent while no command reached it shows the renderer on, the output enabled, no fault,
+    # the torque it presented, and no gap in its own clock.
+    during = device.longest_silence()
+    assert len(during) >= 140  # 1 kHz for the 150 ms stall
     assert all(s.status & StatusFlag.RENDERING and s.status & StatusFlag.ENABLED for s in during)
     assert all(s.faults == 0 and s.torque is not None for s in during)
     device_us = np.array([s.device_time_us for s in during])
@@ -110,7 +112,14 @@ def test_the_same_stall_cuts_a_host_rendered_trial_and_zeroes_the_current(
     stalled: StalledTrial,
 ) -> None:
     device, controller = stalled.device, stalled.controller
-    recording = stalled.run(STALL_S)
+    # This loaded machine's own stalls cut host-rendered trials now and then (that is the
+    # point of device rendering); the subject here is a trial still running when the injected
+    # stall comes, so a trial cut before it is run again.
+    for _ in range(4):
+        recording = stalled.run(STALL_S)
+        if stalled.cuts and stalled.cuts[0][0] >= device.stall_started:
+            break
+        controller.clear_faults()
     assert recording.renderer == "host" and controller.status().renderer == "host"
     # The reference: no command for 150 ms trips the device watchdog, and the sample the loop
     # finds after the stall is over the stale limit. Either cuts the trial.
@@ -118,10 +127,12 @@ def test_the_same_stall_cuts_a_host_rendered_trial_and_zeroes_the_current(
     cut_at, reason = stalled.cuts[0]
     assert cut_at >= device.stall_started
     assert reason.startswith(("stale_samples", "device_fault: watchdog"))
-    watchdog_s = HOST_LIMIT_MS / 1000.0
-    during = device.samples_between(device.stall_started + watchdog_s + 0.01, device.stall_ended)
-    assert during and all(s.faults & DeviceFault.WATCHDOG for s in during)
-    assert all(abs(s.current) < 1e-3 for s in during)  # the motor current decayed to zero [A]
+    silence = device.longest_silence()  # the device's samples while no command came
+    trip = next(s for s in silence if s.faults & DeviceFault.WATCHDOG)
+    assert trip.device_time_us - silence[0].device_time_us <= (HOST_LIMIT_MS + 2) * 1000
+    later = [s for s in silence if s.device_time_us >= trip.device_time_us + 10_000]
+    assert later and all(s.faults & DeviceFault.WATCHDOG for s in later)
+    assert all(abs(s.current) < 1e-3 for s in later)  # the motor current decayed to zero [A]
     assert device.emulator is not None and device.emulator.core.applied_current == 0.0
 
 
@@ -133,15 +144,20 @@ def test_a_stall_longer_than_the_render_watchdog_zeroes_the_output_and_latches_a
     watchdog_s = PROFILE.render_watchdog_ms / 1000.0
     recording = stalled.run(watchdog_s + 0.15)
     assert recording.renderer == "device"
-    # On the device: rendering on until its render watchdog ran out, then output off, current
-    # zero, WATCHDOG latched.
-    start, end = device.stall_started, device.stall_ended
-    early = device.samples_between(start, start + watchdog_s - 0.05)
-    late = device.samples_between(start + watchdog_s + 0.02, end)
-    assert early and all(s.status & StatusFlag.RENDERING and s.faults == 0 for s in early)
+    # On the device, in its own time from the last command it got: rendering on until its
+    # render watchdog ran out, then output off, current zero, WATCHDOG latched.
+    silence = device.longest_silence()
+    trip = next(s for s in silence if s.faults & DeviceFault.WATCHDOG)
+    waited_us = trip.device_time_us - silence[0].device_time_us
+    assert PROFILE.render_watchdog_ms * 1000 - 1000 <= waited_us <= (watchdog_s + 0.002) * 1e6
+    early = [s for s in silence if s.device_time_us < trip.device_time_us]
+    late = [s for s in silence if s.device_time_us >= trip.device_time_us + 10_000]
+    assert len(early) >= 240
+    assert all(s.status & StatusFlag.RENDERING and s.faults == 0 for s in early)
     assert late and all(s.faults & DeviceFault.WATCHDOG for s in late)
     assert all(not s.status & (StatusFlag.RENDERING | StatusFlag.ENABLED) for s in late)
     assert all(abs(s.current) < 1e-3 and s.torque is None for s in late)
+    start = device.stall_started
     # The controller reports it and the trial was cut.
     faults = controller.status().faults
     assert any(f.startswith("device_fault: watchdog") for f in faults)
