@@ -76,6 +76,15 @@ class DeviceStatusOut(_Model):
     last_trial_quality: TrialQualityOut | None = Field(
         description="The link quality of the last trial the controller ended; null before one."
     )
+    renderer: str | None = Field(
+        None,
+        description="What renders the running trial, else the last one started: 'device' (the "
+        "firmware renders the model, the host sends heartbeats) or 'host' (the 1 kHz loop); "
+        "null before the first trial.",
+    )
+    render_rate_hz: float = Field(
+        0.0, description="The rate of that renderer [Hz]; 0 before the first trial."
+    )
 
 
 def _json_boolean(value: object) -> object:

@@ -28,6 +28,8 @@ def device_status(runtime: LabRuntime) -> DeviceStatusOut:
         lateness_max_ms=s.lateness_max_ms,
         overruns=s.overruns,
         in_trial=runtime.active is not None,
+        renderer=s.renderer,
+        render_rate_hz=s.render_rate_hz,
         link_bad_frames=s.link_bad_frames,
         link_crc_errors=s.link_crc_errors,
         last_trial_quality=_quality_out(s.last_trial_quality),

@@ -76,6 +76,8 @@ const device = (over: Partial<DeviceStatus> = {}): DeviceStatus => ({
   link_bad_frames: 0,
   link_crc_errors: 0,
   last_trial_quality: null,
+  renderer: null,
+  render_rate_hz: 0,
   ...over,
 });
 
