@@ -14,6 +14,7 @@ from __future__ import annotations
 import enum
 import math
 import struct
+import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Final, NamedTuple
@@ -29,7 +30,20 @@ DELIMITER: Final = b"\x00"
 #: Longest decoded payload accepted; anything longer is a framing error.
 MAX_PAYLOAD: Final = 128
 
-_CRC = Calculator(Crc16.XMODEM.value, optimized=True)
+#: One CRC calculator per thread: ``crc.Calculator`` keeps its register between calls, so a
+#: shared one gives wrong checksums when the control loop encodes a command while the serial
+#: reader checks a sample or another thread encodes a request (seen as CRC errors on a clean
+#: link and as lost parameter uploads).
+_CRC_PER_THREAD = threading.local()
+
+
+def crc16(data: bytes) -> int:
+    """CRC-16/XMODEM of ``data``. Thread-safe."""
+    calculator: Calculator | None = getattr(_CRC_PER_THREAD, "calculator", None)
+    if calculator is None:
+        calculator = Calculator(Crc16.XMODEM.value, optimized=True)
+        _CRC_PER_THREAD.calculator = calculator
+    return int(calculator.checksum(data))
 
 
 class MessageType(enum.IntEnum):
@@ -325,7 +339,7 @@ def encode(message: Message) -> bytes:
     """One complete frame for ``message``, delimiter included."""
     kind, body = _encode_body(message)
     payload = bytes((FRAME_VERSION, kind)) + body
-    payload += _CRC.checksum(payload).to_bytes(2, "big")
+    payload += crc16(bytes(payload)).to_bytes(2, "big")
     return bytes(cobs.encode(payload)) + DELIMITER
 
 
@@ -338,7 +352,7 @@ def parse_payload(payload: bytes) -> Message:
     """Decode one COBS-decoded payload; :class:`ProtocolError` if it is not a valid message."""
     if len(payload) < 4:
         raise ProtocolError(f"payload of {len(payload)} bytes is shorter than the 4-byte minimum")
-    if _CRC.checksum(payload[:-2]) != int.from_bytes(payload[-2:], "big"):
+    if crc16(bytes(payload[:-2])) != int.from_bytes(payload[-2:], "big"):
         raise ProtocolError("CRC-16 mismatch")
     if payload[0] != FRAME_VERSION:
         raise ProtocolError(

@@ -137,3 +137,36 @@ def test_fuzz_bit_flips_only_lose_frames_never_invent_them(
     assert len(got) <= len(order)
     if not flips:
         assert len(got) == len(order)
+
+
+def test_encoding_and_checking_frames_from_several_threads_gives_the_right_crcs() -> None:
+    """The control loop encodes commands while the serial reader checks samples and the API
+    thread encodes requests: each frame's CRC must not depend on the others (a shared
+    ``crc.Calculator`` keeps its register between calls and mixed them up)."""
+    import sys
+    import threading
+
+    messages = [CommandMessage(seq, 0.001 * seq, 1, seq) for seq in range(1, 3001)]
+    expected = [encode(m) for m in messages]
+    results: dict[int, list[bytes]] = {}
+
+    def work(index: int) -> None:
+        frames = [encode(m) for m in messages]
+        decoder = FrameDecoder()
+        for frame in frames:
+            list(decoder.feed(frame))
+        assert decoder.stats.crc_errors == 0
+        results[index] = frames
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # switch threads as often as the interpreter allows
+    try:
+        threads = [threading.Thread(target=work, args=(i,)) for i in range(3)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+    finally:
+        sys.setswitchinterval(old)
+    assert sorted(results) == [0, 1, 2]
+    assert all(frames == expected for frames in results.values())
