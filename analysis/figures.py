@@ -16,6 +16,7 @@ import itertools
 from collections.abc import Sequence
 
 import numpy as np
+import numpy.typing as npt
 from scipy import stats
 
 from analysis.best import RankedCombination
@@ -112,18 +113,30 @@ def main_effect_intervals(layout: Layout, factor: int) -> list[tuple[float, floa
     return result
 
 
+def rating_limits(values: npt.ArrayLike, margin: float = 0.1) -> tuple[float, float]:
+    """y-limits for ratings: the paper's 1–3 scale, widened to every finite value shown, so a
+    study on another scale (0–10, say) is never clipped."""
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    lo = min(1.0, float(finite.min())) if finite.size else 1.0
+    hi = max(3.0, float(finite.max())) if finite.size else 3.0
+    return lo - margin, hi + margin
+
+
 def main_effects(layout: Layout) -> bytes:
     figure = _figure(3.2 * len(layout.factors), 3.0)
     axes = figure.subplots(1, len(layout.factors), squeeze=False, sharey=True)[0]
+    every = [main_effect_intervals(layout, factor) for factor in range(len(layout.factors))]
+    limits = rating_limits([value for intervals in every for item in intervals for value in item])
     for factor, ax in enumerate(axes):
-        intervals = main_effect_intervals(layout, factor)
+        intervals = every[factor]
         x = np.arange(len(intervals))
         means = np.array([m for m, _, _ in intervals])
         errors = np.array([[m - lo, hi - m] for m, lo, hi in intervals]).T
         ax.errorbar(x, means, yerr=np.nan_to_num(errors), marker="o", capsize=4)
         ax.set_xticks(x, [_label(v) for v in layout.levels[factor]])
         ax.set_xlabel(layout.factors[factor])
-        ax.set_ylim(1.0, 3.0)
+        ax.set_ylim(*limits)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("mean rating, 95 % CI")
     return png_bytes(figure)
@@ -140,7 +153,7 @@ def participant_profiles(layout: Layout, ranking: Sequence[RankedCombination]) -
     ax.plot(x, [item.mean for item in ranking], color="black", linewidth=2.5, label="mean")
     ax.set_xlabel("combination, ranked best first")
     ax.set_ylabel("participant's mean rating")
-    ax.set_ylim(0.9, 3.1)
+    ax.set_ylim(*rating_limits(layout.cell_means[: len(shown)]))
     ax.grid(alpha=0.3)
     if len(shown) <= 12:
         ax.legend(fontsize=7, ncols=2)

@@ -41,3 +41,11 @@ def test_main_effect_interval_is_a_t_interval_over_participants(paper_like: Rati
 def test_two_factor_map(paper_like: Ratings) -> None:
     layout = build_layout(paper_like.frame, ("T_smax", "J"))
     assert figures.ratings_map(layout, rank_combinations(layout)).startswith(PNG)
+
+
+def test_rating_limits_keep_the_paper_scale_and_never_clip_another() -> None:
+    from analysis.figures import rating_limits
+
+    assert rating_limits([1.2, 2.9]) == pytest.approx((0.9, 3.1))  # the paper's 1–3
+    assert rating_limits([0.0, 7.5, float("nan")]) == pytest.approx((-0.1, 7.6))  # 0–10
+    assert rating_limits([]) == pytest.approx((0.9, 3.1))
