@@ -53,6 +53,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from analysis.synthetic import PAPER_LEVELS, PAPER_ROTARY_STIFFNESS  # noqa: E402
+from backend.cli.emulate import qemu_command  # noqa: E402
 from backend.control import ControllerError, ControlSettings  # noqa: E402
 from backend.control.process import ProcessController  # noqa: E402
 from backend.hardware.firmware_core import FIRMWARE_DIR, CModel  # noqa: E402
@@ -100,20 +101,7 @@ def cortex_m4() -> dict[str, float | int]:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.json"
         process = subprocess.Popen(
-            [
-                "qemu-system-arm",
-                "-M",
-                "netduinoplus2",
-                "-nographic",
-                "-monitor",
-                "none",
-                "-icount",
-                "shift=0",
-                "-serial",
-                f"file:{out}",
-                "-kernel",
-                str(elf),
-            ],
+            qemu_command(elf, f"file:{out}", "-icount", "shift=0"),
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )

@@ -122,18 +122,7 @@ def run_qemu(duration: float) -> int:
         if build.returncode != 0:
             raise CliError(f"cannot build {QEMU_ELF}: {build.stderr.strip()}")
     process = subprocess.Popen(
-        [
-            "qemu-system-arm",
-            "-M",
-            "netduinoplus2",
-            "-nographic",
-            "-monitor",
-            "none",
-            "-serial",
-            "pty",
-            "-kernel",
-            str(QEMU_ELF),
-        ],
+        qemu_command(QEMU_ELF),
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
@@ -170,6 +159,16 @@ def run_qemu(duration: float) -> int:
             process.kill()
         process.stdout.close()
     return 0
+
+
+def qemu_command(elf: Path, serial: str = "pty", *options: str) -> list[str]:
+    """The ``qemu-system-arm`` command that boots ``elf`` on an STM32F405 (``netduinoplus2``)
+    with USART1 on ``serial`` (``pty``, ``file:PATH``, …), no display and no monitor;
+    ``options`` go before the kernel (e.g. ``-icount shift=0``)."""
+    return [
+        "qemu-system-arm", "-M", "netduinoplus2", "-nographic", "-monitor", "none",
+        *options, "-serial", serial, "-kernel", str(elf),
+    ]  # fmt: skip
 
 
 def _interrupt(signum: int, frame: object) -> None:

@@ -6,7 +6,8 @@ from backend.control.live import LiveFanout, LiveSample, LiveSubscription
 from backend.control.process import ProcessController
 from backend.control.settings import ControlSettings
 from backend.control.supervisor import ControlFlag, SafetySupervisor
-from backend.control.telemetry import QUALITY_KEYS, TrialRecording
+from backend.control.telemetry import TrialRecording
+from backend.model.trace import QUALITY_KEYS
 
 __all__ = [
     "QUALITY_KEYS",

@@ -62,7 +62,7 @@ class ControllerStatus:
     ``period_histogram`` pairs each bin's upper edge [ms] with its count since start.
     ``link_bad_frames`` and ``link_crc_errors`` count the link's losses since the device was
     opened; ``last_trial_quality`` is the quality of the last trial collected with
-    ``end_trial`` (keys of :data:`backend.control.telemetry.QUALITY_KEYS`), None before one.
+    ``end_trial`` (keys of :data:`backend.model.trace.QUALITY_KEYS`), None before one.
     ``renderer`` (``"host"`` or ``"device"``) and ``render_rate_hz`` [Hz] say what renders
     the running trial, else the last one started; None and 0 before the first trial.
     """

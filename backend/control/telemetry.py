@@ -18,17 +18,6 @@ import numpy.typing as npt
 from backend.hardware.device import LinkCounters
 from backend.model.trace import TRACE_DTYPES
 
-#: The keys of :attr:`TrialRecording.quality`, in order.
-QUALITY_KEYS = (
-    "ticks",
-    "new_sample_fraction",
-    "longest_gap_ms",
-    "bad_frames",
-    "crc_errors",
-    "saturated_ticks",
-    "degraded",
-)
-
 
 @dataclass(frozen=True)
 class TrialRecording:

@@ -15,7 +15,7 @@ import enum
 import math
 import struct
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Final, NamedTuple
 
@@ -348,6 +348,18 @@ def _check(layout: struct.Struct, body: bytes, kind: MessageType) -> None:
         raise ProtocolError(f"{kind.name} body must be {layout.size} bytes, got {len(body)}")
 
 
+#: The messages whose body is one fixed layout, field for field (HELLO and FAULT are not).
+_FIXED_LAYOUTS: Final[dict[MessageType, tuple[struct.Struct, Callable[..., Message]]]] = {
+    MessageType.HELLO_REQUEST: (_HELLO_REQUEST, HelloRequest),
+    MessageType.SAMPLE: (_SAMPLE, SampleMessage),
+    MessageType.COMMAND: (_COMMAND, CommandMessage),
+    MessageType.RENDER_SAMPLE: (_RENDER_SAMPLE, RenderSampleMessage),
+    MessageType.RENDER_PARAMS: (_RENDER_PARAMS, RenderParams),
+    MessageType.REPLY: (_REPLY, Reply),
+    MessageType.RENDER_CONTROL: (_RENDER_CONTROL, RenderControl),
+}
+
+
 def parse_payload(payload: bytes) -> Message:
     """Decode one COBS-decoded payload; :class:`ProtocolError` if it is not a valid message."""
     if len(payload) < 4:
@@ -363,46 +375,37 @@ def parse_payload(payload: bytes) -> Message:
     except ValueError:
         raise ProtocolError(f"unknown message type 0x{payload[1]:02x}") from None
     body = payload[2:-2]
-    if kind is MessageType.HELLO_REQUEST:
-        _check(_HELLO_REQUEST, body, kind)
-        return HelloRequest(*_HELLO_REQUEST.unpack(body))
+    fixed = _FIXED_LAYOUTS.get(kind)
+    if fixed is not None:
+        layout, message_type = fixed
+        _check(layout, body, kind)
+        return message_type(*layout.unpack(body))
     if kind is MessageType.HELLO:
-        if len(body) == _HELLO.size + _HELLO_V2_TAIL.size:
-            tail = _HELLO_V2_TAIL.unpack(body[_HELLO.size :])
-            body = body[: _HELLO.size]
-        else:
-            _check(_HELLO, body, kind)
-            tail = (0, 0, 1000)
-        ident, major, minor, patch, cpr, gear, limit, version, watchdog = _HELLO.unpack(body)
-        return Hello(
-            ident.rstrip(b"\x00").decode("ascii", "replace"),
-            (major, minor, patch),
-            cpr,
-            gear,
-            limit,
-            version,
-            watchdog,
-            *tail,
-        )
-    if kind is MessageType.RENDER_SAMPLE:
-        _check(_RENDER_SAMPLE, body, kind)
-        return RenderSampleMessage(*_RENDER_SAMPLE.unpack(body))
-    if kind is MessageType.RENDER_PARAMS:
-        _check(_RENDER_PARAMS, body, kind)
-        return RenderParams(*_RENDER_PARAMS.unpack(body))
-    if kind is MessageType.REPLY:
-        _check(_REPLY, body, kind)
-        return Reply(*_REPLY.unpack(body))
-    if kind is MessageType.RENDER_CONTROL:
-        _check(_RENDER_CONTROL, body, kind)
-        return RenderControl(*_RENDER_CONTROL.unpack(body))
-    if kind is MessageType.SAMPLE:
-        _check(_SAMPLE, body, kind)
-        return SampleMessage(*_SAMPLE.unpack(body))
-    if kind is MessageType.COMMAND:
-        _check(_COMMAND, body, kind)
-        seq, setpoint, flags, sample_seq = _COMMAND.unpack(body)
-        return CommandMessage(seq, setpoint, flags, sample_seq)
+        return _parse_hello(body)
+    return _parse_fault(body)
+
+
+def _parse_hello(body: bytes) -> Hello:
+    if len(body) == _HELLO.size + _HELLO_V2_TAIL.size:
+        tail = _HELLO_V2_TAIL.unpack(body[_HELLO.size :])
+        body = body[: _HELLO.size]
+    else:
+        _check(_HELLO, body, MessageType.HELLO)
+        tail = (0, 0, 1000)
+    ident, major, minor, patch, cpr, gear, limit, version, watchdog = _HELLO.unpack(body)
+    return Hello(
+        ident.rstrip(b"\x00").decode("ascii", "replace"),
+        (major, minor, patch),
+        cpr,
+        gear,
+        limit,
+        version,
+        watchdog,
+        *tail,
+    )
+
+
+def _parse_fault(body: bytes) -> FaultReport:
     if len(body) < _FAULT_HEAD.size or len(body) > _FAULT_HEAD.size + _MAX_REASON:
         raise ProtocolError(f"FAULT body of {len(body)} bytes is out of range")
     time_us, faults = _FAULT_HEAD.unpack(body[: _FAULT_HEAD.size])

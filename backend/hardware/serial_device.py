@@ -429,36 +429,9 @@ class SerialDevice:
                 continue
             now = time.monotonic()
             for message in decoder.feed(data):
-                if isinstance(message, SampleMessage):
+                if isinstance(message, SampleMessage | RenderSampleMessage):
                     self.samples_received += 1
-                    self._latest = Sample(
-                        seq=message.seq,
-                        device_time_us=message.time_us,
-                        encoder_count=message.encoder_count,
-                        joint_angle=profile.counts_to_angle(message.encoder_count),
-                        current=message.current,
-                        status=message.status,
-                        faults=message.faults,
-                        last_command_seq=message.last_command_seq,
-                        host_time=now,
-                    )
-                elif isinstance(message, RenderSampleMessage):
-                    self.samples_received += 1
-                    rendering = bool(message.status & StatusFlag.RENDERING)
-                    self._latest = Sample(
-                        seq=message.seq,
-                        device_time_us=message.time_us,
-                        encoder_count=message.encoder_count,
-                        joint_angle=profile.counts_to_angle(message.encoder_count),
-                        current=message.current,
-                        status=message.status,
-                        faults=message.faults,
-                        last_command_seq=message.last_command_seq,
-                        host_time=now,
-                        torque=message.torque if rendering else None,
-                        phase=message.phase if rendering else None,
-                        slip_events=message.slip_events,
-                    )
+                    self._latest = _sample(message, profile, now)
                 elif isinstance(message, Reply):
                     self._replies[message.seq] = message
                     if len(self._replies) > 64:
@@ -487,6 +460,32 @@ class SerialDevice:
             self.reconnects += 1
             return True
         return False
+
+
+def _sample(
+    message: SampleMessage | RenderSampleMessage, profile: DeviceProfile, host_time: float
+) -> Sample:
+    """A device sample as the controller reads it; a render sample adds the device's torque
+    and phase while it renders (None otherwise)."""
+    sample = Sample(
+        seq=message.seq,
+        device_time_us=message.time_us,
+        encoder_count=message.encoder_count,
+        joint_angle=profile.counts_to_angle(message.encoder_count),
+        current=message.current,
+        status=message.status,
+        faults=message.faults,
+        last_command_seq=message.last_command_seq,
+        host_time=host_time,
+    )
+    if not isinstance(message, RenderSampleMessage):
+        return sample
+    rendering = bool(message.status & StatusFlag.RENDERING)
+    return sample._replace(
+        torque=message.torque if rendering else None,
+        phase=message.phase if rendering else None,
+        slip_events=message.slip_events,
+    )
 
 
 _RESULT_WORDS: Final[dict[int, str]] = {

@@ -226,11 +226,6 @@ def _record(
     command: float,
     hand: float,
 ) -> None:
-    out["t"][i] = t
-    out["phi"][i] = phi
-    out["phi_dot"][i] = velocity
-    out["theta"][i] = state.theta
-    out["torque"][i] = torque
-    out["phase"][i] = int(state.phase)
-    out["command"][i] = command
-    out["hand_torque"][i] = hand
+    _record_values(
+        out, i, t, phi, velocity, state.theta, torque, int(state.phase), command, hand
+    )

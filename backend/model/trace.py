@@ -28,3 +28,16 @@ TRACE_DTYPES: Final = MappingProxyType(
         "flags": np.uint32,
     }
 )
+
+#: A trial's link quality, in this order (controller recording, ``trial_quality`` table, export):
+#: ``ticks`` (loop ticks), ``new_sample_fraction`` (0–1), ``longest_gap_ms`` [ms],
+#: ``bad_frames``, ``crc_errors``, ``saturated_ticks``, ``degraded`` (1/0).
+QUALITY_KEYS: Final = (
+    "ticks",
+    "new_sample_fraction",
+    "longest_gap_ms",
+    "bad_frames",
+    "crc_errors",
+    "saturated_ticks",
+    "degraded",
+)

@@ -1,6 +1,6 @@
 """Checking a trial's link-quality record (``TrialRecording.quality``) before it is stored.
 
-Keys (:data:`~backend.store.records.QUALITY_FIELDS`): ``ticks`` (loop ticks),
+Keys (:data:`~backend.model.trace.QUALITY_KEYS`): ``ticks`` (loop ticks),
 ``new_sample_fraction`` (0–1), ``longest_gap_ms`` (ms), ``bad_frames``, ``crc_errors``,
 ``saturated_ticks`` (counts) and ``degraded`` (0/1 or bool, the controller's flag).
 """

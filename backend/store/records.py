@@ -11,21 +11,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Final
 
+from backend.model.trace import QUALITY_KEYS
 from backend.store.repository import TrialRow, trial_from_row
 from backend.study.errors import StudyError
 from backend.study.snapshots import AuditEntry, Note, TrialQuality
 from backend.study.states import TrialStatus
 
 #: The quality fields, in the order of the ``trial_quality`` table and the export.
-QUALITY_FIELDS: Final = (
-    "ticks",
-    "new_sample_fraction",
-    "longest_gap_ms",
-    "bad_frames",
-    "crc_errors",
-    "saturated_ticks",
-    "degraded",
-)
+QUALITY_FIELDS: Final = QUALITY_KEYS
 
 
 @dataclass(frozen=True, slots=True)

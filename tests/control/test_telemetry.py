@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from backend.control.telemetry import QUALITY_KEYS, TrialRecorder
+from backend.control.telemetry import TrialRecorder
 from backend.hardware.device import LinkCounters
-from backend.model.trace import TRACE_DTYPES
+from backend.model.trace import QUALITY_KEYS, TRACE_DTYPES
 
 
 def test_recorder_keeps_rows_then_truncates() -> None:

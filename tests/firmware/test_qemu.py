@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 import serial
 
+from backend.cli.emulate import qemu_command
 from backend.hardware.device import Command, DeviceFault, Sample, StatusFlag
 from backend.hardware.profile import load_profile
 from backend.hardware.serial_device import SerialDevice
@@ -22,18 +23,7 @@ from backend.model.params import PAPER_BEST
 @pytest.fixture
 def qemu_pty(firmware_build: Path) -> Iterator[str]:
     process = subprocess.Popen(
-        [
-            "qemu-system-arm",
-            "-M",
-            "netduinoplus2",
-            "-nographic",
-            "-monitor",
-            "none",
-            "-serial",
-            "pty",
-            "-kernel",
-            str(firmware_build / "qemu" / "crepitus.elf"),
-        ],
+        qemu_command(firmware_build / "qemu" / "crepitus.elf"),
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
