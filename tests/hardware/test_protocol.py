@@ -170,3 +170,16 @@ def test_encoding_and_checking_frames_from_several_threads_gives_the_right_crcs(
         sys.setswitchinterval(old)
     assert sorted(results) == [0, 1, 2]
     assert all(frames == expected for frames in results.values())
+
+
+def test_every_message_type_has_exactly_one_codec() -> None:
+    from backend.hardware.protocol import CODECS
+
+    kinds = [codec.kind for codec in CODECS]
+    assert sorted(kinds) == sorted(MessageType)
+    assert len({codec.message_type for codec in CODECS}) == len(CODECS)
+
+
+def test_encoding_something_that_is_not_a_message_names_its_type() -> None:
+    with pytest.raises(TypeError, match="not a protocol message: tuple"):
+        encode((1, 2))  # type: ignore[arg-type]
