@@ -82,6 +82,12 @@ class ModelState(ctypes.Structure):
         ("phi_dot", ctypes.c_float),
         ("phase", ctypes.c_uint8),
         ("direction", ctypes.c_int8),
+        ("theta_ref", ctypes.c_float),
+        ("phi_ref", ctypes.c_float),
+        ("slip_x0", ctypes.c_float),
+        ("slip_v0", ctypes.c_float),
+        ("slip_time", ctypes.c_float),
+        ("slip_time_lo", ctypes.c_float),
     ]
 
 
@@ -263,7 +269,7 @@ class CModel:
     def __init__(self, params: StickSlipParams, phi: float = 0.0, phi_dot: float = 0.0) -> None:
         self._lib = library()
         self.params = model_params(params)
-        self.state = ModelState(0.0, phi_dot, phi, phi_dot, 1, 0)
+        self.state = ModelState(0.0, phi_dot, phi, phi_dot, 1, 0, 0.0, phi, 0.0, 0.0, 0.0, 0.0)
 
     def run(
         self,

@@ -20,6 +20,62 @@ void cr_model_init(cr_model_state *state, float phi, float phi_dot)
     state->phi_dot = phi_dot;
     state->phase = CR_PHASE_STICK;
     state->direction = 0;
+    state->theta_ref = 0.0f;
+    state->phi_ref = phi;
+    state->slip_x0 = 0.0f;
+    state->slip_v0 = 0.0f;
+    state->slip_time = 0.0f;
+    state->slip_time_lo = 0.0f;
+}
+
+/* The end of a step the slip goes on through, ``span`` [s] after ``start`` (the step's start
+ * or the slip's). A slip that began in an earlier step is evaluated from its own start. */
+static float end_slipping(const cr_model_params *params, cr_model_state *state, float omega,
+                          float offset, float x0, float theta_dot, float span, int direction,
+                          int new_slip, float phi, float phi_dot)
+{
+    float elapsed;
+    if (new_slip) {
+        state->slip_x0 = x0;
+        state->slip_v0 = theta_dot;
+        state->slip_time = span;
+        state->slip_time_lo = 0.0f;
+        elapsed = span;
+    } else { /* Kahan: slip_time + span, the rounding kept in slip_time_lo */
+        float y = span - state->slip_time_lo;
+        float sum = state->slip_time + y;
+        state->slip_time_lo = (sum - state->slip_time) - y;
+        state->slip_time = sum;
+        elapsed = sum - state->slip_time_lo;
+    }
+    float c = cosf(omega * elapsed);
+    float s = sinf(omega * elapsed);
+    float ref_x = state->slip_x0;
+    float ref_v = state->slip_v0;
+    state->theta = offset + ref_x * c + (ref_v / omega) * s;
+    state->theta_dot = -ref_x * omega * s + ref_v * c;
+    state->phase = CR_PHASE_SLIP;
+    state->direction = (int8_t)direction;
+    state->phi = phi;
+    state->phi_dot = phi_dot;
+    return cr_model_torque(params, state);
+}
+
+/* The end of a step spent stuck; a stick that began inside it takes this sample as reference. */
+static float end_stuck(const cr_model_params *params, cr_model_state *state, float theta,
+                       float phi, float phi_dot, int new_stick)
+{
+    state->theta = theta;
+    state->theta_dot = phi_dot;
+    state->phase = CR_PHASE_STICK;
+    state->direction = 0;
+    state->phi = phi;
+    state->phi_dot = phi_dot;
+    if (new_stick) {
+        state->theta_ref = theta;
+        state->phi_ref = phi;
+    }
+    return cr_model_torque(params, state);
 }
 
 float cr_model_torque(const cr_model_params *params, const cr_model_state *state)
@@ -163,15 +219,10 @@ float cr_model_step(const cr_model_params *params, cr_model_state *state, float 
     }
     const float inertial = inertia * phi_ddot;
     if (state->phase == CR_PHASE_STICK) { /* fast path: stuck through the whole step */
-        float theta_end = state->theta + (phi - state->phi);
+        float theta_end = state->theta_ref + (phi - state->phi_ref);
         float friction_end = k_r * theta_end + inertial;
         if (-t_smax < friction_end && friction_end < t_smax) {
-            state->theta = theta_end;
-            state->theta_dot = phi_dot;
-            state->phi = phi;
-            state->phi_dot = phi_dot;
-            state->direction = 0;
-            return cr_model_torque(params, state);
+            return end_stuck(params, state, theta_end, phi, phi_dot, 0);
         }
     }
     const float v0 = state->phi_dot;
@@ -185,16 +236,13 @@ float cr_model_step(const cr_model_params *params, cr_model_state *state, float 
 
     for (uint32_t i = 0; i < CR_MAX_TRANSITIONS; i++) {
         if (phase == CR_PHASE_STICK) {
-            float theta_end = theta + dphi_rate * (dt - tau);
+            /* Stuck since the step began: from the reference, as the fast path. */
+            int new_stick = i > 0;
+            float theta_end = new_stick ? theta + dphi_rate * (dt - tau)
+                                        : state->theta_ref + (phi - state->phi_ref);
             float friction_end = k_r * theta_end + inertial;
             if (-t_smax < friction_end && friction_end < t_smax) {
-                state->theta = theta_end;
-                state->theta_dot = phi_dot;
-                state->phase = CR_PHASE_STICK;
-                state->direction = 0;
-                state->phi = phi;
-                state->phi_dot = phi_dot;
-                return cr_model_torque(params, state);
+                return end_stuck(params, state, theta_end, phi, phi_dot, new_stick);
             }
             direction = friction_end > 0.0f ? 1 : -1;
             float friction_start = k_r * theta + inertial;
@@ -227,17 +275,9 @@ float cr_model_step(const cr_model_params *params, cr_model_state *state, float 
         g.g0 = g.sign * ((v0 + phi_ddot * tau) - theta_dot);
         g.onset = onset;
         float end = slip_end(&g, dt - tau);
-        if (end < 0.0f) {
-            float span = dt - tau;
-            float c = cosf(omega * span);
-            float s = sinf(omega * span);
-            state->theta = offset + x0 * c + (theta_dot / omega) * s;
-            state->theta_dot = -x0 * omega * s + theta_dot * c;
-            state->phase = CR_PHASE_SLIP;
-            state->direction = (int8_t)direction;
-            state->phi = phi;
-            state->phi_dot = phi_dot;
-            return cr_model_torque(params, state);
+        if (end < 0.0f) { /* slipping on past the step's end */
+            return end_slipping(params, state, omega, offset, x0, theta_dot, dt - tau, direction,
+                                i > 0, phi, phi_dot);
         }
         float c = cosf(omega * end);
         float s = sinf(omega * end);
@@ -249,20 +289,19 @@ float cr_model_step(const cr_model_params *params, cr_model_state *state, float 
         onset = 0;
         record(events, tau, CR_PHASE_STICK);
         if (tau >= dt) {
-            state->theta = theta;
-            state->theta_dot = phi_dot;
-            state->phase = CR_PHASE_STICK;
-            state->direction = 0;
-            state->phi = phi;
-            state->phi_dot = phi_dot;
-            return cr_model_torque(params, state);
+            return end_stuck(params, state, theta, phi, phi_dot, 1);
         }
     }
     /* Unreachable for physical parameters: stop safely in the slip phase (T = +-T_k). */
+    direction = direction != 0 ? direction : 1;
+    state->slip_x0 = theta - (float)direction * t_k / k_r;
+    state->slip_v0 = theta_dot;
+    state->slip_time = 0.0f;
+    state->slip_time_lo = 0.0f;
     state->theta = theta;
     state->theta_dot = theta_dot;
     state->phase = phase;
-    state->direction = (int8_t)(direction != 0 ? direction : 1);
+    state->direction = (int8_t)direction;
     state->phi = phi;
     state->phi_dot = phi_dot;
     return cr_model_torque(params, state);

@@ -30,6 +30,18 @@ typedef struct {
     float phi_dot;   /* shaft velocity at this instant [rad/s] */
     uint8_t phase;   /* CR_PHASE_STICK or CR_PHASE_SLIP */
     int8_t direction;/* s = sign(phi_dot - theta_dot) while slipping, 0 sticking */
+    /* While sticking, theta = theta_ref + (phi - phi_ref): the stick's reference sample, set
+     * at the end of the step in which it began. Not accumulated step by step, so float32
+     * rounding does not add up over a long stick (the cycle would drift off float64). */
+    float theta_ref; /* theta at phi_ref [rad] */
+    float phi_ref;   /* shaft angle of the reference sample [rad] */
+    /* While slipping, the oscillator x = theta - s*T_k/k_r is evaluated from the slip's start
+     * (x, theta_dot there) at the time elapsed since, kept as a compensated sum (hi + lo):
+     * rotating the state step by step would add float32 rounding over a long slip. */
+    float slip_x0;      /* x at the slip's start [rad] */
+    float slip_v0;      /* theta_dot at the slip's start [rad/s] */
+    float slip_time;    /* time since the slip's start, at the end of the last step [s] */
+    float slip_time_lo; /* its Kahan compensation [s] */
 } cr_model_state;
 
 /* Up to this many events of one step are recorded with their offsets. */

@@ -82,20 +82,47 @@ def test_float32_core_follows_the_float64_model(
     assert len(py_transitions) > 20, "the trajectory must exercise stick and slip"
     c_transitions = np.flatnonzero(np.diff(c_run.phase.astype(int)) != 0) + 1
     transitions = np.concatenate([py_transitions, c_transitions])
-    # One step, except for the encoder-fed hand trace at 10 kHz: there the estimated φ̈ is noisy
-    # enough that J·φ̈ + k_r·θ hovers at T_smax for several steps before a break, and float32
-    # may break up to 0.5 ms (5 steps) from float64. Measured: 8 such steps in 10⁵.
-    window = 5 if (shape is hand and dt < 5e-4) else 1
+    # The issue's criterion, to the letter: the phase sequences agree except within one step
+    # of a transition (of either sequence) ...
     near = np.zeros(len(phi), dtype=bool)
-    for offset in range(-window, window + 1):
+    for offset in (-1, 0, 1):
         near[np.clip(transitions + offset, 0, len(phi) - 1)] = True
     disagree = np.flatnonzero(py_phase != c_run.phase)
     assert not np.any(~near[disagree]), f"phases differ away from a transition at {disagree[:5]}"
-    # A transition that falls on a step boundary may land one step apart in float32; there the
-    # torques differ by the whole stick/slip jump. Those steps are the phase exceptions above,
-    # rare (bounded here), and left out of the torque RMS, which compares the rendering itself.
-    assert len(disagree) <= 1e-3 * len(phi), len(disagree)
-    agree = py_phase == c_run.phase
-    error = py_torque[agree] - c_run.torque[agree].astype(np.float64)
+    # ... and the torque RMS difference over all 10⁵ steps, those included, is ≤ 1 % of T_smax.
+    error = py_torque - c_run.torque.astype(np.float64)
     rms = float(np.sqrt(np.mean(error**2)))
-    assert rms <= 0.01 * params.max_static_torque, rms
+    assert rms <= 0.01 * params.max_static_torque, (rms, len(disagree))
+
+
+def event_times(
+    params: StickSlipParams, motion: Arrays, dt: float
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """The absolute times [s] of the phase changes, float64 model and C core."""
+    phi, v, a = motion
+    state = stick_slip.initial_state(0.0, 0.0)
+    python: list[float] = []
+    for i in range(len(phi)):
+        state, _, events = stick_slip.step_with_events(
+            params, state, float(phi[i]), float(v[i]), float(a[i]), dt
+        )
+        python.extend(i * dt + event.offset for event in events)
+    c_run = CModel(params, phi=0.0).run(phi, v, a, dt)
+    c_times = [step * dt + offset for step, offset, _ in c_run.events]
+    assert len(c_times) == len(python) == c_run.event_total
+    return np.array(python), np.array(c_times)
+
+
+@pytest.mark.parametrize("dt", [1e-3, 1e-4], ids=["1kHz", "10kHz"])
+def test_the_float32_cycle_does_not_drift_off_the_float64_one(
+    firmware_build: Path, dt: float
+) -> None:
+    # At constant velocity every cycle is the same, so a float32 error made the same way in
+    # every cycle adds up. Rotating the slip's oscillator step by step did that: after 10⁵ steps
+    # at 10 kHz the events were 6 % of a step late (6 µs), and every event that a drift carries
+    # over a step boundary is one step of wrong torque (T_smax against T_k). The core evaluates a
+    # slip from its start and a stick from its reference sample: the drift stays < 0.5 %.
+    motion = tuple(np.asarray(x, dtype=np.float32).astype(np.float64) for x in constant(dt))
+    python, c_times = event_times(PAPER_BEST, motion, dt)  # type: ignore[arg-type]
+    assert len(python) > 500
+    assert float(np.max(np.abs(c_times - python))) < 5e-3 * dt
