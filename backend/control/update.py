@@ -127,7 +127,7 @@ class HostRender:
 
 class DeviceRender:
     """A trial the device renders: the loop only sends the heartbeat (zero current, enabled)
-    and records the torque and phase the device reports with each sample."""
+    and records the torque, phase and θ the device reports with each sample."""
 
     renderer = "device"
 
@@ -136,4 +136,4 @@ class DeviceRender:
         if sample is None or sample.torque is None:
             return ZERO_OUTPUT
         phase = sample.phase if sample.phase is not None else 0
-        return Output(0.0, sample.torque, sample.torque, 0.0, phase, False)
+        return Output(0.0, sample.torque, sample.torque, sample.theta or 0.0, phase, False)

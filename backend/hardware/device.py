@@ -9,10 +9,11 @@ Device-side rendering (the contract between the controller and the serial device
 whose handshake offers rendering says so in :attr:`Device.renders_on_device`. The controller
 then, for each trial, calls :meth:`Device.upload_render_params` (between trials only), then
 :meth:`Device.start_render`; every tick it sends only the heartbeat command (zero current,
-``enable`` set) and records the rendered torque and phase the device reports in
-:attr:`Sample.torque` and :attr:`Sample.phase`; at the trial's end, on any fault and on
-e-stop it calls :meth:`Device.stop_render`, which zeroes the output at once. Devices without
-the capability return False and are driven by host rendering (the Python model, the reference).
+``enable`` set) and records the rendered torque, phase and θ the device reports in
+:attr:`Sample.torque`, :attr:`Sample.phase` and :attr:`Sample.theta`; at the trial's end,
+on any fault and on e-stop it calls :meth:`Device.stop_render`, which zeroes the output at
+once. Devices without the capability return False and are driven by host rendering (the Python
+model, the reference).
 """
 
 from __future__ import annotations
@@ -88,6 +89,8 @@ class Sample(NamedTuple):
             (:attr:`Device.renders_on_device`); None under host rendering.
         phase: the device renderer's phase (1 stick, 0 slip); None under host rendering.
         slip_events: slips the device renderer counted since ``start_render``.
+        theta: the device renderer's θ, the model object's angle [rad]; None under host
+            rendering.
     """
 
     seq: int
@@ -102,6 +105,7 @@ class Sample(NamedTuple):
     torque: float | None = None
     phase: int | None = None
     slip_events: int = 0
+    theta: float | None = None
 
 
 class Command(NamedTuple):

@@ -485,6 +485,7 @@ def _sample(
         torque=message.torque if rendering else None,
         phase=message.phase if rendering else None,
         slip_events=message.slip_events,
+        theta=message.theta if rendering else None,
     )
 
 

@@ -5,8 +5,10 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterator
 
+import numpy as np
 import pytest
 
+from backend.control import Controller, ControllerStatus, ControlSettings
 from backend.hardware.device import Command, DeviceFault, Sample, StatusFlag
 from backend.hardware.emulator_device import EmulatedSerialDevice
 from backend.hardware.firmware_board import FirmwareBoard
@@ -29,6 +31,17 @@ def wait_for(
             return sample
         time.sleep(0.001)
     raise AssertionError(f"no such sample within {timeout_s} s; last {device.read_sample()}")
+
+
+def wait_for_status(
+    controller: Controller, condition: Callable[[ControllerStatus], bool], timeout_s: float = 3.0
+) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if condition(controller.status()):
+            return True
+        time.sleep(0.01)
+    return False
 
 
 @pytest.fixture
@@ -77,10 +90,49 @@ def test_the_device_renders_the_trial_and_reports_torque_phase_and_slips(
     assert {s.phase for s in rendering} == {0, 1}  # stick and slip both rendered
     assert rendering[-1].slip_events > 0
     assert any(s.current != 0.0 for s in rendering)
+    # θ comes with every rendered sample: while stuck the torque is the spring's k_r·θ (eq. 1),
+    # while slipping ±T_k with θ swinging on (eqs. 7–8), not held at its break value.
+    assert all(s.theta is not None for s in rendering)
+    stuck = [s for s in rendering if s.phase == 1 and s.torque is not None and s.theta]
+    assert len(stuck) > 50
+    for s in stuck:
+        assert s.theta is not None and s.torque is not None
+        spring = PAPER_BEST.rotary_stiffness * s.theta
+        expected = max(-PAPER_BEST.max_static_torque, min(PAPER_BEST.max_static_torque, spring))
+        assert s.torque == pytest.approx(expected, rel=1e-5, abs=1e-6)
+    slipping = {s.theta for s in rendering if s.phase == 0}
+    assert len(slipping) > 10
     device.stop_render()
     sample = wait_for(device, lambda s: not s.status & StatusFlag.RENDERING)
-    assert sample.faults == 0
+    assert sample.faults == 0 and sample.theta is None
     assert wait_for(device, lambda s: abs(s.current) < 1e-3).torque is None
+
+
+@pytest.mark.realtime
+def test_a_device_rendered_trial_records_the_devices_theta() -> None:
+    device = EmulatedSerialDevice(PROFILE)
+    controller = Controller(device, ControlSettings())
+    controller.start()
+    try:
+        assert wait_for_status(controller, lambda status: status.connected)
+        controller.start_trial(PAPER_BEST, "theta")
+        time.sleep(0.8)
+        recording = controller.end_trial()
+    finally:
+        controller.stop()
+    assert recording.renderer == "device"
+    theta, torque, phase = (recording.columns[name] for name in ("theta", "torque", "phase"))
+    rendered = torque != 0.0
+    assert np.count_nonzero(rendered) > 300 and set(phase[rendered]) == {0, 1}
+    # The recorded θ is the device's: eq. 1 holds row by row while stuck (not θ = 0).
+    stuck = rendered & (phase == 1)
+    spring = np.clip(
+        PAPER_BEST.rotary_stiffness * theta[stuck],
+        -PAPER_BEST.max_static_torque,
+        PAPER_BEST.max_static_torque,
+    )
+    np.testing.assert_allclose(torque[stuck], spring, rtol=1e-5, atol=1e-6)
+    assert np.count_nonzero(theta[rendered & (phase == 0)]) > 10
 
 
 def test_a_refused_parameter_is_named_in_words(device: EmulatedSerialDevice) -> None:
