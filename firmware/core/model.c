@@ -202,13 +202,98 @@ static float slip_end(slip_gap *g, float span)
     return -1.0f;
 }
 
-float cr_model_step(const cr_model_params *params, cr_model_state *state, float phi,
-                    float phi_dot, float phi_ddot, float dt, cr_model_events *events)
+/* One step's shaft motion and the values every segment of it uses. */
+typedef struct {
+    float phi, phi_dot, phi_ddot, dt;
+    float v0;        /* shaft velocity at the step's start [rad/s] */
+    float dphi_rate; /* shaft angle linear inside the step [rad/s] */
+    float inertial;  /* J * phi_ddot [N m] */
+} step_input;
+
+/* The model inside a step, tau [s] after its start. */
+typedef struct {
+    float theta, theta_dot, tau;
+    int direction;
+    uint8_t phase;
+    int onset; /* the slip segment began at zero relative velocity */
+} segment;
+
+/* A stick from seg->tau: 1 if it lasts to the step's end (*torque set), else 0 with seg at
+ * the break (eq. 3 reached, found linear in tau), slipping. new_stick: began in this step. */
+static int stick_segment(const cr_model_params *params, cr_model_state *state,
+                         const step_input *in, segment *seg, int new_stick,
+                         cr_model_events *events, float *torque)
 {
     const float k_r = params->stiffness;
     const float t_smax = params->max_static;
-    const float t_k = params->kinetic;
-    const float inertia = params->inertia;
+    /* Stuck since the step began: from the reference, as the fast path. */
+    float theta_end = new_stick ? seg->theta + in->dphi_rate * (in->dt - seg->tau)
+                                : state->theta_ref + (in->phi - state->phi_ref);
+    float friction_end = k_r * theta_end + in->inertial;
+    if (-t_smax < friction_end && friction_end < t_smax) {
+        *torque = end_stuck(params, state, theta_end, in->phi, in->phi_dot, new_stick);
+        return 1;
+    }
+    int direction = friction_end > 0.0f ? 1 : -1;
+    float friction_start = k_r * seg->theta + in->inertial;
+    float threshold = (float)direction * t_smax;
+    if ((float)direction * friction_start < t_smax) {
+        float fraction = (threshold - friction_start) / (friction_end - friction_start);
+        seg->tau = seg->tau + fraction * (in->dt - seg->tau);
+    }
+    seg->theta = (threshold - in->inertial) / k_r;  /* eq. 6 */
+    seg->theta_dot = in->v0 + in->phi_ddot * seg->tau; /* eq. 5 */
+    seg->direction = direction;
+    seg->phase = CR_PHASE_SLIP;
+    seg->onset = 1;
+    record(events, seg->tau, CR_PHASE_SLIP);
+    return 0;
+}
+
+/* A slip from seg->tau: 1 if the step ends slipping or stuck at its very end (*torque set),
+ * else 0 with seg at the catch (eq. 4), stuck. new_slip: began in this step. */
+static int slip_segment(const cr_model_params *params, cr_model_state *state,
+                        const step_input *in, segment *seg, int new_slip,
+                        cr_model_events *events, float *torque)
+{
+    /* x = theta - s*T_k/k_r is a free harmonic oscillator (eqs. 7-8). */
+    float omega = sqrtf(params->stiffness / params->inertia);
+    float offset = (float)seg->direction * params->kinetic / params->stiffness;
+    float x0 = seg->theta - offset;
+    slip_gap g;
+    g.omega = omega;
+    g.x0 = x0;
+    g.v_obj0 = seg->theta_dot;
+    g.accel = in->phi_ddot;
+    g.sign = (float)seg->direction;
+    g.g0 = g.sign * ((in->v0 + in->phi_ddot * seg->tau) - seg->theta_dot);
+    g.onset = seg->onset;
+    float end = slip_end(&g, in->dt - seg->tau);
+    if (end < 0.0f) { /* slipping on past the step's end */
+        *torque = end_slipping(params, state, omega, offset, x0, seg->theta_dot,
+                               in->dt - seg->tau, seg->direction, new_slip, in->phi,
+                               in->phi_dot);
+        return 1;
+    }
+    float c = cosf(omega * end);
+    float s = sinf(omega * end);
+    seg->theta = offset + x0 * c + (seg->theta_dot / omega) * s;
+    seg->tau += end;
+    seg->theta_dot = in->v0 + in->phi_ddot * seg->tau; /* eq. 4: the object caught the shaft */
+    seg->phase = CR_PHASE_STICK;
+    seg->direction = 0;
+    seg->onset = 0;
+    record(events, seg->tau, CR_PHASE_STICK);
+    if (seg->tau >= in->dt) {
+        *torque = end_stuck(params, state, seg->theta, in->phi, in->phi_dot, 1);
+        return 1;
+    }
+    return 0;
+}
+
+float cr_model_step(const cr_model_params *params, cr_model_state *state, float phi,
+                    float phi_dot, float phi_ddot, float dt, cr_model_events *events)
+{
     if (events != 0) {
         events->count = 0;
     }
@@ -217,90 +302,35 @@ float cr_model_step(const cr_model_params *params, cr_model_state *state, float 
         cr_model_init(state, isfinite(phi) ? phi : 0.0f, 0.0f);
         return 0.0f;
     }
-    const float inertial = inertia * phi_ddot;
+    const float inertial = params->inertia * phi_ddot;
     if (state->phase == CR_PHASE_STICK) { /* fast path: stuck through the whole step */
         float theta_end = state->theta_ref + (phi - state->phi_ref);
-        float friction_end = k_r * theta_end + inertial;
-        if (-t_smax < friction_end && friction_end < t_smax) {
+        float friction_end = params->stiffness * theta_end + inertial;
+        if (-params->max_static < friction_end && friction_end < params->max_static) {
             return end_stuck(params, state, theta_end, phi, phi_dot, 0);
         }
     }
-    const float v0 = state->phi_dot;
-    const float dphi_rate = (phi - state->phi) / dt;
-    float theta = state->theta;
-    float theta_dot = state->theta_dot;
-    uint8_t phase = state->phase;
-    int direction = state->direction;
-    float tau = 0.0f;
-    int onset = 0;
-
+    const step_input in = {phi, phi_dot, phi_ddot, dt, state->phi_dot,
+                           (phi - state->phi) / dt, inertial};
+    segment seg = {state->theta, state->theta_dot, 0.0f, state->direction, state->phase, 0};
+    float torque = 0.0f;
     for (uint32_t i = 0; i < CR_MAX_TRANSITIONS; i++) {
-        if (phase == CR_PHASE_STICK) {
-            /* Stuck since the step began: from the reference, as the fast path. */
-            int new_stick = i > 0;
-            float theta_end = new_stick ? theta + dphi_rate * (dt - tau)
-                                        : state->theta_ref + (phi - state->phi_ref);
-            float friction_end = k_r * theta_end + inertial;
-            if (-t_smax < friction_end && friction_end < t_smax) {
-                return end_stuck(params, state, theta_end, phi, phi_dot, new_stick);
-            }
-            direction = friction_end > 0.0f ? 1 : -1;
-            float friction_start = k_r * theta + inertial;
-            float threshold = (float)direction * t_smax;
-            float crossing;
-            if ((float)direction * friction_start >= t_smax) {
-                crossing = tau;
-            } else {
-                float fraction = (threshold - friction_start) / (friction_end - friction_start);
-                crossing = tau + fraction * (dt - tau);
-            }
-            tau = crossing;
-            theta = (threshold - inertial) / k_r; /* eq. 6 */
-            theta_dot = v0 + phi_ddot * tau;      /* eq. 5 */
-            phase = CR_PHASE_SLIP;
-            onset = 1;
-            record(events, tau, CR_PHASE_SLIP);
-            continue;
-        }
-        /* Slip: x = theta - s*T_k/k_r is a free harmonic oscillator (eqs. 7-8). */
-        float omega = sqrtf(k_r / inertia);
-        float offset = (float)direction * t_k / k_r;
-        float x0 = theta - offset;
-        slip_gap g;
-        g.omega = omega;
-        g.x0 = x0;
-        g.v_obj0 = theta_dot;
-        g.accel = phi_ddot;
-        g.sign = (float)direction;
-        g.g0 = g.sign * ((v0 + phi_ddot * tau) - theta_dot);
-        g.onset = onset;
-        float end = slip_end(&g, dt - tau);
-        if (end < 0.0f) { /* slipping on past the step's end */
-            return end_slipping(params, state, omega, offset, x0, theta_dot, dt - tau, direction,
-                                i > 0, phi, phi_dot);
-        }
-        float c = cosf(omega * end);
-        float s = sinf(omega * end);
-        theta = offset + x0 * c + (theta_dot / omega) * s;
-        tau += end;
-        theta_dot = v0 + phi_ddot * tau; /* eq. 4: the object has caught the shaft */
-        phase = CR_PHASE_STICK;
-        direction = 0;
-        onset = 0;
-        record(events, tau, CR_PHASE_STICK);
-        if (tau >= dt) {
-            return end_stuck(params, state, theta, phi, phi_dot, 1);
+        int done = seg.phase == CR_PHASE_STICK
+                       ? stick_segment(params, state, &in, &seg, i > 0, events, &torque)
+                       : slip_segment(params, state, &in, &seg, i > 0, events, &torque);
+        if (done) {
+            return torque;
         }
     }
     /* Unreachable for physical parameters: stop safely in the slip phase (T = +-T_k). */
-    direction = direction != 0 ? direction : 1;
-    state->slip_x0 = theta - (float)direction * t_k / k_r;
-    state->slip_v0 = theta_dot;
+    int direction = seg.direction != 0 ? seg.direction : 1;
+    state->slip_x0 = seg.theta - (float)direction * params->kinetic / params->stiffness;
+    state->slip_v0 = seg.theta_dot;
     state->slip_time = 0.0f;
     state->slip_time_lo = 0.0f;
-    state->theta = theta;
-    state->theta_dot = theta_dot;
-    state->phase = phase;
+    state->theta = seg.theta;
+    state->theta_dot = seg.theta_dot;
+    state->phase = seg.phase;
     state->direction = (int8_t)direction;
     state->phi = phi;
     state->phi_dot = phi_dot;
