@@ -79,6 +79,7 @@ def test_the_elf_handshakes_streams_latches_estop_and_watchdog(qemu_pty: str) ->
         seq = 0
         sample = first
         phases = set()
+        stuck: list[tuple[float, float]] = []  # (T, θ) of stuck samples
         while sample.device_time_us - first.device_time_us < 2_000_000:
             assert time.monotonic() < deadline, "QEMU did not run 2 s of device time in 60 s"
             seq += 1
@@ -86,6 +87,8 @@ def test_the_elf_handshakes_streams_latches_estop_and_watchdog(qemu_pty: str) ->
             time.sleep(0.002)
             sample = device.read_sample() or sample
             phases.add(sample.phase)
+            if sample.phase == 1 and sample.torque is not None and sample.theta is not None:
+                stuck.append((sample.torque, sample.theta))
         assert sample.seq - first.seq >= 1900  # 1 kHz of samples on the device's clock
         # (A rare corrupted frame on a loaded host's pty is counted, not asserted away: main's
         # emulator test sees the same; the resynchronisation is checked below.)
@@ -93,6 +96,12 @@ def test_the_elf_handshakes_streams_latches_estop_and_watchdog(qemu_pty: str) ->
         assert sample.status & StatusFlag.RENDERING and sample.faults == 0
         assert phases >= {0, 1} and sample.slip_events > 0  # the device rendered stick-slip
         assert sample.torque is not None and abs(sample.torque) <= 0.8 + 1e-6
+        # θ comes with the samples: stuck, T is the spring's k_r·θ within ±T_smax (eq. 1).
+        assert len(stuck) > 20 and any(theta != 0.0 for _, theta in stuck)
+        for torque, theta in stuck:
+            limit = PAPER_BEST.max_static_torque
+            spring = max(-limit, min(limit, PAPER_BEST.rotary_stiffness * theta))
+            assert torque == pytest.approx(spring, rel=1e-5, abs=1e-6)
         # Heartbeats stop: the device watchdog zeroes the output and latches.
         sample = wait_for(device, lambda s: bool(s.faults & DeviceFault.WATCHDOG))
         assert sample.current == 0.0 and not sample.status & StatusFlag.ENABLED
