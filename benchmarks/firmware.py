@@ -179,8 +179,33 @@ def _start(controller: ProcessController, params: StickSlipParams, key: str) -> 
     return error
 
 
+#: Attempts at starting a controller process: under the benchmark's CPU load a spawn and its
+#: imports can outlast the process controller's 10 s reply timeout. Retries are reported.
+START_ATTEMPTS = 3
+
+
+def _start_controller(spec: str, renderer: str, retries: list[str]) -> ProcessController:
+    """A started controller process; each failed start-up is stopped and logged in ``retries``."""
+    for attempt in range(START_ATTEMPTS):
+        controller = ProcessController(spec, ControlSettings(renderer=renderer))
+        try:
+            controller.start()
+        except ControllerError as error:
+            controller.stop()
+            if attempt == START_ATTEMPTS - 1:
+                raise
+            retries.append(f"{renderer}: {error}")
+            continue
+        return controller
+    raise AssertionError("unreachable")
+
+
 def _cut_trials_block(
-    renderer: str, block: list[StickSlipParams], trial_s: float, device: str
+    renderer: str,
+    block: list[StickSlipParams],
+    trial_s: float,
+    device: str,
+    retries: list[str],
 ) -> list[dict[str, object]]:
     """Back-to-back trials of ``block`` on one controller process; one row per trial.
 
@@ -193,9 +218,8 @@ def _cut_trials_block(
     if device == "pty":
         emulator, path = start_emulator()
         spec = f"serial:{path}"
-    controller = ProcessController(spec, ControlSettings(renderer=renderer))
     try:
-        controller.start()
+        controller = _start_controller(spec, renderer, retries)
     except BaseException:
         if emulator is not None:
             stop_emulator(emulator)
@@ -259,12 +283,13 @@ def cut_trials(trials: int, trial_s: float, device: str = "emulator") -> dict[st
     load = threading.Thread(target=cpu_load, args=(stop,), daemon=True)
     load.start()
     rows: dict[str, list[dict[str, object]]] = {"auto": [], "host": []}
+    retries: list[str] = []
     started = time.monotonic()
     try:
         # Blocks alternate: device, host, device, host (each renderer gets the whole session).
         for half in halves:
             for renderer in ("auto", "host"):
-                rows[renderer] += _cut_trials_block(renderer, half, trial_s, device)
+                rows[renderer] += _cut_trials_block(renderer, half, trial_s, device, retries)
     finally:
         stop.set()
         load.join(timeout=2)
@@ -279,6 +304,7 @@ def cut_trials(trials: int, trial_s: float, device: str = "emulator") -> dict[st
         "process, 2 CPU-bound processes",
         "device_rendering": _cut_summary(rows["auto"]),
         "host_rendering": _cut_summary(rows["host"]),
+        "controller_start_retries": retries,
         "wall_seconds": round(time.monotonic() - started, 1),
     }
 
