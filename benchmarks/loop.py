@@ -22,6 +22,16 @@ emulator, forwarder). Prints the cut trials per hour of trial time, the cut reas
 longest sample gap per trial (JSON).
 
     .venv/bin/python benchmarks/loop.py --cut-trials 60
+
+``--virtual-trial SECONDS`` times instead a whole trial in virtual time (issue 10): the
+controller, the simulated device and the stick-slip model on a
+:class:`~backend.clock.VirtualClock`, as ``tests/control/test_virtual_time.py`` runs them, for a
+trial of SECONDS (60 in the issue; target: well under 1 s of wall time). Measured in the same
+run, interleaved with it: the simulated device alone (read and write at 1 kHz for the same
+virtual time), and a fixed pure-Python workload as the machine's speed of the moment. Prints the
+median wall seconds of each and the trial's ratio to the reference (JSON).
+
+    .venv/bin/python benchmarks/loop.py --virtual-trial 60
 """
 
 from __future__ import annotations
@@ -41,6 +51,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from backend.clock import VirtualClock  # noqa: E402
 from backend.control import (  # noqa: E402
     Controller,
     ControllerError,
@@ -50,9 +61,11 @@ from backend.control import (  # noqa: E402
 from backend.control.process import ProcessController  # noqa: E402
 from backend.control.scheduler import DeadlineScheduler  # noqa: E402
 from backend.control.timing import TimingSnapshot  # noqa: E402
+from backend.hardware.device import Command  # noqa: E402
 from backend.hardware.profile import load_profile  # noqa: E402
 from backend.hardware.realtime import realtime_section  # noqa: E402
 from backend.hardware.serial_device import SerialDevice  # noqa: E402
+from backend.hardware.sim_device import SimulatedDevice  # noqa: E402
 from backend.model.params import PAPER_BEST  # noqa: E402
 
 PERIOD_S = 0.001
@@ -338,6 +351,82 @@ def cut_trials(seconds: float) -> dict[str, object]:
     }
 
 
+def _virtual_trial_s(seconds: float) -> float:
+    """Wall seconds of one trial of ``seconds`` in virtual time (live stream subscribed)."""
+    clock = VirtualClock()
+    controller = Controller(SimulatedDevice(clock=clock), ControlSettings(), clock=clock)
+    started = time.perf_counter()
+    controller.start(thread=False)
+    live = controller.subscribe(max_batches=100_000)
+    try:
+        controller.run_for(0.1)
+        controller.start_trial(PAPER_BEST, "bench")
+        controller.run_for(seconds)
+        rows = len(controller.end_trial())
+    finally:
+        controller.stop()
+    elapsed = time.perf_counter() - started
+    live.poll(0.0)
+    if rows != round(seconds / PERIOD_S):
+        raise SystemExit(f"the virtual trial recorded {rows} rows, not {seconds / PERIOD_S:.0f}")
+    return elapsed
+
+
+def _virtual_device_s(seconds: float) -> float:
+    """Wall seconds of the simulated device alone: a read and a write per 1 ms of virtual time."""
+    clock = VirtualClock()
+    device = SimulatedDevice(clock=clock)
+    device.open()
+    started = time.perf_counter()
+    for seq in range(1, round(seconds / PERIOD_S) + 1):
+        clock.advance(PERIOD_S)
+        sample = device.read_sample()
+        current = 0.1 if sample is not None and sample.joint_angle < 0.75 else -0.1
+        device.write_command(Command(seq, current, enable=True, estop=False))
+    elapsed = time.perf_counter() - started
+    device.close()
+    return elapsed
+
+
+def _python_reference_s() -> float:
+    """A fixed pure-Python workload (calls, attributes, float arithmetic): the machine's speed."""
+
+    class Body:
+        def __init__(self) -> None:
+            self.q = 0.0
+            self.v = 0.0
+
+        def step(self, force: float, h: float) -> None:
+            self.v += h * (force - 0.3 * self.v - self.q)
+            self.q += h * self.v
+
+    body = Body()
+    started = time.perf_counter()
+    for i in range(200_000):
+        body.step(1.0 if i % 2000 < 1000 else -1.0, 0.001)
+    return time.perf_counter() - started
+
+
+def virtual_trial(seconds: float, repeat: int) -> dict[str, object]:
+    """The virtual-time trial, the device alone and the reference, interleaved ``repeat`` times."""
+    trial, device, reference = [], [], []
+    for _ in range(repeat):
+        reference.append(_python_reference_s())
+        trial.append(_virtual_trial_s(seconds))
+        device.append(_virtual_device_s(seconds))
+    return {
+        "virtual_seconds": seconds,
+        "repeat": repeat,
+        "target_wall_s": "well under 1",
+        "trial_wall_s_median": _median(trial),
+        "device_alone_wall_s_median": _median(device),
+        "reference_wall_s_median": _median(reference),
+        "ratio_trial_to_reference": round(float(np.median(trial) / np.median(reference)), 2),
+        "device_share_of_trial": round(float(np.median(device) / np.median(trial)), 2),
+        "trial_wall_s_each": [round(t, 3) for t in trial],
+    }
+
+
 def _median(values: list[float]) -> float:
     return round(float(np.median(values)), 4)
 
@@ -385,7 +474,17 @@ def main() -> None:
         metavar="SECONDS",
         help="measure trials cut per hour under load, before/after (see the docstring)",
     )
+    parser.add_argument(
+        "--virtual-trial",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="time a trial of SECONDS in virtual time instead (see the docstring)",
+    )
     args = parser.parse_args()
+    if args.virtual_trial is not None:
+        print(json.dumps(virtual_trial(args.virtual_trial, args.repeat), indent=2))
+        return
     if args.cut_trials is not None:
         print(json.dumps(cut_trials(args.cut_trials), indent=2))
         return

@@ -21,16 +21,21 @@ from backend.hardware.firmware_core import (
     DEFAULT_TICK_HZ,
     HostCore,
     HostStatus,
+    decode_stream,
     make_config,
 )
 from backend.hardware.protocol import (
+    DELIMITER,
     CommandMessage,
     FaultReport,
     FrameDecoder,
     Hello,
     HelloRequest,
+    MessageType,
+    ProtocolError,
     SampleMessage,
     encode,
+    parse_payload,
 )
 
 DEFAULT_WATCHDOG_MS: Final = 20
@@ -100,8 +105,7 @@ class FirmwareBoard:
         self.estop_input = False
         self._current = 0.0
         self.resets = 0
-        self._decoder = FrameDecoder()
-        self._decoder.stats.startup_discards = 0
+        self._partial_frame = b""
         self._pending_reports: list[FaultReport] = []
         self._outgoing = bytearray()
         self._sample_seq = 0
@@ -124,7 +128,8 @@ class FirmwareBoard:
             if ticks % _COLLECT_TICKS == 0:
                 self._collect()  # keep the core's UART buffer from overflowing
         self._current = current
-        self._collect()
+        if ticks:  # only a tick (or a poll, which collects itself) makes the core send
+            self._collect()
 
     def advance_hung(self, now_us: int, iwdg: bool = True) -> bool:
         """Device time passes up to ``now_us`` with the core hung: the plant keeps the last
@@ -192,10 +197,28 @@ class FirmwareBoard:
         self._outgoing += data
         if len(self._outgoing) > 1 << 20:  # nobody reads: keep the last frames only
             del self._outgoing[: len(self._outgoing) - (1 << 16)]
-        for message in self._decoder.feed(data):
+        self._keep_fault_reports(data)
+
+    def _keep_fault_reports(self, data: bytes) -> None:
+        """Keep the FAULT reports among the frames the core sent (the last 64). The C decoder
+        checks every frame; only a FAULT payload is parsed here, not the sample per
+        millisecond (a Python CRC each, the simulated device's largest cost)."""
+        stream = self._partial_frame + data
+        end = stream.rfind(DELIMITER) + 1
+        self._partial_frame = stream[end:][-256:]  # a frame split between two drains
+        if end == 0:
+            return
+        payloads, _ = decode_stream(stream[:end], max_frames=end // 5 + 1)
+        for payload in payloads:
+            if payload[1] != MessageType.FAULT:
+                continue
+            try:
+                message = parse_payload(payload)
+            except ProtocolError:
+                continue  # as the stream decoder: a frame that does not parse is dropped
             if isinstance(message, FaultReport):
                 self._pending_reports.append(message)
-                del self._pending_reports[:-64]
+        del self._pending_reports[:-64]
 
     # -- the in-process view (the simulated device) ---------------------------------------------
 
@@ -219,8 +242,7 @@ class FirmwareBoard:
         """Apply one command now (the heartbeat)."""
         self.advance(now_us)
         self.core.receive(encode(command))
-        self.poll()
-        self._current = self.core.applied_current
+        self.poll()  # takes the applied current
         self.transmit()  # in-process: the samples are read with :meth:`sample`
 
     def take_fault_reports(self) -> list[FaultReport]:

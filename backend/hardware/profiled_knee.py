@@ -50,14 +50,16 @@ class ProfiledKnee:
         self.plant = plant
         self._motor_sign = profile.motor_sign
         self._encoder_sign = profile.encoder_sign
-        self._zero_counts = joint_zero * plant.config.counts_per_radian
+        self._counts_per_radian = plant.config.counts_per_radian
+        self._zero_counts = joint_zero * self._counts_per_radian
+        self._plant_step = plant.step
 
     def step(self, current_command_a: float, dt: float) -> None:
-        self.plant.step(self._motor_sign * current_command_a, dt)
+        self._plant_step(self._motor_sign * current_command_a, dt)
 
     @property
     def encoder_count(self) -> int:
-        raw = self.plant.link_angle * self.plant.config.counts_per_radian + self._zero_counts
+        raw = self.plant.link_angle * self._counts_per_radian + self._zero_counts
         return self._encoder_sign * round(raw)
 
     @property

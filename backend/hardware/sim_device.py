@@ -24,6 +24,10 @@ from backend.model.drive import Trajectory, VirtualHand
 
 #: Longest stretch of physics run in one catch-up; beyond it simulated time skips [µs].
 MAX_CATCH_UP_US: Final = 20_000
+# The COMMAND flag bits as plain ints (an IntFlag operation costs a call on the 1 kHz path).
+_ENABLE: Final = int(CommandFlag.ENABLE)
+_ESTOP: Final = int(CommandFlag.ESTOP)
+_CLEAR_FAULTS: Final = int(CommandFlag.CLEAR_FAULTS)
 
 
 class SimulatedDevice:
@@ -120,11 +124,12 @@ class SimulatedDevice:
                 return None
             self._advance()
             message = self.core.sample()
+        count = message.encoder_count
         return Sample(
             seq=message.seq,
             device_time_us=message.time_us,
-            encoder_count=message.encoder_count,
-            joint_angle=self.profile.counts_to_angle(message.encoder_count),
+            encoder_count=count,
+            joint_angle=self.profile.counts_to_angle(count),
             current=message.current,
             status=message.status,
             faults=message.faults,
@@ -133,11 +138,15 @@ class SimulatedDevice:
         )
 
     def write_command(self, command: Command) -> None:
-        flags = CommandFlag.of(command.enable, command.estop, command.clear_faults)
+        flags = (
+            (_ENABLE if command.enable else 0)
+            | (_ESTOP if command.estop else 0)
+            | (_CLEAR_FAULTS if command.clear_faults else 0)
+        )
         with self._lock:
             if not self._open:
                 return
             now_us = self._advance()
             self.core.handle_command(
-                CommandMessage(command.seq, command.current_setpoint, int(flags), 0), now_us
+                CommandMessage(command.seq, command.current_setpoint, flags, 0), now_us
             )

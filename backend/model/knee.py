@@ -24,10 +24,17 @@ prescribed-motion mode, follows a :class:`~backend.model.drive.Trajectory` exact
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from backend.model.actuator import PAPER_GEAR_FRICTION, PAPER_GEAR_RATIO, RE35_TORQUE_CONSTANT
 from backend.model.drive import Trajectory, VirtualHand
+
+# What a rigid-cuff substep needs, gathered once per period (see KneePlant._rigid_constants).
+_RigidConstants = tuple[
+    float, float, float, float, float, float, float, float,
+    Callable[[float], tuple[float, float, float]] | None, float, float, float,
+]  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)
@@ -162,6 +169,9 @@ class KneePlant:
         self._last_dt = math.nan
         self._substeps = 1
         self._h = self._blend = 0.0
+        # The constants of the hot path, once (the config and the drive are immutable).
+        self._limit = self.config.current_limit
+        self._rigid = self._rigid_constants()
         self.time = 0.0
         self.leg_angle = initial_angle
         self.leg_velocity = 0.0
@@ -191,34 +201,98 @@ class KneePlant:
 
         A NaN setpoint is treated as zero current (the amplifier disables).
         """
+        if dt != self._last_dt:  # also for a NaN dt, which then fails the check
+            self._prepare(dt)
+        if current_command != current_command:
+            current_command = 0.0
+        limit = self._limit
+        command = limit if current_command > limit else max(current_command, -limit)
+        blend = self._blend
+        prescribed = self._prescribed
+        if prescribed is not None:
+            for _ in range(self._substeps):
+                self.motor_current += (command - self.motor_current) * blend
+                self._follow(prescribed, self.time + self._h)
+        elif self.config.cuff_stiffness is None:
+            self._step_rigid(command, blend)
+        else:
+            for _ in range(self._substeps):
+                self.motor_current += (command - self.motor_current) * blend
+                self._integrate_cuffed(self._h)
+
+    def _prepare(self, dt: float) -> None:
+        """Substeps and current-loop blend for the period ``dt`` [s] (kept until it changes)."""
         if not dt > 0.0 or not math.isfinite(dt):
             raise ValueError(f"dt must be a finite period > 0 s, got {dt!r}")
         cfg = self.config
-        if current_command != current_command:
-            current_command = 0.0
-        limit = cfg.current_limit
-        command = limit if current_command > limit else max(current_command, -limit)
-        if dt != self._last_dt:
-            substeps = max(1, math.ceil(dt / cfg.max_step - 1e-9))
-            h = dt / substeps
-            # Exact first-order lag of the current loop over one substep.
-            blend = 1.0 - math.exp(-2.0 * math.pi * cfg.current_bandwidth_hz * h)
-            self._last_dt, self._substeps, self._h, self._blend = dt, substeps, h, blend
-        substeps, h, blend = self._substeps, self._h, self._blend
-        for _ in range(substeps):
-            self.motor_current += (command - self.motor_current) * blend
-            self._integrate(h)
+        substeps = max(1, math.ceil(dt / cfg.max_step - 1e-9))
+        h = dt / substeps
+        # Exact first-order lag of the current loop over one substep.
+        blend = 1.0 - math.exp(-2.0 * math.pi * cfg.current_bandwidth_hz * h)
+        self._last_dt, self._substeps, self._h, self._blend = dt, substeps, h, blend
 
-    def _integrate(self, h: float) -> None:
+    def _follow(self, prescribed: Trajectory, t_next: float) -> None:
+        self.link_angle, self.link_velocity, self.link_acceleration = prescribed.kinematics(t_next)
+        self.leg_angle, self.leg_velocity = self.link_angle, self.link_velocity
+        self.time = t_next
+
+    def _rigid_constants(self) -> _RigidConstants:
         cfg = self.config
-        t_next = self.time + h
-        if self._prescribed is not None:
-            self.link_angle, self.link_velocity, self.link_acceleration = (
-                self._prescribed.kinematics(t_next)
-            )
-            self.leg_angle, self.leg_velocity = self.link_angle, self.link_velocity
-            self.time = t_next
-            return
+        hand = self._hand
+        return (
+            cfg.joint_torque_per_amp,
+            cfg.leg_damping,
+            cfg.leg_stiffness,
+            cfg.rest_angle,
+            cfg.gravity_torque,
+            cfg.gear_friction,
+            cfg.gear_friction_velocity,
+            cfg.leg_inertia + cfg.link_inertia,
+            hand.reference.kinematics if hand is not None else None,
+            hand.stiffness if hand is not None else 0.0,
+            hand.damping if hand is not None else 0.0,
+            hand.max_torque if hand is not None else 0.0,
+        )
+
+    def _step_rigid(self, command: float, blend: float) -> None:
+        """The substeps of rigid cuffs (leg and link one body), with the state in locals: this
+        runs at the simulated device's tick rate."""
+        h = self._h
+        (
+            per_amp, damping, stiffness, rest, gravity, f0, v_s, inertia,
+            kinematics, hand_k, hand_b, hand_max,
+        ) = self._rigid  # fmt: skip
+        t, q, v, current = self.time, self.leg_angle, self.leg_velocity, self.motor_current
+        hand_torque = self.hand_torque
+        v_new = v
+        for _ in range(self._substeps):
+            current += (command - current) * blend
+            motor = current * per_amp
+            passive = -damping * v - stiffness * (q - rest)
+            if gravity:
+                passive -= gravity * math.sin(q)
+            if kinematics is not None:
+                # VirtualHand.torque, inlined (the same expression).
+                q_ref, v_ref, _ = kinematics(t)
+                tau = hand_k * (q_ref - q) + hand_b * (v_ref - v)
+                hand_torque = hand_max if tau > hand_max else -hand_max if tau < -hand_max else tau
+            else:
+                hand_torque = 0.0
+            # Gear friction F(v) = F0·tanh(v/v_s), linearized implicitly so any step is stable.
+            th = math.tanh(v / v_s)
+            slope = f0 * (1.0 - th * th) / v_s
+            force = hand_torque + passive + motor - f0 * th + slope * v
+            v_new = (v + h * force / inertia) / (1.0 + h * slope / inertia)
+            self.link_acceleration = (v_new - v) / h
+            q = q + h * v_new
+            v = v_new
+            t = t + h
+        self.time, self.motor_current, self.hand_torque = t, current, hand_torque
+        self.leg_velocity = self.link_velocity = v
+        self.leg_angle = self.link_angle = q
+
+    def _integrate_cuffed(self, h: float) -> None:
+        cfg = self.config
         motor = self.motor_current * cfg.joint_torque_per_amp
         leg_q = self.leg_angle
         leg_v = self.leg_velocity
@@ -227,33 +301,22 @@ class KneePlant:
             passive -= cfg.gravity_torque * math.sin(leg_q)
         hand = self._hand.torque(self.time, leg_q, leg_v) if self._hand is not None else 0.0
         self.hand_torque = hand
-        # Gear friction F(v) = F0·tanh(v/v_s), linearized implicitly so any step is stable.
         f0 = cfg.gear_friction
         v_s = cfg.gear_friction_velocity
-        if cfg.cuff_stiffness is None:
-            inertia = cfg.leg_inertia + cfg.link_inertia
-            v = leg_v
-            th = math.tanh(v / v_s)
-            slope = f0 * (1.0 - th * th) / v_s
-            force = hand + passive + motor - f0 * th + slope * v
-            v_new = (v + h * force / inertia) / (1.0 + h * slope / inertia)
-            self.link_acceleration = (v_new - v) / h
-            self.leg_velocity = self.link_velocity = v_new
-            self.leg_angle = self.link_angle = leg_q + h * v_new
-        else:
-            link_q = self.link_angle
-            link_v = self.link_velocity
-            cuff = cfg.cuff_stiffness * (leg_q - link_q) + cfg.cuff_damping * (leg_v - link_v)
-            leg_v_new = leg_v + h * (hand + passive - cuff) / cfg.leg_inertia
-            th = math.tanh(link_v / v_s)
-            slope = f0 * (1.0 - th * th) / v_s
-            force = cuff + motor - f0 * th + slope * link_v
-            link_v_new = (link_v + h * force / cfg.link_inertia) / (
-                1.0 + h * slope / cfg.link_inertia
-            )
-            self.link_acceleration = (link_v_new - link_v) / h
-            self.leg_velocity = leg_v_new
-            self.link_velocity = link_v_new
-            self.leg_angle = leg_q + h * leg_v_new
-            self.link_angle = link_q + h * link_v_new
-        self.time = t_next
+        assert cfg.cuff_stiffness is not None
+        link_q = self.link_angle
+        link_v = self.link_velocity
+        cuff = cfg.cuff_stiffness * (leg_q - link_q) + cfg.cuff_damping * (leg_v - link_v)
+        leg_v_new = leg_v + h * (hand + passive - cuff) / cfg.leg_inertia
+        th = math.tanh(link_v / v_s)
+        slope = f0 * (1.0 - th * th) / v_s
+        force = cuff + motor - f0 * th + slope * link_v
+        link_v_new = (link_v + h * force / cfg.link_inertia) / (
+            1.0 + h * slope / cfg.link_inertia
+        )
+        self.link_acceleration = (link_v_new - link_v) / h
+        self.leg_velocity = leg_v_new
+        self.link_velocity = link_v_new
+        self.leg_angle = leg_q + h * leg_v_new
+        self.link_angle = link_q + h * link_v_new
+        self.time = self.time + h

@@ -1,5 +1,6 @@
 """A whole trial in virtual time: a 60 s trial is stepped without waiting, and the same run
-gives the same trace, to the bit."""
+gives the same trace, to the bit. How long it takes in wall time is measured by
+``benchmarks/loop.py --virtual-trial 60``, not asserted here."""
 
 import numpy as np
 
