@@ -6,25 +6,22 @@ Protocol version 2 adds device-side rendering: after a handshake that offers it
 parameter), starts and stops the rendering, and its commands become heartbeats. A version-1
 device keeps working as before: host rendering only.
 
-``serial.serial_for_url`` opens the transport, so ``/dev/ttyACM0``, ``/dev/pts/N``, ``loop://``
-and ``socket://host:port`` all work. A reader thread owns the byte stream and the
-:class:`~backend.hardware.protocol.FrameDecoder` (byte reading apart from frame parsing); it
-publishes the latest sample by a single reference assignment, so the control thread reads it
-without a lock. Writes go under a lock.
+The port itself (any pyserial URL, the non-blocking frame write, the reopen after an error) is
+the :class:`~backend.hardware.serial_link.SerialLink`; the RENDER_PARAMS message and the words
+for its refusal are in :mod:`backend.hardware.render_params`. A reader thread owns the byte
+stream and the :class:`~backend.hardware.protocol.FrameDecoder` (byte reading apart from frame
+parsing); it publishes the latest sample by a single reference assignment, so the control
+thread reads it without a lock.
 """
 
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import math
-import os
 import threading
 import time
 from collections import deque
 from typing import Final
-
-import serial
 
 from backend.hardware.device import (
     Command,
@@ -32,14 +29,10 @@ from backend.hardware.device import (
     DeviceInfo,
     LinkCounters,
     Sample,
-    StatusFlag,
 )
 from backend.hardware.profile import DeviceProfile, check_handshake
 from backend.hardware.protocol import (
-    DELIMITER,
     PROTOCOL_VERSION,
-    RENDER_PARAM_FIELDS,
-    Capability,
     CommandFlag,
     CommandMessage,
     DecoderStats,
@@ -57,36 +50,18 @@ from backend.hardware.protocol import (
     encode,
     finite_or_zero,
 )
-from backend.model.actuator import GearFrictionCompensation
-from backend.model.params import SYMBOLS, UNITS, StickSlipParams
+from backend.hardware.render_params import RESULT_WORDS, build_render_params, describe_refusal
+from backend.hardware.serial_link import SerialLink
+from backend.hardware.serial_messages import device_info, offers_rendering, sample_from_message
+from backend.model.params import StickSlipParams
 
 HANDSHAKE_TIMEOUT_S: Final = 0.25
 HANDSHAKE_ATTEMPTS: Final = 4
-#: Protocol versions this host can drive.
-SUPPORTED_VERSIONS: Final = (1, 2)
 #: Physical viscous damping of the link and the strapped leg the passivity check counts on
 #: [N·m·s/rad] (the simulated leg has 0.3; a conservative third of it).
 DEFAULT_PHYSICAL_DAMPING: Final = 0.1
 _REPLY_TIMEOUT_S: Final = 0.25
 _REPLY_ATTEMPTS: Final = 4
-_SYMBOL_OF: Final = {attribute: symbol for symbol, attribute in SYMBOLS.items()}
-_FIELD_UNITS: Final = {
-    "gear_friction": "N·m",
-    "smoothing_velocity": "rad/s",
-    "torque_per_amp": "N·m/A",
-    "torque_limit": "N·m",
-    "rad_per_count": "rad",
-    "joint_zero": "rad",
-    "joint_min": "rad",
-    "joint_max": "rad",
-    "velocity_limit": "rad/s",
-    "damping": "N·m·s/rad",
-    "velocity_cutoff_hz": "Hz",
-    "acceleration_cutoff_hz": "Hz",
-    "render_watchdog_ms": "ms",
-}
-_READ_TIMEOUT_S: Final = 0.005
-_REOPEN_INTERVAL_S: Final = 0.1
 
 
 class SerialDevice:
@@ -132,22 +107,14 @@ class SerialDevice:
         self._reply_event = threading.Event()
         self._request_seq = 0
         self._rendering = False
-        self.url = url
+        self.link = SerialLink(url, baudrate)
         self.profile = profile
         self._kind = kind
         self.watchdog_ms = watchdog_ms if watchdog_ms > 0 else profile.watchdog_ms
-        self.baudrate = baudrate
         self.decoder = FrameDecoder()
         self.info: DeviceInfo | None = None
         self.fault_reports: deque[FaultReport] = deque(maxlen=64)
         self.samples_received = 0
-        self.read_errors = 0
-        self.reconnects = 0
-        #: Frames dropped (or cut) because the link was backed up.
-        self.write_overflows = 0
-        self._resync = False
-        self._port: serial.SerialBase | None = None
-        self._write_lock = threading.Lock()
         self._latest: Sample | None = None
         self._hello: Hello | None = None
         self._hello_event = threading.Event()
@@ -157,6 +124,30 @@ class SerialDevice:
     @property
     def kind(self) -> str:
         return self._kind
+
+    @property
+    def url(self) -> str:
+        """The port name or pyserial URL (an emulator sets it when it starts)."""
+        return self.link.url
+
+    @url.setter
+    def url(self, url: str) -> None:
+        self.link.url = url
+
+    @property
+    def write_overflows(self) -> int:
+        """Frames dropped (or cut) because the link was backed up."""
+        return self.link.write_overflows
+
+    @property
+    def read_errors(self) -> int:
+        """Transport errors on read or write."""
+        return self.link.read_errors
+
+    @property
+    def reconnects(self) -> int:
+        """Times the port was reopened after a transport error."""
+        return self.link.reconnects
 
     @property
     def streams_samples(self) -> bool:
@@ -172,12 +163,7 @@ class SerialDevice:
     def renders_on_device(self) -> bool:
         """The handshake offered device-side rendering (protocol 2 with the RENDER capability)."""
         hello = self._hello
-        return (
-            self.info is not None
-            and hello is not None
-            and hello.protocol_version >= 2
-            and bool(hello.capabilities & Capability.RENDER)
-        )
+        return self.info is not None and hello is not None and offers_rendering(hello)
 
     @property
     def render_rate_hz(self) -> int:
@@ -196,7 +182,7 @@ class SerialDevice:
         """Open the port, start the reader and handshake; raises :class:`DeviceError`."""
         if self._reader is not None:
             raise DeviceError(f"{self.url}: already open")
-        self._port = self._open_port()
+        self.link.open()
         self._stop.clear()
         self._reader = threading.Thread(
             target=self._read_loop, name=f"serial-reader {self.url}", daemon=True
@@ -209,16 +195,6 @@ class SerialDevice:
             self.close()
             raise
         return info
-
-    def _open_port(self) -> serial.SerialBase:
-        try:
-            port = serial.serial_for_url(
-                self.url, baudrate=self.baudrate, timeout=_READ_TIMEOUT_S, write_timeout=0.1
-            )
-        except (serial.SerialException, ValueError) as error:
-            raise DeviceError(f"cannot open {self.url}: {error}") from None
-        port.reset_input_buffer()
-        return port
 
     def handshake(self) -> DeviceInfo:
         """Send a hello request and wait for the reply; the device output is off afterwards."""
@@ -236,37 +212,19 @@ class SerialDevice:
             )
         hello = self._hello
         assert hello is not None
-        if hello.protocol_version not in SUPPORTED_VERSIONS:
-            raise DeviceError(
-                f"{self.url}: device speaks protocol {hello.protocol_version}, "
-                f"host {', '.join(str(v) for v in SUPPORTED_VERSIONS)}"
-            )
-        self.info = DeviceInfo(
-            device_id=hello.device_id,
-            firmware_version=".".join(str(part) for part in hello.firmware_version),
-            counts_per_rev=hello.counts_per_rev,
-            gear_ratio=hello.gear_ratio,
-            current_limit=hello.current_limit,
-            protocol_version=hello.protocol_version,
-            watchdog_ms=hello.watchdog_ms,
-        )
-        # renders_on_device reads self.info, so the rate goes in once the handshake is known.
-        self.info = dataclasses.replace(self.info, render_rate_hz=float(self.render_rate_hz))
+        self.info = device_info(hello, self.url)
         return self.info
 
     def close(self) -> None:
         """Send a zero, disabled command, stop the reader and close the port. Idempotent."""
-        if self._port is not None:
+        if self.link.is_open:
             with contextlib.suppress(DeviceError):
                 self.write_command(Command(0, 0.0, enable=False, estop=False))
         self._stop.set()
         if self._reader is not None:
             self._reader.join(timeout=1.0)
             self._reader = None
-        if self._port is not None:
-            with contextlib.suppress(serial.SerialException, OSError):
-                self._port.close()
-            self._port = None
+        self.link.close()
         self._latest = None
 
     # -- data path ----------------------------------------------------------------------------
@@ -287,28 +245,10 @@ class SerialDevice:
 
     def render_params(self, params: StickSlipParams) -> RenderParams:
         """The RENDER_PARAMS for ``params`` and this device's profile (sequence number 0)."""
-        p = self.profile
-        compensation = GearFrictionCompensation()
-        return RenderParams(
-            seq=0,
-            inertia=params.inertia,
-            rotary_stiffness=params.rotary_stiffness,
-            kinetic_torque=params.kinetic_torque,
-            max_static_torque=params.max_static_torque,
-            gear_friction=p.gear_friction,
-            compensation_gain=p.compensation_gain,
-            smoothing_velocity=compensation.smoothing_velocity,
-            torque_per_amp=p.torque_per_amp,
-            torque_limit=p.torque_limit,
-            rad_per_count=p.encoder_sign * 2.0 * math.pi / (p.counts_per_rev * p.gear_ratio),
-            joint_zero=p.joint_zero,
-            joint_min=p.joint_min,
-            joint_max=p.joint_max,
-            velocity_limit=p.velocity_limit,
-            damping=self.physical_damping,
-            velocity_cutoff_hz=50.0,
-            acceleration_cutoff_hz=20.0,
-            motor_sign=p.motor_sign,
+        return build_render_params(
+            params,
+            self.profile,
+            physical_damping=self.physical_damping,
             render_watchdog_ms=self.render_watchdog_ms,
         )
 
@@ -324,7 +264,8 @@ class SerialDevice:
         message = self.render_params(params)._replace(seq=self._request_seq)
         reply = self._request(encode(message), self._request_seq, "RENDER_PARAMS")
         if reply.result != ReplyResult.OK:
-            raise DeviceError(f"{self.url}: {describe_refusal(reply, message, self)}")
+            refusal = describe_refusal(reply, message, self.render_rate_hz)
+            raise DeviceError(f"{self.url}: {refusal}")
 
     def start_render(self) -> None:
         """Start device-side rendering with the uploaded parameters (output on at once).
@@ -342,14 +283,14 @@ class SerialDevice:
         if reply.result != ReplyResult.OK:
             raise DeviceError(
                 f"{self.url}: device refused to start rendering: "
-                f"{_RESULT_WORDS.get(reply.result, f'code {reply.result}')}"
+                f"{RESULT_WORDS.get(reply.result, f'code {reply.result}')}"
             )
         self._rendering = True
 
     def stop_render(self) -> None:
         """Stop device-side rendering: the output goes to zero at once (no reply awaited)."""
         self._rendering = False
-        if self._port is None or not self.renders_on_device:
+        if not self.link.is_open or not self.renders_on_device:
             return
         self._request_seq += 1
         self._write(encode(RenderControl(self._request_seq, 0)))
@@ -379,50 +320,20 @@ class SerialDevice:
         )
 
     def _write(self, frame: bytes) -> None:
-        """Write one frame without ever blocking the caller.
-
-        On a POSIX port the frame goes straight to the non-blocking descriptor: if the link is
-        backed up (the device stopped reading) the frame is dropped and counted in
-        ``write_overflows`` rather than stalling the control loop; the watchdog and the stale
-        check handle the rest. After a partial write the next frame starts with an extra 0x00,
-        so only the cut frame is lost. Other transports (``loop://``, ``socket://``) use
-        pyserial's ``write``.
-        """
-        with self._write_lock:
-            port = self._port
-            if port is None:
-                raise DeviceError(f"{self.url}: not open")
-            fd = getattr(port, "fd", None)
-            try:
-                if isinstance(fd, int) and fd >= 0:
-                    data = DELIMITER + frame if self._resync else frame
-                    try:
-                        written = os.write(fd, data)
-                    except BlockingIOError:
-                        written = 0
-                    if written < len(data):
-                        self.write_overflows += 1
-                        self._resync = self._resync or written > 0
-                    else:
-                        self._resync = False
-                else:
-                    port.write(frame)
-            except (serial.SerialException, OSError) as error:
-                self.read_errors += 1
-                raise DeviceError(f"{self.url}: write failed: {error}") from None
+        """Write one frame without blocking (see :meth:`SerialLink.write`)."""
+        self.link.write(frame)
 
     def _read_loop(self) -> None:
         decoder = self.decoder
         profile = self.profile
+        link = self.link
         while not self._stop.is_set():
-            port = self._port
-            if port is None:
+            if not link.is_open:
                 return
-            try:
-                data = port.read(max(1, port.in_waiting))  # type: ignore[attr-defined]
-            except (serial.SerialException, OSError, TypeError):
-                self.read_errors += 1
-                if not self._reopen():
+            data = link.read()
+            if data is None:  # a transport error: no sample until the port is back
+                self._latest = None
+                if not link.reopen(self._stop):
                     return
                 continue
             if not data:
@@ -431,7 +342,7 @@ class SerialDevice:
             for message in decoder.feed(data):
                 if isinstance(message, SampleMessage | RenderSampleMessage):
                     self.samples_received += 1
-                    self._latest = _sample(message, profile, now)
+                    self._latest = sample_from_message(message, profile, now)
                 elif isinstance(message, Reply):
                     self._replies[message.seq] = message
                     if len(self._replies) > 64:
@@ -443,84 +354,5 @@ class SerialDevice:
                 elif isinstance(message, FaultReport):
                     self.fault_reports.append(message)
 
-    def _reopen(self) -> bool:
-        """After a transport error: close, wait, reopen the same URL until stopped."""
-        self._latest = None
-        with self._write_lock:
-            if self._port is not None:
-                with contextlib.suppress(serial.SerialException, OSError):
-                    self._port.close()
-        while not self._stop.wait(_REOPEN_INTERVAL_S):
-            try:
-                port = self._open_port()
-            except DeviceError:
-                continue
-            with self._write_lock:
-                self._port = port
-            self.reconnects += 1
-            return True
-        return False
 
-
-def _sample(
-    message: SampleMessage | RenderSampleMessage, profile: DeviceProfile, host_time: float
-) -> Sample:
-    """A device sample as the controller reads it; a render sample adds the device's torque
-    and phase while it renders (None otherwise)."""
-    sample = Sample(
-        seq=message.seq,
-        device_time_us=message.time_us,
-        encoder_count=message.encoder_count,
-        joint_angle=profile.counts_to_angle(message.encoder_count),
-        current=message.current,
-        status=message.status,
-        faults=message.faults,
-        last_command_seq=message.last_command_seq,
-        host_time=host_time,
-    )
-    if not isinstance(message, RenderSampleMessage):
-        return sample
-    rendering = bool(message.status & StatusFlag.RENDERING)
-    return sample._replace(
-        torque=message.torque if rendering else None,
-        phase=message.phase if rendering else None,
-        slip_events=message.slip_events,
-    )
-
-
-_RESULT_WORDS: Final[dict[int, str]] = {
-    ReplyResult.OUT_OF_RANGE: "out of the accepted range",
-    ReplyResult.PASSIVITY: "above the passivity bound",
-    ReplyResult.NOT_DELIVERABLE: "more torque than the device can deliver",
-    ReplyResult.BUSY: "the device is rendering; stop it first",
-    ReplyResult.NO_PARAMS: "no parameters uploaded",
-    ReplyResult.FAULTED: "a fault or e-stop is latched; clear it first",
-    ReplyResult.MALFORMED: "malformed request",
-}
-
-
-def describe_refusal(reply: Reply, sent: RenderParams, device: SerialDevice) -> str:
-    """A refusal of RENDER_PARAMS in words, naming the parameter (paper symbol if it has one),
-    the value sent and the device's bound, e.g. ``k_r (rotary_stiffness) = 300 N·m/rad is above
-    the passivity bound 2·b/T = 200 N·m/rad at the device's 10000 Hz (b = 0.01 N·m·s/rad)``."""
-    if reply.field >= len(RENDER_PARAM_FIELDS):
-        words = _RESULT_WORDS.get(reply.result, f"code {reply.result}")
-        return f"device refused the parameters: {words}"
-    name = RENDER_PARAM_FIELDS[reply.field]
-    symbol = _SYMBOL_OF.get(name)
-    unit = UNITS[symbol] if symbol is not None else _FIELD_UNITS.get(name, "")
-    label = f"{symbol} ({name})" if symbol is not None else name
-    value = getattr(sent, name)
-    shown = f"{label} = {value:g} {unit}".rstrip()
-    bound = f"{reply.bound:g} {unit}".rstrip()
-    if reply.result == ReplyResult.PASSIVITY:
-        return (
-            f"device refused {shown}: above the passivity bound 2·b/T = {bound} at the "
-            f"device's {device.render_rate_hz} Hz (b = {sent.damping:g} N·m·s/rad)"
-        )
-    if reply.result == ReplyResult.NOT_DELIVERABLE:
-        return f"device refused {shown}: more torque than it can deliver (at most {bound})"
-    return f"device refused {shown}: {_RESULT_WORDS.get(reply.result, 'refused')} (bound {bound})"
-
-
-__all__ = ["DeviceError", "MessageType", "SerialDevice", "describe_refusal"]
+__all__ = ["DeviceError", "MessageType", "SerialDevice"]
