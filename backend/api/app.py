@@ -13,7 +13,7 @@ from __future__ import annotations
 import asyncio
 import logging
 from collections.abc import AsyncIterator, Awaitable, Callable
-from contextlib import asynccontextmanager
+from contextlib import AbstractAsyncContextManager, asynccontextmanager
 from pathlib import Path
 
 from fastapi import FastAPI
@@ -76,6 +76,45 @@ def create_app(
     service: SessionService | None = None,
 ) -> FastAPI:
     """The lab server. ``app.state.experimenter_secret`` is the login the CLI prints."""
+    app = FastAPI(
+        title="Crepitus lab",
+        version="0.1.0",
+        summary="Run crepitus rating sessions on the patient dummy: console, tablet, telemetry.",
+        lifespan=_lifespan(settings, controller, service),
+        responses=ERROR_RESPONSES,
+        docs_url=None,
+        redoc_url=None,
+    )
+    secret = settings.experimenter_secret or new_secret()
+    app.state.settings = settings
+    app.state.experimenter_secret = secret
+    app.state.tokens = TokenRegistry(secret, settings.auth_required)
+    app.state.tickets = TicketBook()
+    app.state.pairing = PairingBook(
+        settings.pairing_code_ttl_s, settings.pairing_attempts_per_minute
+    )
+    profile = load_profile(settings.device_profile or DEFAULT_PROFILE_PATH)
+    app.state.torque_limit_nm = profile.torque_limit
+    errors.install(app)
+    routers = (
+        meta, device, experiments, sessions, trials, pairing, participant, report, tickets, live
+    )
+    for module in routers:
+        app.include_router(module.router)
+    docs.install(app)
+    _mount_frontend(app, settings.frontend_dir)
+    # Added last = outermost: the Host is checked before anything else runs.
+    app.add_middleware(RequestGuard, public_url=settings.public_url,
+                       max_body_bytes=settings.max_body_bytes)  # fmt: skip
+    app.add_middleware(HostGuard, allowed_hosts=allowed_hosts(settings))
+    return app
+
+
+def _lifespan(
+    settings: Settings, controller: ControllerLike | None, service: SessionService | None
+) -> Callable[[FastAPI], AbstractAsyncContextManager[None]]:
+    """Startup and shutdown of the app: the controller (unless a test passed one), the store
+    and its tokens, the runtime and the telemetry hub; shutdown in reverse."""
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -113,38 +152,7 @@ def create_app(
             if service is None:
                 store.close()
 
-    app = FastAPI(
-        title="Crepitus lab",
-        version="0.1.0",
-        summary="Run crepitus rating sessions on the patient dummy: console, tablet, telemetry.",
-        lifespan=lifespan,
-        responses=ERROR_RESPONSES,
-        docs_url=None,
-        redoc_url=None,
-    )
-    secret = settings.experimenter_secret or new_secret()
-    app.state.settings = settings
-    app.state.experimenter_secret = secret
-    app.state.tokens = TokenRegistry(secret, settings.auth_required)
-    app.state.tickets = TicketBook()
-    app.state.pairing = PairingBook(
-        settings.pairing_code_ttl_s, settings.pairing_attempts_per_minute
-    )
-    profile = load_profile(settings.device_profile or DEFAULT_PROFILE_PATH)
-    app.state.torque_limit_nm = profile.torque_limit
-    errors.install(app)
-    routers = (
-        meta, device, experiments, sessions, trials, pairing, participant, report, tickets, live
-    )
-    for module in routers:
-        app.include_router(module.router)
-    docs.install(app)
-    _mount_frontend(app, settings.frontend_dir)
-    # Added last = outermost: the Host is checked before anything else runs.
-    app.add_middleware(RequestGuard, public_url=settings.public_url,
-                       max_body_bytes=settings.max_body_bytes)  # fmt: skip
-    app.add_middleware(HostGuard, allowed_hosts=allowed_hosts(settings))
-    return app
+    return lifespan
 
 
 def build_controller(settings: Settings) -> ControllerLike:

@@ -21,11 +21,17 @@ import statistics
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 from backend.cli import CliError
 from backend.hardware.firmware_pty import EMULATOR_TICK_US, FaultInjection, FirmwareEmulator
-from backend.hardware.profile import DEFAULT_PROFILE_PATH, ProfileError, load_profile
+from backend.hardware.profile import (
+    DEFAULT_PROFILE_PATH,
+    DeviceProfile,
+    ProfileError,
+    load_profile,
+)
 from backend.hardware.profiled_knee import KneeTruth, build_firmware
 
 NAME = "emulate"
@@ -39,6 +45,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=DEFAULT_PROFILE_PATH,
         help="device profile TOML (default: %(default)s)",
     )
+    _add_fault_arguments(parser)
+    _add_dummy_arguments(parser)
+    parser.add_argument(
+        "--duration", type=float, default=0.0, help="stop after this many seconds (0: until Ctrl-C)"
+    )
+    parser.add_argument(
+        "--qemu",
+        action="store_true",
+        help="boot the STM32F405 firmware ELF in qemu-system-arm (netduinoplus2) instead",
+    )
+
+
+def _add_fault_arguments(parser: argparse.ArgumentParser) -> None:
+    """The faults to inject on the link and in the firmware."""
     parser.add_argument(
         "--drop-rate",
         type=float,
@@ -78,6 +98,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=500.0,
         help="how long the link stays cut [ms] (default: %(default)s)",
     )
+
+
+def _add_dummy_arguments(parser: argparse.ArgumentParser) -> None:
+    """Where the emulated dummy differs from its profile (for calibration)."""
     parser.add_argument(
         "--link-free",
         action="store_true",
@@ -96,14 +120,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="RAD",
         help="the emulated dummy's true joint zero [rad] (default: profile)",
-    )
-    parser.add_argument(
-        "--duration", type=float, default=0.0, help="stop after this many seconds (0: until Ctrl-C)"
-    )
-    parser.add_argument(
-        "--qemu",
-        action="store_true",
-        help="boot the STM32F405 firmware ELF in qemu-system-arm (netduinoplus2) instead",
     )
 
 
@@ -136,21 +152,14 @@ def run_qemu(duration: float) -> int:
     path = match.group(1)
     # QEMU drops USART output while no reader holds the pty; keep one (unread) handle open.
     keeper = open(path, "rb", buffering=0)  # noqa: SIM115 - held for the whole run
-    previous = (
-        signal.signal(signal.SIGINT, signal.default_int_handler),
-        signal.signal(signal.SIGTERM, _interrupt),
-    )
     print(path, flush=True)
     print(f"crepitus emulate --qemu: {QEMU_ELF.name} on {path}; Ctrl-C to stop", file=sys.stderr)
     start = time.monotonic()
     try:
-        while (duration == 0 or time.monotonic() - start < duration) and process.poll() is None:
-            time.sleep(0.05)
-    except KeyboardInterrupt:
-        pass
+        with _stop_signals_interrupt():
+            while (duration == 0 or time.monotonic() - start < duration) and process.poll() is None:
+                time.sleep(0.05)
     finally:
-        signal.signal(signal.SIGINT, previous[0])
-        signal.signal(signal.SIGTERM, previous[1])
         keeper.close()
         process.terminate()
         with contextlib.suppress(subprocess.TimeoutExpired):
@@ -175,25 +184,62 @@ def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
+@contextlib.contextmanager
+def _stop_signals_interrupt() -> Iterator[None]:
+    """Ctrl-C and SIGTERM both end the block (quietly), even when started from a background
+    job (which inherits SIGINT ignored); the previous handlers come back afterwards."""
+    previous = (
+        signal.signal(signal.SIGINT, signal.default_int_handler),
+        signal.signal(signal.SIGTERM, _interrupt),
+    )
+    try:
+        yield
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.signal(signal.SIGINT, previous[0])
+        signal.signal(signal.SIGTERM, previous[1])
+
+
 def run(args: argparse.Namespace) -> int:
     if args.duration < 0:
         raise CliError(f"--duration must be ≥ 0 s, got {args.duration}")
     if args.qemu:
-        injected = (
-            args.drop_rate
-            or args.corrupt_rate
-            or args.stall_at is not None
-            or args.disconnect_at is not None
-            or args.link_free
-            or args.gear_friction is not None
-            or args.joint_zero is not None
-        )
-        if injected:
-            raise CliError(
-                "--qemu runs the real firmware binary: fault injection and --link-free, "
-                "--gear-friction, --joint-zero apply only to the in-process emulator"
-            )
+        _check_qemu_arguments(args)
         return run_qemu(args.duration)
+    emulator, profile = _emulator(args)
+    with _stop_signals_interrupt():
+        path = emulator.start()
+        print(path, flush=True)
+        print(f"crepitus emulate: {profile.device_id} on {path}; Ctrl-C to stop", file=sys.stderr)
+        try:
+            _serve(emulator, args)
+        finally:
+            emulator.stop()
+    print(json.dumps(_summary(emulator)), file=sys.stderr)
+    return 0
+
+
+def _check_qemu_arguments(args: argparse.Namespace) -> None:
+    injected = (
+        args.drop_rate
+        or args.corrupt_rate
+        or args.stall_at is not None
+        or args.disconnect_at is not None
+        or args.link_free
+        or args.gear_friction is not None
+        or args.joint_zero is not None
+    )
+    if injected:
+        raise CliError(
+            "--qemu runs the real firmware binary: fault injection and --link-free, "
+            "--gear-friction, --joint-zero apply only to the in-process emulator"
+        )
+
+
+def _emulator(args: argparse.Namespace) -> tuple[FirmwareEmulator, DeviceProfile]:
+    """The in-process emulator the arguments describe (not started); :class:`CliError` for a
+    bad profile or rate."""
     try:
         profile = load_profile(args.profile)
     except ProfileError as error:
@@ -204,48 +250,33 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(str(error)) from None
     if args.gear_friction is not None and args.gear_friction < 0:
         raise CliError(f"--gear-friction must be ≥ 0 N·m, got {args.gear_friction}")
-    if args.duration < 0:
-        raise CliError(f"--duration must be ≥ 0 s, got {args.duration}")
     truth = KneeTruth(
         gear_friction=args.gear_friction, joint_zero=args.joint_zero, link_free=args.link_free
     )
-    # Ctrl-C and SIGTERM both end the run with a summary, even when started from a background
-    # job (which inherits SIGINT ignored).
-    previous = (
-        signal.signal(signal.SIGINT, signal.default_int_handler),
-        signal.signal(signal.SIGTERM, _interrupt),
-    )
-    emulator = FirmwareEmulator(
-        build_firmware(profile, truth=truth, substep_us=EMULATOR_TICK_US), injection=injection
-    )
-    path = emulator.start()
-    print(path, flush=True)
-    print(f"crepitus emulate: {profile.device_id} on {path}; Ctrl-C to stop", file=sys.stderr)
+    board = build_firmware(profile, truth=truth, substep_us=EMULATOR_TICK_US)
+    return FirmwareEmulator(board, injection=injection), profile
+
+
+def _serve(emulator: FirmwareEmulator, args: argparse.Namespace) -> None:
+    """Run until ``--duration`` (or an interrupt), with the stall and the cut link on time."""
     start = time.monotonic()
     stalled = disconnected = False
-    try:
-        while args.duration == 0 or time.monotonic() - start < args.duration:
-            elapsed = time.monotonic() - start
-            if args.stall_at is not None and not stalled and elapsed >= args.stall_at:
-                stalled = True
-                emulator.stall(args.stall_ms / 1000.0)
-            if (
-                args.disconnect_at is not None
-                and not disconnected
-                and (elapsed >= args.disconnect_at)
-            ):
-                disconnected = True
-                emulator.disconnect(args.disconnect_ms / 1000.0)
-            time.sleep(0.01)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        emulator.stop()
-        signal.signal(signal.SIGINT, previous[0])
-        signal.signal(signal.SIGTERM, previous[1])
+    while args.duration == 0 or time.monotonic() - start < args.duration:
+        elapsed = time.monotonic() - start
+        if args.stall_at is not None and not stalled and elapsed >= args.stall_at:
+            stalled = True
+            emulator.stall(args.stall_ms / 1000.0)
+        if args.disconnect_at is not None and not disconnected and elapsed >= args.disconnect_at:
+            disconnected = True
+            emulator.disconnect(args.disconnect_ms / 1000.0)
+        time.sleep(0.01)
+
+
+def _summary(emulator: FirmwareEmulator) -> dict[str, object]:
+    """What the run's emulator saw (printed as JSON on stderr)."""
     stats = emulator.stats
     latencies = stats.latencies_us
-    summary = {
+    return {
         "samples_sent": stats.samples_sent,
         "commands_received": stats.commands_received,
         "bad_frames_in": emulator.decoder.stats.bad_frames,
@@ -259,5 +290,3 @@ def run(args: argparse.Namespace) -> int:
         "faults": emulator.core.faults,
         "watchdog_resets": emulator.core.resets,
     }
-    print(json.dumps(summary), file=sys.stderr)
-    return 0

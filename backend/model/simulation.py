@@ -84,57 +84,83 @@ def simulate(
         return _simulate_model(params, drive, duration, dt, knee, chain, estimator)
     n = round(duration / dt)
     out: dict[str, list[float]] = {name: [0.0] * (n + 1) for name in TRACE_COLUMNS}
+    if isinstance(drive, VirtualHand):
+        est = estimator if estimator is not None else MotionEstimator()
+        events = _simulate_hand(params, KneePlant(knee, drive), n, dt, chain, est, out)
+    else:
+        events = _simulate_prescribed(params, drive, n, dt, chain, out)
+    return Trace({name: np.asarray(values) for name, values in out.items()}, tuple(events))
+
+
+def _simulate_hand(
+    params: StickSlipParams,
+    plant: KneePlant,
+    n: int,
+    dt: float,
+    chain: ActuatorChain,
+    estimator: MotionEstimator,
+    out: dict[str, list[float]],
+) -> list[tuple[float, stick_slip.Phase]]:
+    """The full loop over ``n`` periods of ``dt`` [s], rows into ``out``; returns the events."""
     events: list[tuple[float, stick_slip.Phase]] = []
     step_events = stick_slip.step_with_events
-
-    if isinstance(drive, VirtualHand):
-        plant = KneePlant(knee, drive)
-        counts_per_radian = plant.config.counts_per_radian
-        est = estimator if estimator is not None else MotionEstimator()
+    counts_per_radian = plant.config.counts_per_radian
+    phi = round(plant.link_angle * counts_per_radian) / counts_per_radian
+    estimator.reset(phi)
+    state = stick_slip.initial_state(phi, 0.0)
+    _record(out, 0, 0.0, phi, 0.0, state, 0.0, 0.0, 0.0)
+    command = 0.0
+    current = chain.current
+    plant_step = plant.step
+    update = estimator.update
+    col_t, col_phi, col_v = out["t"], out["phi"], out["phi_dot"]
+    col_theta, col_torque, col_phase = out["theta"], out["torque"], out["phase"]
+    col_command, col_hand = out["command"], out["hand_torque"]
+    for i in range(1, n + 1):
+        plant_step(command, dt)
         phi = round(plant.link_angle * counts_per_radian) / counts_per_radian
-        est.reset(phi)
-        state = stick_slip.initial_state(phi, 0.0)
-        _record(out, 0, 0.0, phi, 0.0, state, 0.0, 0.0, 0.0)
-        command = 0.0
-        current = chain.current
-        plant_step = plant.step
-        update = est.update
-        col_t, col_phi, col_v = out["t"], out["phi"], out["phi_dot"]
-        col_theta, col_torque, col_phase = out["theta"], out["torque"], out["phase"]
-        col_command, col_hand = out["command"], out["hand_torque"]
-        for i in range(1, n + 1):
-            plant_step(command, dt)
-            phi = round(plant.link_angle * counts_per_radian) / counts_per_radian
-            velocity, acceleration = update(phi, dt)
-            state, torque, new_events = step_events(params, state, phi, velocity, acceleration, dt)
+        velocity, acceleration = update(phi, dt)
+        state, torque, new_events = step_events(params, state, phi, velocity, acceleration, dt)
+        if new_events:
+            t0 = (i - 1) * dt
+            events.extend((t0 + e.offset, e.phase) for e in new_events)
+        command = current(torque, velocity)
+        col_t[i] = i * dt
+        col_phi[i] = phi
+        col_v[i] = velocity
+        col_theta[i] = state.theta
+        col_torque[i] = torque
+        col_phase[i] = state.phase
+        col_command[i] = command
+        col_hand[i] = plant.hand_torque
+    return events
+
+
+def _simulate_prescribed(
+    params: StickSlipParams,
+    drive: Trajectory,
+    n: int,
+    dt: float,
+    chain: ActuatorChain,
+    out: dict[str, list[float]],
+) -> list[tuple[float, stick_slip.Phase]]:
+    """The model fed the true motion over ``n`` periods, rows into ``out``; returns the events."""
+    events: list[tuple[float, stick_slip.Phase]] = []
+    phi, velocity, acceleration = drive.kinematics(0.0)
+    state = stick_slip.initial_state(phi, velocity)
+    torque = 0.0
+    for i in range(n + 1):
+        if i:
+            phi, velocity, acceleration = drive.kinematics(i * dt)
+            state, torque, new_events = stick_slip.step_with_events(
+                params, state, phi, velocity, acceleration, dt
+            )
             if new_events:
                 t0 = (i - 1) * dt
                 events.extend((t0 + e.offset, e.phase) for e in new_events)
-            command = current(torque, velocity)
-            col_t[i] = i * dt
-            col_phi[i] = phi
-            col_v[i] = velocity
-            col_theta[i] = state.theta
-            col_torque[i] = torque
-            col_phase[i] = state.phase
-            col_command[i] = command
-            col_hand[i] = plant.hand_torque
-    else:
-        phi, velocity, acceleration = drive.kinematics(0.0)
-        state = stick_slip.initial_state(phi, velocity)
-        torque = 0.0
-        for i in range(n + 1):
-            if i:
-                phi, velocity, acceleration = drive.kinematics(i * dt)
-                state, torque, new_events = step_events(
-                    params, state, phi, velocity, acceleration, dt
-                )
-                if new_events:
-                    t0 = (i - 1) * dt
-                    events.extend((t0 + e.offset, e.phase) for e in new_events)
-            command = chain.current(torque, velocity)
-            _record(out, i, i * dt, phi, velocity, state, torque, command, 0.0)
-    return Trace({name: np.asarray(values) for name, values in out.items()}, tuple(events))
+        command = chain.current(torque, velocity)
+        _record(out, i, i * dt, phi, velocity, state, torque, command, 0.0)
+    return events
 
 
 def _simulate_model(
