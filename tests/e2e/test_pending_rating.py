@@ -19,7 +19,7 @@ from tests.e2e.pages import TABLET_PORTRAIT, await_rating_screen, open_console, 
 from tests.utils.browser import screenshot
 from tests.utils.server import SECRET, LabServer
 
-pytestmark = pytest.mark.e2e
+pytestmark = [pytest.mark.e2e, pytest.mark.realtime]  # waits for a real expiry
 
 TOKEN_TTL_S = 8.0
 

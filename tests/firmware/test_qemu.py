@@ -19,6 +19,9 @@ from backend.hardware.profile import load_profile
 from backend.hardware.serial_device import SerialDevice
 from backend.model.params import PAPER_BEST
 
+# Real time is the subject: the firmware binary running in QEMU, on the wall clock.
+pytestmark = pytest.mark.realtime
+
 
 @pytest.fixture
 def qemu_pty(firmware_build: Path) -> Iterator[str]:

@@ -16,6 +16,9 @@ from backend.hardware.profiled_knee import build_plant
 from backend.hardware.serial_device import DeviceError, SerialDevice
 from backend.model.params import PAPER_BEST, StickSlipParams
 
+# Real time is the subject: the serial path over a real pty to the emulated firmware.
+pytestmark = pytest.mark.realtime
+
 PROFILE = load_profile()
 
 

@@ -13,6 +13,9 @@ from backend.hardware.protocol import PROTOCOL_VERSION
 from backend.hardware.serial_device import DeviceError, SerialDevice
 from tests.utils.waiting import wait_for
 
+# Real time is the subject: the serial path over a real pty to the emulated firmware.
+pytestmark = pytest.mark.realtime
+
 
 class Link:
     def __init__(self, profile: DeviceProfile, injection: FaultInjection | None = None) -> None:

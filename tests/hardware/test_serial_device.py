@@ -40,6 +40,10 @@ HELLO = Hello(
     PROTOCOL_VERSION,
     PROFILE.watchdog_ms,
 )
+
+# Real time is the subject: a scripted firmware thread behind a real socket, on the wall clock.
+pytestmark = pytest.mark.realtime
+
 Step = tuple[Message, Sequence[Message]]
 
 

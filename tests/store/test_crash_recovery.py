@@ -96,6 +96,7 @@ def _check_position(db_path: Path, session_id: str) -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.realtime  # kills a real process at random wall-clock instants
 def test_sigkill_at_random_points_loses_and_duplicates_nothing(tmp_path: Path) -> None:
     db_path = tmp_path / "crepitus.sqlite3"
     setup = SessionService(db_path, EXPERIMENTS)
