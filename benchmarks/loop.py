@@ -29,7 +29,8 @@ controller, the simulated device and the stick-slip model on a
 trial of SECONDS (60 in the issue; target: well under 1 s of wall time). Measured in the same
 run, interleaved with it: the simulated device alone (read and write at 1 kHz for the same
 virtual time), and a fixed pure-Python workload as the machine's speed of the moment. Prints the
-median wall seconds of each and the trial's ratio to the reference (JSON).
+median wall seconds of each (and the trial's CPU seconds, which the machine's load changes
+least) and the trial's ratio to the reference (JSON).
 
     .venv/bin/python benchmarks/loop.py --virtual-trial 60
 """
@@ -351,11 +352,13 @@ def cut_trials(seconds: float) -> dict[str, object]:
     }
 
 
-def _virtual_trial_s(seconds: float) -> float:
-    """Wall seconds of one trial of ``seconds`` in virtual time (live stream subscribed)."""
+def _virtual_trial_s(seconds: float) -> tuple[float, float]:
+    """Wall and CPU seconds of one trial of ``seconds`` in virtual time (live stream
+    subscribed). The CPU time is what a loaded machine changes least."""
     clock = VirtualClock()
     controller = Controller(SimulatedDevice(clock=clock), ControlSettings(), clock=clock)
     started = time.perf_counter()
+    cpu_started = time.process_time()
     controller.start(thread=False)
     live = controller.subscribe(max_batches=100_000)
     try:
@@ -366,10 +369,11 @@ def _virtual_trial_s(seconds: float) -> float:
     finally:
         controller.stop()
     elapsed = time.perf_counter() - started
+    cpu = time.process_time() - cpu_started
     live.poll(0.0)
     if rows != round(seconds / PERIOD_S):
         raise SystemExit(f"the virtual trial recorded {rows} rows, not {seconds / PERIOD_S:.0f}")
-    return elapsed
+    return elapsed, cpu
 
 
 def _virtual_device_s(seconds: float) -> float:
@@ -409,16 +413,19 @@ def _python_reference_s() -> float:
 
 def virtual_trial(seconds: float, repeat: int) -> dict[str, object]:
     """The virtual-time trial, the device alone and the reference, interleaved ``repeat`` times."""
-    trial, device, reference = [], [], []
+    trial, trial_cpu, device, reference = [], [], [], []
     for _ in range(repeat):
         reference.append(_python_reference_s())
-        trial.append(_virtual_trial_s(seconds))
+        wall, cpu = _virtual_trial_s(seconds)
+        trial.append(wall)
+        trial_cpu.append(cpu)
         device.append(_virtual_device_s(seconds))
     return {
         "virtual_seconds": seconds,
         "repeat": repeat,
         "target_wall_s": "well under 1",
         "trial_wall_s_median": _median(trial),
+        "trial_cpu_s_median": _median(trial_cpu),
         "device_alone_wall_s_median": _median(device),
         "reference_wall_s_median": _median(reference),
         "ratio_trial_to_reference": round(float(np.median(trial) / np.median(reference)), 2),
