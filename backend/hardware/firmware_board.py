@@ -41,6 +41,8 @@ from backend.hardware.protocol import (
 DEFAULT_WATCHDOG_MS: Final = 20
 #: Ticks between drains of the core's UART buffer (16 KiB) in long catch-ups.
 _COLLECT_TICKS: Final = 100
+#: Bytes sent before they are searched for fault reports (about 2 s of samples).
+_SCAN_BYTES: Final = 1 << 16
 
 
 class Plant(Protocol):
@@ -105,7 +107,7 @@ class FirmwareBoard:
         self.estop_input = False
         self._current = 0.0
         self.resets = 0
-        self._partial_frame = b""
+        self._unscanned = bytearray()  # sent, not yet searched for fault reports
         self._pending_reports: list[FaultReport] = []
         self._outgoing = bytearray()
         self._sample_seq = 0
@@ -197,18 +199,22 @@ class FirmwareBoard:
         self._outgoing += data
         if len(self._outgoing) > 1 << 20:  # nobody reads: keep the last frames only
             del self._outgoing[: len(self._outgoing) - (1 << 16)]
-        self._keep_fault_reports(data)
+        self._unscanned += data
+        if len(self._unscanned) > _SCAN_BYTES:
+            self._keep_fault_reports()
 
-    def _keep_fault_reports(self, data: bytes) -> None:
-        """Keep the FAULT reports among the frames the core sent (the last 64). The C decoder
-        checks every frame; only a FAULT payload is parsed here, not the sample per
-        millisecond (a Python CRC each, the simulated device's largest cost)."""
-        stream = self._partial_frame + data
+    def _keep_fault_reports(self) -> None:
+        """Keep the FAULT reports among the frames the core sent since the last scan (the last
+        64). Scanned in batches (and when they are taken): the C decoder checks every frame,
+        and only a FAULT payload is parsed here, not the sample per millisecond (a Python CRC
+        each, once the simulated device's largest cost)."""
+        stream = self._unscanned
         end = stream.rfind(DELIMITER) + 1
-        self._partial_frame = stream[end:][-256:]  # a frame split between two drains
         if end == 0:
+            del stream[:-256]  # no frame ended: not the core's output; keep a frame's worth
             return
-        payloads, _ = decode_stream(stream[:end], max_frames=end // 5 + 1)
+        payloads, _ = decode_stream(bytes(stream[:end]), max_frames=end // 5 + 1)
+        del stream[:end]  # what is left is a frame still being sent
         for payload in payloads:
             if payload[1] != MessageType.FAULT:
                 continue
@@ -247,6 +253,7 @@ class FirmwareBoard:
 
     def take_fault_reports(self) -> list[FaultReport]:
         """Fault reports the core sent since the last call."""
+        self._keep_fault_reports()
         reports, self._pending_reports = self._pending_reports, []
         return reports
 
