@@ -21,21 +21,28 @@ from backend.hardware.firmware_core import (
     DEFAULT_TICK_HZ,
     HostCore,
     HostStatus,
+    decode_stream,
     make_config,
 )
 from backend.hardware.protocol import (
+    DELIMITER,
     CommandMessage,
     FaultReport,
     FrameDecoder,
     Hello,
     HelloRequest,
+    MessageType,
+    ProtocolError,
     SampleMessage,
     encode,
+    parse_payload,
 )
 
 DEFAULT_WATCHDOG_MS: Final = 20
 #: Ticks between drains of the core's UART buffer (16 KiB) in long catch-ups.
 _COLLECT_TICKS: Final = 100
+#: Bytes sent before they are searched for fault reports (about 2 s of samples).
+_SCAN_BYTES: Final = 1 << 16
 
 
 class Plant(Protocol):
@@ -100,8 +107,7 @@ class FirmwareBoard:
         self.estop_input = False
         self._current = 0.0
         self.resets = 0
-        self._decoder = FrameDecoder()
-        self._decoder.stats.startup_discards = 0
+        self._unscanned = bytearray()  # sent, not yet searched for fault reports
         self._pending_reports: list[FaultReport] = []
         self._outgoing = bytearray()
         self._sample_seq = 0
@@ -124,7 +130,8 @@ class FirmwareBoard:
             if ticks % _COLLECT_TICKS == 0:
                 self._collect()  # keep the core's UART buffer from overflowing
         self._current = current
-        self._collect()
+        if ticks:  # only a tick (or a poll, which collects itself) makes the core send
+            self._collect()
 
     def advance_hung(self, now_us: int, iwdg: bool = True) -> bool:
         """Device time passes up to ``now_us`` with the core hung: the plant keeps the last
@@ -192,10 +199,32 @@ class FirmwareBoard:
         self._outgoing += data
         if len(self._outgoing) > 1 << 20:  # nobody reads: keep the last frames only
             del self._outgoing[: len(self._outgoing) - (1 << 16)]
-        for message in self._decoder.feed(data):
+        self._unscanned += data
+        if len(self._unscanned) > _SCAN_BYTES:
+            self._keep_fault_reports()
+
+    def _keep_fault_reports(self) -> None:
+        """Keep the FAULT reports among the frames the core sent since the last scan (the last
+        64). Scanned in batches (and when they are taken): the C decoder checks every frame,
+        and only a FAULT payload is parsed here, not the sample per millisecond (a Python CRC
+        each, once the simulated device's largest cost)."""
+        stream = self._unscanned
+        end = stream.rfind(DELIMITER) + 1
+        if end == 0:
+            del stream[:-256]  # no frame ended: not the core's output; keep a frame's worth
+            return
+        payloads, _ = decode_stream(bytes(stream[:end]), max_frames=end // 5 + 1)
+        del stream[:end]  # what is left is a frame still being sent
+        for payload in payloads:
+            if payload[1] != MessageType.FAULT:
+                continue
+            try:
+                message = parse_payload(payload)
+            except ProtocolError:
+                continue  # as the stream decoder: a frame that does not parse is dropped
             if isinstance(message, FaultReport):
                 self._pending_reports.append(message)
-                del self._pending_reports[:-64]
+        del self._pending_reports[:-64]
 
     # -- the in-process view (the simulated device) ---------------------------------------------
 
@@ -219,12 +248,12 @@ class FirmwareBoard:
         """Apply one command now (the heartbeat)."""
         self.advance(now_us)
         self.core.receive(encode(command))
-        self.poll()
-        self._current = self.core.applied_current
+        self.poll()  # takes the applied current
         self.transmit()  # in-process: the samples are read with :meth:`sample`
 
     def take_fault_reports(self) -> list[FaultReport]:
         """Fault reports the core sent since the last call."""
+        self._keep_fault_reports()
         reports, self._pending_reports = self._pending_reports, []
         return reports
 

@@ -3,7 +3,7 @@
 A frame on the wire is ``COBS(format ‖ type ‖ body ‖ crc16) ‖ 0x00``; the format byte is
 always 1. The protocol version (2 here; version-1 firmware keeps working) is agreed in the
 handshake: the host states the one it speaks, the device answers with the one it will use.
-The CRC is CRC-16/XMODEM (the ``crc`` package) over ``format ‖ type ‖ body``, big-endian.
+The CRC is CRC-16/XMODEM (``binascii.crc_hqx``) over ``format ‖ type ‖ body``, big-endian.
 Bodies are little-endian ``struct`` layouts. :class:`FrameDecoder` accepts arbitrary byte
 chunks, counts and drops corrupted or truncated frames, resynchronises at the next 0x00 and
 never raises. The messages and their body layouts are in
@@ -13,13 +13,12 @@ never raises. The messages and their body layouts are in
 from __future__ import annotations
 
 import math
-import threading
+import binascii
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Final
 
 from cobs import cobs
-from crc import Calculator, Crc16
 
 from backend.hardware.protocol_messages import (
     CODEC_BY_KIND,
@@ -85,20 +84,13 @@ DELIMITER: Final = b"\x00"
 #: Longest decoded payload accepted; anything longer is a framing error.
 MAX_PAYLOAD: Final = 128
 
-#: One CRC calculator per thread: ``crc.Calculator`` keeps its register between calls, so a
-#: shared one gives wrong checksums when the control loop encodes a command while the serial
-#: reader checks a sample or another thread encodes a request (seen as CRC errors on a clean
-#: link and as lost parameter uploads).
-_CRC_PER_THREAD = threading.local()
-
-
 def crc16(data: bytes) -> int:
-    """CRC-16/XMODEM of ``data``. Thread-safe."""
-    calculator: Calculator | None = getattr(_CRC_PER_THREAD, "calculator", None)
-    if calculator is None:
-        calculator = Calculator(Crc16.XMODEM.value, optimized=True)
-        _CRC_PER_THREAD.calculator = calculator
-    return int(calculator.checksum(data))
+    """CRC-16/XMODEM of ``data`` (polynomial 0x1021, initial value 0, not reflected).
+
+    The standard library's ``binascii.crc_hqx`` computes exactly this in C, with no state
+    between calls, so it is thread-safe; the ``crc`` package checks it in the tests.
+    """
+    return binascii.crc_hqx(data, 0)
 
 
 def encode(message: Message) -> bytes:
