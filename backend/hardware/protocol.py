@@ -12,8 +12,8 @@ never raises. The messages and their body layouts are in
 
 from __future__ import annotations
 
-import math
 import binascii
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Final
@@ -83,6 +83,7 @@ FRAME_VERSION: Final = 1
 DELIMITER: Final = b"\x00"
 #: Longest decoded payload accepted; anything longer is a framing error.
 MAX_PAYLOAD: Final = 128
+
 
 def crc16(data: bytes) -> int:
     """CRC-16/XMODEM of ``data`` (polynomial 0x1021, initial value 0, not reflected).
