@@ -33,9 +33,9 @@ from typing import Any
 from backend.model import render, stick_slip
 from backend.model.drive import VirtualHand
 from backend.model.params import PAPER_BEST, PAPER_REFERENCE, StickSlipParams
-from backend.model.presets import load_preset, preset_names
 from backend.model.render import RenderModel
 from backend.model.simulation import simulate
+from backend.study.presets import load_preset, preset_names
 
 REPEATS = 7
 

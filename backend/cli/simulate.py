@@ -22,9 +22,9 @@ from backend.model.actuator import ActuatorChain, TorqueSaturation
 from backend.model.components import RE35_LIMITS
 from backend.model.drive import ConstantVelocity, Sinusoid, Trajectory, VirtualHand
 from backend.model.params import PAPER_BEST, SYMBOLS, StickSlipParams
-from backend.model.presets import load_model, load_preset, preset_names
 from backend.model.render import RenderModel, RenderModelError, validate
 from backend.model.simulation import TRACE_COLUMNS, Trace, simulate
+from backend.study.presets import load_model, load_preset, preset_names
 
 NAME = "simulate"
 HELP = "Simulate the crepitus rendering (prescribed motion or virtual hand) and write a trace CSV."

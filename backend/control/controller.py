@@ -2,7 +2,7 @@
 
 Each period (1 ms by default) the :class:`~backend.control.loop.ControlLoop` reads the latest
 device sample, runs the safety supervisor, estimates φ̇ and φ̈ from the encoder, runs the trial's
-update (the crepitus model stepped with the *measured* period, then −T + gear-friction
+update (the trial's render model stepped with the *measured* period, then −T + gear-friction
 compensation → saturation → current; or the device's own renderer) and writes the command —
 the device's heartbeat. It sleeps to the next absolute deadline of its clock.
 
@@ -16,7 +16,9 @@ through its :class:`~backend.control.requests.LoopRequests`: the running trial (
 immutable parameters plus its recorder) is swapped atomically, never mutated in place, so the
 hot path takes no locks.
 
-Safety: zero torque at start-up and until a trial is started; zero on any fault (latched until
+Safety: a render model the device cannot deliver (torque, joint range, bandwidth, or the
+sampled-spring passivity bound at the loop period) is refused before its trial starts; zero
+torque at start-up and until a trial is started; zero on any fault (latched until
 ``clear_faults``), on stale samples, on NaN, over the angle/velocity/current limits, and on
 e-stop (latched until ``clear_estop``). The device's own watchdog zeroes the current if this
 loop stops sending.
@@ -42,13 +44,16 @@ from backend.control.update import DeviceRender, HostRender, Update
 from backend.hardware.device import Device, DeviceInfo, Sample
 from backend.hardware.profile import DeviceProfile, ProfileError
 from backend.hardware.realtime import make_current_thread_realtime
+from backend.model import render
 from backend.model.actuator import (
     ActuatorChain,
     GearFrictionCompensation,
     TorqueSaturation,
     TorqueToCurrent,
 )
+from backend.model.components import DeviceLimits
 from backend.model.params import StickSlipParams
+from backend.model.render import RenderModel, RenderModelError
 
 
 class ControllerError(RuntimeError):
@@ -129,6 +134,27 @@ def supervisor_for(profile: DeviceProfile, s: ControlSettings) -> SafetySupervis
     )
 
 
+def limits_for(profile: DeviceProfile) -> DeviceLimits:
+    """What ``profile``'s dummy can deliver, to validate render models against: its torque
+    limit [N·m], the compensation's share of it, its joint range [rad]; the current bandwidth
+    and the physical damping keep :class:`DeviceLimits`' defaults (the profile has neither)."""
+    return DeviceLimits(
+        torque_limit=profile.torque_limit,
+        compensation_headroom=profile.compensation_gain * profile.gear_friction,
+        joint_min=profile.joint_min,
+        joint_max=profile.joint_max,
+    )
+
+
+def _component_columns(model: RenderModel, update: Update) -> tuple[str, ...]:
+    """The per-component torque columns a trial records: one per component when the host
+    renders it, none for the paper's crepitus-only model (its one torque is ``torque``, so its
+    trace keeps the paper's columns) or on the device."""
+    if isinstance(update, HostRender) and update.record_torques:
+        return model.columns
+    return ()
+
+
 class Controller:
     """Drives one :class:`~backend.hardware.device.Device` at a fixed rate.
 
@@ -146,6 +172,8 @@ class Controller:
         self.clock = clock
         self.profile: DeviceProfile = s.profile or device.profile
         self.actuator = actuator_for(self.profile, s.torque_limit)
+        #: What the device can deliver; trials' render models are validated against it.
+        self.limits = limits_for(self.profile)
         self.supervisor = supervisor_for(self.profile, s)
         self.requests = LoopRequests()
         self.live = LiveFanout()
@@ -267,32 +295,52 @@ class Controller:
 
     # -- trials -------------------------------------------------------------------------------
 
-    def start_trial(self, params: StickSlipParams, trial_key: str) -> None:
-        """Start rendering ``params``; the model starts stuck with a relaxed spring (T = 0).
+    def start_trial(self, model: RenderModel | StickSlipParams, trial_key: str) -> None:
+        """Start rendering ``model``; every component starts at rest (T = 0).
 
-        On a device that renders itself the parameters are uploaded first. Raises
-        :class:`ControllerError` if not running, e-stopped, faulted, in a trial, or if the
-        device refuses a parameter (the message names it).
+        A :class:`StickSlipParams` is the paper's crepitus-only model
+        (:func:`backend.model.render.from_stick_slip`). The model is validated against the
+        device profile at the loop period (:func:`backend.model.render.validate`) first. A
+        device that renders itself renders the paper's crepitus-only model, after an upload of
+        its parameters; any other model is rendered here on the host.
+
+        Raises:
+            ControllerError: not running, e-stopped, faulted, in a trial, an unsafe model (the
+                message names the component and parameter), or a parameter the device refuses.
         """
-        if not isinstance(params, StickSlipParams):
-            raise ControllerError(f"params must be a StickSlipParams, got {type(params).__name__}")
+        if isinstance(model, StickSlipParams):
+            model = render.from_stick_slip(model)
+        if not isinstance(model, RenderModel):
+            raise ControllerError(
+                f"model must be a RenderModel or StickSlipParams, got {type(model).__name__}"
+            )
         if not self.running:
             raise ControllerError("controller is not running; start it first")
         refusal = self.requests.refusal()
         if refusal is not None:
             raise ControllerError(refusal)
-        update, rate = self._renderer(params)
+        try:
+            render.validate(model, self.settings.period_s, self.limits)
+        except RenderModelError as error:
+            raise ControllerError(f"the render model is unsafe on this device: {error}") from None
+        update, rate = self._renderer(model)
         recorder = TrialRecorder(
-            trial_key, self._capacity, self.profile.min_new_sample_fraction, update.renderer, rate
+            trial_key,
+            self._capacity,
+            self.profile.min_new_sample_fraction,
+            update.renderer,
+            rate,
+            _component_columns(model, update),
         )
         refusal = self.requests.put(Trial(trial_key, update, recorder))
         if refusal is not None:
             raise ControllerError(refusal)
         self._last_renderer = (update.renderer, rate)
 
-    def _renderer(self, params: StickSlipParams) -> tuple[Update, float]:
+    def _renderer(self, model: RenderModel) -> tuple[Update, float]:
         device = self.device
-        if device.renders_on_device and self.settings.renderer == "auto":
+        params = render.paper_params(model)
+        if params is not None and device.renders_on_device and self.settings.renderer == "auto":
             try:
                 device.upload_render_params(params)
             except (OSError, RuntimeError, ValueError) as error:
@@ -300,7 +348,10 @@ class Controller:
             info = self.device_info
             rate = info.render_rate_hz if info is not None else 0.0
             return DeviceRender(), rate
-        return HostRender(params, self.actuator, self.profile.motor_sign), self.settings.rate_hz
+        host = HostRender(
+            model, self.actuator, self.profile.motor_sign, record_torques=params is None
+        )
+        return host, self.settings.rate_hz
 
     def end_trial(self) -> TrialRecording:
         """Torque to zero at once; return the trial's full-rate telemetry and quality.

@@ -16,6 +16,7 @@ if TYPE_CHECKING:
     from backend.control.telemetry import TrialRecording
     from backend.control.timing import TimingSnapshot
     from backend.model.params import StickSlipParams
+    from backend.model.render import RenderModel
 
 
 class ControllerLike(Protocol):
@@ -32,8 +33,9 @@ class ControllerLike(Protocol):
         """Zero the command, stop the loop, close the device. Idempotent."""
         ...
 
-    def start_trial(self, params: StickSlipParams, trial_key: str) -> None:
-        """Start rendering ``params``; raises ControllerError if refused."""
+    def start_trial(self, model: RenderModel | StickSlipParams, trial_key: str) -> None:
+        """Start rendering ``model`` (StickSlipParams: the crepitus-only model); raises
+        ControllerError if refused."""
         ...
 
     def end_trial(self) -> TrialRecording:

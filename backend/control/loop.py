@@ -298,6 +298,7 @@ class ControlLoop:
                 current,
                 output.phase,
                 flags,
+                output.torques,
             )
         live = self.live
         # Decimated on the device's time (which follows the loop's clock for the simulated

@@ -28,6 +28,7 @@ from backend.control.timing import TimingSnapshot
 from backend.hardware.profile import DeviceProfile
 from backend.hardware.realtime import make_process_threads_realtime
 from backend.model.params import StickSlipParams
+from backend.model.render import RenderModel
 
 _REPLY_TIMEOUT_S = 10.0
 
@@ -170,8 +171,8 @@ class ProcessController:
             self._receiver.join(timeout=2.0)
         self._fanout.close_all()
 
-    def start_trial(self, params: StickSlipParams, trial_key: str) -> None:
-        self._call("start_trial", params, trial_key)
+    def start_trial(self, model: RenderModel | StickSlipParams, trial_key: str) -> None:
+        self._call("start_trial", model, trial_key)
 
     def end_trial(self) -> TrialRecording:
         recording: TrialRecording = self._call("end_trial")

@@ -4,7 +4,8 @@
 for ``max_trial_s`` at the loop rate; the loop writes one row per tick; past capacity it stops
 and marks the recording truncated. Beside the rows it counts what the trial's quality needs:
 ticks with a new sample, the longest gap between new samples, saturated ticks, and the link's
-bad frames and CRC errors over the trial.
+bad frames and CRC errors over the trial. A trial that renders a model on the host also records
+each component's torque, one column per component named after it (``torque_<name>``, N·m).
 """
 
 from __future__ import annotations
@@ -28,7 +29,9 @@ class TrialRecording:
         columns: the trace columns of ``backend.model.trace.TRACE_DTYPES``: ``t`` (device s),
             ``phi`` (rad), ``phi_dot`` (rad/s), ``theta`` (rad), ``torque`` (presented T, N·m),
             ``torque_commanded`` (the T the saturated command presents, N·m), ``command`` (A),
-            ``phase`` (int8, 1 stick, 0 slip), ``flags`` (uint32, ControlFlag bits).
+            ``phase`` (int8, 1 stick, 0 slip), ``flags`` (uint32, ControlFlag bits); then, for a
+            model rendered on the host, one float64 column per component, ``torque_<name>``
+            (its torque T_i [N·m], in model order; they sum to ``torque``).
         truncated: the trial outlasted the buffer; the rows stop at its capacity.
         quality: ``ticks``, ``new_sample_fraction`` (0–1), ``longest_gap_ms`` (longest time
             between two new samples, ms), ``bad_frames`` and ``crc_errors`` (the link's, during
@@ -58,6 +61,8 @@ class TrialRecorder:
         min_new_sample_fraction: below this fraction of ticks with a new sample the trial is
             ``degraded``.
         renderer: ``"host"`` or ``"device"``; render_rate_hz: its rate [Hz].
+        component_columns: the per-component torque columns (``RenderModel.columns``), in the
+            order of the ``torques`` given to :meth:`append`; empty if none are recorded.
     """
 
     def __init__(
@@ -67,15 +72,24 @@ class TrialRecorder:
         min_new_sample_fraction: float = 0.9,
         renderer: str = "host",
         render_rate_hz: float = 0.0,
+        component_columns: tuple[str, ...] = (),
     ) -> None:
         self.trial_key = trial_key
         self.capacity = capacity
         self.min_new_sample_fraction = min_new_sample_fraction
         self.renderer = renderer
         self.render_rate_hz = render_rate_hz
+        clash = sorted(set(component_columns) & set(TRACE_DTYPES))
+        if clash or len(set(component_columns)) != len(component_columns):
+            raise ValueError(
+                f"component torque columns must be unique and not trace columns, got "
+                f"{', '.join(component_columns)}"
+            )
         self._columns = {
             name: np.zeros(capacity, dtype=dtype) for name, dtype in TRACE_DTYPES.items()
         }
+        self._components = tuple(np.zeros(capacity, np.float64) for _ in component_columns)
+        self.component_columns = component_columns
         self.rows = 0
         self.truncated = False
         self.ticks = 0
@@ -108,8 +122,10 @@ class TrialRecorder:
         command: float,
         phase: int,
         flags: int,
+        torques: tuple[float, ...] = (),
     ) -> None:
-        """One row: the trace columns in schema order."""
+        """One row: the trace columns in schema order, then the component torques [N·m] (a
+        row without them, e.g. a tick whose update did not run, records 0 for each)."""
         i = self.rows
         if i >= self.capacity:
             self.truncated = True
@@ -124,6 +140,9 @@ class TrialRecorder:
         c["command"][i] = command
         c["phase"][i] = phase
         c["flags"][i] = flags
+        if torques:
+            for column, value in zip(self._components, torques, strict=True):
+                column[i] = value
         self.rows = i + 1
 
     def quality(self, link_now: LinkCounters | None = None) -> dict[str, float]:
@@ -145,6 +164,8 @@ class TrialRecorder:
         """Copies of the filled rows (call once the loop has stopped writing)."""
         n = self.rows
         columns = {name: column[:n].copy() for name, column in self._columns.items()}
+        for name, column in zip(self.component_columns, self._components, strict=True):
+            columns[name] = column[:n].copy()
         return TrialRecording(
             self.trial_key,
             columns,

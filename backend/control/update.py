@@ -2,7 +2,7 @@
 
 An :class:`Update` turns one tick's :class:`Measured` motion and the measured period into an
 :class:`Output` (a current command plus what to record). The loop runs one at a time: a
-crepitus trial rendered on the host (:class:`HostRender`), a trial the device renders
+render model stepped on the host (:class:`HostRender`), a trial the device renders
 (:class:`DeviceRender`), or a calibration sweep (``backend.control.calibration.SweepUpdate``).
 The loop, not the update, decides whether torque is allowed: it calls ``update`` only while no
 fault or e-stop is latched and checks the command afterwards.
@@ -14,9 +14,9 @@ import math
 from typing import NamedTuple, Protocol
 
 from backend.hardware.device import Sample
-from backend.model import stick_slip
+from backend.model import render
 from backend.model.actuator import ActuatorChain
-from backend.model.params import StickSlipParams
+from backend.model.render import RenderModel, RenderState
 
 
 class Measured(NamedTuple):
@@ -48,6 +48,8 @@ class Output(NamedTuple):
             convention as ``torque``.
         theta: the model's θ [rad]. phase: 1 stick, 0 slip.
         saturated: the joint torque hit the saturation limit.
+        torques: each component's torque T_i [N·m], in the render model's order (empty when
+            the update renders no model on the host); Σ T_i = ``torque``.
     """
 
     current: float = 0.0
@@ -56,6 +58,7 @@ class Output(NamedTuple):
     theta: float = 0.0
     phase: int = 0
     saturated: bool = False
+    torques: tuple[float, ...] = ()
 
 
 #: Nothing commanded, nothing presented.
@@ -74,43 +77,54 @@ class Update(Protocol):
 
 
 class HostRender:
-    """A crepitus trial rendered by the Python model in the loop (the reference renderer).
+    """A render model stepped by the Python model in the loop (the reference renderer).
 
-    T comes from the stick-slip step with the measured period; the actuator chain turns it into
-    a joint torque (−T + gear-friction compensation → saturation) and a motor current.
+    T = Σ T_i comes from :func:`backend.model.render.step` with the measured period; the
+    actuator chain turns it into a joint torque (−T + gear-friction compensation → saturation)
+    and a motor current. θ and phase are those of the model's first stick-slip component
+    (:func:`backend.model.render.theta_phase`); each component's torque is recorded too. For the
+    crepitus-only model (:func:`backend.model.render.from_stick_slip`) the step is the paper's
+    stick-slip step, bit for bit.
 
     Args:
-        params: the trial's parameters (immutable).
+        model: the trial's render model (immutable), validated by the controller.
         actuator: the actuator chain.
         motor_sign: the profile's motor direction (±1).
+        record_torques: put each component's torque in :attr:`Output.torques` (the recorder
+            must then have one column per component).
 
-    The model starts stuck with a relaxed spring (T = 0) at the motion of its first tick.
+    The model starts at rest (T = 0) at the motion of its first tick.
     """
 
     renderer = "host"
 
     def __init__(
         self,
-        params: StickSlipParams,
+        model: RenderModel,
         actuator: ActuatorChain,
         motor_sign: int,
+        record_torques: bool = True,
     ) -> None:
-        self.params = params
+        self.model = model
+        self.record_torques = record_torques
         self.actuator = actuator
         self.motor_sign = motor_sign
         self.limit = actuator.saturation.limit
-        self.state: stick_slip.StickSlipState | None = None
+        self.state: RenderState | None = None
 
     def update(self, measured: Measured, period: float) -> Output:
         phi, phi_dot = measured.phi, measured.phi_dot
+        model = self.model
         state = self.state
         if state is None:
-            state = stick_slip.initial_state(
-                phi if math.isfinite(phi) else 0.0, phi_dot if math.isfinite(phi_dot) else 0.0
+            state = render.initial_state(
+                model,
+                phi if math.isfinite(phi) else 0.0,
+                phi_dot if math.isfinite(phi_dot) else 0.0,
             )
-        self.state, torque = stick_slip.step(
-            self.params, state, phi, phi_dot, measured.phi_ddot, period
-        )
+        state, torque = render.step(model, state, phi, phi_dot, measured.phi_ddot, period)
+        self.state = state
+        theta, phase = render.theta_phase(model, state)
         actuator = self.actuator
         compensation = actuator.compensation.torque(measured.phi_dot)
         joint = actuator.saturation.apply(-torque + compensation)
@@ -119,9 +133,10 @@ class HostRender:
             current=current,
             torque=torque,
             torque_commanded=compensation - joint,
-            theta=self.state.theta,
-            phase=int(self.state.phase),
+            theta=theta,
+            phase=phase,
             saturated=abs(joint) >= self.limit,
+            torques=state.torques if self.record_torques else (),
         )
 
 

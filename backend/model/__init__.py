@@ -7,7 +7,9 @@
 * :mod:`backend.model.drive` and :mod:`backend.model.knee`: the simulated dummy and wearer.
 * :mod:`backend.model.components`: the symptom library's rendering components.
 * :mod:`backend.model.render`: render models, ordered components whose torques sum.
-* :mod:`backend.model.presets`: the named render models of ``presets/``.
+
+The named render models of ``presets/`` are read by :mod:`backend.study.presets` (file I/O does
+not belong in the model).
 """
 
 from backend.model.params import PAPER_BEST, PAPER_REFERENCE, SYMBOLS, UNITS, StickSlipParams

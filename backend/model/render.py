@@ -33,6 +33,8 @@ from backend.model.params import StickSlipParams
 _NAME = re.compile(r"^[a-z][a-z0-9_]{0,39}$")
 #: Keys allowed at the top of a model file besides the ``component`` tables.
 DOCUMENT_KEYS: Final = ("name", "description", "sources")
+#: Component names whose torque column ``torque_<name>`` would be a trace column.
+RESERVED_NAMES: Final = ("commanded",)
 
 
 class RenderModelError(ValueError):
@@ -62,6 +64,11 @@ class Component:
             raise RenderModelError(
                 f"component name must be lower-case letters, digits and '_', starting with a "
                 f"letter, at most 40 characters, got {self.name!r}"
+            )
+        if self.name in RESERVED_NAMES:
+            raise RenderModelError(
+                f"component name {self.name!r} is reserved: its torque column "
+                f"torque_{self.name} is a trace column; choose another name"
             )
 
     @property
@@ -195,6 +202,21 @@ def theta_phase(model: RenderModel, state: RenderState) -> tuple[float, int]:
         if view is not None:
             return view(sub)
     return 0.0, 1
+
+
+def paper_params(model: RenderModel) -> StickSlipParams | None:
+    """The paper model's parameters if ``model`` is exactly the paper's crepitus (one crepitus
+    component over the whole range, both directions, one parameter set), else None.
+
+    Such a model renders as :func:`backend.model.stick_slip.step` does, so a device whose
+    firmware runs the paper model may render it from these parameters.
+    """
+    if len(model.components) != 1:
+        return None
+    params = model.components[0].params
+    if isinstance(params, CrepitusParams) and params.plain:
+        return params.model
+    return None
 
 
 def from_stick_slip(params: StickSlipParams, name: str = "crepitus") -> RenderModel:

@@ -113,8 +113,17 @@ _V_TOKENS: Final = (
     "CREATE INDEX tokens_by_session ON tokens(session_id)",
 )
 
+#: The render model of each trial (issue 12): ``RenderModel.as_dict()`` as JSON. NULL for a
+#: trial stored before models were recorded: it rendered the crepitus-only model of params_json.
+_TRIAL_MODEL: Final = ("ALTER TABLE trials ADD COLUMN model_json TEXT",)
+
 #: Migration ``i`` takes the schema from version ``i`` to ``i + 1``.
-MIGRATIONS: Final[tuple[tuple[str, ...], ...]] = (_V1, _TRIAL_QUALITY, _V_TOKENS)
+MIGRATIONS: Final[tuple[tuple[str, ...], ...]] = (
+    _V1,
+    _TRIAL_QUALITY,
+    _V_TOKENS,
+    _TRIAL_MODEL,
+)
 SCHEMA_VERSION: Final = len(MIGRATIONS)
 
 

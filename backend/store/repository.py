@@ -15,6 +15,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Final, Literal
 
+from backend.model.render import RenderModel
 from backend.study.errors import NotFound
 from backend.study.states import SessionState, TrialStatus
 from backend.study.trials import PlannedTrial
@@ -36,7 +37,13 @@ class SessionRow:
 
 @dataclass(frozen=True, slots=True)
 class TrialRow:
-    """One trial attempt; ``seq`` orders the session (set s, position i → s·10⁶ + i)."""
+    """One trial attempt; ``seq`` orders the session (set s, position i → s·10⁶ + i).
+
+    ``params_json`` holds the paper model's symbols (``{}`` when the trial renders a composed
+    model); ``model_json`` the whole render model (:meth:`RenderModel.as_dict`), None for a
+    trial stored before models were recorded (it rendered the crepitus-only model of
+    ``params_json``).
+    """
 
     trial_id: str
     session_id: str
@@ -49,6 +56,7 @@ class TrialRow:
     started_at: str | None = None
     ended_at: str | None = None
     reason: str | None = None
+    model_json: str | None = None
 
 
 def new_trial_id() -> str:
@@ -58,6 +66,11 @@ def new_trial_id() -> str:
 def params_json(symbols: Mapping[str, float]) -> str:
     """A trial's parameters as stored (keyed by paper symbol)."""
     return json.dumps(dict(symbols))
+
+
+def model_json(model: RenderModel) -> str:
+    """A trial's render model as stored: :meth:`RenderModel.as_dict` as JSON."""
+    return json.dumps(model.as_dict(), sort_keys=True)
 
 
 # ------------------------------------------------------------------------------- sessions
@@ -140,6 +153,7 @@ def set_state(
 
 
 def trial_from_row(row: sqlite3.Row) -> TrialRow:
+    columns = row.keys()  # a read-only reader may open a database without model_json
     return TrialRow(
         trial_id=row["trial_id"],
         session_id=row["session_id"],
@@ -152,6 +166,7 @@ def trial_from_row(row: sqlite3.Row) -> TrialRow:
         started_at=row["started_at"],
         ended_at=row["ended_at"],
         reason=row["reason"],
+        model_json=row["model_json"] if "model_json" in columns else None,
     )
 
 
@@ -202,7 +217,7 @@ def first_pending(
 def insert_trials(connection: sqlite3.Connection, rows: Sequence[TrialRow]) -> None:
     connection.executemany(
         "INSERT INTO trials (trial_id, session_id, seq, set_number, combination, params_json,"
-        " status, repeat_of) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+        " status, repeat_of, model_json) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
         [
             (
                 r.trial_id,
@@ -213,6 +228,7 @@ def insert_trials(connection: sqlite3.Connection, rows: Sequence[TrialRow]) -> N
                 r.params_json,
                 r.status,
                 r.repeat_of,
+                r.model_json,
             )
             for r in rows
         ],
@@ -282,6 +298,7 @@ def queue_attempt(
         params_json=original.params_json,
         status=TrialStatus.PENDING,
         repeat_of=original.trial_id,
+        model_json=original.model_json,
     )
     insert_trials(connection, [attempt])
     return attempt.trial_id
@@ -300,8 +317,9 @@ def planned_rows(session_id: str, planned: Sequence[PlannedTrial]) -> list[Trial
             seq=trial.set_number * SET_STRIDE + trial.index_in_set,
             set_number=trial.set_number,
             combination=trial.combination,
-            params_json=params_json(trial.params.as_symbols()),
+            params_json=params_json(trial.params.as_symbols() if trial.params else {}),
             status=TrialStatus.PENDING,
+            model_json=model_json(trial.model),
         )
         for trial in planned
     ]

@@ -11,7 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from backend.model import render
 from backend.model.params import StickSlipParams
+from backend.model.render import RenderModel
 from backend.study.design import ExperimentDesign
 
 
@@ -24,14 +26,18 @@ class PlannedTrial:
         index_in_set: 1-based position within the set.
         overall_index: 1-based position in the whole session (1..54 for the paper).
         combination: index into :attr:`ExperimentDesign.combinations`.
-        params: the model parameters presented (J, k_r, T_k, T_smax).
+        model: the render model the trial renders (for a crepitus-only design the paper model
+            as one component, :func:`backend.model.render.from_stick_slip`).
+        params: the paper model's parameters (J, k_r, T_k, T_smax) when the trial renders the
+            crepitus-only model, which the paper's ANOVA analyses; None for a composed model.
     """
 
     set_number: int
     index_in_set: int
     overall_index: int
     combination: int
-    params: StickSlipParams
+    model: RenderModel
+    params: StickSlipParams | None
 
 
 def set_orders(
@@ -73,6 +79,7 @@ def build_trial_list(design: ExperimentDesign, seed: int) -> tuple[PlannedTrial,
                     index_in_set=position + 1,
                     overall_index=len(trials) + 1,
                     combination=combination,
+                    model=render.from_stick_slip(design.combinations[combination]),
                     params=design.combinations[combination],
                 )
             )

@@ -55,8 +55,8 @@ def test_bad_durations_are_refused() -> None:
 @pytest.mark.parametrize("dt", [1e-3, 1e-4])
 def test_hand_drives_a_composed_render_model(dt: float) -> None:
     """Crepitus in flexion mid-range plus lead-pipe rigidity, through the whole simulated loop."""
-    from backend.model.presets import load_preset
     from backend.model.render import from_dict
+    from backend.study.presets import load_preset
 
     parts = [load_preset(name).as_dict()["component"][0]
              for name in ("crepitus-flexion-mid-range", "rigidity-lead-pipe")]

@@ -10,8 +10,8 @@ from backend.model.actuator import ActuatorChain, TorqueSaturation
 from backend.model.components import RE35_LIMITS, ComponentError
 from backend.model.components.contracture import ContractureParams, torque
 from backend.model.drive import Sinusoid, VirtualHand
-from backend.model.presets import load_preset
 from backend.model.simulation import simulate
+from backend.study.presets import load_preset
 from tests.model.components.helpers import one, run, sine
 
 LIMIT = 1.2

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from backend.model import render
-from backend.model.presets import load_preset, preset_document, preset_names
 from backend.model.render import RenderModelError
+from backend.study.presets import load_preset, preset_document, preset_names
 
 REQUIRED = (
     "crepitus-paper-best", "crepitus-flexion-mid-range", "crepitus-grinding",

@@ -11,8 +11,8 @@ from backend.model import render
 from backend.model.components import ComponentError, DeviceLimits
 from backend.model.components.crepitus import CrepitusParams
 from backend.model.components.slip_transient import SlipTransientParams, energy_per_event
-from backend.model.presets import load_preset
 from backend.model.render import Component, RenderModel
+from backend.study.presets import load_preset
 from tests.model.components.helpers import constant, run, sine, spectrum_peak
 
 TRIGGER = CrepitusParams()  # the paper's best, everywhere

@@ -9,7 +9,7 @@ import pytest
 
 from backend.model.components import ComponentError
 from backend.model.components.spasticity import SpasticityParams
-from backend.model.presets import load_preset
+from backend.study.presets import load_preset
 from tests.model.components.helpers import Run, constant, one, run, sine
 
 VELOCITIES = (0.5, 1.0, 2.0, 3.0)

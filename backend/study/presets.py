@@ -2,8 +2,9 @@
 
 Each preset is a render-model document (``[[component]]`` tables, see
 :mod:`backend.model.render`) with a ``name``, a ``description`` and the ``sources`` its numbers
-come from. This is the one module of the model package that reads files: read-only, from the
-presets folder or a path it is given; it never reads a clock.
+come from. It lives in the study layer because the model package does no file I/O: this module
+reads the files (read-only, from the presets folder or a path it is given) and hands the model
+layer parsed documents. It never reads a clock.
 """
 
 from __future__ import annotations
