@@ -165,12 +165,19 @@ def trace_figure(trace: Trace) -> bytes:
     velocity_ax, torque_ax = figure.subplots(2, 1, sharex=True)
     velocity_ax.plot(trace.t, trace.phi_dot, linewidth=0.8)
     velocity_ax.set_ylabel("velocity φ̇ (rad/s)")
-    torque_ax.plot(trace.t, trace.torque, linewidth=0.8, color="tab:red")
+    if trace.components:
+        torque_ax.plot(trace.t, trace.torque, linewidth=1.0, color="black", label="T (sum)")
+        for name, torque in trace.components.items():
+            torque_ax.plot(trace.t, torque, linewidth=0.7, label=name)
+        torque_ax.legend(loc="upper right", fontsize="small", ncol=len(trace.components) + 1)
+    else:
+        torque_ax.plot(trace.t, trace.torque, linewidth=0.8, color="tab:red")
     torque_ax.set_ylabel("torque T (N·m)")
     torque_ax.set_xlabel("time t (s)")
     for ax in (velocity_ax, torque_ax):
         ax.fill_between(trace.t, 0, 1, where=trace.stick, step="mid", alpha=0.2,
                         color="gray", transform=ax.get_xaxis_transform(), label="sticking")
         ax.grid(alpha=0.3)
-    velocity_ax.set_title(f"{trace.label} (shaded: sticking)")
+    parts = f"; components: {', '.join(trace.components)}" if trace.components else ""
+    velocity_ax.set_title(f"{trace.label} (shaded: sticking{parts})")
     return png_bytes(figure)

@@ -1,14 +1,16 @@
 """Trial traces for the velocity/torque figures (paper Figs. 6 and 9).
 
 Columns (docs/interfaces.md): ``t`` (s), ``phi_dot`` (rad/s), ``torque`` (N·m, the presented
-T), ``phase`` (``stick``/``slip`` words or 1/0). Read from a ``crepitus simulate`` CSV, or
-from the stored telemetry of the project's data through ``backend.store.public.read_traces``.
+T), ``phase`` (``stick``/``slip`` words or 1/0), and, for a composed render model, one torque
+column per component, ``torque_<name>`` (N·m; they sum to ``torque``). Read from a
+``crepitus simulate`` CSV, or from the stored telemetry of the project's data through
+``backend.store.public.read_traces``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Final
 
@@ -18,17 +20,29 @@ import pandas as pd
 from analysis.errors import AnalysisInputError
 
 TRACE_COLUMNS: Final = ("t", "phi_dot", "torque", "phase")
+#: Columns named ``torque_…`` that are not a component's torque.
+NOT_COMPONENTS: Final = ("torque_commanded",)
+
+
+def component_columns(names: Iterable[str]) -> list[str]:
+    """The per-component torque columns among ``names`` (``torque_<component>``), in order."""
+    return [
+        name for name in names
+        if isinstance(name, str) and name.startswith("torque_") and name not in NOT_COMPONENTS
+    ]
 
 
 @dataclass(frozen=True)
 class Trace:
-    """``stick`` is True where the model was sticking."""
+    """``stick`` is True where the model was sticking; ``components`` maps each component's
+    name to its torque [N·m] (empty for a one-torque trace)."""
 
     label: str
     t: np.ndarray
     phi_dot: np.ndarray
     torque: np.ndarray
     stick: np.ndarray
+    components: Mapping[str, np.ndarray] = field(default_factory=dict)
 
 
 def load_trace(path: Path) -> Trace:
@@ -69,7 +83,13 @@ def trace_from_columns(frame: pd.DataFrame, label: str, source: str) -> Trace:
             f"{source}: phase must be stick/slip or 1/0, got {', '.join(unknown) or 'empty'}"
         )
     stick = phase.map(mapping).to_numpy(dtype=bool)
-    return Trace(label, numbers["t"], numbers["phi_dot"], numbers["torque"], stick)
+    components = {}
+    for name in component_columns(frame.columns):
+        values = pd.to_numeric(frame[name], errors="coerce")
+        if bool(values.isna().any()):
+            raise AnalysisInputError(f"{source}: trace column {name} must be numeric")
+        components[name.removeprefix("torque_")] = values.to_numpy(dtype=np.float64)
+    return Trace(label, numbers["t"], numbers["phi_dot"], numbers["torque"], stick, components)
 
 
 def load_stored_traces(
@@ -108,8 +128,9 @@ def load_stored_traces(
     for item in stored:
         columns = item.columns
         label = f"{item.participant}_set{item.set_number}_{item.trial_id}"
+        wanted = [*TRACE_COLUMNS, *component_columns(columns)]
         frame = pd.DataFrame(
-            {name: np.asarray(columns[name]) for name in TRACE_COLUMNS if name in columns}
+            {name: np.asarray(columns[name]) for name in wanted if name in columns}
         )
         source = f"{path} trial {item.trial_id}"
         traces.append(trace_from_columns(frame, label=label, source=source))

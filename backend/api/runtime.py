@@ -110,7 +110,7 @@ class LabRuntime:
                 )
             trial = await asyncio.to_thread(self.service.start_trial, session_id, "experimenter")
             try:
-                self.controller.start_trial(trial.params, trial.trial_id)
+                self.controller.start_trial(trial.render_model, trial.trial_id)
             except ControllerError as error:
                 await asyncio.to_thread(
                     self.service.interrupt_trial,

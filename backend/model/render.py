@@ -94,9 +94,12 @@ class RenderModel:
 
     Attributes:
         components: the components in order.
+        name: the model's label, e.g. the preset it was read from (``name`` of its document);
+            not part of its physics, so two models differing only by name are equal.
     """
 
     components: tuple[Component, ...]
+    name: str | None = field(default=None, compare=False)
     steps: tuple[tuple[Any, Any, int], ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -137,13 +140,17 @@ class RenderModel:
         return sum(c.spec.stiffness(c.params) for c in self.components)
 
     def as_dict(self) -> dict[str, Any]:
-        """``{"component": [{"kind", "name", parameters…}, …]}``, what :func:`from_dict` reads."""
-        return {
+        """``{"component": [{"kind", "name", parameters…}, …]}`` (and the model's ``name`` if
+        it has one), what :func:`from_dict` reads."""
+        out: dict[str, Any] = {
             "component": [
                 {"kind": c.kind, "name": c.name, **c.spec.as_table(c.params)}
                 for c in self.components
             ]
         }
+        if self.name is not None:
+            out["name"] = self.name
+        return out
 
 
 def initial_state(model: RenderModel, phi: float = 0.0, phi_dot: float = 0.0) -> RenderState:
@@ -268,7 +275,8 @@ def from_dict(data: Mapping[str, Any]) -> RenderModel:
             raise RenderModelError(f"{where} ({name}): {error}") from None
         except TypeError as error:
             raise RenderModelError(f"{where} ({name}): {kind}: {error}") from None
-    return RenderModel(tuple(components))
+    label = data.get("name")
+    return RenderModel(tuple(components), name=label if isinstance(label, str) else None)
 
 
 def from_toml(text: str) -> RenderModel:

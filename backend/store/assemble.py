@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import sqlite3
+from collections.abc import Sequence
+from typing import TypeGuard
 
+from backend.model import render
 from backend.model.params import StickSlipParams
 from backend.store import records
 from backend.store.records import TrialRecord
@@ -24,7 +27,7 @@ def trial_view(record: TrialRecord, notes: tuple[Note, ...]) -> TrialView:
         set_number=row.set_number,
         index_in_set=record.index_in_set,
         combination=row.combination,
-        params=StickSlipParams.from_symbols(record.params),
+        params=StickSlipParams.from_symbols(record.params) if record.params else None,
         status=row.status,
         rating=record.rating,
         rating_time=record.rating_time,
@@ -36,6 +39,7 @@ def trial_view(record: TrialRecord, notes: tuple[Note, ...]) -> TrialView:
         trace_missing=record.trace_missing,
         quality=record.quality,
         notes=notes,
+        model=render.from_dict(record.model),
     )
 
 
@@ -75,6 +79,16 @@ def session_view(
     )
 
 
+def _is_number(value: object) -> TypeGuard[float]:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _numbers(levels: Sequence[object]) -> tuple[float, ...] | None:
+    """The levels as floats if they are all numbers (the summary's factors), else None."""
+    numbers = [float(v) for v in levels if _is_number(v)]
+    return tuple(numbers) if len(numbers) == len(levels) else None
+
+
 def experiment_summary(design: ExperimentDesign) -> ExperimentSummary:
     spec = design.spec
     return ExperimentSummary(
@@ -83,8 +97,12 @@ def experiment_summary(design: ExperimentDesign) -> ExperimentSummary:
         title=spec.title,
         description=spec.description,
         source=design.source,
-        factors={symbol: tuple(levels) for symbol, levels in spec.factors.items()},
-        fixed=dict(spec.fixed),
+        factors={
+            name: numbers
+            for name, levels in spec.factors.items()
+            if (numbers := _numbers(levels)) is not None
+        },
+        fixed={name: float(v) for name, v in spec.fixed.items() if _is_number(v)},
         combination_count=len(design.combinations),
         sets=spec.protocol.sets,
         planned_trials=design.trial_count,

@@ -9,8 +9,10 @@ import json
 import sqlite3
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Final
+from typing import Any, Final
 
+from backend.model import render
+from backend.model.params import StickSlipParams
 from backend.model.trace import QUALITY_KEYS
 from backend.store.repository import TrialRow, trial_from_row
 from backend.study.errors import StudyError
@@ -35,12 +37,18 @@ class RatingRow:
 @dataclass(frozen=True, slots=True)
 class TrialRecord:
     """A trial as read for snapshots and exports: its row, rating, trace link and quality,
-    and its 1-based ranks in the session's order."""
+    and its 1-based ranks in the session's order.
+
+    ``params`` are the paper model's symbols (empty for a composed model); ``model`` is the
+    whole render model as :meth:`~backend.model.render.RenderModel.as_dict` gave it (for a
+    trial stored before models were recorded, the crepitus-only model of ``params``).
+    """
 
     row: TrialRow
     overall_index: int
     index_in_set: int
     params: dict[str, float]
+    model: dict[str, Any]
     rating: float | None
     rating_time: str | None
     has_telemetry: bool
@@ -235,6 +243,15 @@ def _has_table(connection: sqlite3.Connection, name: str) -> bool:
     )
 
 
+def model_document(stored: str | None, params: Mapping[str, float]) -> dict[str, Any]:
+    """A trial's render model document: its ``model_json``, or, for a trial stored before
+    models were recorded (None), the crepitus-only model of its paper symbols."""
+    if stored is not None:
+        document: dict[str, Any] = json.loads(stored)
+        return document
+    return render.from_stick_slip(StickSlipParams.from_symbols(dict(params))).as_dict()
+
+
 def trial_records(connection: sqlite3.Connection, session_id: str) -> list[TrialRecord]:
     """The session's trials in run order, ranked (1-based) overall and within their set."""
     records: list[TrialRecord] = []
@@ -244,12 +261,14 @@ def trial_records(connection: sqlite3.Connection, session_id: str) -> list[Trial
     for overall, row in enumerate(connection.execute(query, (session_id,)), start=1):
         trial_row = trial_from_row(row)
         per_set[trial_row.set_number] = per_set.get(trial_row.set_number, 0) + 1
+        params = {k: float(v) for k, v in json.loads(trial_row.params_json).items()}
         records.append(
             TrialRecord(
                 row=trial_row,
                 overall_index=overall,
                 index_in_set=per_set[trial_row.set_number],
-                params={k: float(v) for k, v in json.loads(trial_row.params_json).items()},
+                params=params,
+                model=model_document(trial_row.model_json, params),
                 rating=None if row["rating"] is None else float(row["rating"]),
                 rating_time=row["rating_time"],
                 has_telemetry=bool(row["has_telemetry"]),

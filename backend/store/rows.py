@@ -7,6 +7,7 @@ when empty, booleans for ``trace_missing`` and ``degraded``); the CSV writer for
 
 from __future__ import annotations
 
+import json
 import sqlite3
 from typing import Final
 
@@ -26,7 +27,10 @@ QUALITY_COLUMNS: Final = (
 )
 
 #: Export columns, in order. ``rating`` is empty when the trial was not rated; ``notes`` holds
-#: the trial's notes, oldest first, separated by `` | ``.
+#: the trial's notes, oldest first, separated by `` | ``. ``T_k``, ``T_smax``, ``J``, ``k_r``
+#: are the paper model's, empty when the trial rendered a composed model; ``preset`` is the
+#: preset the trial's model was built from (empty if none) and ``model`` the whole render model
+#: as JSON (``RenderModel.as_dict``: ``{"component": [{"kind", "name", parameters…}, …]}``).
 EXPORT_COLUMNS: Final = (
     "participant",
     "session_id",
@@ -52,6 +56,8 @@ EXPORT_COLUMNS: Final = (
     "trace_missing",
     *QUALITY_COLUMNS,
     "notes",
+    "preset",
+    "model",
 )
 
 NOTE_SEPARATOR: Final = " | "
@@ -91,7 +97,7 @@ def export_rows(connection: sqlite3.Connection, session_id: str) -> list[dict[st
             "set": trial.set_number,
             "index_in_set": record.index_in_set,
             "overall_index": record.overall_index,
-            **{symbol: record.params[symbol] for symbol in ("T_k", "T_smax", "J", "k_r")},
+            **{symbol: record.params.get(symbol) for symbol in ("T_k", "T_smax", "J", "k_r")},
             "rating": record.rating,
             "rating_time": record.rating_time,
             "trial_start": trial.started_at,
@@ -104,6 +110,8 @@ def export_rows(connection: sqlite3.Connection, session_id: str) -> list[dict[st
             "trace_missing": record.trace_missing,
             **_quality_cells(record),
             "notes": NOTE_SEPARATOR.join(notes.get(trial.trial_id, [])) or None,
+            "preset": record.model.get("name"),
+            "model": json.dumps(record.model, sort_keys=True),
         }
         rows.append({column: row[column] for column in EXPORT_COLUMNS})
     return rows

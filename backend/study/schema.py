@@ -1,21 +1,44 @@
 """The pydantic schema of an experiment file (``experiments/*.toml``).
 
-Field-level rules live here; rules that need the model (every combination must be a valid
-:class:`~backend.model.params.StickSlipParams`) are checked by :mod:`backend.study.design`.
-The format is documented in ``docs/experiments.md``.
+Field-level rules live here; rules that need the model (every combination must be a valid,
+safe render model; a named component or preset must exist) are checked by
+:mod:`backend.study.design`. The format is documented in ``docs/experiments.md``.
+
+Factors and fixed values are named in one of three ways:
+
+* a paper symbol, ``J``, ``k_r``, ``T_k``, ``T_smax``: the crepitus-only model of the paper
+  (a file without ``[model]``, all four given);
+* ``component.parameter`` (``"crepitus.T_k"``, ``"rigidity.torque"``, ``"crepitus.window"``,
+  ``"crepitus.extension.T_k"``): a parameter of a named component of the file's render model;
+* ``preset`` (factors only): each level a preset name, the whole model of the combination.
 """
 
 from __future__ import annotations
 
 import math
+import re
 from decimal import Decimal
-from typing import Literal
+from typing import Any, Final, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from backend.model.params import SYMBOLS, UNITS
 
 _ACCEPTED_SYMBOLS = ", ".join(SYMBOLS)
+
+#: One level of a factor, or a fixed value: a number (an integer stays one, e.g. a ``seed``), a
+#: word (``direction = "flexion"``, a preset name), a switch, or a list of numbers
+#: (``window = [0.6, 1.4]``). The paper's symbols are always floats.
+Level = bool | int | float | str | list[float]
+
+#: The factor whose levels are preset names.
+PRESET_FACTOR: Final = "preset"
+#: ``component.parameter`` (a nested table's field: ``component.table.field``).
+_DOTTED = re.compile(r"^[a-z][a-z0-9_]{0,39}(\.[A-Za-z_][A-Za-z0-9_]{0,39}){1,2}$")
+_ACCEPTED_NAMES = (
+    f"the paper's symbols {_ACCEPTED_SYMBOLS} (crepitus-only files), 'component.parameter' "
+    "of the [model] (e.g. 'crepitus.T_k', 'rigidity.torque') or, for factors, 'preset'"
+)
 
 #: At most this many decimal places in a scale's step (0.05 has 2).
 MAX_STEP_DECIMALS = 6
@@ -130,54 +153,148 @@ PAPER_SCALE = ScaleSpec(
 )
 
 
+class ModelSpec(_Strict):
+    """The render model of an experiment (``[model]``): presets, then inline components.
+
+    Attributes:
+        preset: a preset name, or several whose components are composed in order.
+        component: ``[[model.component]]`` tables (``kind``, optional ``name``, parameters,
+            as in a ``--model`` file), after the presets' components.
+    """
+
+    preset: str | list[str] | None = Field(
+        default=None, description="a preset name (presets/*.toml), or a list to compose"
+    )
+    component: list[dict[str, Any]] = Field(
+        default_factory=list, description="inline [[model.component]] tables"
+    )
+
+    @property
+    def presets(self) -> tuple[str, ...]:
+        if self.preset is None:
+            return ()
+        return (self.preset,) if isinstance(self.preset, str) else tuple(self.preset)
+
+    @model_validator(mode="after")
+    def _something(self) -> ModelSpec:
+        if not self.presets and not self.component:
+            raise ValueError(
+                "a [model] needs a preset (a name or a list of names) or [[model.component]] "
+                "tables"
+            )
+        if len(set(self.presets)) != len(self.presets):
+            raise ValueError(f"preset lists a preset twice: {list(self.presets)}")
+        return self
+
+
+def _key(level: Level) -> object:
+    return tuple(level) if isinstance(level, list) else (type(level).__name__, level)
+
+
+def _check_value(section: str, name: str, value: Level) -> Level:
+    """A symbol's value is a finite number (as a float); any float or list entry is finite."""
+    if name in SYMBOLS:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ValueError(f"{section} {name} must be a number in {UNITS[name]}, got {value!r}")
+        value = float(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        unit = f" in {UNITS[name]}" if name in SYMBOLS else ""
+        if section == "factor":
+            raise ValueError(f"factor {name} levels must be finite numbers{unit}")
+        raise ValueError(f"fixed {name} must be a finite number{unit}")
+    if isinstance(value, list) and not all(math.isfinite(v) for v in value):
+        raise ValueError(f"{section} {name}: a list level must hold finite numbers, got {value}")
+    return value
+
+
+def _check_name(section: str, name: str) -> None:
+    if name in SYMBOLS or _DOTTED.match(name) or (section == "factor" and name == PRESET_FACTOR):
+        return
+    word = "factor" if section == "factor" else "fixed parameter"
+    raise ValueError(f"unknown {word} {name!r}; accepted: {_ACCEPTED_NAMES}")
+
+
 class ExperimentSpec(_Strict):
-    """A whole experiment file."""
+    """A whole experiment file.
+
+    Attributes:
+        model: the render model; None for the paper's crepitus-only model of the symbols.
+        factors: each factor's levels (symbols, ``component.parameter`` or ``preset``).
+        fixed: values that are not factors (symbols or ``component.parameter``).
+        presets: render-model documents by preset name: any the file defines itself, and every
+            preset it names, read from ``presets/`` when it is loaded, so that a session's
+            stored design does not change when a preset file does.
+    """
 
     name: str = Field(pattern=r"^[a-z0-9][a-z0-9_-]{0,63}$")
     version: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,31}$")
     title: str = Field(min_length=1, max_length=200)
     description: str = ""
     protocol: ProtocolSpec
-    factors: dict[str, list[float]] = Field(min_length=1)
-    fixed: dict[str, float] = Field(default_factory=dict)
+    model: ModelSpec | None = None
+    factors: dict[str, list[Level]] = Field(min_length=1)
+    fixed: dict[str, Level] = Field(default_factory=dict)
+    presets: dict[str, dict[str, Any]] = Field(default_factory=dict)
     scale: ScaleSpec = PAPER_SCALE
 
     @field_validator("factors")
     @classmethod
-    def _levels(cls, factors: dict[str, list[float]]) -> dict[str, list[float]]:
-        for symbol, levels in factors.items():
-            if symbol not in SYMBOLS:
-                raise ValueError(
-                    f"unknown factor {symbol!r}; accepted model parameters: {_ACCEPTED_SYMBOLS}"
-                )
+    def _levels(cls, factors: dict[str, list[Level]]) -> dict[str, list[Level]]:
+        for name, levels in factors.items():
+            _check_name("factor", name)
             if not levels:
-                raise ValueError(f"factor {symbol} needs at least one level")
-            if not all(math.isfinite(level) for level in levels):
-                raise ValueError(
-                    f"factor {symbol} levels must be finite numbers in {UNITS[symbol]}"
-                )
-            if len(set(levels)) != len(levels):
-                raise ValueError(f"factor {symbol} has repeated levels {levels}; list each once")
+                raise ValueError(f"factor {name} needs at least one level")
+            for index, level in enumerate(levels):
+                levels[index] = _check_value("factor", name, level)
+                if name == PRESET_FACTOR and not isinstance(level, str):
+                    raise ValueError(f"factor preset levels must be preset names, got {level!r}")
+            keys = [_key(level) for level in levels]
+            if len(set(keys)) != len(keys):
+                raise ValueError(f"factor {name} has repeated levels {levels}; list each once")
         return factors
 
     @field_validator("fixed")
     @classmethod
-    def _fixed(cls, fixed: dict[str, float]) -> dict[str, float]:
-        for symbol, value in fixed.items():
-            if symbol not in SYMBOLS:
+    def _fixed(cls, fixed: dict[str, Level]) -> dict[str, Level]:
+        for name, value in fixed.items():
+            if name == PRESET_FACTOR:
                 raise ValueError(
-                    f"unknown fixed parameter {symbol!r}; accepted model parameters: "
-                    f"{_ACCEPTED_SYMBOLS}"
+                    "fixed preset: name the model's preset in [model] (preset = \"…\") instead"
                 )
-            if not math.isfinite(value):
-                raise ValueError(f"fixed {symbol} must be a finite number in {UNITS[symbol]}")
+            _check_name("fixed", name)
+            fixed[name] = _check_value("fixed", name, value)
         return fixed
+
+    @property
+    def crepitus_only(self) -> bool:
+        """The file renders the paper's crepitus-only model of the bare symbols."""
+        return self.model is None and PRESET_FACTOR not in self.factors
 
     @model_validator(mode="after")
     def _every_parameter_once(self) -> ExperimentSpec:
         both = sorted(set(self.factors) & set(self.fixed))
         if both:
             raise ValueError(f"{', '.join(both)} is both a factor and fixed; choose one")
+        names = [*self.factors, *self.fixed]
+        if not self.crepitus_only:
+            bare = [n for n in names if n in SYMBOLS]
+            if bare:
+                raise ValueError(
+                    f"{', '.join(bare)}: with a [model] or a preset factor, name the "
+                    f"component: e.g. 'crepitus.{bare[0]}' (the bare symbols {_ACCEPTED_SYMBOLS} "
+                    "are for files of the paper's crepitus-only model)"
+                )
+            if self.model is not None and PRESET_FACTOR in self.factors:
+                raise ValueError(
+                    "a preset factor gives each combination its whole model; leave out [model]"
+                )
+            return self
+        dotted = [n for n in names if n not in SYMBOLS]
+        if dotted:
+            raise ValueError(
+                f"{', '.join(dotted)}: component parameters need a [model] (a preset or "
+                "[[model.component]] tables) naming the components"
+            )
         missing = [s for s in SYMBOLS if s not in self.factors and s not in self.fixed]
         if missing:
             raise ValueError(

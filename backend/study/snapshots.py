@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from backend.model.params import StickSlipParams
+from backend.model.render import RenderModel, from_stick_slip
 from backend.study.scale import RatingScale
 from backend.study.states import SessionState, TrialStatus
 
@@ -54,7 +55,9 @@ class TrialView:
             nothing was interrupted; a re-queued attempt adds a position).
         set_number / index_in_set: the set (repetition) and the 1-based position within it.
         combination: index into the design's combination list.
-        params: the presented model (J kg·m², k_r N·m/rad, T_k N·m, T_smax N·m).
+        model: the render model the trial renders.
+        params: the paper model's parameters (J kg·m², k_r N·m/rad, T_k N·m, T_smax N·m) when
+            the model is the paper's crepitus-only model, else None.
         repeat_of: the trial this attempt repeats (after an interruption or void), if any.
         reason: why the trial was interrupted or voided.
         has_telemetry: its full-rate trace is stored.
@@ -70,7 +73,7 @@ class TrialView:
     set_number: int
     index_in_set: int
     combination: int
-    params: StickSlipParams
+    params: StickSlipParams | None
     status: TrialStatus
     rating: float | None
     rating_time: str | None
@@ -82,6 +85,16 @@ class TrialView:
     trace_missing: bool
     quality: TrialQuality | None
     notes: tuple[Note, ...]
+    model: RenderModel | None = None
+
+    @property
+    def render_model(self) -> RenderModel:
+        """What the controller renders: ``model``, else the crepitus-only model of params."""
+        if self.model is not None:
+            return self.model
+        if self.params is None:
+            raise ValueError(f"trial {self.trial_id} has neither a model nor parameters")
+        return from_stick_slip(self.params)
 
 
 @dataclass(frozen=True, slots=True)

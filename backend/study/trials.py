@@ -11,7 +11,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from backend.model import render
 from backend.model.params import StickSlipParams
 from backend.model.render import RenderModel
 from backend.study.design import ExperimentDesign
@@ -79,7 +78,7 @@ def build_trial_list(design: ExperimentDesign, seed: int) -> tuple[PlannedTrial,
                     index_in_set=position + 1,
                     overall_index=len(trials) + 1,
                     combination=combination,
-                    model=render.from_stick_slip(design.combinations[combination]),
+                    model=design.models[combination],
                     params=design.combinations[combination],
                 )
             )
