@@ -154,11 +154,9 @@ def initial_state(
     params: CrepitusParams, phi: float, phi_dot: float
 ) -> CrepitusState | StickSlipState:
     """Every object stuck with its spring relaxed (T = 0), ψ = φ [rad]. On the plain path the
-    state is the paper model's own :class:`StickSlipState`, moving with φ̇ [rad/s] as
-    :func:`backend.model.stick_slip.initial_state` (so the one-component model starts exactly
-    as the paper model does)."""
+    state is the paper model's own :class:`StickSlipState`."""
     if params.plain:
-        return stick_slip.initial_state(phi, phi_dot)
+        return stick_slip.initial_state(phi, 0.0)
     return CrepitusState(
         phi, tuple(stick_slip.initial_state(phi, 0.0) for _ in params.channels)
     )
