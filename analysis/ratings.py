@@ -4,9 +4,12 @@ The contract (docs/interfaces.md): at least ``participant, set, T_k, T_smax, J, 
 When a ``status`` column is present only ``rated`` rows with a rating count; every excluded row
 is counted by reason, and a participant left without any usable rating is listed, never dropped
 silently. With ``exclude_degraded``, rated rows whose ``degraded`` column (the export's link
-quality flag) is true are excluded too, counted as ``"degraded link"``. Parameter columns carry
-the paper symbols: T_k and T_smax in N·m, J in kg·m², k_r in N·m/rad. Ratings are on the paper's
-1–3 scale (decimals allowed).
+quality flag) is true are excluded too, counted as ``"degraded link"``. Rows of a store export
+whose trial rendered another render model than the paper's crepitus (a preset or a composed
+model: empty parameter columns beside a ``model`` column) are excluded and counted, so a data
+folder that also holds symptom-library sessions still gives the paper analysis. Parameter
+columns carry the paper symbols: T_k and T_smax in N·m, J in kg·m², k_r in N·m/rad. Ratings are
+on the paper's 1–3 scale (decimals allowed).
 """
 
 from __future__ import annotations
@@ -26,6 +29,9 @@ REQUIRED_COLUMNS: Final = ("participant", "set", *PARAMETER_COLUMNS, "rating")
 RATING_MIN: Final = 1.0
 RATING_MAX: Final = 3.0
 STORE_SUFFIXES: Final = frozenset({".db", ".sqlite", ".sqlite3"})
+#: The excluded-rows reason of trials whose render model is not the paper's crepitus (a preset
+#: or a composed model: the export's T_k, T_smax, J, k_r are empty and its ``model`` says what).
+COMPOSED_REASON: Final = "not the paper's crepitus model"
 #: The excluded-rows reason of trials flagged for a degraded device link.
 DEGRADED_REASON: Final = "degraded link"
 _TRUE_WORDS: Final = frozenset({"true", "1", "1.0", "yes"})
@@ -136,6 +142,10 @@ def validate_frame(frame: pd.DataFrame, source: str, exclude_degraded: bool = Fa
         raise AnalysisInputError(f"{source}: empty participant in row(s) {rows}")
     all_participants = list(dict.fromkeys(participant.tolist()))
     keep, excluded, degraded_excluded = _by_status(frame, source, exclude_degraded)
+    composed = keep & _composed(frame)
+    if bool(composed.any()):
+        excluded[COMPOSED_REASON] = int(composed.sum())
+        keep &= ~composed
     rating_text = frame["rating"]
     rating = pd.to_numeric(rating_text, errors="coerce")
     blank = rating_text.isna() | (rating_text.astype("string").str.strip() == "")
@@ -195,6 +205,16 @@ def _by_status(
             excluded[DEGRADED_REASON] = degraded_excluded
         keep &= ~degraded
     return keep, excluded, degraded_excluded
+
+
+def _composed(frame: pd.DataFrame) -> pd.Series:
+    """Rows of a store export (it has a ``model`` column) whose trial rendered a render model
+    other than the paper's crepitus: all four parameter columns are empty."""
+    if "model" not in frame.columns:
+        return pd.Series(False, index=frame.index)
+    values = frame[list(PARAMETER_COLUMNS)].apply(pd.to_numeric, errors="coerce")
+    empty: pd.Series = values.isna().all(axis=1)
+    return empty
 
 
 def _degraded(frame: pd.DataFrame, source: str) -> pd.Series:
