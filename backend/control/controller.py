@@ -150,7 +150,7 @@ def _component_columns(model: RenderModel, update: Update) -> tuple[str, ...]:
     """The per-component torque columns a trial records: one per component when the host
     renders it, none for the paper's crepitus-only model (its one torque is ``torque``, so its
     trace keeps the paper's columns) or on the device."""
-    if isinstance(update, HostRender) and update.record_torques:
+    if isinstance(update, HostRender) and update.paper is None:
         return model.columns
     return ()
 
@@ -348,10 +348,7 @@ class Controller:
             info = self.device_info
             rate = info.render_rate_hz if info is not None else 0.0
             return DeviceRender(), rate
-        host = HostRender(
-            model, self.actuator, self.profile.motor_sign, record_torques=params is None
-        )
-        return host, self.settings.rate_hz
+        return HostRender(model, self.actuator, self.profile.motor_sign), self.settings.rate_hz
 
     def end_trial(self) -> TrialRecording:
         """Torque to zero at once; return the trial's full-rate telemetry and quality.

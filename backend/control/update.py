@@ -14,8 +14,9 @@ import math
 from typing import NamedTuple, Protocol
 
 from backend.hardware.device import Sample
-from backend.model import render
+from backend.model import render, stick_slip
 from backend.model.actuator import ActuatorChain
+from backend.model.params import StickSlipParams
 from backend.model.render import RenderModel, RenderState
 
 
@@ -82,16 +83,18 @@ class HostRender:
     T = Σ T_i comes from :func:`backend.model.render.step` with the measured period; the
     actuator chain turns it into a joint torque (−T + gear-friction compensation → saturation)
     and a motor current. θ and phase are those of the model's first stick-slip component
-    (:func:`backend.model.render.theta_phase`); each component's torque is recorded too. For the
-    crepitus-only model (:func:`backend.model.render.from_stick_slip`) the step is the paper's
-    stick-slip step, bit for bit.
+    (:func:`backend.model.render.theta_phase`); each component's torque is recorded too. The
+    paper's crepitus-only model (:func:`backend.model.render.paper_params` not None) is stepped
+    by :func:`backend.model.stick_slip.step` itself, as before render models: the same trace, bit
+    for bit, at the same cost.
 
     Args:
         model: the trial's render model (immutable), validated by the controller.
         actuator: the actuator chain.
         motor_sign: the profile's motor direction (±1).
-        record_torques: put each component's torque in :attr:`Output.torques` (the recorder
-            must then have one column per component).
+
+    :attr:`Output.torques` holds each component's torque, except for the paper's model (one
+    torque, ``torque``), whose trace keeps the paper's columns.
 
     The model starts at rest (T = 0) at the motion of its first tick.
     """
@@ -103,30 +106,46 @@ class HostRender:
         model: RenderModel,
         actuator: ActuatorChain,
         motor_sign: int,
-        record_torques: bool = True,
     ) -> None:
         self.model = model
-        self.record_torques = record_torques
         self.actuator = actuator
         self.motor_sign = motor_sign
         self.limit = actuator.saturation.limit
+        #: The paper's parameters when the model is its crepitus-only model: then the update
+        #: steps :func:`stick_slip.step` itself (the same torque, without the model's wrapping).
+        self.paper: StickSlipParams | None = render.paper_params(model)
+        self.paper_state: stick_slip.StickSlipState | None = None
         self.state: RenderState | None = None
+        self._theta_phase = render.theta_phase
 
     def update(self, measured: Measured, period: float) -> Output:
         phi, phi_dot = measured.phi, measured.phi_dot
-        model = self.model
-        state = self.state
-        if state is None:
-            state = render.initial_state(
-                model,
-                phi if math.isfinite(phi) else 0.0,
-                phi_dot if math.isfinite(phi_dot) else 0.0,
-            )
-        state, torque = render.step(model, state, phi, phi_dot, measured.phi_ddot, period)
-        self.state = state
-        theta, phase = render.theta_phase(model, state)
+        paper = self.paper
+        torques: tuple[float, ...] = ()
+        if paper is not None:
+            plain = self.paper_state
+            if plain is None:
+                plain = stick_slip.initial_state(
+                    phi if math.isfinite(phi) else 0.0, phi_dot if math.isfinite(phi_dot) else 0.0
+                )
+            plain, torque = stick_slip.step(paper, plain, phi, phi_dot, measured.phi_ddot, period)
+            self.paper_state = plain
+            theta, phase = plain.theta, int(plain.phase)
+        else:
+            model = self.model
+            state = self.state
+            if state is None:
+                state = render.initial_state(
+                    model,
+                    phi if math.isfinite(phi) else 0.0,
+                    phi_dot if math.isfinite(phi_dot) else 0.0,
+                )
+            state, torque = render.step(model, state, phi, phi_dot, measured.phi_ddot, period)
+            self.state = state
+            theta, phase = self._theta_phase(model, state)
+            torques = state.torques
         actuator = self.actuator
-        compensation = actuator.compensation.torque(measured.phi_dot)
+        compensation = actuator.compensation.torque(phi_dot)
         joint = actuator.saturation.apply(-torque + compensation)
         current = self.motor_sign * actuator.conversion.current(joint)
         return Output(
@@ -136,7 +155,7 @@ class HostRender:
             theta=theta,
             phase=phase,
             saturated=abs(joint) >= self.limit,
-            torques=state.torques if self.record_torques else (),
+            torques=torques,
         )
 
 

@@ -52,7 +52,7 @@ def motion(dt: float, seconds: float) -> list[Measured]:
 def test_the_crepitus_only_model_renders_the_paper_step_bit_for_bit(dt: float) -> None:
     """Reference: the paper's stick-slip step and actuator chain, written out here."""
     actuator = actuator_for(load_profile(), None)
-    host = HostRender(render.from_stick_slip(PAPER_BEST), actuator, -1, record_torques=False)
+    host = HostRender(render.from_stick_slip(PAPER_BEST), actuator, -1)
     state: stick_slip.StickSlipState | None = None
     slips = 0
     for measured in motion(dt, 2.0):
