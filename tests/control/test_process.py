@@ -8,6 +8,7 @@ import pytest
 from backend.control import QUALITY_KEYS, ControllerError, ControlSettings
 from backend.control.process import ProcessController
 from backend.model.params import PAPER_BEST
+from backend.study.presets import load_preset
 from tests.control.devices import TOLERANT_STALE_MS, relaxed_profile
 from tests.utils.waiting import wait_for
 
@@ -32,6 +33,11 @@ def test_process_controller_runs_trials_streams_and_estops() -> None:
         assert recording.renderer == "host" and set(recording.quality) == set(QUALITY_KEYS)
         assert controller.status().last_trial_quality == recording.quality
         assert wait_for(lambda: len(subscription.poll(0.05)) > 0)
+        controller.start_trial(load_preset("rigidity-lead-pipe"), "r1")  # a render model
+        time.sleep(0.2)
+        rigid = controller.end_trial()
+        assert len(rigid) > 50 and np.array_equal(rigid.columns["torque_rigidity"],
+                                                  rigid.columns["torque"])
         controller.start_trial(PAPER_BEST, "p2")
         controller.estop()
         assert wait_for(lambda: reasons == ["e-stop"])
