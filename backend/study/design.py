@@ -5,11 +5,14 @@ ExperimentSpec` and builds every factor combination as a
 :class:`~backend.model.render.RenderModel`: the paper's crepitus-only model of the symbols
 J, k_r, T_k, T_smax, or the file's ``[model]`` (presets and ``[[model.component]]`` tables)
 with its ``component.parameter`` factors set, or a ``preset`` factor's preset. Every
-combination is validated at load against the default device
-(:data:`~backend.model.components.RE35_LIMITS`) at the default 1 kHz loop period, so an
-invalid or unsafe combination (T_k ≥ T_smax, a torque the motor cannot present, a spring too
-stiff for the period) is rejected naming the file, the combination, the component and the
-field. The controller checks each trial again against the actual device before it starts.
+combination is built at load, so an invalid one (T_k ≥ T_smax, an unknown parameter) is
+rejected naming the file, the combination, the component and the field. A render-model
+combination is also validated against the default device
+(:data:`~backend.model.components.RE35_LIMITS`) at the default 1 kHz loop period (a torque the
+motor cannot present, a spring too stiff for the period). A crepitus-only file keeps the rules
+it had: its torque levels are checked against the actual device's profile when a session is
+created (``backend.api.limits``). The controller validates every trial against the actual
+device before it starts.
 
 The presets a file names are read from ``presets/`` at load and kept in the design's JSON
 snapshot (``spec.presets``), so a stored session does not change when a preset file does.
@@ -261,7 +264,8 @@ def _build(
                     f"model: {error}"
                 ) from None
         try:
-            render.validate(model, LOAD_PERIOD_S, RE35_LIMITS)
+            if not spec.crepitus_only:
+                render.validate(model, LOAD_PERIOD_S, RE35_LIMITS)
         except RenderModelError as error:
             raise DesignError(
                 f"{source}: factors: combination ({_shown(levels)}) cannot be rendered safely "
