@@ -137,10 +137,13 @@ def supervisor_for(profile: DeviceProfile, s: ControlSettings) -> SafetySupervis
 def limits_for(profile: DeviceProfile) -> DeviceLimits:
     """What ``profile``'s dummy can deliver, to validate render models against: its torque
     limit [N·m], the compensation's share of it, its joint range [rad]; the current bandwidth
-    and the physical damping keep :class:`DeviceLimits`' defaults (the profile has neither)."""
+    and the physical damping keep :class:`DeviceLimits`' defaults (the profile has neither).
+    A profile whose compensation would take all of its torque leaves (almost) nothing to present,
+    so every model with a torque is refused."""
+    limit = profile.torque_limit
     return DeviceLimits(
-        torque_limit=profile.torque_limit,
-        compensation_headroom=profile.compensation_gain * profile.gear_friction,
+        torque_limit=limit,
+        compensation_headroom=min(profile.compensation_gain * profile.gear_friction, 0.999 * limit),
         joint_min=profile.joint_min,
         joint_max=profile.joint_max,
     )

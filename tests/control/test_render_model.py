@@ -221,3 +221,16 @@ def test_paper_params_only_for_the_plain_one_component_crepitus() -> None:
     assert render.paper_params(load_preset("crepitus-paper-best")) is not None
     assert render.paper_params(load_preset("crepitus-flexion-mid-range")) is None
     assert render.paper_params(composed()) is None
+
+
+def test_a_profile_with_no_torque_to_spare_refuses_every_trial_with_a_reason() -> None:
+    feeble = load_profile().with_updates(current_limit=0.01)  # 0.019 N·m, under compensation
+    clock = VirtualClock()
+    controller = Controller(TamperedDevice(clock, feeble), ControlSettings(), clock=clock)
+    controller.start(thread=False)
+    try:
+        controller.run_for(0.01)
+        with pytest.raises(ControllerError, match=r"peak torque 0\.8 N·m exceeds what the"):
+            controller.start_trial(PAPER_BEST, "feeble")
+    finally:
+        controller.stop()
