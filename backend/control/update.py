@@ -2,7 +2,7 @@
 
 An :class:`Update` turns one tick's :class:`Measured` motion and the measured period into an
 :class:`Output` (a current command plus what to record). The loop runs one at a time: a
-crepitus trial rendered on the host (:class:`HostRender`), a trial the device renders
+render model stepped on the host (:class:`HostRender`), a trial the device renders
 (:class:`DeviceRender`), or a calibration sweep (``backend.control.calibration.SweepUpdate``).
 The loop, not the update, decides whether torque is allowed: it calls ``update`` only while no
 fault or e-stop is latched and checks the command afterwards.
@@ -14,9 +14,10 @@ import math
 from typing import NamedTuple, Protocol
 
 from backend.hardware.device import Sample
-from backend.model import stick_slip
+from backend.model import render, stick_slip
 from backend.model.actuator import ActuatorChain
 from backend.model.params import StickSlipParams
+from backend.model.render import RenderModel, RenderState
 
 
 class Measured(NamedTuple):
@@ -48,6 +49,8 @@ class Output(NamedTuple):
             convention as ``torque``.
         theta: the model's θ [rad]. phase: 1 stick, 0 slip.
         saturated: the joint torque hit the saturation limit.
+        torques: each component's torque T_i [N·m], in the render model's order (empty when
+            the update renders no model on the host); Σ T_i = ``torque``.
     """
 
     current: float = 0.0
@@ -56,6 +59,7 @@ class Output(NamedTuple):
     theta: float = 0.0
     phase: int = 0
     saturated: bool = False
+    torques: tuple[float, ...] = ()
 
 
 #: Nothing commanded, nothing presented.
@@ -74,54 +78,84 @@ class Update(Protocol):
 
 
 class HostRender:
-    """A crepitus trial rendered by the Python model in the loop (the reference renderer).
+    """A render model stepped by the Python model in the loop (the reference renderer).
 
-    T comes from the stick-slip step with the measured period; the actuator chain turns it into
-    a joint torque (−T + gear-friction compensation → saturation) and a motor current.
+    T = Σ T_i comes from :func:`backend.model.render.step` with the measured period; the
+    actuator chain turns it into a joint torque (−T + gear-friction compensation → saturation)
+    and a motor current. θ and phase are those of the model's first stick-slip component
+    (:func:`backend.model.render.theta_phase`); each component's torque is recorded too. The
+    paper's crepitus-only model (:func:`backend.model.render.paper_params` not None) is stepped
+    by :func:`backend.model.stick_slip.step` itself, as before render models: the same trace, bit
+    for bit, at the same cost.
 
     Args:
-        params: the trial's parameters (immutable).
+        model: the trial's render model (immutable), validated by the controller.
         actuator: the actuator chain.
         motor_sign: the profile's motor direction (±1).
 
-    The model starts stuck with a relaxed spring (T = 0) at the motion of its first tick.
+    :attr:`Output.torques` holds each component's torque, except for the paper's model (one
+    torque, ``torque``), whose trace keeps the paper's columns.
+
+    The model starts at rest (T = 0) at the motion of its first tick.
     """
 
     renderer = "host"
 
     def __init__(
         self,
-        params: StickSlipParams,
+        model: RenderModel,
         actuator: ActuatorChain,
         motor_sign: int,
     ) -> None:
-        self.params = params
+        self.model = model
         self.actuator = actuator
         self.motor_sign = motor_sign
         self.limit = actuator.saturation.limit
-        self.state: stick_slip.StickSlipState | None = None
+        #: The paper's parameters when the model is its crepitus-only model: then the update
+        #: steps :func:`stick_slip.step` itself (the same torque, without the model's wrapping).
+        self.paper: StickSlipParams | None = render.paper_params(model)
+        self.paper_state: stick_slip.StickSlipState | None = None
+        self.state: RenderState | None = None
+        self._theta_phase = render.theta_phase
 
     def update(self, measured: Measured, period: float) -> Output:
         phi, phi_dot = measured.phi, measured.phi_dot
-        state = self.state
-        if state is None:
-            state = stick_slip.initial_state(
-                phi if math.isfinite(phi) else 0.0, phi_dot if math.isfinite(phi_dot) else 0.0
-            )
-        self.state, torque = stick_slip.step(
-            self.params, state, phi, phi_dot, measured.phi_ddot, period
-        )
+        paper = self.paper
+        torques: tuple[float, ...] = ()
+        if paper is not None:
+            plain = self.paper_state
+            if plain is None:
+                plain = stick_slip.initial_state(
+                    phi if math.isfinite(phi) else 0.0, phi_dot if math.isfinite(phi_dot) else 0.0
+                )
+            plain, torque = stick_slip.step(paper, plain, phi, phi_dot, measured.phi_ddot, period)
+            self.paper_state = plain
+            theta, phase = plain.theta, int(plain.phase)
+        else:
+            model = self.model
+            state = self.state
+            if state is None:
+                state = render.initial_state(
+                    model,
+                    phi if math.isfinite(phi) else 0.0,
+                    phi_dot if math.isfinite(phi_dot) else 0.0,
+                )
+            state, torque = render.step(model, state, phi, phi_dot, measured.phi_ddot, period)
+            self.state = state
+            theta, phase = self._theta_phase(model, state)
+            torques = state.torques
         actuator = self.actuator
-        compensation = actuator.compensation.torque(measured.phi_dot)
+        compensation = actuator.compensation.torque(phi_dot)
         joint = actuator.saturation.apply(-torque + compensation)
         current = self.motor_sign * actuator.conversion.current(joint)
         return Output(
             current=current,
             torque=torque,
             torque_commanded=compensation - joint,
-            theta=self.state.theta,
-            phase=int(self.state.phase),
+            theta=theta,
+            phase=phase,
             saturated=abs(joint) >= self.limit,
+            torques=torques,
         )
 
 

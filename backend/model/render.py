@@ -33,6 +33,8 @@ from backend.model.params import StickSlipParams
 _NAME = re.compile(r"^[a-z][a-z0-9_]{0,39}$")
 #: Keys allowed at the top of a model file besides the ``component`` tables.
 DOCUMENT_KEYS: Final = ("name", "description", "sources")
+#: Component names whose torque column ``torque_<name>`` would be a trace column.
+RESERVED_NAMES: Final = ("commanded",)
 
 
 class RenderModelError(ValueError):
@@ -63,6 +65,11 @@ class Component:
                 f"component name must be lower-case letters, digits and '_', starting with a "
                 f"letter, at most 40 characters, got {self.name!r}"
             )
+        if self.name in RESERVED_NAMES:
+            raise RenderModelError(
+                f"component name {self.name!r} is reserved: its torque column "
+                f"torque_{self.name} is a trace column; choose another name"
+            )
 
     @property
     def spec(self) -> ComponentKind:
@@ -87,9 +94,12 @@ class RenderModel:
 
     Attributes:
         components: the components in order.
+        name: the model's label, e.g. the preset it was read from (``name`` of its document);
+            not part of its physics, so two models differing only by name are equal.
     """
 
     components: tuple[Component, ...]
+    name: str | None = field(default=None, compare=False)
     steps: tuple[tuple[Any, Any, int], ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -130,13 +140,17 @@ class RenderModel:
         return sum(c.spec.stiffness(c.params) for c in self.components)
 
     def as_dict(self) -> dict[str, Any]:
-        """``{"component": [{"kind", "name", parameters…}, …]}``, what :func:`from_dict` reads."""
-        return {
+        """``{"component": [{"kind", "name", parameters…}, …]}`` (and the model's ``name`` if
+        it has one), what :func:`from_dict` reads."""
+        out: dict[str, Any] = {
             "component": [
                 {"kind": c.kind, "name": c.name, **c.spec.as_table(c.params)}
                 for c in self.components
             ]
         }
+        if self.name is not None:
+            out["name"] = self.name
+        return out
 
 
 def initial_state(model: RenderModel, phi: float = 0.0, phi_dot: float = 0.0) -> RenderState:
@@ -197,6 +211,21 @@ def theta_phase(model: RenderModel, state: RenderState) -> tuple[float, int]:
     return 0.0, 1
 
 
+def paper_params(model: RenderModel) -> StickSlipParams | None:
+    """The paper model's parameters if ``model`` is exactly the paper's crepitus (one crepitus
+    component over the whole range, both directions, one parameter set), else None.
+
+    Such a model renders as :func:`backend.model.stick_slip.step` does, so a device whose
+    firmware runs the paper model may render it from these parameters.
+    """
+    if len(model.components) != 1:
+        return None
+    params = model.components[0].params
+    if isinstance(params, CrepitusParams) and params.plain:
+        return params.model
+    return None
+
+
 def from_stick_slip(params: StickSlipParams, name: str = "crepitus") -> RenderModel:
     """The paper's crepitus-only path as a one-component model (same torque, bit for bit)."""
     return RenderModel((Component(name, "crepitus", CrepitusParams(model=params)),))
@@ -246,7 +275,8 @@ def from_dict(data: Mapping[str, Any]) -> RenderModel:
             raise RenderModelError(f"{where} ({name}): {error}") from None
         except TypeError as error:
             raise RenderModelError(f"{where} ({name}): {kind}: {error}") from None
-    return RenderModel(tuple(components))
+    label = data.get("name")
+    return RenderModel(tuple(components), name=label if isinstance(label, str) else None)
 
 
 def from_toml(text: str) -> RenderModel:
