@@ -24,7 +24,7 @@ import statistics
 import time
 from collections.abc import Callable
 
-from backend.control.controller import actuator_for
+from backend.control.assembly import actuator_for
 from backend.control.update import HostRender, Measured
 from backend.hardware.profile import load_profile
 from backend.model import render, stick_slip

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from backend.clock import REAL_CLOCK, Clock
-from backend.control.controller import ControllerError, supervisor_for, wait_first_sample
+from backend.control.assembly import supervisor_for, wait_first_sample
+from backend.control.errors import ControllerError
 from backend.control.loop import ControlLoop
 from backend.control.requests import LoopRequests, Trial
 from backend.control.settings import ControlSettings

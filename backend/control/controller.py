@@ -33,31 +33,26 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 from backend.clock import NS_PER_S, REAL_CLOCK, Clock
+from backend.control.assembly import (
+    actuator_for,
+    limits_for,
+    supervisor_for,
+    wait_first_sample,
+)
+from backend.control.errors import ControllerError as ControllerError
 from backend.control.live import LiveDecimator, LiveFanout, LiveSubscription
 from backend.control.loop import ControlLoop
 from backend.control.requests import LoopRequests, Trial
 from backend.control.settings import ControlSettings
-from backend.control.supervisor import SafetySupervisor
 from backend.control.telemetry import TrialRecorder, TrialRecording
 from backend.control.timing import TimingSnapshot
 from backend.control.update import DeviceRender, HostRender, Update
-from backend.hardware.device import Device, DeviceInfo, Sample
+from backend.hardware.device import Device, DeviceInfo
 from backend.hardware.profile import DeviceProfile, ProfileError
 from backend.hardware.realtime import make_current_thread_realtime
 from backend.model import render
-from backend.model.actuator import (
-    ActuatorChain,
-    GearFrictionCompensation,
-    TorqueSaturation,
-    TorqueToCurrent,
-)
-from backend.model.components import DeviceLimits
 from backend.model.params import StickSlipParams
 from backend.model.render import RenderModel, RenderModelError
-
-
-class ControllerError(RuntimeError):
-    """A request the controller refuses (not running, e-stopped, faulted, no trial, ...)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,63 +85,6 @@ class ControllerStatus:
     last_trial_quality: Mapping[str, float] | None = None
     renderer: str | None = None
     render_rate_hz: float = 0.0
-
-
-def wait_first_sample(device: Device, clock: Clock, timeout_s: float) -> Sample:
-    """Poll ``device`` on ``clock`` until it has a sample; :class:`ControllerError` on timeout."""
-    deadline = clock.monotonic_ns() + round(timeout_s * NS_PER_S)
-    while True:
-        sample = device.read_sample()
-        if sample is not None:
-            return sample
-        now = clock.monotonic_ns()
-        if now > deadline:
-            raise ControllerError(f"no sample from the {device.kind} device within {timeout_s} s")
-        clock.sleep_until(now + NS_PER_S // 1000)
-
-
-def actuator_for(profile: DeviceProfile, torque_limit: float | None) -> ActuatorChain:
-    """The profile's actuator chain; ``torque_limit`` [N·m] None = the profile's."""
-    limit = torque_limit if torque_limit is not None else profile.torque_limit
-    return ActuatorChain(
-        compensation=GearFrictionCompensation(
-            friction_torque=profile.gear_friction, gain=profile.compensation_gain
-        ),
-        saturation=TorqueSaturation(limit=limit),
-        conversion=TorqueToCurrent(
-            gear_ratio=profile.gear_ratio,
-            torque_constant=profile.torque_constant,
-            efficiency=profile.gear_efficiency,
-        ),
-    )
-
-
-def supervisor_for(profile: DeviceProfile, s: ControlSettings) -> SafetySupervisor:
-    """The limits of ``s``, each None taken from ``profile``; the stale limit while the device
-    renders is the profile's ``render_watchdog_ms``."""
-    return SafetySupervisor(
-        current_limit=s.current_limit if s.current_limit is not None else profile.current_limit,
-        joint_min=s.joint_min if s.joint_min is not None else profile.joint_min,
-        joint_max=s.joint_max if s.joint_max is not None else profile.joint_max,
-        velocity_limit=s.velocity_limit if s.velocity_limit is not None else profile.velocity_limit,
-        stale_s=s.stale_sample_ms / 1000.0,
-        render_stale_s=profile.render_watchdog_ms / 1000.0,
-    )
-
-
-def limits_for(profile: DeviceProfile) -> DeviceLimits:
-    """What ``profile``'s dummy can deliver, to validate render models against: its torque
-    limit [N·m], the compensation's share of it, its joint range [rad]; the current bandwidth
-    and the physical damping keep :class:`DeviceLimits`' defaults (the profile has neither).
-    A profile whose compensation would take all of its torque leaves (almost) nothing to present,
-    so every model with a torque is refused."""
-    limit = profile.torque_limit
-    return DeviceLimits(
-        torque_limit=limit,
-        compensation_headroom=min(profile.compensation_gain * profile.gear_friction, 0.999 * limit),
-        joint_min=profile.joint_min,
-        joint_max=profile.joint_max,
-    )
 
 
 def _component_columns(model: RenderModel, update: Update) -> tuple[str, ...]:

@@ -229,6 +229,40 @@ def _combination_model(
     return render.from_dict(document)
 
 
+def _model_for(
+    spec: ExperimentSpec,
+    source: str,
+    levels: Mapping[str, Level],
+    bases: dict[str | None, tuple[list[dict[str, Any]], str | None]],
+) -> RenderModel:
+    """The render model of one combination of factor ``levels``, validated; DesignError names
+    the file and the combination."""
+    if spec.crepitus_only:
+        values = {name: _number(value) for name, value in {**spec.fixed, **levels}.items()}
+        try:
+            return render.from_stick_slip(StickSlipParams.from_symbols(values))
+        except ValueError as error:
+            shown = ", ".join(f"{s}={values[s]}" for s in SYMBOLS)
+            raise DesignError(
+                f"{source}: factors: combination ({shown}) is not a valid model: {error}"
+            ) from None
+    try:
+        model = _combination_model(spec, source, levels, bases)
+    except RenderModelError as error:
+        raise DesignError(
+            f"{source}: factors: combination ({_shown(levels)}) is not a valid render "
+            f"model: {error}"
+        ) from None
+    try:
+        render.validate(model, LOAD_PERIOD_S, RE35_LIMITS)
+    except RenderModelError as error:
+        raise DesignError(
+            f"{source}: factors: combination ({_shown(levels)}) cannot be rendered safely "
+            f"on the default device at {1 / LOAD_PERIOD_S:g} Hz: {error}"
+        ) from None
+    return model
+
+
 def _build(
     spec: ExperimentSpec, source: str, presets_dir: Path = PRESETS_DIR
 ) -> ExperimentDesign:
@@ -246,32 +280,7 @@ def _build(
     bases: dict[str | None, tuple[list[dict[str, Any]], str | None]] = {}
     for combination in itertools.product(*(spec.factors[name] for name in factor_names)):
         levels = dict(zip(factor_names, combination, strict=True))
-        if spec.crepitus_only:
-            values = {name: _number(value) for name, value in {**spec.fixed, **levels}.items()}
-            try:
-                model = render.from_stick_slip(StickSlipParams.from_symbols(values))
-            except ValueError as error:
-                shown = ", ".join(f"{s}={values[s]}" for s in SYMBOLS)
-                raise DesignError(
-                    f"{source}: factors: combination ({shown}) is not a valid model: {error}"
-                ) from None
-        else:
-            try:
-                model = _combination_model(spec, source, levels, bases)
-            except RenderModelError as error:
-                raise DesignError(
-                    f"{source}: factors: combination ({_shown(levels)}) is not a valid render "
-                    f"model: {error}"
-                ) from None
-        try:
-            if not spec.crepitus_only:
-                render.validate(model, LOAD_PERIOD_S, RE35_LIMITS)
-        except RenderModelError as error:
-            raise DesignError(
-                f"{source}: factors: combination ({_shown(levels)}) cannot be rendered safely "
-                f"on the default device at {1 / LOAD_PERIOD_S:g} Hz: {error}"
-            ) from None
-        models.append(model)
+        models.append(_model_for(spec, source, levels, bases))
         all_levels.append(levels)
     scale = RatingScale(
         minimum=spec.scale.min,

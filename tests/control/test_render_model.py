@@ -13,7 +13,7 @@ import pytest
 
 from backend.clock import VirtualClock
 from backend.control import Controller, ControllerError, ControlSettings
-from backend.control.controller import actuator_for
+from backend.control.assembly import actuator_for
 from backend.control.update import HostRender, Measured
 from backend.hardware.profile import load_profile
 from backend.model import render, stick_slip
