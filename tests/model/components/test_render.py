@@ -186,6 +186,9 @@ SETTINGS = settings(max_examples=25, deadline=None,
 def test_composed_models_are_bounded_finite_and_passive_over_cycles(parts, motion, dt) -> None:
     model = compose(parts)
     a1, a2, f, center = motion
+    # A whole number of steps per cycle, so that the cycle ends where it began: otherwise a
+    # constant torque times the leftover angle reads as work done on the leg.
+    f = 1.0 / (round(1.0 / (f * dt)) * dt)
     cycles = 2
     result = run(model, periodic(a1, a2, f, center), dt, cycles / f)
     assert np.all(np.isfinite(result.torque)) and np.all(np.isfinite(result.parts))
