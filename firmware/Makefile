@@ -10,7 +10,8 @@ ARM_CC := arm-none-eabi-gcc
 ARM_SIZE := arm-none-eabi-size
 WARN := -std=c11 -Wall -Wextra -Werror -Wshadow -Wdouble-promotion -Wstrict-prototypes \
         -Wmissing-prototypes -Wno-missing-prototypes
-CORE := core/model.c core/actuator.c core/wire.c core/messages.c core/firmware.c
+CORE := core/model.c core/components.c core/actuator.c core/wire.c core/messages.c \
+        core/firmware.c
 HDRS := hal.h $(wildcard core/*.h)
 ARM_FLAGS := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -O2 -ffunction-sections \
              -fdata-sections -ffreestanding -fno-math-errno -fsingle-precision-constant

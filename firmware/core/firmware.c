@@ -142,9 +142,9 @@ static void send_sample(cr_fw *fw, int32_t count, float measured)
     m.last_command_seq = fw->last_command_seq;
     m.phi = fw->phi;
     m.phi_dot = fw->estimator.velocity;
-    m.theta = fw->state.theta;
+    m.theta = fw->theta;
     m.torque = fw->rendering ? fw->torque : 0.0f;
-    m.phase = fw->state.phase;
+    m.phase = fw->phase;
     m.slip_events = fw->slip_events;
     uint8_t type = fw->protocol >= 2 ? CR_MSG_RENDER_SAMPLE : CR_MSG_SAMPLE;
     uint8_t frame[CR_MAX_ENCODED + 1u];
@@ -175,7 +175,9 @@ static float render(cr_fw *fw, int32_t count)
     float v = fw->estimator.velocity;
     float a = fw->estimator.acceleration;
     cr_model_events events;
-    fw->torque = cr_model_step(&fw->model, &fw->state, phi, v, a, fw->estimator.dt, &events);
+    fw->torque = cr_render_step(&fw->render_model, &fw->render_state, phi, v, a,
+                                fw->estimator.dt, &events);
+    cr_render_theta_phase(&fw->render_model, &fw->render_state, &fw->theta, &fw->phase);
     for (uint32_t i = 0; i < events.count && i < CR_MAX_EVENTS; i++) {
         if (events.phase[i] == CR_PHASE_SLIP) {
             fw->slip_events++;
@@ -252,6 +254,8 @@ static void handle_hello_request(cr_fw *fw, const cr_msg_hello_request *req)
     output_off(fw);
     fw->watchdog_armed = false;
     fw->params_valid = false;
+    fw->model_uploaded = false;
+    fw->stage_open = false;
     uint8_t version = req->protocol_version >= 2 ? 2u : 1u;
     fw->protocol = version < fw->cfg.max_protocol ? version : fw->cfg.max_protocol;
     cr_msg_hello m;
@@ -265,7 +269,7 @@ static void handle_hello_request(cr_fw *fw, const cr_msg_hello_request *req)
     m.current_limit = fw->cfg.current_limit;
     m.protocol_version = fw->protocol;
     m.watchdog_ms = fw->watchdog_ms;
-    m.capabilities = fw->cfg.capabilities | CR_CAP_RENDER;
+    m.capabilities = fw->cfg.capabilities | CR_CAP_RENDER | CR_CAP_COMPONENTS;
     m.render_rate_hz = (uint16_t)(fw->cfg.tick_hz > 65535u ? 65535u : fw->cfg.tick_hz);
     m.sample_rate_hz = (uint16_t)fw->cfg.sample_hz;
     uint8_t frame[CR_MAX_ENCODED + 1u];
@@ -408,6 +412,10 @@ static void handle_render_params(cr_fw *fw, const cr_msg_render_params *m)
         fw->model.stiffness = p->stiffness;
         fw->model.kinetic = p->kinetic;
         fw->model.max_static = p->max_static;
+        /* New parameters render the paper model until a RENDER_MODEL replaces it. */
+        cr_render_model_stick_slip(&fw->render_model, &fw->model);
+        fw->model_uploaded = false;
+        fw->stage_open = false;
         fw->params_valid = true;
     }
     send_reply(fw, m->seq, CR_MSG_RENDER_PARAMS, result, field, bound);
@@ -428,7 +436,8 @@ static void handle_render_control(cr_fw *fw, const cr_msg_render_control *m)
         cr_estimator_init(&fw->estimator, p->velocity_cutoff_hz, p->acceleration_cutoff_hz,
                           1.0f / (float)fw->cfg.tick_hz);
         cr_estimator_reset(&fw->estimator, phi);
-        cr_model_init(&fw->state, phi, 0.0f);
+        cr_render_init(&fw->render_model, &fw->render_state, phi, 0.0f);
+        cr_render_theta_phase(&fw->render_model, &fw->render_state, &fw->theta, &fw->phase);
         fw->phi = phi;
         fw->torque = 0.0f;
         fw->slip_events = 0;
@@ -438,6 +447,89 @@ static void handle_render_control(cr_fw *fw, const cr_msg_render_control *m)
         fw->last_command_us = fw->time_us;
     }
     send_reply(fw, m->seq, CR_MSG_RENDER_CONTROL, result, CR_P_NONE, 0.0f);
+}
+
+static void send_model_reply(cr_fw *fw, const cr_msg_render_model *m, uint8_t result,
+                             const cr_refusal *why)
+{
+    cr_msg_model_reply r = {m->seq, m->op, result, why->component, why->field, why->bound};
+    uint8_t frame[CR_MAX_ENCODED + 1u];
+    send_frame(fw, frame, cr_msg_encode_model_reply(&r, frame, sizeof(frame)));
+}
+
+/* The limits a component model is checked against: RENDER_PARAMS and this device's period. */
+static cr_render_limits model_limits(const cr_fw *fw)
+{
+    const cr_render_params *p = &fw->params;
+    cr_render_limits limits;
+    limits.period = 1.0f / (float)fw->cfg.tick_hz;
+    limits.damping = p->damping;
+    limits.presentable =
+        p->actuator.torque_limit - p->actuator.compensation_gain * p->actuator.gear_friction;
+    limits.joint_min = p->joint_min;
+    limits.joint_max = p->joint_max;
+    limits.bandwidth_hz = fw->stage_bandwidth_hz;
+    return limits;
+}
+
+/* RENDER_MODEL: BEGIN opens the staging area, VALUES fill it, COMMIT checks the whole model
+ * (components.c) and makes it the one start_render renders. Every part gets a MODEL_REPLY. */
+static void handle_render_model(cr_fw *fw, const cr_msg_render_model *m)
+{
+    cr_refusal why = {CR_OK, 255u, 255u, 0.0f};
+    uint8_t result = CR_OK;
+    if (fw->rendering) {
+        result = CR_ERR_BUSY;
+    } else if (!fw->params_valid) {
+        result = CR_ERR_NO_PARAMS; /* the limits come with RENDER_PARAMS */
+    } else if (m->op == CR_MODEL_BEGIN) {
+        if (m->component == 0u || m->component > CR_MAX_COMPONENTS || m->count != 1u) {
+            result = CR_ERR_MALFORMED;
+            why.bound = (float)CR_MAX_COMPONENTS;
+        } else if (!(m->value[0] > 0.0f) || !isfinite(m->value[0])) {
+            result = CR_ERR_RANGE;
+            why.field = 0u; /* the bandwidth */
+        } else {
+            memset(fw->stage_kind, 0, sizeof(fw->stage_kind));
+            memset(fw->stage_len, 0, sizeof(fw->stage_len));
+            memset(fw->stage_values, 0, sizeof(fw->stage_values));
+            fw->stage_count = m->component;
+            fw->stage_bandwidth_hz = m->value[0];
+            fw->stage_open = true;
+        }
+    } else if (m->op == CR_MODEL_VALUES) {
+        if (!fw->stage_open || m->component >= fw->stage_count || m->kind == CR_KIND_NONE ||
+            m->kind >= CR_KIND_COUNT || (uint32_t)m->offset + m->count > CR_COMPONENT_VALUES ||
+            (fw->stage_kind[m->component] != 0u && fw->stage_kind[m->component] != m->kind)) {
+            result = CR_ERR_MALFORMED;
+            why.component = m->component;
+        } else {
+            uint8_t c = m->component;
+            fw->stage_kind[c] = m->kind;
+            memcpy(&fw->stage_values[c][m->offset], m->value, m->count * sizeof(float));
+            uint8_t end = (uint8_t)(m->offset + m->count);
+            if (end > fw->stage_len[c]) {
+                fw->stage_len[c] = end;
+            }
+        }
+    } else if (m->op == CR_MODEL_COMMIT) {
+        if (!fw->stage_open) {
+            result = CR_ERR_MALFORMED;
+        } else {
+            cr_render_limits limits = model_limits(fw);
+            result = cr_render_model_load(&fw->render_model, fw->stage_count, fw->stage_kind,
+                                          (const float(*)[CR_COMPONENT_VALUES])fw->stage_values,
+                                          fw->stage_len, &limits, &why);
+            fw->stage_open = false;
+            fw->model_uploaded = result == CR_OK;
+            /* A refused model renders nothing: start_render is refused (no parameters) until
+             * RENDER_PARAMS (and a model) are uploaded again. */
+            fw->params_valid = result == CR_OK;
+        }
+    } else {
+        result = CR_ERR_MALFORMED;
+    }
+    send_model_reply(fw, m, result, &why);
 }
 
 void cr_fw_handle_payload(cr_fw *fw, const uint8_t *payload, size_t n)
@@ -453,6 +545,7 @@ void cr_fw_handle_payload(cr_fw *fw, const uint8_t *payload, size_t n)
         cr_msg_command command;
         cr_msg_render_params params;
         cr_msg_render_control control;
+        cr_msg_render_model model;
     } m;
     switch (type) {
     case CR_MSG_HELLO_REQUEST:
@@ -483,6 +576,19 @@ void cr_fw_handle_payload(cr_fw *fw, const uint8_t *payload, size_t n)
             handle_render_control(fw, &m.control);
         } else {
             send_reply(fw, 0, CR_MSG_RENDER_CONTROL, CR_ERR_MALFORMED, CR_P_NONE, 0.0f);
+        }
+        break;
+    case CR_MSG_RENDER_MODEL:
+        if (fw->protocol < 2) {
+            break;
+        }
+        if (cr_msg_decode_render_model(body, len, &m.model)) {
+            handle_render_model(fw, &m.model);
+        } else {
+            cr_msg_render_model bad;
+            memset(&bad, 0, sizeof(bad));
+            cr_refusal none = {CR_OK, 255u, 255u, 0.0f};
+            send_model_reply(fw, &bad, CR_ERR_MALFORMED, &none);
         }
         break;
     default:

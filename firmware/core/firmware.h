@@ -13,6 +13,7 @@
 
 #include "../hal.h"
 #include "actuator.h"
+#include "components.h"
 #include "messages.h"
 #include "model.h"
 #include "wire.h"
@@ -53,6 +54,7 @@
 /* HELLO capabilities */
 #define CR_CAP_RENDER (1u << 0)   /* device-side rendering (RENDER_PARAMS, RENDER_CONTROL) */
 #define CR_CAP_IWDG (1u << 1)     /* an independent hardware watchdog resets a hung core */
+#define CR_CAP_COMPONENTS (1u << 2) /* renders component models (RENDER_MODEL, components.h) */
 
 typedef enum { CR_RESET_POWER_ON = 0, CR_RESET_WATCHDOG = 1 } cr_reset_cause;
 
@@ -107,7 +109,18 @@ typedef struct {
     bool rendering;
     cr_render_params params;
     cr_model_params model;
-    cr_model_state state;
+    cr_render_model render_model;  /* what start_render renders (RENDER_PARAMS: its stick-slip) */
+    cr_render_state render_state;
+    float theta;               /* theta [rad] and phase of the first stick-slip object */
+    uint8_t phase;
+    bool model_uploaded;       /* render_model came from RENDER_MODEL, not RENDER_PARAMS */
+    /* RENDER_MODEL staging (BEGIN, VALUES..., COMMIT) */
+    bool stage_open;
+    uint8_t stage_count;
+    float stage_bandwidth_hz;
+    uint8_t stage_kind[CR_MAX_COMPONENTS];
+    uint8_t stage_len[CR_MAX_COMPONENTS];
+    float stage_values[CR_MAX_COMPONENTS][CR_COMPONENT_VALUES];
     cr_estimator estimator;
     float torque;              /* presented T [N m] */
     float phi;                 /* [rad] */

@@ -126,6 +126,37 @@ size_t cr_msg_encode_render_control(const cr_msg_render_control *m, uint8_t *out
     return finish(CR_MSG_RENDER_CONTROL, &w, out, cap);
 }
 
+size_t cr_msg_encode_render_model(const cr_msg_render_model *m, uint8_t *out, size_t cap)
+{
+    uint8_t body[BODY_CAP];
+    WRITER(w, body);
+    if (m->count > CR_MODEL_MAX_VALUES) {
+        return 0;
+    }
+    cr_put_u32(&w, m->seq);
+    cr_put_u8(&w, m->op);
+    cr_put_u8(&w, m->component);
+    cr_put_u8(&w, m->kind);
+    cr_put_u8(&w, m->offset);
+    for (size_t i = 0; i < m->count; i++) {
+        cr_put_f32(&w, m->value[i]);
+    }
+    return finish(CR_MSG_RENDER_MODEL, &w, out, cap);
+}
+
+size_t cr_msg_encode_model_reply(const cr_msg_model_reply *m, uint8_t *out, size_t cap)
+{
+    uint8_t body[BODY_CAP];
+    WRITER(w, body);
+    cr_put_u32(&w, m->seq);
+    cr_put_u8(&w, m->op);
+    cr_put_u8(&w, m->result);
+    cr_put_u8(&w, m->component);
+    cr_put_u8(&w, m->field);
+    cr_put_f32(&w, m->bound);
+    return finish(CR_MSG_MODEL_REPLY, &w, out, cap);
+}
+
 #define READER(name, body, n) cr_reader name = {body, n, 0, true}
 
 int cr_msg_decode_hello_request(const uint8_t *body, size_t n, cr_msg_hello_request *m)
@@ -163,5 +194,23 @@ int cr_msg_decode_render_control(const uint8_t *body, size_t n, cr_msg_render_co
     READER(r, body, n);
     m->seq = cr_get_u32(&r);
     m->start = cr_get_u8(&r);
+    return r.ok && r.pos == n;
+}
+
+int cr_msg_decode_render_model(const uint8_t *body, size_t n, cr_msg_render_model *m)
+{
+    if (n < 8u || (n - 8u) % 4u != 0u || (n - 8u) / 4u > CR_MODEL_MAX_VALUES) {
+        return 0;
+    }
+    READER(r, body, n);
+    m->seq = cr_get_u32(&r);
+    m->op = cr_get_u8(&r);
+    m->component = cr_get_u8(&r);
+    m->kind = cr_get_u8(&r);
+    m->offset = cr_get_u8(&r);
+    m->count = (uint8_t)((n - 8u) / 4u);
+    for (size_t i = 0; i < m->count; i++) {
+        m->value[i] = cr_get_f32(&r);
+    }
     return r.ok && r.pos == n;
 }

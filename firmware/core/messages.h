@@ -21,6 +21,8 @@ enum {
     CR_MSG_RENDER_PARAMS = 0x40,
     CR_MSG_REPLY = 0x41,
     CR_MSG_RENDER_CONTROL = 0x42,
+    CR_MSG_RENDER_MODEL = 0x43,  /* host -> device: a component model, in parts (v2) */
+    CR_MSG_MODEL_REPLY = 0x44,   /* device -> host: the answer to each RENDER_MODEL part */
 };
 
 #define CR_MAX_REASON 48u
@@ -93,6 +95,33 @@ typedef struct {
     uint8_t start; /* 1 start rendering, 0 stop */
 } cr_msg_render_control;
 
+/* RENDER_MODEL operations and layout: <IBBBB> seq, op, component, kind, offset, then up to
+ * CR_MODEL_MAX_VALUES float32 values. BEGIN: component = the number of components, values[0]
+ * = the current-loop bandwidth [Hz]; VALUES: component's kind and values[offset...]; COMMIT:
+ * validate the whole model and make it the one start_render renders. */
+enum { CR_MODEL_BEGIN = 0, CR_MODEL_VALUES = 1, CR_MODEL_COMMIT = 2 };
+#define CR_MODEL_MAX_VALUES 28u
+
+typedef struct {
+    uint32_t seq;
+    uint8_t op;
+    uint8_t component;
+    uint8_t kind;
+    uint8_t offset;
+    uint8_t count; /* values carried */
+    float value[CR_MODEL_MAX_VALUES];
+} cr_msg_render_model;
+
+/* MODEL_REPLY: <IBBBBf> seq, op, result, component (255 none), field (255 none), bound. */
+typedef struct {
+    uint32_t seq;
+    uint8_t op;
+    uint8_t result;
+    uint8_t component;
+    uint8_t field;
+    float bound;
+} cr_msg_model_reply;
+
 /* REPLY result codes */
 enum {
     CR_OK = 0,
@@ -122,10 +151,14 @@ size_t cr_msg_encode_render_params(const cr_msg_render_params *m, uint8_t *out, 
 size_t cr_msg_encode_reply(const cr_msg_reply *m, uint8_t *out, size_t cap);
 size_t cr_msg_encode_render_control(const cr_msg_render_control *m, uint8_t *out, size_t cap);
 
+size_t cr_msg_encode_render_model(const cr_msg_render_model *m, uint8_t *out, size_t cap);
+size_t cr_msg_encode_model_reply(const cr_msg_model_reply *m, uint8_t *out, size_t cap);
+
 /* Body decoders: return 1 when the body has the exact layout, else 0. */
 int cr_msg_decode_hello_request(const uint8_t *body, size_t n, cr_msg_hello_request *m);
 int cr_msg_decode_command(const uint8_t *body, size_t n, cr_msg_command *m);
 int cr_msg_decode_render_params(const uint8_t *body, size_t n, cr_msg_render_params *m);
 int cr_msg_decode_render_control(const uint8_t *body, size_t n, cr_msg_render_control *m);
+int cr_msg_decode_render_model(const uint8_t *body, size_t n, cr_msg_render_model *m);
 
 #endif

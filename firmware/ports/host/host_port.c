@@ -148,14 +148,14 @@ CR_EXPORT void cr_host_status_get(const cr_host *h, cr_host_status *s)
     s->current = h->board.enable ? h->board.current : 0.0f;
     s->enable = h->board.enable;
     s->rendering = fw->rendering;
-    s->phase = fw->state.phase;
+    s->phase = fw->phase;
     s->watchdog_armed = fw->watchdog_armed;
     s->faults = fw->faults;
     s->status = cr_fw_status_word(fw);
     s->torque = fw->rendering ? fw->torque : 0.0f;
     s->phi = fw->phi;
     s->phi_dot = fw->estimator.velocity;
-    s->theta = fw->state.theta;
+    s->theta = fw->theta;
     s->slip_events = fw->slip_events;
     s->commands_received = fw->commands_received;
     s->samples_sent = fw->samples_sent;
@@ -353,4 +353,75 @@ CR_EXPORT int cr_wire_decode_render_control(const uint8_t *body, size_t n,
                                             cr_msg_render_control *m)
 {
     return cr_msg_decode_render_control(body, n, m);
+}
+
+/* -- the render model (components.h), for firmware_components.py ------------------------- */
+
+CR_EXPORT size_t cr_components_model_size(void) { return sizeof(cr_render_model); }
+CR_EXPORT size_t cr_components_state_size(void) { return sizeof(cr_render_state); }
+
+/* Check and build a model from count value vectors of CR_COMPONENT_VALUES floats each. */
+CR_EXPORT uint8_t cr_components_load(cr_render_model *model, uint8_t count, const uint8_t *kinds,
+                                     const float *values, const uint8_t *lengths,
+                                     const cr_render_limits *limits, cr_refusal *why)
+{
+    return cr_render_model_load(model, count, kinds, (const float(*)[CR_COMPONENT_VALUES])values,
+                                lengths, limits, why);
+}
+
+CR_EXPORT void cr_components_init(const cr_render_model *model, cr_render_state *state,
+                                  float phi, float phi_dot)
+{
+    cr_render_init(model, state, phi, phi_dot);
+}
+
+/* Steps the model over n shaft samples. torque[i] = T; parts[i * count + k] = T_k (may be
+ * NULL); phase/theta of the first stick-slip object (may be NULL); slips counted. */
+CR_EXPORT uint32_t cr_components_run(const cr_render_model *model, cr_render_state *state,
+                                     size_t n, const float *phi, const float *phi_dot,
+                                     const float *phi_ddot, float dt, float *torque,
+                                     float *parts, uint8_t *phase, float *theta)
+{
+    uint32_t slips = 0;
+    cr_model_events ev;
+    for (size_t i = 0; i < n; i++) {
+        float t = cr_render_step(model, state, phi[i], phi_dot[i], phi_ddot[i], dt, &ev);
+        for (uint32_t k = 0; k < ev.count && k < CR_MAX_EVENTS; k++) {
+            slips += ev.phase[k] == CR_PHASE_SLIP;
+        }
+        if (torque != 0) {
+            torque[i] = t;
+        }
+        if (parts != 0) {
+            for (uint8_t k = 0; k < model->count; k++) {
+                parts[i * model->count + k] = state->torque[k];
+            }
+        }
+        if (phase != 0 || theta != 0) {
+            float th;
+            uint8_t ph;
+            cr_render_theta_phase(model, state, &th, &ph);
+            if (phase != 0) {
+                phase[i] = ph;
+            }
+            if (theta != 0) {
+                theta[i] = th;
+            }
+        }
+    }
+    return slips;
+}
+
+CR_EXPORT size_t cr_wire_encode_render_model(const cr_msg_render_model *m, uint8_t *out,
+                                             size_t cap)
+{
+    return cr_msg_encode_render_model(m, out, cap);
+}
+CR_EXPORT size_t cr_wire_encode_model_reply(const cr_msg_model_reply *m, uint8_t *out, size_t cap)
+{
+    return cr_msg_encode_model_reply(m, out, cap);
+}
+CR_EXPORT int cr_wire_decode_render_model(const uint8_t *body, size_t n, cr_msg_render_model *m)
+{
+    return cr_msg_decode_render_model(body, n, m);
 }
