@@ -184,9 +184,12 @@ static float crepitus_step(const cr_crepitus *p, cr_crepitus_state *s, float phi
     for (uint8_t i = 0; i < p->channels; i++) {
         float d = direction_weight(p->sign[i], phi_dot, p->direction_velocity);
         float w_end = g_end * d;
-        float psi = s->channel[i].phi + g_mid * d * dphi;
-        float torque = cr_model_step(&p->model[i], &s->channel[i], psi, w_end * phi_dot,
-                                     w_end * phi_ddot, dt, i == 0 ? events : 0);
+        /* The object only sees differences of psi, so psi is re-based to 0 at every step: a
+         * float32 psi that accumulates only the gated motion would grow without bound (one
+         * direction's travel) and lose the small increments to its rounding. */
+        s->channel[i].phi = 0.0f;
+        float torque = cr_model_step(&p->model[i], &s->channel[i], g_mid * d * dphi,
+                                     w_end * phi_dot, w_end * phi_ddot, dt, i == 0 ? events : 0);
         total += w_end * torque;
     }
     s->phi = phi;
