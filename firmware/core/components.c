@@ -184,9 +184,11 @@ static float crepitus_step(const cr_crepitus *p, cr_crepitus_state *s, float phi
     for (uint8_t i = 0; i < p->channels; i++) {
         float d = direction_weight(p->sign[i], phi_dot, p->direction_velocity);
         float w_end = g_end * d;
-        /* The object only sees differences of psi, so psi is re-based to 0 at every step: a
-         * float32 psi that accumulates only the gated motion would grow without bound (one
-         * direction's travel) and lose the small increments to its rounding. */
+        /* The object only sees differences of psi (phi - phi_ref, phi - previous phi), so
+         * psi is re-based to 0 at every step, its stick reference with it: a float32 psi that
+         * accumulated only the gated motion would grow without bound (one direction's
+         * travel) and lose the small increments to its rounding. */
+        s->channel[i].phi_ref -= s->channel[i].phi;
         s->channel[i].phi = 0.0f;
         float torque = cr_model_step(&p->model[i], &s->channel[i], g_mid * d * dphi,
                                      w_end * phi_dot, w_end * phi_ddot, dt, i == 0 ? events : 0);
@@ -280,6 +282,7 @@ static void roughness_init(cr_roughness_state *s, float phi, float phi_dot)
     cr_model_init(&s->model, phi, phi_dot);
     s->index = -1;
     s->factor = 1.0f;
+    s->kinetic = 0.0f;
 }
 
 static float roughness_step(const cr_roughness *p, cr_roughness_state *s, float phi,
@@ -290,6 +293,17 @@ static float roughness_step(const cr_roughness *p, cr_roughness_state *s, float 
     m.max_static *= f;
     if (p->modulate_kinetic) {
         m.kinetic *= f;
+        cr_model_state *o = &s->model;
+        if (o->phase == CR_PHASE_SLIP && m.kinetic != s->kinetic) {
+            /* model.c evaluates a slip from its start, assuming T_k constant through it; here
+             * T_k changed, so the oscillator goes on from where it is about the new offset
+             * s T_k / k_r, as the Python step does: the slip's reference is this instant. */
+            o->slip_x0 = o->theta - (float)o->direction * m.kinetic / m.stiffness;
+            o->slip_v0 = o->theta_dot;
+            o->slip_time = 0.0f;
+            o->slip_time_lo = 0.0f;
+        }
+        s->kinetic = m.kinetic;
     }
     return cr_model_step(&m, &s->model, phi, phi_dot, phi_ddot, dt, events);
 }

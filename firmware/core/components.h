@@ -139,6 +139,7 @@ typedef struct {
     cr_model_state model;
     int32_t index;            /* cached profile index, -1 none */
     float factor;             /* 1 + depth p at that index */
+    float kinetic;            /* the T_k [N m] of the last step (modulate_kinetic) */
 } cr_roughness_state;
 
 typedef struct {

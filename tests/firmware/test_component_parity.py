@@ -6,8 +6,8 @@ extension-stretch spasticity, detent cogwheel, a soft end-feel) are stepped thro
 shaft motion by :func:`backend.model.render.step` (float64) and by the C core's render model
 (``firmware/core/components.c`` through the host port), 10⁵ steps at 1 kHz and 10 kHz, with a
 sine and a constant-speed drive. The phase of the first stick-slip object agrees except within
-one step of a transition; on the steps where it agrees, the torque RMS difference, of the sum
-and of every component, is ≤ 1 % of the model's (the component's) peak torque.
+one step of a transition, and the torque RMS difference over all steps, of the sum and of every
+component, is ≤ 1 % of the model's (the component's) peak torque.
 """
 
 from __future__ import annotations
@@ -177,19 +177,15 @@ def test_the_float32_render_model_follows_the_python_one(
         near[np.clip(transitions + offset, 0, len(phi) - 1)] = True
     disagree = np.flatnonzero(py_phase != c_run.phase)
     assert not np.any(~near[disagree]), f"phases differ away from a transition at {disagree[:5]}"
-    assert len(disagree) <= 1e-3 * len(phi), len(disagree)
-    # A transition that lands one step apart in float32 shifts that step's torque by the whole
-    # stick/slip jump (and a slip transient by one step): those steps are left out, as in
-    # test_model_parity.py; they are bounded above.
-    agree = py_phase == c_run.phase
+    # The torque over every step, those of a transition one step apart included.
     peak = model.peak_torque()
-    error = py_torque[agree] - c_run.torque[agree].astype(np.float64)
+    error = py_torque - c_run.torque.astype(np.float64)
     rms = float(np.sqrt(np.mean(error**2)))
     assert rms <= 0.01 * peak, (rms, peak)
     assert float(np.max(np.abs(py_torque))) > 0.05 * peak, "the drive must load the model"
     for k, component in enumerate(model.components):
         part_peak = component.spec.peak_torque(component.params)
-        part_error = py_parts[agree, k] - c_run.parts[agree, k].astype(np.float64)
+        part_error = py_parts[:, k] - c_run.parts[:, k].astype(np.float64)
         part_rms = float(np.sqrt(np.mean(part_error**2)))
         assert part_rms <= 0.01 * part_peak, (component.name, part_rms, part_peak)
 
