@@ -14,6 +14,12 @@ then, for each trial, calls :meth:`Device.upload_render_params` (between trials 
 on any fault and on e-stop it calls :meth:`Device.stop_render`, which zeroes the output at
 once. Devices without the capability return False and are driven by host rendering (the Python
 model, the reference).
+
+A trial of a whole render model (``backend/model/render.py``) goes to the device when
+:meth:`Device.can_render` says the device can render it: :meth:`Device.upload_render_model`
+replaces ``upload_render_params`` and the rest is the same. ``can_render`` False (the
+simulated device, firmware without component models, a model the firmware cannot hold) means
+host rendering.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from typing import TYPE_CHECKING, NamedTuple, Protocol, runtime_checkable
 if TYPE_CHECKING:
     from backend.hardware.profile import DeviceProfile
     from backend.model.params import StickSlipParams
+    from backend.model.render import RenderModel
 
 
 class DeviceError(RuntimeError):
@@ -210,6 +217,20 @@ class Device(Protocol):
         """Send a trial's model parameters to the device renderer; only between trials.
 
         Raises :class:`DeviceError` naming the parameter if the device refuses it.
+        """
+        ...
+
+    def can_render(self, model: RenderModel) -> bool:
+        """True if the device can render this whole render model itself (the handshake
+        offered component models and the firmware can hold it); False for host rendering."""
+        ...
+
+    def upload_render_model(self, model: RenderModel) -> None:
+        """Send a trial's whole render model to the device renderer; only between trials.
+        :meth:`start_render` then renders it.
+
+        Raises :class:`DeviceError` naming the component and the field if the device refuses
+        it, or if it cannot render it (:meth:`can_render` is False).
         """
         ...
 

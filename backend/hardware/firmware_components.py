@@ -30,6 +30,7 @@ import numpy as np
 import numpy.typing as npt
 
 from backend.hardware.firmware_core import library
+from backend.hardware.protocol_messages import MODEL_MAX_VALUES, ModelOp, RenderModelPart
 from backend.model.components import DeviceLimits
 from backend.model.components.base import RE35_LIMITS
 from backend.model.components.contracture import ContractureParams
@@ -38,7 +39,7 @@ from backend.model.components.rigidity import RigidityParams
 from backend.model.components.roughness import RoughnessParams
 from backend.model.components.slip_transient import SlipTransientParams
 from backend.model.components.spasticity import SpasticityParams
-from backend.model.params import StickSlipParams
+from backend.model.params import PAPER_BEST, StickSlipParams
 from backend.model.render import Component, RenderModel
 
 #: Most components in a firmware render model (``CR_MAX_COMPONENTS``).
@@ -47,6 +48,8 @@ MAX_COMPONENTS: Final = 8
 COMPONENT_VALUES: Final = 64
 #: Terms of the roughness profile (``CR_ROUGHNESS_TERMS``; Python's ``roughness._TERMS``).
 ROUGHNESS_TERMS: Final = 12
+#: The current loop's bandwidth the device is told by default [Hz] (``DeviceLimits``' default).
+DEFAULT_BANDWIDTH_HZ: Final = RE35_LIMITS.current_bandwidth_hz
 #: ``CR_KIND_*`` codes.
 KIND_CODES: Final = {
     "crepitus": 1,
@@ -554,6 +557,34 @@ class CRenderModel:
         return ComponentsRun(torque, parts, phase, theta, int(slips))
 
 
-def value_chunks(values: Sequence[float], size: int = 28) -> list[tuple[int, list[float]]]:
+def value_chunks(
+    values: Sequence[float], size: int = MODEL_MAX_VALUES
+) -> list[tuple[int, list[float]]]:
     """(offset, values) pieces of at most ``size`` values (``CR_MODEL_MAX_VALUES``)."""
     return [(at, list(values[at : at + size])) for at in range(0, len(values), size)]
+
+
+def model_parts(model: RenderModel, bandwidth_hz: float) -> list[RenderModelPart]:
+    """The RENDER_MODEL messages that upload ``model`` (sequence numbers 0): BEGIN with the
+    component count and the current-loop bandwidth [Hz], each component's values in pieces,
+    COMMIT."""
+    encoded = encode_model(model)
+    parts = [RenderModelPart(0, ModelOp.BEGIN, len(encoded), 0, 0, (bandwidth_hz,))]
+    for index, (kind, values) in enumerate(encoded):
+        for offset, chunk in value_chunks(values):
+            parts.append(RenderModelPart(0, ModelOp.VALUES, index, kind, offset, tuple(chunk)))
+    parts.append(RenderModelPart(0, ModelOp.COMMIT, 0, 0, 0, ()))
+    return parts
+
+
+def carrier_params(model: RenderModel) -> StickSlipParams:
+    """The stick-slip parameters RENDER_PARAMS carries before a component model: the model's
+    first crepitus, roughness or slip-transient trigger, else the paper's best (RENDER_PARAMS
+    needs a valid stick-slip; the committed model replaces it)."""
+    for component in model.components:
+        p: Any = component.params
+        if isinstance(p, SlipTransientParams):
+            p = p.trigger
+        if isinstance(p, CrepitusParams | RoughnessParams):
+            return p.model
+    return PAPER_BEST

@@ -33,6 +33,8 @@ class MessageType(enum.IntEnum):
     RENDER_PARAMS = 0x40  #: host → device, between trials: the model and its limits (v2)
     REPLY = 0x41  #: device → host: accepted, or refused naming the field (v2)
     RENDER_CONTROL = 0x42  #: host → device: start or stop device-side rendering (v2)
+    RENDER_MODEL = 0x43  #: host → device, between trials: a component model, in parts (v2)
+    MODEL_REPLY = 0x44  #: device → host: the answer to each RENDER_MODEL part (v2)
 
 
 class Capability(enum.IntFlag):
@@ -41,6 +43,7 @@ class Capability(enum.IntFlag):
     NONE = 0
     RENDER = 1 << 0  #: the device renders the model itself (RENDER_PARAMS, RENDER_CONTROL)
     IWDG = 1 << 1  #: an independent hardware watchdog resets a hung firmware
+    COMPONENTS = 1 << 2  #: the device renders component models (RENDER_MODEL)
 
 
 class ReplyResult(enum.IntEnum):
@@ -227,6 +230,46 @@ class CommandFlag(enum.IntFlag):
         return flags
 
 
+class ModelOp(enum.IntEnum):
+    """RENDER_MODEL.op: a model is uploaded as BEGIN, VALUES…, COMMIT."""
+
+    BEGIN = 0  #: component = the number of components; values = (current bandwidth [Hz],)
+    VALUES = 1  #: values[offset…] of component ``component``, of kind ``kind``
+    COMMIT = 2  #: check the whole model; on success it is what start_render renders
+
+
+#: Most values one RENDER_MODEL part carries (the 128-byte payload limit).
+MODEL_MAX_VALUES: Final = 28
+
+
+class RenderModelPart(NamedTuple):
+    """Host → device (version 2): one part of a component-model upload (docs/protocol.md).
+
+    ``kind`` is a component kind code (``firmware_components.KIND_CODES``), ``offset`` the
+    index of ``values[0]`` in the component's value vector; ``values`` are float32.
+    """
+
+    seq: int
+    op: int
+    component: int
+    kind: int
+    offset: int
+    values: tuple[float, ...] = ()
+
+
+class ModelReply(NamedTuple):
+    """Device → host: the answer to a RENDER_MODEL part. ``result`` is a :class:`ReplyResult`;
+    a refusal names the ``component`` and the ``field`` (index into its values; 255 none) and
+    the ``bound`` the device applied."""
+
+    seq: int
+    op: int
+    result: int
+    component: int
+    field: int
+    bound: float
+
+
 Message = (
     HelloRequest
     | Hello
@@ -237,6 +280,8 @@ Message = (
     | RenderParams
     | Reply
     | RenderControl
+    | RenderModelPart
+    | ModelReply
 )
 
 M = TypeVar("M", bound=tuple[Any, ...])
@@ -348,6 +393,33 @@ def _decode_fault(body: bytes) -> FaultReport:
     return FaultReport(time_us, faults, reason.decode("ascii"))
 
 
+_MODEL_HEAD: Final = struct.Struct("<IBBBB")
+
+
+def _encode_render_model(message: RenderModelPart) -> bytes:
+    if len(message.values) > MODEL_MAX_VALUES:
+        raise ValueError(
+            f"a RENDER_MODEL part carries at most {MODEL_MAX_VALUES} values, "
+            f"got {len(message.values)}"
+        )
+    head = _MODEL_HEAD.pack(
+        message.seq & 0xFFFFFFFF, message.op, message.component, message.kind, message.offset
+    )
+    return head + struct.pack(f"<{len(message.values)}f", *message.values)
+
+
+def _decode_render_model(body: bytes) -> RenderModelPart:
+    extra = len(body) - _MODEL_HEAD.size
+    if extra < 0 or extra % 4 or extra // 4 > MODEL_MAX_VALUES:
+        raise ProtocolError(
+            f"RENDER_MODEL body must be {_MODEL_HEAD.size} bytes and up to {MODEL_MAX_VALUES} "
+            f"float32 values, got {len(body)} bytes"
+        )
+    seq, op, component, kind, offset = _MODEL_HEAD.unpack(body[: _MODEL_HEAD.size])
+    values = struct.unpack(f"<{extra // 4}f", body[_MODEL_HEAD.size :])
+    return RenderModelPart(seq, op, component, kind, offset, tuple(values))
+
+
 #: Every message on the wire, one row each (docs/protocol.md, "Messages").
 CODECS: Final[tuple[Codec[Any], ...]] = (
     fixed(MessageType.HELLO_REQUEST, struct.Struct("<BH"), HelloRequest),
@@ -374,6 +446,8 @@ CODECS: Final[tuple[Codec[Any], ...]] = (
     fixed(MessageType.RENDER_PARAMS, struct.Struct("<I17fbH"), RenderParams),
     fixed(MessageType.REPLY, struct.Struct("<IBBBf"), Reply),
     fixed(MessageType.RENDER_CONTROL, struct.Struct("<IB"), RenderControl),
+    Codec(MessageType.RENDER_MODEL, RenderModelPart, _encode_render_model, _decode_render_model),
+    fixed(MessageType.MODEL_REPLY, struct.Struct("<IBBBBf"), ModelReply),
 )
 #: :data:`CODECS` by type byte (decoding) and by message tuple (encoding).
 CODEC_BY_KIND: Final[dict[MessageType, Codec[Any]]] = {codec.kind: codec for codec in CODECS}

@@ -26,6 +26,7 @@ from typing import Final
 
 import serial
 
+from backend.hardware import firmware_components
 from backend.hardware.device import (
     Command,
     DeviceError,
@@ -48,7 +49,9 @@ from backend.hardware.protocol import (
     Hello,
     HelloRequest,
     MessageType,
+    ModelReply,
     RenderControl,
+    RenderModelPart,
     RenderParams,
     RenderSampleMessage,
     Reply,
@@ -59,6 +62,7 @@ from backend.hardware.protocol import (
 )
 from backend.model.actuator import GearFrictionCompensation
 from backend.model.params import SYMBOLS, UNITS, StickSlipParams
+from backend.model.render import RenderModel
 
 HANDSHAKE_TIMEOUT_S: Final = 0.25
 HANDSHAKE_ATTEMPTS: Final = 4
@@ -129,6 +133,10 @@ class SerialDevice:
         self.render_watchdog_ms = render_watchdog_ms
         self.physical_damping = physical_damping
         self._replies: dict[int, Reply] = {}
+        self._model_replies: dict[int, ModelReply] = {}
+        #: The current loop's bandwidth [Hz] sent with a component model (the firmware checks
+        #: a slip transient's frequency against a quarter of it).
+        self.current_bandwidth_hz = firmware_components.DEFAULT_BANDWIDTH_HZ
         self._reply_event = threading.Event()
         self._request_seq = 0
         self._rendering = False
@@ -355,6 +363,69 @@ class SerialDevice:
         self._write(encode(RenderControl(self._request_seq, 0)))
         self.write_command(Command(0, 0.0, enable=False, estop=False))
 
+    # -- component models (protocol 2 with the COMPONENTS capability) -------------------------
+
+    def can_render(self, model: RenderModel) -> bool:
+        """The device renders ``model`` itself: the handshake offered device rendering and
+        component models, and the firmware can hold it (≤ 8 components of known kinds). Its
+        own checks (ranges, torque, passivity at its period) run on upload."""
+        hello = self._hello
+        return (
+            self.renders_on_device
+            and hello is not None
+            and bool(hello.capabilities & Capability.COMPONENTS)
+            and firmware_components.fits(model)
+        )
+
+    def upload_render_model(self, model: RenderModel) -> None:
+        """Send a whole render model for the next trial (between trials only).
+
+        RENDER_PARAMS first (the actuator chain, the limits and the stick-slip parameters of
+        the model's first crepitus or roughness), then RENDER_MODEL: BEGIN, the components'
+        values, COMMIT. The firmware checks every value, the torque it can present and the
+        passivity bound at its own period; :meth:`start_render` then renders this model.
+        Raises :class:`DeviceError` naming the component and the field it refused, or if the
+        device cannot render the model.
+        """
+        if not self.can_render(model):
+            self._require_render("upload_render_model")
+            raise DeviceError(
+                f"{self.url}: upload_render_model: the firmware does not render component "
+                "models (no COMPONENTS capability) or cannot hold this one "
+                f"(at most {firmware_components.MAX_COMPONENTS} components); render on the host"
+            )
+        self.upload_render_params(firmware_components.carrier_params(model))
+        for part in firmware_components.model_parts(model, self.current_bandwidth_hz):
+            self._request_seq += 1
+            reply = self._model_request(part._replace(seq=self._request_seq))
+            if reply.result != ReplyResult.OK:
+                words = firmware_components.describe_refusal(
+                    model,
+                    reply.result,
+                    reply.component,
+                    reply.field,
+                    reply.bound,
+                    rate_hz=self.render_rate_hz,
+                    damping=self.physical_damping,
+                )
+                raise DeviceError(f"{self.url}: device refused the render model: {words}")
+
+    def _model_request(self, part: RenderModelPart) -> ModelReply:
+        frame = encode(part)
+        for _ in range(_REPLY_ATTEMPTS):
+            self._reply_event.clear()
+            self._write(frame)
+            deadline = time.monotonic() + _REPLY_TIMEOUT_S
+            while time.monotonic() < deadline:
+                reply = self._model_replies.pop(part.seq, None)
+                if reply is not None:
+                    return reply
+                self._reply_event.wait(0.01)
+        raise DeviceError(
+            f"{self.url}: no reply to RENDER_MODEL after {_REPLY_ATTEMPTS} attempts "
+            f"({_REPLY_TIMEOUT_S * 1000:.0f} ms each)"
+        )
+
     def _require_render(self, what: str) -> None:
         if not self.renders_on_device:
             version = self._hello.protocol_version if self._hello is not None else 0
@@ -436,6 +507,11 @@ class SerialDevice:
                     self._replies[message.seq] = message
                     if len(self._replies) > 64:
                         self._replies.pop(next(iter(self._replies)))
+                    self._reply_event.set()
+                elif isinstance(message, ModelReply):
+                    self._model_replies[message.seq] = message
+                    if len(self._model_replies) > 64:
+                        self._model_replies.pop(next(iter(self._model_replies)))
                     self._reply_event.set()
                 elif isinstance(message, Hello):
                     self._hello = message

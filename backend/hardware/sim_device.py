@@ -75,6 +75,16 @@ class SimulatedDevice:
     def upload_render_params(self, params: object) -> None:
         raise DeviceError("the simulated device does not render on the device; render on the host")
 
+    def can_render(self, model: object) -> bool:
+        """False: the simulated device never renders on the device (the host renders)."""
+        return False
+
+    def upload_render_model(self, model: object) -> None:
+        raise DeviceError(
+            "the simulated device does not render component models on the device; render on "
+            "the host"
+        )
+
     def start_render(self) -> None:
         raise DeviceError("the simulated device does not render on the device; render on the host")
 

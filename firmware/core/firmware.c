@@ -269,7 +269,9 @@ static void handle_hello_request(cr_fw *fw, const cr_msg_hello_request *req)
     m.current_limit = fw->cfg.current_limit;
     m.protocol_version = fw->protocol;
     m.watchdog_ms = fw->watchdog_ms;
-    m.capabilities = fw->cfg.capabilities | CR_CAP_RENDER | CR_CAP_COMPONENTS;
+    bool withhold = (fw->cfg.capabilities & CR_CAP_WITHHOLD_COMPONENTS) != 0;
+    m.capabilities = (fw->cfg.capabilities & ~CR_CAP_WITHHOLD_COMPONENTS) | CR_CAP_RENDER |
+                     (withhold ? 0u : CR_CAP_COMPONENTS);
     m.render_rate_hz = (uint16_t)(fw->cfg.tick_hz > 65535u ? 65535u : fw->cfg.tick_hz);
     m.sample_rate_hz = (uint16_t)fw->cfg.sample_hz;
     uint8_t frame[CR_MAX_ENCODED + 1u];
@@ -579,8 +581,8 @@ void cr_fw_handle_payload(cr_fw *fw, const uint8_t *payload, size_t n)
         }
         break;
     case CR_MSG_RENDER_MODEL:
-        if (fw->protocol < 2) {
-            break;
+        if (fw->protocol < 2 || (fw->cfg.capabilities & CR_CAP_WITHHOLD_COMPONENTS)) {
+            break; /* firmware without component models knows no such message */
         }
         if (cr_msg_decode_render_model(body, len, &m.model)) {
             handle_render_model(fw, &m.model);

@@ -55,6 +55,9 @@
 #define CR_CAP_RENDER (1u << 0)   /* device-side rendering (RENDER_PARAMS, RENDER_CONTROL) */
 #define CR_CAP_IWDG (1u << 1)     /* an independent hardware watchdog resets a hung core */
 #define CR_CAP_COMPONENTS (1u << 2) /* renders component models (RENDER_MODEL, components.h) */
+/* cr_config.capabilities only, never sent: answer as firmware 2.0 without component models
+ * (no COMPONENTS bit, RENDER_MODEL ignored), so hosts can be tested against it. */
+#define CR_CAP_WITHHOLD_COMPONENTS (1u << 31)
 
 typedef enum { CR_RESET_POWER_ON = 0, CR_RESET_WATCHDOG = 1 } cr_reset_cause;
 
