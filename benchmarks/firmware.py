@@ -11,6 +11,11 @@
   converted to µs at 168 MHz assuming one instruction per cycle, and the fastest tick rate that
   keeps the worst step under 10 % of the period (goal: worst < 10 µs, so 10 kHz keeps 90 %
   headroom).
+* ``cortex_m4_largest_preset``: the same count with the firmware rendering a component model:
+  the preset whose float32 render model costs most per step through the host port (each
+  preset's ``host_step_ns`` at 10 kHz, constant velocity, is listed), uploaded as RENDER_MODEL
+  parts compiled into the benchmark ELF (``make -C firmware bench-model``), with its
+  instructions per tick and the ratio to the crepitus-only tick measured in the same run.
 * ``size``: ``arm-none-eabi-size`` of ``firmware/build/stm32f4/crepitus.elf``: flash
   (text + data) and RAM (data + bss + stack) in bytes (goal ≤ 64 KiB and ≤ 16 KiB).
 * ``cut_trials``: a simulated session of ``--trials`` trials (54 by default: the paper's 27
@@ -56,9 +61,11 @@ from analysis.synthetic import PAPER_LEVELS, PAPER_ROTARY_STIFFNESS  # noqa: E40
 from backend.cli.emulate import qemu_command  # noqa: E402
 from backend.control import ControllerError, ControlSettings  # noqa: E402
 from backend.control.process import ProcessController  # noqa: E402
+from backend.hardware.firmware_components import CRenderModel, model_parts  # noqa: E402
 from backend.hardware.firmware_core import FIRMWARE_DIR, CModel  # noqa: E402
 from backend.model import stick_slip  # noqa: E402
 from backend.model.params import PAPER_BEST, StickSlipParams  # noqa: E402
+from backend.model.presets import load_preset, preset_names  # noqa: E402
 from benchmarks.loop import (  # noqa: E402
     cpu_load,
     start_emulator,
@@ -96,8 +103,8 @@ def python_step_ns(dt: float) -> float:
     return statistics.median(samples)
 
 
-def cortex_m4() -> dict[str, float | int]:
-    elf = FIRMWARE_DIR / "build" / "bench" / "crepitus_bench.elf"
+def cortex_m4(elf: Path | None = None) -> dict[str, float | int]:
+    elf = elf if elf is not None else FIRMWARE_DIR / "build" / "bench" / "crepitus_bench.elf"
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.json"
         process = subprocess.Popen(
@@ -131,6 +138,65 @@ def cortex_m4() -> dict[str, float | int]:
         "max_rate_hz_with_90pct_headroom": round(1e6 / (10 * worst_us)),
         "slip_events": report["slip_events"],
         "faults": report["faults"],
+        "components": report.get("components", 1),
+    }
+
+
+def _c_float(value: float) -> str:
+    return float(np.float32(value)).hex() + "f"
+
+
+def preset_host_step_ns(name: str, dt: float = 1e-4) -> float:
+    """Median ns per step of the preset's float32 render model through the host port."""
+    model = load_preset(name)
+    t = np.arange(1, STEPS + 1) * dt
+    phi = 0.75 + 0.6 * np.sin(2 * np.pi * 0.5 * t)
+    v = 0.6 * 2 * np.pi * 0.5 * np.cos(2 * np.pi * 0.5 * t)
+    a = np.zeros(STEPS)
+    samples = []
+    for _ in range(3):
+        c_model = CRenderModel(model, dt, phi=0.75)
+        t0 = time.perf_counter_ns()
+        c_model.run(phi, v, a, dt)
+        samples.append((time.perf_counter_ns() - t0) / STEPS)
+    return statistics.median(samples)
+
+
+def cortex_m4_largest_preset(crepitus_only: dict[str, float | int]) -> dict[str, object]:
+    """The Cortex-M4 tick rendering the preset that costs most on the host port."""
+    costs = {name: round(preset_host_step_ns(name), 1) for name in preset_names()}
+    largest = max(costs, key=lambda name: costs[name])
+    parts = model_parts(load_preset(largest), 1000.0)
+    rows = []
+    for seq, part in enumerate(parts, start=1):
+        values = ", ".join(_c_float(v) for v in part.values) or "0"
+        rows.append(
+            f"    {{{seq}u, {part.op}u, {part.component}u, {part.kind}u, {part.offset}u, "
+            f"{len(part.values)}u, {{{values}}}}},"
+        )
+    header = FIRMWARE_DIR / "build" / "bench_model" / "bench_model.h"
+    header.parent.mkdir(parents=True, exist_ok=True)
+    text = (
+        f"/* {largest}: written by benchmarks/firmware.py */\n"
+        f"#define CR_BENCH_PARTS {len(parts)}u\n"
+        "static const cr_msg_render_model cr_bench_parts[CR_BENCH_PARTS] = {\n"
+        + "\n".join(rows)
+        + "\n};\n"
+    )
+    if not header.exists() or header.read_text() != text:
+        header.write_text(text)
+    subprocess.run(["make", "-s", "-C", str(FIRMWARE_DIR), "bench-model"], check=True)
+    m4 = cortex_m4(FIRMWARE_DIR / "build" / "bench_model" / "crepitus_bench.elf")
+    return {
+        "preset": largest,
+        "host_step_ns_10kHz": costs,
+        **m4,
+        "worst_ratio_to_crepitus_only": round(
+            float(m4["worst_instructions"]) / float(crepitus_only["worst_instructions"]), 2
+        ),
+        "median_ratio_to_crepitus_only": round(
+            float(m4["median_instructions"]) / float(crepitus_only["median_instructions"]), 2
+        ),
     }
 
 
@@ -314,7 +380,9 @@ def main() -> None:
             result[f"host_step_ns_{label}"] = round(c_ns, 1)
             result[f"python_step_ns_{label}"] = round(py_ns, 1)
             result[f"speedup_{label}"] = round(py_ns / c_ns, 1)
-        result["cortex_m4"] = cortex_m4()
+        crepitus_tick = cortex_m4()
+        result["cortex_m4"] = crepitus_tick
+        result["cortex_m4_largest_preset"] = cortex_m4_largest_preset(crepitus_tick)
         result["size"] = size()
     if args.part in ("all", "cut-trials"):
         result["cut_trials"] = cut_trials(args.trials, args.trial_seconds, args.device)

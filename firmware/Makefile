@@ -5,6 +5,7 @@
 #   make qemu       build/qemu/crepitus.elf (netduinoplus2 in QEMU, with the test-only plant)
 #   make fuzz       build/fuzz/fuzz_frames (ASan + UBSan random-frame driver)
 #   make bench      build/bench/crepitus_bench.elf (step cost in QEMU -icount)
+#   make bench-model  the same rendering a component model (build/bench_model/bench_model.h)
 CC ?= cc
 ARM_CC := arm-none-eabi-gcc
 ARM_SIZE := arm-none-eabi-size
@@ -19,7 +20,7 @@ ARM_LD := -nostartfiles -Wl,--gc-sections -specs=nano.specs -specs=nosys.specs \
           -T ports/stm32f4/stm32f405.ld
 STM32 := ports/stm32f4/startup.c ports/stm32f4/board.c
 
-.PHONY: all host stm32f4 qemu fuzz bench clean
+.PHONY: all host stm32f4 qemu fuzz bench bench-model clean
 all: host stm32f4 qemu
 
 host: build/host/libcrepitus_fw.so
@@ -46,6 +47,13 @@ build/qemu/crepitus.elf: $(CORE) $(STM32) ports/stm32f4/*.h ports/stm32f4/stm32f
 build/bench/crepitus_bench.elf: $(CORE) $(STM32) ports/stm32f4/*.h ports/stm32f4/stm32f405.ld $(HDRS) Makefile
 	@mkdir -p $(@D)
 	$(ARM_CC) $(WARN) $(ARM_FLAGS) -DCR_QEMU=1 -DCR_BENCH=1 -DCR_TICK_HZ=10000u $(ARM_LD) -o $@ $(CORE) $(STM32) -lm
+
+# The same benchmark rendering a component model: build/bench_model/bench_model.h (its
+# RENDER_MODEL parts) is written by benchmarks/firmware.py before it runs this target.
+bench-model: build/bench_model/crepitus_bench.elf
+build/bench_model/crepitus_bench.elf: $(CORE) $(STM32) ports/stm32f4/*.h ports/stm32f4/stm32f405.ld $(HDRS) Makefile build/bench_model/bench_model.h
+	$(ARM_CC) $(WARN) $(ARM_FLAGS) -DCR_QEMU=1 -DCR_BENCH=1 -DCR_BENCH_MODEL=1 -DCR_TICK_HZ=10000u \
+	    -Ibuild/bench_model $(ARM_LD) -o $@ $(CORE) $(STM32) -lm
 
 build/fuzz/fuzz_frames: $(CORE) tests/fuzz_frames.c $(HDRS)
 	@mkdir -p $(@D)

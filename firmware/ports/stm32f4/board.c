@@ -290,6 +290,37 @@ static void bench_number(uint32_t v)
     bench_print(out);
 }
 
+#ifndef CR_BENCH_MODEL
+#define CR_BENCH_MODEL 0
+#endif
+#if CR_BENCH_MODEL
+/* The RENDER_MODEL parts of the model to render (cr_bench_parts[], CR_BENCH_PARTS), written by
+ * benchmarks/firmware.py into build/bench_model/bench_model.h. */
+#include "bench_model.h"
+
+static void bench_feed(const uint8_t *frame, size_t n)
+{
+    uint8_t payload[CR_MAX_PAYLOAD];
+    cr_decoder d;
+    cr_decoder_init(&d);
+    d.first = false;
+    for (size_t i = 0; i < n; i++) {
+        size_t len = cr_decoder_feed(&d, frame[i], payload);
+        if (len > 0) {
+            cr_fw_handle_payload(&fw, payload, len);
+        }
+    }
+}
+
+static void bench_model(void)
+{
+    uint8_t frame[CR_MAX_ENCODED + 1u];
+    for (uint32_t i = 0; i < CR_BENCH_PARTS; i++) {
+        bench_feed(frame, cr_msg_encode_render_model(&cr_bench_parts[i], frame, sizeof(frame)));
+    }
+}
+#endif
+
 static void bench(void)
 {
     static const float values[CR_RENDER_FLOATS] = {
@@ -309,6 +340,11 @@ static void bench(void)
     (void)encoders;
     const void *messages[4] = {&hello, &params, &start, &beat};
     for (int m = 0; m < 4; m++) {
+#if CR_BENCH_MODEL
+        if (m == 2) {
+            bench_model(); /* after RENDER_PARAMS, before the start */
+        }
+#endif
         size_t n = m == 0   ? cr_msg_encode_hello_request(messages[0], frame, sizeof(frame))
                    : m == 1 ? cr_msg_encode_render_params(messages[1], frame, sizeof(frame))
                    : m == 2 ? cr_msg_encode_render_control(messages[2], frame, sizeof(frame))
@@ -376,6 +412,8 @@ static void bench(void)
     bench_number(fw.slip_events);
     bench_print(", \"faults\": ");
     bench_number(fw.faults);
+    bench_print(", \"components\": ");
+    bench_number(fw.render_model.count);
     bench_print("}\n");
     for (;;) {
     }
