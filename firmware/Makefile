@@ -3,7 +3,8 @@
 #   make host       build/host/libcrepitus_fw.so (for backend/hardware/firmware_core.py)
 #   make stm32f4    build/stm32f4/crepitus.elf (real board)
 #   make qemu       build/qemu/crepitus.elf (netduinoplus2 in QEMU, with the test-only plant)
-#   make fuzz       build/fuzz/fuzz_frames (ASan + UBSan random-frame driver)
+#   make fuzz       build/fuzz/fuzz_frames (ASan + UBSan random-frame driver) and
+#                   build/fuzz/fuzz_components (the render-model loader and step)
 #   make bench      build/bench/crepitus_bench.elf (step cost in QEMU -icount)
 #   make bench-model  the same rendering a component model (build/bench_model/bench_model.h)
 CC ?= cc
@@ -26,7 +27,7 @@ all: host stm32f4 qemu
 host: build/host/libcrepitus_fw.so
 stm32f4: build/stm32f4/crepitus.elf
 qemu: build/qemu/crepitus.elf
-fuzz: build/fuzz/fuzz_frames
+fuzz: build/fuzz/fuzz_frames build/fuzz/fuzz_components
 bench: build/bench/crepitus_bench.elf
 
 build/host/libcrepitus_fw.so: $(CORE) ports/host/host_port.c $(HDRS)
@@ -59,6 +60,11 @@ build/fuzz/fuzz_frames: $(CORE) tests/fuzz_frames.c $(HDRS)
 	@mkdir -p $(@D)
 	$(CC) $(WARN) -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all \
 	    -o $@ $(CORE) tests/fuzz_frames.c -lm
+
+build/fuzz/fuzz_components: $(CORE) tests/fuzz_components.c $(HDRS)
+	@mkdir -p $(@D)
+	$(CC) $(WARN) -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all \
+	    -o $@ $(CORE) tests/fuzz_components.c -lm
 
 clean:
 	rm -rf build

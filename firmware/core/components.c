@@ -44,6 +44,10 @@
 #define DECAY_SPAN 10.0f
 #define MAX_GRAINS 100.0f
 #define MAX_TABLE 1000000.0f
+/* Every value within +-1e6 and every divisor >= 1e-6: float32 products and quotients of a few
+ * of them stay finite (the Python model, in float64, only asks for > 0). */
+#define VALUE_MAX 1e6f
+#define DIVISOR_MIN 1e-6f
 
 /* -- helpers ------------------------------------------------------------------------------- */
 
@@ -114,9 +118,9 @@ static uint8_t crepitus_load(checker *c, const float *v, cr_crepitus *p)
         return r;
     }
     REQUIRE(c, 4u, is_flag(v[4]), 1.0f);
-    REQUIRE(c, 7u, v[7] > 0.0f, 0.0f);
+    REQUIRE(c, 7u, v[7] >= DIVISOR_MIN, DIVISOR_MIN);
     REQUIRE(c, 8u, v[8] == 0.0f || is_sign(v[8]), 1.0f);
-    REQUIRE(c, 9u, v[9] > 0.0f, 0.0f);
+    REQUIRE(c, 9u, v[9] >= DIVISOR_MIN, DIVISOR_MIN);
     REQUIRE(c, 10u, is_flag(v[10]), 1.0f);
     p->has_window = v[4] == 1.0f;
     p->taper = v[7];
@@ -233,7 +237,7 @@ static uint8_t roughness_load(checker *c, const float *v, cr_roughness *p)
         float bound = 1.0f - v[2] / v[3];
         REQUIRE(c, 5u, v[5] < bound, bound);
     }
-    REQUIRE(c, 8u, v[8] > 0.0f, 0.0f);
+    REQUIRE(c, 8u, v[8] >= DIVISOR_MIN, DIVISOR_MIN);
     REQUIRE(c, 9u, v[9] >= 1.0f && v[9] <= MAX_TABLE && v[9] == floorf(v[9]), MAX_TABLE);
     REQUIRE(c, 10u, v[10] > 0.0f, 0.0f);
     for (uint32_t k = 0; k < CR_ROUGHNESS_TERMS; k++) {
@@ -319,7 +323,7 @@ static uint8_t slip_load(checker *c, const float *v, const uint8_t *earlier_kind
             (float)CR_KIND_ROUGHNESS);
     p->trigger_kind = (uint8_t)v[0];
     REQUIRE(c, 2u, v[2] >= 0.0f, 0.0f);
-    REQUIRE(c, 3u, v[3] > 0.0f && v[3] <= 1.0f, 1.0f);
+    REQUIRE(c, 3u, v[3] >= DIVISOR_MIN && v[3] <= 1.0f, 1.0f);
     REQUIRE(c, 4u, v[4] > 0.0f, 0.0f);
     float nyquist = 1.0f / (6.0f * limits->period);
     REQUIRE(c, 4u, v[4] <= nyquist, nyquist);
@@ -412,7 +416,7 @@ static uint8_t spasticity_load(checker *c, const float *v, cr_spasticity *p)
     REQUIRE(c, 6u, v[6] >= 0.0f, 0.0f);
     REQUIRE(c, 7u, v[7] > 0.0f, 0.0f);
     REQUIRE(c, 8u, is_flag(v[8]), 1.0f);
-    REQUIRE(c, 10u, v[10] > 0.0f, 0.0f);
+    REQUIRE(c, 10u, v[10] >= DIVISOR_MIN, DIVISOR_MIN);
     REQUIRE(c, 11u, v[11] >= 0.0f && v[11] <= 1.0f, 1.0f);
     REQUIRE(c, 12u, v[12] > 0.0f, 0.0f);
     p->sign = v[0];
@@ -469,7 +473,7 @@ static uint8_t rigidity_load(checker *c, const float *v, cr_rigidity *p)
     REQUIRE(c, 2u, v[2] == 0.0f || v[2] == 1.0f || v[2] == 2.0f, 2.0f);
     REQUIRE(c, 3u, v[3] >= 0.0f && v[3] < 1.0f, 1.0f);
     REQUIRE(c, 4u, v[4] >= 4.0f && v[4] <= 8.0f, 8.0f);
-    REQUIRE(c, 5u, v[5] > 0.0f, 0.0f);
+    REQUIRE(c, 5u, v[5] >= DIVISOR_MIN, DIVISOR_MIN);
     p->torque = v[0];
     p->stiffness = v[1];
     p->cogwheel = (uint8_t)v[2];
@@ -509,8 +513,8 @@ static uint8_t contracture_load(checker *c, const float *v, const cr_render_limi
                                 cr_contracture *p)
 {
     REQUIRE(c, 1u, is_sign(v[1]), 1.0f);
-    REQUIRE(c, 2u, v[2] > 0.0f, 0.0f);
-    REQUIRE(c, 3u, v[3] > 0.0f, 0.0f);
+    REQUIRE(c, 2u, v[2] >= DIVISOR_MIN, DIVISOR_MIN);
+    REQUIRE(c, 3u, v[3] >= DIVISOR_MIN, DIVISOR_MIN);
     REQUIRE(c, 4u, v[4] >= 0.0f, 0.0f);
     REQUIRE(c, 5u, v[5] > 0.0f, 0.0f);
     p->limit_angle = v[0];
@@ -643,8 +647,8 @@ uint8_t cr_render_model_load(cr_render_model *model, uint8_t count, const uint8_
             return refuse(&c, CR_ERR_MALFORMED, 255u, (float)need);
         }
         for (uint32_t k = 0; k < need; k++) {
-            if (!isfinite(v[k])) {
-                return refuse(&c, CR_ERR_RANGE, k, 0.0f);
+            if (!isfinite(v[k]) || fabsf(v[k]) > VALUE_MAX) {
+                return refuse(&c, CR_ERR_RANGE, k, VALUE_MAX);
             }
         }
         cr_component *out = &built->component[i];
