@@ -256,6 +256,7 @@ static void handle_hello_request(cr_fw *fw, const cr_msg_hello_request *req)
     fw->params_valid = false;
     fw->model_uploaded = false;
     fw->stage_open = false;
+    fw->commit_answered = false;
     uint8_t version = req->protocol_version >= 2 ? 2u : 1u;
     fw->protocol = version < fw->cfg.max_protocol ? version : fw->cfg.max_protocol;
     cr_msg_hello m;
@@ -418,6 +419,7 @@ static void handle_render_params(cr_fw *fw, const cr_msg_render_params *m)
         cr_render_model_stick_slip(&fw->render_model, &fw->model);
         fw->model_uploaded = false;
         fw->stage_open = false;
+        fw->commit_answered = false;
         fw->params_valid = true;
     }
     send_reply(fw, m->seq, CR_MSG_RENDER_PARAMS, result, field, bound);
@@ -515,7 +517,10 @@ static void handle_render_model(cr_fw *fw, const cr_msg_render_model *m)
             }
         }
     } else if (m->op == CR_MODEL_COMMIT) {
-        if (!fw->stage_open) {
+        if (!fw->stage_open && fw->commit_answered && m->seq == fw->commit_seq) {
+            result = fw->commit_result; /* a retry: the same answer */
+            why = fw->commit_why;
+        } else if (!fw->stage_open) {
             result = CR_ERR_MALFORMED;
         } else {
             cr_render_limits limits = model_limits(fw);
@@ -527,6 +532,10 @@ static void handle_render_model(cr_fw *fw, const cr_msg_render_model *m)
             /* A refused model renders nothing: start_render is refused (no parameters) until
              * RENDER_PARAMS (and a model) are uploaded again. */
             fw->params_valid = result == CR_OK;
+            fw->commit_answered = true;
+            fw->commit_seq = m->seq;
+            fw->commit_result = result;
+            fw->commit_why = why;
         }
     } else {
         result = CR_ERR_MALFORMED;

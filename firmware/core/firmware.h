@@ -124,6 +124,11 @@ typedef struct {
     uint8_t stage_kind[CR_MAX_COMPONENTS];
     uint8_t stage_len[CR_MAX_COMPONENTS];
     float stage_values[CR_MAX_COMPONENTS][CR_COMPONENT_VALUES];
+    /* The last COMMIT's answer, repeated to a retry of it (its reply was lost). */
+    bool commit_answered;
+    uint32_t commit_seq;
+    uint8_t commit_result;
+    cr_refusal commit_why;
     cr_estimator estimator;
     float torque;              /* presented T [N m] */
     float phi;                 /* [rad] */

@@ -13,6 +13,7 @@ from backend.hardware.device import Command, DeviceError, Sample, StatusFlag
 from backend.hardware.emulator_device import EmulatedSerialDevice
 from backend.hardware.firmware_components import (
     CRenderModel,
+    carrier_params,
     encode_model,
     model_parts,
 )
@@ -23,6 +24,7 @@ from backend.hardware.profiled_knee import build_firmware
 from backend.hardware.protocol import (
     Capability,
     FrameDecoder,
+    HelloRequest,
     ModelOp,
     ModelReply,
     RenderModelPart,
@@ -251,3 +253,32 @@ def test_the_c_core_reads_the_python_render_model_frames() -> None:
     assert reply == ModelReply(77, 2, 2, 1, 4, 1999.5)
     with pytest.raises(ValueError, match="at most 28 values"):
         encode(RenderModelPart(1, ModelOp.VALUES, 0, 1, 0, (0.0,) * 29))
+
+
+def test_a_repeated_commit_gets_the_same_answer_and_a_stray_one_is_malformed() -> None:
+    """A COMMIT whose reply was lost is sent again by the host (same seq): the core answers it
+    as before instead of refusing an empty staging area; another seq is malformed."""
+    board = build_firmware(PROFILE, None, None, EMULATOR_TICK_US)
+    core = board.core
+    decoder = FrameDecoder()
+
+    def ask(*messages: object) -> list[object]:
+        for message in messages:
+            core.receive(encode(message))  # type: ignore[arg-type]
+        core.poll()
+        return [m for m in decoder.feed(core.transmit()) if not hasattr(m, "encoder_count")]
+
+    ask(HelloRequest(2, 0))
+    host = SerialDevice("", PROFILE)
+    params = host.render_params(carrier_params(load_preset("rigidity-lead-pipe")))._replace(seq=1)
+    parts = [
+        p._replace(seq=seq)
+        for seq, p in enumerate(model_parts(load_preset("rigidity-lead-pipe"), 1000.0), start=2)
+    ]
+    replies = ask(params, *parts)
+    commit = parts[-1]
+    assert [r.result for r in replies if isinstance(r, ModelReply)] == [0] * len(parts)
+    (again,) = ask(commit)
+    assert again == ModelReply(commit.seq, ModelOp.COMMIT, 0, 255, 255, 0.0)
+    (stray,) = ask(commit._replace(seq=commit.seq + 1))
+    assert isinstance(stray, ModelReply) and stray.result == 7  # malformed: nothing staged
