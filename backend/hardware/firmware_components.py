@@ -29,7 +29,7 @@ from typing import Any, Final
 import numpy as np
 import numpy.typing as npt
 
-from backend.hardware.firmware_core import library
+from backend.hardware.firmware_lib import library
 from backend.hardware.protocol_messages import MODEL_MAX_VALUES, ModelOp, RenderModelPart
 from backend.model.components import DeviceLimits
 from backend.model.components.base import RE35_LIMITS
