@@ -11,11 +11,11 @@
   converted to µs at 168 MHz assuming one instruction per cycle, and the fastest tick rate that
   keeps the worst step under 10 % of the period (goal: worst < 10 µs, so 10 kHz keeps 90 %
   headroom).
-* ``cortex_m4_largest_preset``: the same count with the firmware rendering a component model:
-  the preset whose float32 render model costs most per step through the host port (each
-  preset's ``host_step_ns`` at 10 kHz, constant velocity, is listed), uploaded as RENDER_MODEL
-  parts compiled into the benchmark ELF (``make -C firmware bench-model``), with its
-  instructions per tick and the ratio to the crepitus-only tick measured in the same run.
+* ``cortex_m4_largest_preset``: the same count with the firmware rendering each preset of
+  ``presets/``, uploaded as RENDER_MODEL parts compiled into the benchmark ELF (``make -C
+  firmware bench-model``): worst and median instructions per preset, and for the largest (most
+  instructions in its worst tick) the full report and its ratio to the crepitus-only tick of
+  the same run.
 * ``size``: ``arm-none-eabi-size`` of ``firmware/build/stm32f4/crepitus.elf``: flash
   (text + data) and RAM (data + bss + stack) in bytes (goal ≤ 64 KiB and ≤ 16 KiB).
 * ``cut_trials``: a simulated session of ``--trials`` trials (54 by default: the paper's 27
@@ -61,7 +61,7 @@ from analysis.synthetic import PAPER_LEVELS, PAPER_ROTARY_STIFFNESS  # noqa: E40
 from backend.cli.emulate import qemu_command  # noqa: E402
 from backend.control import ControllerError, ControlSettings  # noqa: E402
 from backend.control.process import ProcessController  # noqa: E402
-from backend.hardware.firmware_components import CRenderModel, model_parts  # noqa: E402
+from backend.hardware.firmware_components import model_parts  # noqa: E402
 from backend.hardware.firmware_core import FIRMWARE_DIR, CModel  # noqa: E402
 from backend.model import stick_slip  # noqa: E402
 from backend.model.params import PAPER_BEST, StickSlipParams  # noqa: E402
@@ -146,27 +146,9 @@ def _c_float(value: float) -> str:
     return float(np.float32(value)).hex() + "f"
 
 
-def preset_host_step_ns(name: str, dt: float = 1e-4) -> float:
-    """Median ns per step of the preset's float32 render model through the host port."""
-    model = load_preset(name)
-    t = np.arange(1, STEPS + 1) * dt
-    phi = 0.75 + 0.6 * np.sin(2 * np.pi * 0.5 * t)
-    v = 0.6 * 2 * np.pi * 0.5 * np.cos(2 * np.pi * 0.5 * t)
-    a = np.zeros(STEPS)
-    samples = []
-    for _ in range(3):
-        c_model = CRenderModel(model, dt, phi=0.75)
-        t0 = time.perf_counter_ns()
-        c_model.run(phi, v, a, dt)
-        samples.append((time.perf_counter_ns() - t0) / STEPS)
-    return statistics.median(samples)
-
-
-def cortex_m4_largest_preset(crepitus_only: dict[str, float | int]) -> dict[str, object]:
-    """The Cortex-M4 tick rendering the preset that costs most on the host port."""
-    costs = {name: round(preset_host_step_ns(name), 1) for name in preset_names()}
-    largest = max(costs, key=lambda name: costs[name])
-    parts = model_parts(load_preset(largest), 1000.0)
+def _bench_model_elf(name: str) -> Path:
+    """Build the benchmark ELF rendering preset ``name`` (its RENDER_MODEL parts compiled in)."""
+    parts = model_parts(load_preset(name), 1000.0)
     rows = []
     for seq, part in enumerate(parts, start=1):
         values = ", ".join(_c_float(v) for v in part.values) or "0"
@@ -177,7 +159,7 @@ def cortex_m4_largest_preset(crepitus_only: dict[str, float | int]) -> dict[str,
     header = FIRMWARE_DIR / "build" / "bench_model" / "bench_model.h"
     header.parent.mkdir(parents=True, exist_ok=True)
     text = (
-        f"/* {largest}: written by benchmarks/firmware.py */\n"
+        f"/* {name}: written by benchmarks/firmware.py */\n"
         f"#define CR_BENCH_PARTS {len(parts)}u\n"
         "static const cr_msg_render_model cr_bench_parts[CR_BENCH_PARTS] = {\n"
         + "\n".join(rows)
@@ -186,10 +168,25 @@ def cortex_m4_largest_preset(crepitus_only: dict[str, float | int]) -> dict[str,
     if not header.exists() or header.read_text() != text:
         header.write_text(text)
     subprocess.run(["make", "-s", "-C", str(FIRMWARE_DIR), "bench-model"], check=True)
-    m4 = cortex_m4(FIRMWARE_DIR / "build" / "bench_model" / "crepitus_bench.elf")
+    return FIRMWARE_DIR / "build" / "bench_model" / "crepitus_bench.elf"
+
+
+def cortex_m4_largest_preset(crepitus_only: dict[str, float | int]) -> dict[str, object]:
+    """The Cortex-M4 tick rendering each preset (instruction counts are deterministic under
+    ``-icount``); the largest is the one with the most instructions in its worst tick."""
+    ticks = {}
+    for name in preset_names():
+        m4 = cortex_m4(_bench_model_elf(name))
+        if m4["components"] != len(load_preset(name).components) or m4["faults"]:
+            raise RuntimeError(f"the benchmark firmware did not render {name}: {m4}")
+        ticks[name] = m4
+    largest = max(ticks, key=lambda name: ticks[name]["worst_instructions"])
+    m4 = ticks[largest]
     return {
         "preset": largest,
-        "host_step_ns_10kHz": costs,
+        "worst_median_instructions": {
+            name: [t["worst_instructions"], t["median_instructions"]] for name, t in ticks.items()
+        },
         **m4,
         "worst_ratio_to_crepitus_only": round(
             float(m4["worst_instructions"]) / float(crepitus_only["worst_instructions"]), 2

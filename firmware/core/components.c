@@ -548,6 +548,18 @@ static float contracture_torque(const cr_contracture *p, float phi, float phi_do
 
 /* -- the render model ---------------------------------------------------------------------- */
 
+/* The component whose object RENDER_SAMPLE reports: the first crepitus or roughness. */
+static int8_t first_stick_slip(const cr_render_model *model)
+{
+    for (uint8_t i = 0; i < model->count; i++) {
+        uint8_t kind = model->component[i].kind;
+        if (kind == CR_KIND_CREPITUS || kind == CR_KIND_ROUGHNESS) {
+            return (int8_t)i;
+        }
+    }
+    return -1;
+}
+
 uint32_t cr_component_value_count(uint8_t kind, float trigger_kind)
 {
     switch (kind) {
@@ -723,6 +735,7 @@ uint8_t cr_render_model_load(cr_render_model *model, uint8_t count, const uint8_
         built->count = 0;
         return refuse(&c, CR_ERR_PASSIVITY, worst_field, 2.0f * limits->damping / limits->period);
     }
+    built->reported = first_stick_slip(built);
     return CR_OK;
 }
 
@@ -737,6 +750,7 @@ void cr_render_model_stick_slip(cr_render_model *model, const cr_model_params *p
     p->plain = 1;
     p->taper = 0.1f;
     p->direction_velocity = 0.05f;
+    model->reported = 0;
 }
 
 void cr_render_init(const cr_render_model *model, cr_render_state *state, float phi,
@@ -769,24 +783,13 @@ void cr_render_init(const cr_render_model *model, cr_render_state *state, float 
     }
 }
 
-static int first_stick_slip(const cr_render_model *model)
-{
-    for (uint8_t i = 0; i < model->count; i++) {
-        uint8_t kind = model->component[i].kind;
-        if (kind == CR_KIND_CREPITUS || kind == CR_KIND_ROUGHNESS) {
-            return i;
-        }
-    }
-    return -1;
-}
-
 float cr_render_step(const cr_render_model *model, cr_render_state *state, float phi,
                      float phi_dot, float phi_ddot, float dt, cr_model_events *events)
 {
     if (events != 0) {
         events->count = 0;
     }
-    int reported = first_stick_slip(model);
+    int reported = model->reported;
     float total = 0.0f;
     for (uint8_t i = 0; i < model->count; i++) {
         const cr_component *c = &model->component[i];
@@ -826,8 +829,8 @@ float cr_render_step(const cr_render_model *model, cr_render_state *state, float
 void cr_render_theta_phase(const cr_render_model *model, const cr_render_state *state,
                            float *theta, uint8_t *phase)
 {
-    int i = first_stick_slip(model);
-    if (i < 0) {
+    int i = model->reported;
+    if (i < 0 || i >= model->count) {
         *theta = 0.0f;
         *phase = CR_PHASE_STICK;
         return;

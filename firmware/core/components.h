@@ -127,6 +127,7 @@ typedef struct {
 
 typedef struct {
     uint8_t count;
+    int8_t reported;          /* the first crepitus or roughness component, -1 none */
     cr_component component[CR_MAX_COMPONENTS];
 } cr_render_model;
 
