@@ -143,12 +143,21 @@ def run(args: argparse.Namespace) -> int:
         drive = VirtualHand(
             reference=Sinusoid(amplitude=args.amplitude, frequency=args.frequency, center=center)
         )
-    if args.renderer == "firmware":
-        if isinstance(params, RenderModel):
-            raise CliError(
-                "--renderer firmware renders the paper's crepitus model (--params) only; "
-                "render a --model or --preset with --renderer python"
+    if args.renderer == "firmware" and isinstance(params, RenderModel):
+        from backend.hardware.firmware_components import (
+            FirmwareModelRefused,
+            simulate_firmware_model,
+        )
+        from backend.hardware.firmware_core import FirmwareLibraryError
+
+        chain = ActuatorChain(saturation=TorqueSaturation(limit=RE35_LIMITS.torque_limit))
+        try:
+            trace = simulate_firmware_model(
+                params, drive, duration=args.duration, dt=args.dt, actuator=chain
             )
+        except (FirmwareLibraryError, FirmwareModelRefused) as error:
+            raise CliError(str(error)) from None
+    elif args.renderer == "firmware" and isinstance(params, StickSlipParams):
         from backend.hardware.firmware_core import FirmwareLibraryError, simulate_firmware
 
         try:

@@ -31,6 +31,7 @@ import numpy.typing as npt
 
 from backend.hardware.firmware_lib import library
 from backend.hardware.protocol_messages import MODEL_MAX_VALUES, ModelOp, RenderModelPart
+from backend.model.actuator import ActuatorChain
 from backend.model.components import DeviceLimits
 from backend.model.components.base import RE35_LIMITS
 from backend.model.components.contracture import ContractureParams
@@ -39,8 +40,13 @@ from backend.model.components.rigidity import RigidityParams
 from backend.model.components.roughness import RoughnessParams
 from backend.model.components.slip_transient import SlipTransientParams
 from backend.model.components.spasticity import SpasticityParams
+from backend.model.drive import Trajectory, VirtualHand
+from backend.model.estimator import MotionEstimator
+from backend.model.knee import KneePlant
 from backend.model.params import PAPER_BEST, StickSlipParams
 from backend.model.render import Component, RenderModel
+from backend.model.simulation import TRACE_COLUMNS, Trace
+from backend.model.stick_slip import Phase
 
 #: Most components in a firmware render model (``CR_MAX_COMPONENTS``).
 MAX_COMPONENTS: Final = 8
@@ -588,3 +594,82 @@ def carrier_params(model: RenderModel) -> StickSlipParams:
         if isinstance(p, CrepitusParams | RoughnessParams):
             return p.model
     return PAPER_BEST
+
+
+def simulate_firmware_model(
+    model: RenderModel,
+    drive: VirtualHand | Trajectory,
+    duration: float,
+    dt: float = 0.001,
+    actuator: ActuatorChain | None = None,
+    limits: DeviceLimits = RE35_LIMITS,
+) -> Trace:
+    """:func:`backend.model.simulation.simulate` of a render model with the firmware's float32
+    render model as renderer (``crepitus simulate --renderer firmware --model/--preset``).
+
+    The same trace as the Python renderer: the trace columns and one ``torque_<name>`` column
+    per component, phase changes at the control sample where they are seen. Prescribed motion
+    feeds the true φ, φ̇, φ̈; the virtual hand runs the simulated knee, the estimator and the
+    actuator chain. The model is checked by the firmware at period ``dt`` [s] against
+    ``limits`` (:class:`FirmwareModelRefused` in words).
+    """
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be > 0 s, got {duration!r}")
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be > 0 s, got {dt!r}")
+    if dt > duration:
+        raise ValueError(f"dt ({dt} s) must not exceed duration ({duration} s)")
+    chain = actuator if actuator is not None else ActuatorChain()
+    n = round(duration / dt)
+    names = TRACE_COLUMNS + model.columns
+    columns = {name: np.zeros(n + 1) for name in names}
+    columns["t"] = np.arange(n + 1, dtype=np.float64) * dt
+    if isinstance(drive, VirtualHand):
+        plant = KneePlant(None, drive)
+        per_rad = plant.config.counts_per_radian
+        estimator = MotionEstimator()
+        phi = round(plant.link_angle * per_rad) / per_rad
+        estimator.reset(phi)
+        c_model = CRenderModel(model, dt, limits, phi=phi)
+        columns["phi"][0] = phi
+        columns["phase"][0] = 1
+        command = 0.0
+        for i in range(1, n + 1):
+            plant.step(command, dt)
+            phi = round(plant.link_angle * per_rad) / per_rad
+            velocity, acceleration = estimator.update(phi, dt)
+            run = c_model.run([phi], [velocity], [acceleration], dt)
+            torque = float(run.torque[0])
+            command = chain.current(torque, velocity)
+            columns["phi"][i] = phi
+            columns["phi_dot"][i] = velocity
+            columns["theta"][i] = float(run.theta[0])
+            columns["torque"][i] = torque
+            columns["phase"][i] = int(run.phase[0])
+            columns["command"][i] = command
+            columns["hand_torque"][i] = plant.hand_torque
+            for k, column in enumerate(model.columns):
+                columns[column][i] = float(run.parts[0, k])
+    else:
+        kinematics = np.array([drive.kinematics(float(x)) for x in columns["t"]])
+        phi0, v0, _ = kinematics[0]
+        c_model = CRenderModel(model, dt, limits, phi=float(phi0), phi_dot=float(v0))
+        run = c_model.run(kinematics[1:, 0], kinematics[1:, 1], kinematics[1:, 2], dt)
+        columns["phi"] = kinematics[:, 0].copy()
+        columns["phi_dot"] = kinematics[:, 1].copy()
+        columns["theta"][1:] = run.theta
+        columns["torque"][1:] = run.torque
+        columns["phase"][0] = 1
+        columns["phase"][1:] = run.phase
+        for k, column in enumerate(model.columns):
+            columns[column][1:] = run.parts[:, k]
+        columns["command"] = np.array(
+            [
+                chain.current(float(T), float(v))
+                for T, v in zip(columns["torque"], columns["phi_dot"], strict=True)
+            ]
+        )
+    phase = columns["phase"]
+    changes = np.flatnonzero(np.diff(phase) != 0) + 1
+    events = tuple((float(columns["t"][i]), Phase(int(phase[i]))) for i in changes)
+    return Trace(columns, events, model.columns)
