@@ -450,6 +450,8 @@ def _library() -> ctypes.CDLL:
     lib.cr_components_init.argtypes = [p, p, f32, f32]
     lib.cr_components_run.argtypes = [p, p, size_t, f32p, f32p, f32p, f32, f32p, f32p, u8p, f32p]
     lib.cr_components_run.restype = ctypes.c_uint32
+    lib.cr_components_roughness_factor.argtypes = [p, ctypes.c_uint8, f32]
+    lib.cr_components_roughness_factor.restype = f32
     _bound = lib
     return lib
 
@@ -523,6 +525,11 @@ class CRenderModel:
             )
         self.count = count
         self.reset(phi, phi_dot)
+
+    def roughness_factor(self, component: int, phi: float) -> float:
+        """1 + depth·p(φ) of roughness component ``component`` at φ [rad], as the firmware
+        evaluates it (0 for a component of another kind)."""
+        return float(self._lib.cr_components_roughness_factor(self._model, component, phi))
 
     def reset(self, phi: float = 0.0, phi_dot: float = 0.0) -> None:
         """Every component at rest at φ [rad], φ̇ [rad/s] (as ``render.initial_state``)."""

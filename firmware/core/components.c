@@ -548,6 +548,16 @@ static float contracture_torque(const cr_contracture *p, float phi, float phi_do
 
 /* -- the render model ---------------------------------------------------------------------- */
 
+float cr_render_roughness_factor(const cr_render_model *model, uint8_t component, float phi)
+{
+    if (component >= model->count || model->component[component].kind != CR_KIND_ROUGHNESS) {
+        return 0.0f;
+    }
+    cr_roughness_state s;
+    roughness_init(&s, phi, 0.0f);
+    return roughness_factor(&model->component[component].p.roughness, &s, phi);
+}
+
 /* The component whose object RENDER_SAMPLE reports: the first crepitus or roughness. */
 static int8_t first_stick_slip(const cr_render_model *model)
 {

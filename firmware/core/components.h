@@ -212,6 +212,9 @@ void cr_render_init(const cr_render_model *model, cr_render_state *state, float 
 float cr_render_step(const cr_render_model *model, cr_render_state *state, float phi,
                      float phi_dot, float phi_ddot, float dt, cr_model_events *events);
 
+/* 1 + depth p(phi) of a roughness component at phi [rad] (0 if it is not one): the profile. */
+float cr_render_roughness_factor(const cr_render_model *model, uint8_t component, float phi);
+
 /* theta [rad] and phase of the first stick-slip object; (0, stick) if there is none. */
 void cr_render_theta_phase(const cr_render_model *model, const cr_render_state *state,
                            float *theta, uint8_t *phase);

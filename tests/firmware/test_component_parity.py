@@ -28,7 +28,7 @@ from backend.model import render
 from backend.model.components.base import RE35_LIMITS
 from backend.model.components.roughness import RoughnessParams
 from backend.model.presets import load_preset, preset_names
-from backend.model.render import RenderModel, from_toml
+from backend.model.render import Component, RenderModel, from_toml
 
 STEPS = 100_000
 CENTER, AMPLITUDE = 1.05, 1.0  # the drives sweep φ over [0.05, 2.05] rad
@@ -192,8 +192,8 @@ def test_the_float32_render_model_follows_the_python_one(
 
 @pytest.mark.parametrize("seed", [0, 7, 2**40 + 3])
 def test_the_roughness_profile_is_the_same_function_of_angle_as_pythons(seed: int) -> None:
-    """The uploaded coefficients give back the Python table, and the firmware's factor at
-    each table angle (seen as T_smax of a stuck-then-breaking object) follows it."""
+    """The uploaded coefficients give back the Python table, and the firmware evaluates the
+    same T_smax factor as Python's table at every angle."""
     params = RoughnessParams(grains_per_radian=12.0, depth=0.6, seed=seed)
     frequencies, amplitudes, phases, inverse_peak = roughness_coefficients(params)
     angles = params.origin + np.arange(len(params.table)) / params.inverse_spacing
@@ -203,6 +203,13 @@ def test_the_roughness_profile_is_the_same_function_of_angle_as_pythons(seed: in
     assert np.ptp(table) > 0.5, "the profile varies with angle"
     other = RoughnessParams(grains_per_radian=12.0, depth=0.6, seed=seed + 1)
     assert not np.allclose(roughness_coefficients(other)[0], frequencies)
+    # The firmware's T_smax factor, at angles all over the profile (and beyond its ends).
+    model = RenderModel((Component("roughness", "roughness", params),))
+    c_model = CRenderModel(model, 1e-3)
+    angles = np.linspace(-1.0, 3.0, 4001).astype(np.float32).astype(np.float64)
+    python = np.array([params.at(float(a)).max_static_torque / 0.8 for a in angles])
+    firmware = np.array([c_model.roughness_factor(0, float(a)) for a in angles])
+    assert np.max(np.abs(python - firmware)) < 1e-5
 
 
 def test_a_model_the_device_cannot_render_is_refused_naming_component_and_field() -> None:

@@ -412,6 +412,12 @@ CR_EXPORT uint32_t cr_components_run(const cr_render_model *model, cr_render_sta
     return slips;
 }
 
+CR_EXPORT float cr_components_roughness_factor(const cr_render_model *model, uint8_t component,
+                                              float phi)
+{
+    return cr_render_roughness_factor(model, component, phi);
+}
+
 CR_EXPORT size_t cr_wire_encode_render_model(const cr_msg_render_model *m, uint8_t *out,
                                              size_t cap)
 {
