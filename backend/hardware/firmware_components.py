@@ -383,9 +383,11 @@ def describe_refusal(
             f"(b = {damping:g} N·m·s/rad)"
         )
     if result == 3:
+        peak = c.spec.peak_torque(c.params)
         return (
-            f"{where}: {shown}: more torque than the device can present "
-            f"(at most {bound:g} N·m for this component)"
+            f"{where}: its peak torque {peak:.3g} N·m ({shown}) is more than the device can "
+            f"present: at most {bound:.3g} N·m for it (the torque limit less friction "
+            "compensation and the other components' peaks)"
         )
     return f"{where}: {shown}: {words} (bound {bound:g} {unit})".rstrip()
 

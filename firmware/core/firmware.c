@@ -430,7 +430,9 @@ static void handle_render_control(cr_fw *fw, const cr_msg_render_control *m)
     uint8_t result = CR_OK;
     if (!m->start) {
         output_off(fw);
-    } else if (!fw->params_valid) {
+    } else if (!fw->params_valid || fw->stage_open) {
+        /* Nothing accepted, or a RENDER_MODEL upload begun and not committed: rendering the
+         * model it is replacing would not be what the host asked for. */
         result = CR_ERR_NO_PARAMS;
     } else if (fw->faults) {
         result = CR_ERR_FAULTED;

@@ -236,5 +236,5 @@ def test_a_model_the_device_cannot_render_is_refused_naming_component_and_field(
         '[[component]]\nkind = "rigidity"\ntorque = 1.5\n'
         '[[component]]\nkind = "spasticity"\nmax_torque = 2.0\nreflex_stiffness = 10.0\n'
     )
-    with pytest.raises(FirmwareModelRefused, match="more torque than the device can present"):
+    with pytest.raises(FirmwareModelRefused, match="is more than the device can present"):
         CRenderModel(too_much, 1e-3, RE35_LIMITS)

@@ -27,7 +27,10 @@ from backend.hardware.protocol import (
     HelloRequest,
     ModelOp,
     ModelReply,
+    RenderControl,
     RenderModelPart,
+    Reply,
+    ReplyResult,
     encode,
 )
 from backend.hardware.serial_device import SerialDevice
@@ -287,3 +290,30 @@ def test_a_repeated_commit_gets_the_same_answer_and_a_stray_one_is_malformed() -
     assert again == ModelReply(commit.seq, ModelOp.COMMIT, 0, 255, 255, 0.0)
     (stray,) = ask(commit._replace(seq=commit.seq + 1))
     assert isinstance(stray, ModelReply) and stray.result == 7  # malformed: nothing staged
+
+
+def test_an_upload_begun_and_not_committed_cannot_start_rendering() -> None:
+    """A RENDER_MODEL upload cut after BEGIN (the host gave up) leaves nothing to start: not
+    the model it was replacing, nor RENDER_PARAMS' stick-slip."""
+    board = build_firmware(PROFILE, None, None, EMULATOR_TICK_US)
+    core = board.core
+    decoder = FrameDecoder()
+
+    def ask(*messages: object) -> list[object]:
+        for message in messages:
+            core.receive(encode(message))  # type: ignore[arg-type]
+        core.poll()
+        return [m for m in decoder.feed(core.transmit()) if isinstance(m, Reply | ModelReply)]
+
+    ask(HelloRequest(2, 0))
+    host = SerialDevice("", PROFILE)
+    model = load_preset("spasticity-mas1")
+    params = host.render_params(carrier_params(model))._replace(seq=1)
+    begin, *values, commit = model_parts(model, 1000.0)
+    ask(params, begin._replace(seq=2), *(v._replace(seq=3) for v in values))
+    (refused,) = ask(RenderControl(4, 1))
+    assert refused.result == ReplyResult.NO_PARAMS
+    (committed,) = ask(commit._replace(seq=5))
+    assert committed.result == ReplyResult.OK
+    (started,) = ask(RenderControl(6, 1))
+    assert started.result == ReplyResult.OK
