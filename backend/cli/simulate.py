@@ -132,36 +132,7 @@ def run(args: argparse.Namespace) -> int:
     if args.duration / args.dt > 5e7:
         raise CliError("--duration/--dt asks for more than 50 million steps; use a larger --dt")
     params = load_rendering(args)
-    drive: VirtualHand | Trajectory
-    if args.drive == "constant":
-        drive = ConstantVelocity(velocity=args.velocity)
-    elif args.drive == "sine":
-        center = 0.0 if args.center is None else args.center
-        drive = Sinusoid(amplitude=args.amplitude, frequency=args.frequency, center=center)
-    else:
-        center = 0.6 if args.center is None else args.center
-        drive = VirtualHand(
-            reference=Sinusoid(amplitude=args.amplitude, frequency=args.frequency, center=center)
-        )
-    if args.renderer == "firmware":
-        if isinstance(params, RenderModel):
-            raise CliError(
-                "--renderer firmware renders the paper's crepitus model (--params) only; "
-                "render a --model or --preset with --renderer python"
-            )
-        from backend.hardware.firmware_core import FirmwareLibraryError, simulate_firmware
-
-        try:
-            trace = simulate_firmware(params, drive, duration=args.duration, dt=args.dt)
-        except FirmwareLibraryError as error:
-            raise CliError(str(error)) from None
-    elif isinstance(params, RenderModel):
-        # The device's own torque limit (profiles/re35_dummy.toml), which the model is
-        # validated against, rather than the chain's conservative 1.5 N·m default.
-        chain = ActuatorChain(saturation=TorqueSaturation(limit=RE35_LIMITS.torque_limit))
-        trace = simulate(params, drive, duration=args.duration, dt=args.dt, actuator=chain)
-    else:
-        trace = simulate(params, drive, duration=args.duration, dt=args.dt)
+    trace = _trace(args, params, _drive(args))
     try:
         write_trace_csv(trace, args.out)
         if args.plot is not None:
@@ -170,10 +141,56 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"cannot write output: {error}") from None
     sticks = sum(1 for _, phase in trace.events if phase == 1)
     print(
-        f"wrote {len(trace)} samples to {args.out} "
-        f"({sticks} stick phases in {args.duration:g} s)"
+        f"wrote {len(trace)} samples to {args.out} ({sticks} stick phases in {args.duration:g} s)"
     )
     return 0
+
+
+def _drive(args: argparse.Namespace) -> VirtualHand | Trajectory:
+    """The ``--drive`` motion: constant velocity, a sine, or the virtual hand following one."""
+    if args.drive == "constant":
+        return ConstantVelocity(velocity=args.velocity)
+    elif args.drive == "sine":
+        center = 0.0 if args.center is None else args.center
+        return Sinusoid(amplitude=args.amplitude, frequency=args.frequency, center=center)
+    center = 0.6 if args.center is None else args.center
+    return VirtualHand(
+        reference=Sinusoid(amplitude=args.amplitude, frequency=args.frequency, center=center)
+    )
+
+
+def _trace(
+    args: argparse.Namespace,
+    params: StickSlipParams | RenderModel,
+    drive: VirtualHand | Trajectory,
+) -> Trace:
+    """The simulated trace of ``params`` under ``drive``, by the ``--renderer`` chosen."""
+    if args.renderer == "firmware" and isinstance(params, RenderModel):
+        from backend.hardware.component_encoding import FirmwareModelRefused
+        from backend.hardware.firmware_components import simulate_firmware_model
+        from backend.hardware.firmware_core import FirmwareLibraryError
+
+        chain = ActuatorChain(saturation=TorqueSaturation(limit=RE35_LIMITS.torque_limit))
+        try:
+            return simulate_firmware_model(
+                params, drive, duration=args.duration, dt=args.dt, actuator=chain
+            )
+        except (FirmwareLibraryError, FirmwareModelRefused) as error:
+            raise CliError(str(error)) from None
+    elif args.renderer == "firmware" and isinstance(params, StickSlipParams):
+        from backend.hardware.firmware_core import FirmwareLibraryError, simulate_firmware
+
+        try:
+            return simulate_firmware(params, drive, duration=args.duration, dt=args.dt)
+        except FirmwareLibraryError as error:
+            raise CliError(str(error)) from None
+    elif isinstance(params, RenderModel):
+        # The device's own torque limit (profiles/re35_dummy.toml), which the model is
+        # validated against, rather than the chain's conservative 1.5 N·m default.
+        chain = ActuatorChain(saturation=TorqueSaturation(limit=RE35_LIMITS.torque_limit))
+        return simulate(params, drive, duration=args.duration, dt=args.dt, actuator=chain)
+    else:
+        return simulate(params, drive, duration=args.duration, dt=args.dt)
 
 
 def write_trace_csv(trace: Trace, path: Path) -> None:

@@ -279,16 +279,27 @@ class Controller:
         self._last_renderer = (update.renderer, rate)
 
     def _renderer(self, model: RenderModel) -> tuple[Update, float]:
+        """The update that renders ``model``: the device, if it renders and can hold the model
+        (the paper's crepitus as RENDER_PARAMS, any other model as a component model), else
+        the host. The device's refusal names the parameter."""
         device = self.device
-        params = render.paper_params(model)
-        if params is not None and device.renders_on_device and self.settings.renderer == "auto":
+        if device.renders_on_device and self.settings.renderer == "auto":
+            params = render.paper_params(model)
             try:
-                device.upload_render_params(params)
+                if params is not None:
+                    device.upload_render_params(params)
+                elif device.can_render(model):
+                    device.upload_render_model(model)
+                else:
+                    return self._host(model)
             except (OSError, RuntimeError, ValueError) as error:
                 raise ControllerError(f"the device refused the parameters: {error}") from error
             info = self.device_info
             rate = info.render_rate_hz if info is not None else 0.0
             return DeviceRender(), rate
+        return self._host(model)
+
+    def _host(self, model: RenderModel) -> tuple[Update, float]:
         return HostRender(model, self.actuator, self.profile.motor_sign), self.settings.rate_hz
 
     def end_trial(self) -> TrialRecording:

@@ -20,13 +20,10 @@ from typing import Final
 
 from cobs import cobs
 
+from backend.hardware.protocol_codecs import CODEC_BY_KIND, CODEC_BY_TYPE, CODECS, Codec
 from backend.hardware.protocol_messages import (
-    CODEC_BY_KIND,
-    CODEC_BY_TYPE,
-    CODECS,
     RENDER_PARAM_FIELDS,
     Capability,
-    Codec,
     CommandFlag,
     CommandMessage,
     FaultReport,
@@ -34,8 +31,11 @@ from backend.hardware.protocol_messages import (
     HelloRequest,
     Message,
     MessageType,
+    ModelOp,
+    ModelReply,
     ProtocolError,
     RenderControl,
+    RenderModelPart,
     RenderParams,
     RenderSampleMessage,
     Reply,
@@ -63,8 +63,11 @@ __all__ = [
     "HelloRequest",
     "Message",
     "MessageType",
+    "ModelOp",
+    "ModelReply",
     "ProtocolError",
     "RenderControl",
+    "RenderModelPart",
     "RenderParams",
     "RenderSampleMessage",
     "Reply",

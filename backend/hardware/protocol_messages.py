@@ -1,20 +1,15 @@
 """The messages of the serial wire protocol and their body layouts (see docs/protocol.md).
 
-Every message is a ``NamedTuple``; :data:`CODECS` is the one table of message types, each with
-the body encoder and decoder it travels with. A fixed-layout message is one ``struct`` layout
-field for field (:func:`fixed`); HELLO (a version-2 tail) and FAULT (a variable-length reason)
-have their own functions. To add a message: a ``NamedTuple``, a :class:`MessageType` value and
-one row of :data:`CODECS`. Framing, the CRC and the stream decoder are in
-:mod:`backend.hardware.protocol`, which re-exports everything here.
+Every message is a ``NamedTuple``; their body layouts are the one table
+:data:`backend.hardware.protocol_codecs.CODECS`. To add a message: a ``NamedTuple`` here, a
+:class:`MessageType` value and one row of that table. Framing, the CRC and the stream decoder
+are in :mod:`backend.hardware.protocol`, which re-exports everything here.
 """
 
 from __future__ import annotations
 
 import enum
-import struct
-from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any, Final, Generic, NamedTuple, TypeVar
+from typing import Final, NamedTuple
 
 
 class ProtocolError(ValueError):
@@ -33,6 +28,8 @@ class MessageType(enum.IntEnum):
     RENDER_PARAMS = 0x40  #: host → device, between trials: the model and its limits (v2)
     REPLY = 0x41  #: device → host: accepted, or refused naming the field (v2)
     RENDER_CONTROL = 0x42  #: host → device: start or stop device-side rendering (v2)
+    RENDER_MODEL = 0x43  #: host → device, between trials: a component model, in parts (v2)
+    MODEL_REPLY = 0x44  #: device → host: the answer to each RENDER_MODEL part (v2)
 
 
 class Capability(enum.IntFlag):
@@ -41,6 +38,7 @@ class Capability(enum.IntFlag):
     NONE = 0
     RENDER = 1 << 0  #: the device renders the model itself (RENDER_PARAMS, RENDER_CONTROL)
     IWDG = 1 << 1  #: an independent hardware watchdog resets a hung firmware
+    COMPONENTS = 1 << 2  #: the device renders component models (RENDER_MODEL)
 
 
 class ReplyResult(enum.IntEnum):
@@ -227,6 +225,46 @@ class CommandFlag(enum.IntFlag):
         return flags
 
 
+class ModelOp(enum.IntEnum):
+    """RENDER_MODEL.op: a model is uploaded as BEGIN, VALUES…, COMMIT."""
+
+    BEGIN = 0  #: component = the number of components; values = (current bandwidth [Hz],)
+    VALUES = 1  #: values[offset…] of component ``component``, of kind ``kind``
+    COMMIT = 2  #: check the whole model; on success it is what start_render renders
+
+
+#: Most values one RENDER_MODEL part carries (the 128-byte payload limit).
+MODEL_MAX_VALUES: Final = 28
+
+
+class RenderModelPart(NamedTuple):
+    """Host → device (version 2): one part of a component-model upload (docs/protocol.md).
+
+    ``kind`` is a component kind code (``component_encoding.KIND_CODES``), ``offset`` the
+    index of ``values[0]`` in the component's value vector; ``values`` are float32.
+    """
+
+    seq: int
+    op: int
+    component: int
+    kind: int
+    offset: int
+    values: tuple[float, ...] = ()
+
+
+class ModelReply(NamedTuple):
+    """Device → host: the answer to a RENDER_MODEL part. ``result`` is a :class:`ReplyResult`;
+    a refusal names the ``component`` and the ``field`` (index into its values; 255 none) and
+    the ``bound`` the device applied."""
+
+    seq: int
+    op: int
+    result: int
+    component: int
+    field: int
+    bound: float
+
+
 Message = (
     HelloRequest
     | Hello
@@ -237,144 +275,6 @@ Message = (
     | RenderParams
     | Reply
     | RenderControl
+    | RenderModelPart
+    | ModelReply
 )
-
-M = TypeVar("M", bound=tuple[Any, ...])
-
-
-@dataclass(frozen=True)
-class Codec(Generic[M]):
-    """One message type on the wire: its type byte, its tuple and its body encoder/decoder.
-
-    ``decode`` raises :class:`ProtocolError` for a body that is not a valid ``message_type``.
-    """
-
-    kind: MessageType
-    message_type: type[M]
-    encode: Callable[[M], bytes]
-    decode: Callable[[bytes], M]
-
-
-def check_length(layout: struct.Struct, body: bytes, kind: MessageType) -> None:
-    """:class:`ProtocolError` unless ``body`` has ``layout``'s size."""
-    if len(body) != layout.size:
-        raise ProtocolError(f"{kind.name} body must be {layout.size} bytes, got {len(body)}")
-
-
-def fixed(
-    kind: MessageType,
-    layout: struct.Struct,
-    message_type: type[M],
-    wrap: tuple[str, ...] = (),
-) -> Codec[M]:
-    """The codec of a message whose body is ``layout``, field for field. The ``wrap`` fields
-    are sequence numbers: sent modulo 2³² (host counters are not bounded)."""
-    wrapped = tuple(message_type._fields.index(name) for name in wrap)  # type: ignore[attr-defined]
-
-    def encode(message: M) -> bytes:
-        values = list(message)
-        for index in wrapped:
-            values[index] &= 0xFFFFFFFF
-        return layout.pack(*values)
-
-    def decode(body: bytes) -> M:
-        check_length(layout, body, kind)
-        return message_type(*layout.unpack(body))
-
-    return Codec(kind, message_type, encode, decode)
-
-
-HELLO_LAYOUT: Final = struct.Struct("<16s3BIffBH")
-HELLO_V2_TAIL: Final = struct.Struct("<IHH")
-FAULT_HEAD: Final = struct.Struct("<QH")
-MAX_REASON: Final = 48
-
-
-def _encode_hello(message: Hello) -> bytes:
-    ident = message.device_id.encode("ascii")
-    if len(ident) > 16:
-        raise ValueError(f"device_id must be ≤ 16 ASCII bytes, got {message.device_id!r}")
-    body = HELLO_LAYOUT.pack(
-        ident,
-        *message.firmware_version,
-        message.counts_per_rev,
-        message.gear_ratio,
-        message.current_limit,
-        message.protocol_version,
-        message.watchdog_ms,
-    )
-    if message.protocol_version >= 2:
-        body += HELLO_V2_TAIL.pack(
-            message.capabilities, message.render_rate_hz, message.sample_rate_hz
-        )
-    return body
-
-
-def _decode_hello(body: bytes) -> Hello:
-    if len(body) == HELLO_LAYOUT.size + HELLO_V2_TAIL.size:
-        tail = HELLO_V2_TAIL.unpack(body[HELLO_LAYOUT.size :])
-        body = body[: HELLO_LAYOUT.size]
-    else:
-        check_length(HELLO_LAYOUT, body, MessageType.HELLO)
-        tail = (0, 0, 1000)
-    ident, major, minor, patch, cpr, gear, limit, version, watchdog = HELLO_LAYOUT.unpack(body)
-    return Hello(
-        ident.rstrip(b"\x00").decode("ascii", "replace"),
-        (major, minor, patch),
-        cpr,
-        gear,
-        limit,
-        version,
-        watchdog,
-        *tail,
-    )
-
-
-def _encode_fault(message: FaultReport) -> bytes:
-    reason = message.reason.encode("ascii", "replace")[:MAX_REASON]
-    return FAULT_HEAD.pack(message.time_us, message.faults) + reason
-
-
-def _decode_fault(body: bytes) -> FaultReport:
-    if len(body) < FAULT_HEAD.size or len(body) > FAULT_HEAD.size + MAX_REASON:
-        raise ProtocolError(f"FAULT body of {len(body)} bytes is out of range")
-    time_us, faults = FAULT_HEAD.unpack(body[: FAULT_HEAD.size])
-    reason = body[FAULT_HEAD.size :]
-    # The reason is printable ASCII. This also refuses two frames merged by a corrupted
-    # delimiter: CRC-16/XMODEM of a frame followed by its own CRC (and a 0x00) is 0, so such a
-    # merge would pass the CRC of the frame behind it.
-    if not all(0x20 <= byte < 0x7F for byte in reason):
-        raise ProtocolError("FAULT reason is not printable ASCII")
-    return FaultReport(time_us, faults, reason.decode("ascii"))
-
-
-#: Every message on the wire, one row each (docs/protocol.md, "Messages").
-CODECS: Final[tuple[Codec[Any], ...]] = (
-    fixed(MessageType.HELLO_REQUEST, struct.Struct("<BH"), HelloRequest),
-    Codec(MessageType.HELLO, Hello, _encode_hello, _decode_hello),
-    fixed(
-        MessageType.SAMPLE,
-        struct.Struct("<IQifHHI"),
-        SampleMessage,
-        wrap=("seq", "last_command_seq"),
-    ),
-    fixed(
-        MessageType.RENDER_SAMPLE,
-        struct.Struct("<IQifHHIffffBI"),
-        RenderSampleMessage,
-        wrap=("seq", "last_command_seq"),
-    ),
-    fixed(
-        MessageType.COMMAND,
-        struct.Struct("<IfBI"),
-        CommandMessage,
-        wrap=("seq", "sample_seq"),
-    ),
-    Codec(MessageType.FAULT, FaultReport, _encode_fault, _decode_fault),
-    fixed(MessageType.RENDER_PARAMS, struct.Struct("<I17fbH"), RenderParams),
-    fixed(MessageType.REPLY, struct.Struct("<IBBBf"), Reply),
-    fixed(MessageType.RENDER_CONTROL, struct.Struct("<IB"), RenderControl),
-)
-#: :data:`CODECS` by type byte (decoding) and by message tuple (encoding).
-CODEC_BY_KIND: Final[dict[MessageType, Codec[Any]]] = {codec.kind: codec for codec in CODECS}
-CODEC_BY_TYPE: Final[dict[type, Codec[Any]]] = {codec.message_type: codec for codec in CODECS}

@@ -23,6 +23,7 @@ import time
 from collections import deque
 from typing import Final
 
+from backend.hardware import component_encoding, component_refusals
 from backend.hardware.device import (
     Command,
     DeviceError,
@@ -33,6 +34,7 @@ from backend.hardware.device import (
 from backend.hardware.profile import DeviceProfile, check_handshake
 from backend.hardware.protocol import (
     PROTOCOL_VERSION,
+    Capability,
     CommandFlag,
     CommandMessage,
     DecoderStats,
@@ -41,6 +43,7 @@ from backend.hardware.protocol import (
     Hello,
     HelloRequest,
     MessageType,
+    ModelReply,
     RenderControl,
     RenderParams,
     RenderSampleMessage,
@@ -53,15 +56,15 @@ from backend.hardware.protocol import (
 from backend.hardware.render_params import RESULT_WORDS, build_render_params, describe_refusal
 from backend.hardware.serial_link import SerialLink
 from backend.hardware.serial_messages import device_info, offers_rendering, sample_from_message
+from backend.hardware.serial_replies import Replies
 from backend.model.params import StickSlipParams
+from backend.model.render import RenderModel
 
 HANDSHAKE_TIMEOUT_S: Final = 0.25
 HANDSHAKE_ATTEMPTS: Final = 4
 #: Physical viscous damping of the link and the strapped leg the passivity check counts on
 #: [N·m·s/rad] (the simulated leg has 0.3; a conservative third of it).
 DEFAULT_PHYSICAL_DAMPING: Final = 0.1
-_REPLY_TIMEOUT_S: Final = 0.25
-_REPLY_ATTEMPTS: Final = 4
 
 
 class SerialDevice:
@@ -103,8 +106,10 @@ class SerialDevice:
             raise ValueError(f"physical_damping must be ≥ 0 N·m·s/rad, got {physical_damping}")
         self.render_watchdog_ms = render_watchdog_ms
         self.physical_damping = physical_damping
-        self._replies: dict[int, Reply] = {}
-        self._reply_event = threading.Event()
+        self.replies = Replies()
+        #: The current loop's bandwidth [Hz] sent with a component model (the firmware checks
+        #: a slip transient's frequency against a quarter of it).
+        self.current_bandwidth_hz = component_encoding.DEFAULT_BANDWIDTH_HZ
         self._request_seq = 0
         self._rendering = False
         self.link = SerialLink(url, baudrate)
@@ -296,6 +301,56 @@ class SerialDevice:
         self._write(encode(RenderControl(self._request_seq, 0)))
         self.write_command(Command(0, 0.0, enable=False, estop=False))
 
+    # -- component models (protocol 2 with the COMPONENTS capability) -------------------------
+
+    def can_render(self, model: RenderModel) -> bool:
+        """The device renders ``model`` itself: the handshake offered device rendering and
+        component models, and the firmware can hold it (≤ 8 components of known kinds). Its
+        own checks (ranges, torque, passivity at its period) run on upload."""
+        hello = self._hello
+        return (
+            self.renders_on_device
+            and hello is not None
+            and bool(hello.capabilities & Capability.COMPONENTS)
+            and component_encoding.fits(model)
+        )
+
+    def upload_render_model(self, model: RenderModel) -> None:
+        """Send a whole render model for the next trial (between trials only).
+
+        RENDER_PARAMS first (the actuator chain, the limits and the stick-slip parameters of
+        the model's first crepitus or roughness), then RENDER_MODEL: BEGIN, the components'
+        values, COMMIT. The firmware checks every value, the torque it can present and the
+        passivity bound at its own period; :meth:`start_render` then renders this model.
+        Raises :class:`DeviceError` naming the component and the field it refused, or if the
+        device cannot render the model.
+        """
+        if not self.can_render(model):
+            self._require_render("upload_render_model")
+            raise DeviceError(
+                f"{self.url}: upload_render_model: the firmware does not render component "
+                "models (no COMPONENTS capability) or cannot hold this one "
+                f"(at most {component_encoding.MAX_COMPONENTS} components); render on the host"
+            )
+        self.upload_render_params(component_encoding.carrier_params(model))
+        for part in component_encoding.model_parts(model, self.current_bandwidth_hz):
+            self._request_seq += 1
+            part = part._replace(seq=self._request_seq)
+            reply = self.replies.request(
+                self._write, encode(part), ModelReply, part.seq, f"{self.url}: RENDER_MODEL"
+            )
+            if reply.result != ReplyResult.OK:
+                words = component_refusals.describe_refusal(
+                    model,
+                    reply.result,
+                    reply.component,
+                    reply.field,
+                    reply.bound,
+                    rate_hz=self.render_rate_hz,
+                    damping=self.physical_damping,
+                )
+                raise DeviceError(f"{self.url}: device refused the render model: {words}")
+
     def _require_render(self, what: str) -> None:
         if not self.renders_on_device:
             version = self._hello.protocol_version if self._hello is not None else 0
@@ -305,19 +360,7 @@ class SerialDevice:
             )
 
     def _request(self, frame: bytes, seq: int, kind: str) -> Reply:
-        for _ in range(_REPLY_ATTEMPTS):
-            self._reply_event.clear()
-            self._write(frame)
-            deadline = time.monotonic() + _REPLY_TIMEOUT_S
-            while time.monotonic() < deadline:
-                reply = self._replies.pop(seq, None)
-                if reply is not None:
-                    return reply
-                self._reply_event.wait(0.01)
-        raise DeviceError(
-            f"{self.url}: no reply to {kind} after {_REPLY_ATTEMPTS} attempts "
-            f"({_REPLY_TIMEOUT_S * 1000:.0f} ms each)"
-        )
+        return self.replies.request(self._write, frame, Reply, seq, f"{self.url}: {kind}")
 
     def _write(self, frame: bytes) -> None:
         """Write one frame without blocking (see :meth:`SerialLink.write`)."""
@@ -343,11 +386,8 @@ class SerialDevice:
                 if isinstance(message, SampleMessage | RenderSampleMessage):
                     self.samples_received += 1
                     self._latest = sample_from_message(message, profile, now)
-                elif isinstance(message, Reply):
-                    self._replies[message.seq] = message
-                    if len(self._replies) > 64:
-                        self._replies.pop(next(iter(self._replies)))
-                    self._reply_event.set()
+                elif isinstance(message, Reply | ModelReply):
+                    self.replies.put(message)
                 elif isinstance(message, Hello):
                     self._hello = message
                     self._hello_event.set()

@@ -234,3 +234,39 @@ def test_a_profile_with_no_torque_to_spare_refuses_every_trial_with_a_reason() -
             controller.start_trial(PAPER_BEST, "feeble")
     finally:
         controller.stop()
+
+
+class ComponentRenderingDevice(RenderingDevice):
+    """A rendering device whose firmware also holds component models."""
+
+    def can_render(self, model: object) -> bool:
+        return True
+
+    def upload_render_model(self, model: object) -> None:
+        self.calls.append("upload_model")
+        self.uploaded_model = model
+
+
+def test_a_device_that_holds_component_models_renders_a_composed_model() -> None:
+    device = ComponentRenderingDevice(VirtualClock())
+    controller = Controller(device, ControlSettings(), clock=device.clock)
+    controller.start(thread=False)
+    try:
+        controller.run_for(0.01)
+        model = composed()
+        controller.start_trial(model, "composed")
+        assert controller.status().renderer == "device"
+        assert device.uploaded_model == model and device.calls == ["upload_model"]
+        controller.run_for(0.05)
+        assert device.calls == ["upload_model", "start"]
+        recording = controller.end_trial()
+        assert recording.renderer == "device"
+        # The paper's crepitus still goes as RENDER_PARAMS, not as a component model.
+        controller.step()
+        device.calls.clear()
+        controller.start_trial(render.from_stick_slip(PAPER_BEST), "paper")
+        controller.run_for(0.01)
+        assert device.calls == ["upload", "start"]
+        controller.end_trial()
+    finally:
+        controller.stop()
