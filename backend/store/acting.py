@@ -99,6 +99,9 @@ class Act:
         self.now = now
         self.design = design
         self._view: SessionView | None = None
+        #: Adaptive sessions (:mod:`backend.store.adaptive`): whether the chooser plans another
+        #: trial once this action added (+1) or removed (−1) an answer. None: a planned list.
+        self.more_planned: Callable[[int], bool] | None = None
 
     @property
     def session_view(self) -> SessionView:
@@ -115,12 +118,15 @@ class Act:
             self.session.session_id, self.session.state, self.session.paused_from, awaiting
         )
 
-    def others_pending(self, trial_id: str | None) -> bool:
-        """Whether a pending trial other than ``trial_id`` remains."""
-        return (
-            repository.first_pending(self.connection, self.session.session_id, excluding=trial_id)
-            is not None
+    def others_pending(self, trial_id: str | None, answer_change: int = 0) -> bool:
+        """Whether a pending trial other than ``trial_id`` remains, or (adaptive sessions) the
+        chooser will plan one after this action changed the answers by ``answer_change``."""
+        pending = repository.first_pending(
+            self.connection, self.session.session_id, excluding=trial_id
         )
+        if pending is not None:
+            return True
+        return self.more_planned is not None and self.more_planned(answer_change)
 
     def audit(
         self,
@@ -208,7 +214,9 @@ class Act:
             Action.VOID_TRIAL,
             self.facts(),
             TrialFacts(trial.trial_id, trial.status),
-            others_pending=self.others_pending(trial.trial_id),
+            others_pending=self.others_pending(
+                trial.trial_id, -1 if trial.status is TrialStatus.RATED else 0
+            ),
         )
         fields: dict[str, object] = {"reason": reason}
         extra: dict[str, object] = {}
@@ -275,7 +283,7 @@ class Act:
             Action.SUBMIT_RATING,
             self.facts(awaiting=None if awaiting is None else awaiting.trial_id),
             TrialFacts(trial.trial_id, trial.status),
-            others_pending=self.others_pending(trial.trial_id),
+            others_pending=self.others_pending(trial.trial_id, 1),
         )
         rating = self.design.scale.validate(value)
         now = self.now()

@@ -113,8 +113,24 @@ _V_TOKENS: Final = (
     "CREATE INDEX tokens_by_session ON tokens(session_id)",
 )
 
+#: The chooser state of adaptive sessions (issue 14, item 4): one row per adaptive session,
+#: rewritten in the transaction of every answer (``state_json``: the chooser's ``to_dict()``).
+#: ``stop_reason`` is set once the design's stopping rule has ended the session.
+_ADAPTIVE_STATE: Final = (
+    """CREATE TABLE adaptive_state (
+        session_id TEXT PRIMARY KEY REFERENCES sessions(session_id),
+        kind TEXT NOT NULL CHECK (kind IN ('optimize', 'threshold')),
+        answers INTEGER NOT NULL CHECK (answers >= 0),
+        state_json TEXT NOT NULL,
+        stop_reason TEXT,
+        updated_at TEXT NOT NULL
+    )""",
+)
+
 #: Migration ``i`` takes the schema from version ``i`` to ``i + 1``.
-MIGRATIONS: Final[tuple[tuple[str, ...], ...]] = (_V1, _TRIAL_QUALITY, _V_TOKENS)
+MIGRATIONS: Final[tuple[tuple[str, ...], ...]] = (
+    _V1, _TRIAL_QUALITY, _V_TOKENS, _ADAPTIVE_STATE
+)
 SCHEMA_VERSION: Final = len(MIGRATIONS)
 
 

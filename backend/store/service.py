@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from backend.store import assemble, records, repository
+from backend.store import adaptive, assemble, records, repository
 from backend.store.acting import Act, TraceHandoff, hand_off
 from backend.store.database import connect, write_transaction
 from backend.store.export import export_ratings, trace_export_name
@@ -39,7 +39,15 @@ from backend.store.repository import SessionRow
 from backend.store.rows import export_rows
 from backend.store.traces import TraceStore, validate_columns
 from backend.study import inputs
-from backend.study.design import ExperimentDesign, load_designs
+from backend.study.adaptive.lab import (
+    DEFAULT_LIMITS,
+    AdaptiveDesign,
+    adaptive_design,
+    design_from_json,
+    load_all_designs,
+)
+from backend.study.adaptive.schema import DeviceLimits
+from backend.study.design import ExperimentDesign
 from backend.study.errors import NotFound
 from backend.study.snapshots import (
     AuditEntry,
@@ -70,9 +78,12 @@ class SessionService:
         db_path: the database file; its folder also holds ``traces/`` (telemetry .npz files).
         experiments_dir: the folder of experiment definitions (``*.toml``).
         clock: returns the current time (UTC); injectable for tests.
-        recover: mark trials left running by a dead process as interrupted. Only the process
+        recover: mark trials left running by a dead process as interrupted, and choose the
+            next trial of adaptive sessions whose chooser had not run yet. Only the process
             that runs sessions may do this; a reader beside a live server (``crepitus export``)
             passes False so it does not cut a trial in progress.
+        adaptive_limits: what adaptive designs (``experiments/adaptive/``) are checked against:
+            the device's torque limit, control period and damping (passivity bound).
     """
 
     def __init__(
@@ -81,6 +92,7 @@ class SessionService:
         experiments_dir: Path,
         clock: Callable[[], datetime] = _utc_now,
         recover: bool = True,
+        adaptive_limits: DeviceLimits = DEFAULT_LIMITS,
     ) -> None:
         self._db_path = Path(db_path)
         self._traces = TraceStore(self._db_path.parent)
@@ -88,10 +100,13 @@ class SessionService:
         self._clock = clock
         self._lock = threading.RLock()
         self._designs: dict[str, ExperimentDesign] = {}
+        self._adaptive_limits = adaptive_limits
         self._connection = connect(self._db_path)
         migrate(self._connection)
         if recover:
             self._recover()
+            for session_id in self._open_adaptive_sessions():
+                self.plan_next(session_id)
 
     @property
     def db_path(self) -> Path:
@@ -111,7 +126,7 @@ class SessionService:
     def _design_of(self, session: SessionRow) -> ExperimentDesign:
         design = self._designs.get(session.session_id)
         if design is None:
-            design = ExperimentDesign.from_json(
+            design = design_from_json(
                 session.design_json, f"session {session.session_id} (stored design)"
             )
             self._designs[session.session_id] = design
@@ -127,6 +142,8 @@ class SessionService:
             with write_transaction(self._connection):
                 session = repository.session(self._connection, session_id)
                 act = Act(self._connection, session, actor, self._now, self._design_of(session))
+                if adaptive.is_adaptive(act.design):
+                    act.more_planned = adaptive.more_planned(self._connection, session_id)
                 yield act
             if view:
                 act.set_view(self._view(session_id))
@@ -148,8 +165,15 @@ class SessionService:
                 act = Act(self._connection, session, "system", self._now, self._design_of(session))
                 act.recover(RECOVERY_REASON, self._traces)
 
+    def _all_designs(self) -> tuple[dict[str, ExperimentDesign], dict[str, str]]:
+        return load_all_designs(self._experiments_dir, self._adaptive_limits)
+
+    def _open_adaptive_sessions(self) -> list[str]:
+        with self._lock:
+            return adaptive.sessions_to_plan(self._connection)
+
     def _load_design(self, name: str) -> ExperimentDesign:
-        designs, errors = load_designs(self._experiments_dir)
+        designs, errors = self._all_designs()
         if name in designs:
             return designs[name]
         problems = "".join(f"; {message}" for message in errors.values())
@@ -163,12 +187,12 @@ class SessionService:
     def list_experiments(self) -> list[ExperimentSummary]:
         """Valid experiment files, by name. Invalid files are reported by
         :meth:`experiment_errors`."""
-        designs, _ = load_designs(self._experiments_dir)
+        designs, _ = self._all_designs()
         return [assemble.experiment_summary(designs[name]) for name in sorted(designs)]
 
     def experiment_errors(self) -> dict[str, str]:
         """Invalid experiment files and why, by file path."""
-        return load_designs(self._experiments_dir)[1]
+        return self._all_designs()[1]
 
     # ----------------------------------------------------------------- sessions
 
@@ -178,7 +202,9 @@ class SessionService:
         """A new session of ``experiment`` for a pseudonymous ``participant`` code.
 
         The seed is drawn at random unless given; the full trial list is stored at once, so the
-        order survives any restart.
+        order survives any restart. An adaptive session stores its first trial only (the list
+        grows after each answer, :mod:`backend.store.adaptive`); its seed is the design's unless
+        given.
 
         Raises:
             InvalidInput: a bad participant code (field ``participant``) or seed.
@@ -187,24 +213,31 @@ class SessionService:
         code = inputs.participant_code(participant)
         chosen = inputs.seed(seed)
         design = self._load_design(experiment)
-        chosen_seed = secrets.randbits(32) if chosen is None else chosen
-        planned = build_trial_list(design, chosen_seed)
         session_id = "s" + secrets.token_hex(6)
+        if isinstance(design, AdaptiveDesign):
+            chosen_seed = design.adaptive.seed if chosen is None else chosen
+            spec = design.adaptive.model_copy(update={"seed": chosen_seed})
+            design = adaptive_design(spec, design.source)
+            trials = [adaptive.first_trial(session_id, design)]
+        else:
+            chosen_seed = secrets.randbits(32) if chosen is None else chosen
+            trials = repository.planned_rows(session_id, build_trial_list(design, chosen_seed))
         now = self._now()
         row = SessionRow(
             session_id, code, design.name, design.version, design.to_json(), chosen_seed,
             SessionState.CREATED, None, now, now,
         )
-        trials = repository.planned_rows(session_id, planned)
         with self._lock:
             with write_transaction(self._connection):
                 repository.insert_session(self._connection, row)
                 repository.insert_trials(self._connection, trials)
+                if isinstance(design, AdaptiveDesign):
+                    adaptive.write(self._connection, session_id, adaptive.start_state(design), now)
                 act = Act(self._connection, row, actor, self._now, design)
                 act.audit("create_session", {}, {
                     "state": SessionState.CREATED, "participant": code,
                     "experiment": design.name, "experiment_version": design.version,
-                    "seed": chosen_seed, "trials": len(planned),
+                    "seed": chosen_seed, "trials": design.trial_count,
                 })
                 self._designs[session_id] = design
             return self._view(session_id)
@@ -221,6 +254,7 @@ class SessionService:
 
     def start_trial(self, session_id: str, actor: str) -> TrialView:
         """Start the next pending trial; its ``params`` go to the controller."""
+        self.plan_next(session_id)  # adaptive: if its chooser has not run yet (a no-op if so)
         with self._act(session_id, actor) as act:
             trial_id = act.start(repository.first_pending(self._connection, session_id))
         return next(t for t in act.session_view.trials if t.trial_id == trial_id)
@@ -290,6 +324,10 @@ class SessionService:
         handoff = self._hand_off(session_id, trace, quality) if trace is not None else None
         with self._act(session_id, actor) as act:
             act.void(repository.trial(self._connection, session_id, trial_id), why, handoff)
+            if adaptive.is_adaptive(act.design):
+                adaptive.refresh(act)
+        if self.plan_next(session_id) is not None:
+            return self.get_session(session_id)
         return act.session_view
 
     def pause(self, session_id: str, actor: str, reason: str | None = None) -> SessionView:
@@ -334,7 +372,50 @@ class SessionService:
             previous = records.rating_by_key(self._connection, key)
             if previous is not None:
                 return act.replay(previous, trial_id, value)
-            return act.rate(repository.trial(self._connection, session_id, trial_id), value, key)
+            receipt = act.rate(repository.trial(self._connection, session_id, trial_id), value, key)
+            if adaptive.is_adaptive(act.design):
+                adaptive.refresh(act)  # the chooser state commits with the answer
+        self.plan_next(session_id)  # after the commit: the next trial of an adaptive session
+        return receipt
+
+    # ----------------------------------------------------------------- adaptive sessions
+
+    def plan_next(self, session_id: str) -> str | None:
+        """Choose and append the next trial of an adaptive session that waits for one; returns
+        its id (None: a grid session, a trial already planned, or the stopping rule ended the
+        session). The chooser runs outside the service lock; the trial is appended in its own
+        transaction, only if the answers did not change meanwhile. Idempotent."""
+        for _ in range(3):  # the answers changed while the chooser ran: choose again
+            with self._lock:
+                session = repository.session(self._connection, session_id)
+                if not adaptive.is_adaptive(self._design_of(session)):
+                    return None
+                row = adaptive.needs_plan(self._connection, session)
+            if row is None:
+                return None
+            choice = adaptive.choose(row, session.participant)
+            with self._act(session_id, "system", view=False) as act:
+                planned = adaptive.apply(act, choice)
+            if planned is not None or choice.stimulus is None:
+                return planned
+        return None
+
+    def adaptive_state(self, session_id: str) -> tuple[AdaptiveDesign, adaptive.ChooserRow]:
+        """An adaptive session's design and its persisted chooser state.
+
+        Raises:
+            NotFound: no such session, or it is not an adaptive session.
+        """
+        with self._lock:
+            session = repository.session(self._connection, session_id)
+            design = self._design_of(session)
+            row = adaptive.read(self._connection, session_id)
+        if not isinstance(design, AdaptiveDesign) or row is None:
+            raise NotFound(
+                f"session {session_id} runs the grid design {session.experiment!r}, not an "
+                "adaptive one; adaptive designs are in experiments/adaptive/"
+            )
+        return design, row
 
     # ----------------------------------------------------------------- telemetry
 

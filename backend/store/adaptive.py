@@ -1,0 +1,288 @@
+"""Adaptive sessions in the store: the chooser's state, and the trial list that grows.
+
+An adaptive session (:class:`~backend.study.adaptive.lab.AdaptiveDesign`) starts with one planned
+trial. Each answer then takes two steps:
+
+1. **The answer commits** (the rating's own transaction, :meth:`SessionService.submit_rating`):
+   the rating, the trial's status and the chooser state rebuilt from the session's rated trials
+   (:func:`refresh`, table ``adaptive_state``) are written together. The session stays ``ready``
+   while the chooser has budget left (:func:`more_planned`), else it completes.
+2. **The next trial is chosen** (:meth:`SessionService.plan_next`, after that commit): the
+   state is read back, the pure chooser (:func:`backend.study.adaptive.optimize.next_trial`)
+   runs *outside* the service lock, and the trial is appended in a second transaction, which
+   first checks that nothing changed meanwhile. When the stopping rule holds, the session
+   completes instead.
+
+The chooser is a pure function of the persisted state (design, seed, answers in order), so a
+process killed at any point, between the two steps too, plans exactly the same trial when it
+restarts (:meth:`SessionService.__init__` runs ``plan_next`` for every open adaptive
+session).
+
+The chooser's history is the session's rated trials in the order their ratings were committed;
+a voided rating leaves it (and the budget then allows one more trial). An interrupted trial has
+no answer: it is presented again next, with the same stimulus (``interrupted = "repeat"``).
+
+SQL here takes the caller's connection and never commits (see :mod:`backend.store.repository`).
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from backend.store import repository
+from backend.store.repository import SessionRow, TrialRow
+from backend.study.adaptive.lab import AdaptiveDesign
+from backend.study.design import ExperimentDesign
+from backend.study.states import SessionState, TrialStatus
+
+if TYPE_CHECKING:
+    from backend.store.acting import Act
+    from backend.study.adaptive.optimize import OptimizeState
+
+
+@dataclass(frozen=True, slots=True)
+class ChooserRow:
+    """One row of ``adaptive_state``.
+
+    Attributes:
+        answers: the answers in the state (its history's length).
+        state: the chooser's ``to_dict()`` (``kind``, ``design``, ``history``).
+        stop_reason: why the stopping rule ended the session; None while it runs.
+    """
+
+    session_id: str
+    kind: str
+    answers: int
+    state: dict[str, Any]
+    stop_reason: str | None
+    updated_at: str
+
+
+@dataclass(frozen=True, slots=True)
+class Choice:
+    """What the chooser decided from a state of ``answers`` answers: a stimulus, or a stop."""
+
+    answers: int
+    stimulus: dict[str, float] | None
+    stop_reason: str | None = None
+
+
+# ------------------------------------------------------------------------------- SQL
+
+
+def read(connection: sqlite3.Connection, session_id: str) -> ChooserRow | None:
+    row = connection.execute(
+        "SELECT * FROM adaptive_state WHERE session_id = ?", (session_id,)
+    ).fetchone()
+    if row is None:
+        return None
+    return ChooserRow(
+        session_id=row["session_id"],
+        kind=row["kind"],
+        answers=int(row["answers"]),
+        state=json.loads(row["state_json"]),
+        stop_reason=row["stop_reason"],
+        updated_at=row["updated_at"],
+    )
+
+
+def write(
+    connection: sqlite3.Connection,
+    session_id: str,
+    state: Mapping[str, Any],
+    now: str,
+    stop_reason: str | None = None,
+) -> None:
+    """Insert or replace the session's chooser state."""
+    connection.execute(
+        "INSERT INTO adaptive_state (session_id, kind, answers, state_json, stop_reason,"
+        " updated_at) VALUES (?, ?, ?, ?, ?, ?)"
+        " ON CONFLICT (session_id) DO UPDATE SET answers = excluded.answers,"
+        " state_json = excluded.state_json, stop_reason = excluded.stop_reason,"
+        " updated_at = excluded.updated_at",
+        (
+            session_id,
+            state["kind"],
+            len(state["history"]),
+            json.dumps(state),  # not sort_keys: the order of the parameters is the box's axes
+            stop_reason,
+            now,
+        ),
+    )
+
+
+def rated_trials(connection: sqlite3.Connection, session_id: str) -> list[tuple[str, float]]:
+    """(params_json, rating) of the session's rated trials, in the order the ratings
+    committed."""
+    rows = connection.execute(
+        "SELECT t.params_json, r.value FROM ratings r JOIN trials t ON t.trial_id = r.trial_id"
+        " WHERE r.session_id = ? AND t.status = ? ORDER BY r.rating_id",
+        (session_id, TrialStatus.RATED),
+    ).fetchall()
+    return [(str(row[0]), float(row[1])) for row in rows]
+
+
+def _next_seq(connection: sqlite3.Connection, session_id: str) -> float:
+    last = connection.execute(
+        "SELECT MAX(seq) FROM trials WHERE session_id = ?", (session_id,)
+    ).fetchone()[0]
+    return (float(last) if last is not None else repository.SET_STRIDE) + 1.0
+
+
+# ------------------------------------------------------------------------------- the session
+
+
+def is_adaptive(design: ExperimentDesign) -> bool:
+    return isinstance(design, AdaptiveDesign)
+
+
+def state_of(
+    connection: sqlite3.Connection, session: SessionRow, design: AdaptiveDesign
+) -> OptimizeState:
+    """The chooser state of the session's rated trials (participant: the session's code)."""
+    from backend.study.adaptive import optimize  # scikit-learn: imported on first use
+
+    history = tuple(
+        optimize.Answer(
+            design.stimulus_of(json.loads(params)), rating, participant=session.participant
+        )
+        for params, rating in rated_trials(connection, session.session_id)
+    )
+    return optimize.OptimizeState(design.adaptive, history)
+
+
+def first_trial(session_id: str, design: AdaptiveDesign) -> TrialRow:
+    """The first trial of a new adaptive session (pending), chosen from the empty state."""
+    from backend.study.adaptive import optimize
+
+    stimulus = optimize.next_trial(optimize.start(design.adaptive))
+    return _trial_row(session_id, repository.SET_STRIDE + 1.0, 0, design, stimulus)
+
+
+def start_state(design: AdaptiveDesign) -> dict[str, Any]:
+    """The persisted state of a new session: the design, no answers."""
+    from backend.study.adaptive import optimize
+
+    return optimize.start(design.adaptive).to_dict()
+
+
+def _trial_row(
+    session_id: str, seq: float, answers: int, design: AdaptiveDesign, stimulus: dict[str, float]
+) -> TrialRow:
+    return TrialRow(
+        trial_id=repository.new_trial_id(),
+        session_id=session_id,
+        seq=seq,
+        set_number=1,
+        combination=answers,  # the chooser step that chose it
+        params_json=repository.params_json(design.params_of(stimulus)),
+        status=TrialStatus.PENDING,
+    )
+
+
+def refresh(act: Act) -> int:
+    """Rebuild and persist the chooser state from the rated trials, in ``act``'s transaction;
+    returns the number of answers."""
+    design = act.design
+    assert isinstance(design, AdaptiveDesign)
+    state = state_of(act.connection, act.session, design)
+    write(act.connection, act.session.session_id, state.to_dict(), act.now())
+    return len(state.history)
+
+
+def more_planned(connection: sqlite3.Connection, session_id: str) -> Callable[[int], bool]:
+    """For :attr:`Act.more_planned`: whether the chooser will plan another trial once the
+    action acting now has added (+1) or removed (−1) an answer."""
+
+    def more(change: int) -> bool:
+        row = read(connection, session_id)
+        if row is None or row.stop_reason is not None:
+            return False
+        budget = int(row.state["design"]["budget"])
+        return len(rated_trials(connection, session_id)) + change < budget
+
+    return more
+
+
+def needs_plan(connection: sqlite3.Connection, session: SessionRow) -> ChooserRow | None:
+    """The chooser row when the session waits for its next trial to be chosen, else None."""
+    if session.state is SessionState.COMPLETED:
+        return None
+    row = read(connection, session.session_id)
+    if row is None or row.stop_reason is not None:
+        return None
+    if repository.first_pending(connection, session.session_id) is not None:
+        return None
+    if repository.open_trial(connection, session.session_id) is not None:
+        return None
+    if row.answers >= int(row.state["design"]["budget"]):
+        return None
+    return row
+
+
+def choose(row: ChooserRow, participant: str) -> Choice:
+    """The chooser's decision from a stored state: pure, slow (the GP); no lock needed."""
+    from backend.study.adaptive import optimize
+
+    state = optimize.OptimizeState.from_dict(row.state)
+    if optimize.finished(state):
+        best = optimize.recommend(state)
+        reason = (
+            f"stopping rule: P(incumbent within {state.spec.optimize.stop_tolerance:g} of the "
+            f"best) = {best.probability_best:.3f} > {state.spec.optimize.stop_probability:g} "
+            f"after {len(state.history)} answers"
+        )
+        return Choice(len(state.history), None, reason)
+    return Choice(len(state.history), optimize.next_trial(state, participant))
+
+
+def apply(act: Act, choice: Choice) -> str | None:
+    """Append the chosen trial (or complete the session), if the session still waits for
+    exactly this choice; returns the new trial's id (None if stopped or already planned)."""
+    design = act.design
+    assert isinstance(design, AdaptiveDesign)
+    session = act.session
+    row = needs_plan(act.connection, session)
+    if row is None or row.answers != choice.answers:
+        return None  # planned meanwhile (another caller), or the answers changed: plan again
+    if choice.stimulus is None:
+        write(act.connection, session.session_id, row.state, act.now(), choice.stop_reason)
+        paused = session.state is SessionState.PAUSED
+        state = SessionState.PAUSED if paused else SessionState.COMPLETED
+        act.set_state(state, SessionState.COMPLETED if paused else None)
+        act.audit(
+            "adaptive_stop",
+            {"state": session.state},
+            {"state": SessionState.COMPLETED, "answers": choice.answers},
+            detail=choice.stop_reason,
+        )
+        return None
+    trial = _trial_row(
+        session.session_id,
+        _next_seq(act.connection, session.session_id),
+        choice.answers,
+        design,
+        choice.stimulus,
+    )
+    repository.insert_trials(act.connection, [trial])
+    act.audit(
+        "plan_trial", {}, {"answers": choice.answers, "trial": trial.trial_id},
+        trial_id=trial.trial_id,
+    )  # fmt: skip
+    return trial.trial_id
+
+
+def sessions_to_plan(connection: sqlite3.Connection) -> list[str]:
+    """Adaptive sessions that are not completed (to plan for at start-up)."""
+    return [
+        str(row[0])
+        for row in connection.execute(
+            "SELECT a.session_id FROM adaptive_state a JOIN sessions s"
+            " ON s.session_id = a.session_id WHERE s.state != ? AND a.stop_reason IS NULL",
+            (SessionState.COMPLETED,),
+        )
+    ]

@@ -1,0 +1,162 @@
+"""Adaptive designs as lab sessions (issue 14, item 4): the design the session engine runs.
+
+The session engine (:mod:`backend.store.service`) runs :class:`ExperimentDesign` objects. An
+``optimize`` design becomes an :class:`AdaptiveDesign`: an :class:`ExperimentDesign` whose grid
+is only a *shell* (the box's corners as "factors", so the torque check of the API and the model
+check of every corner apply unchanged), with
+
+- ``trial_count``: the design's budget (the trial list grows by one trial after each answer);
+- ``protocol.interrupted = "repeat"``: a cut trial is presented again next, with the same
+  stimulus (the chooser has no answer for it);
+- ``to_json()``: the adaptive design itself, kept with the session, so a session is restorable
+  without the file.
+
+The chooser's seed is the design's ``seed``: two sessions of one file with the same ratings are
+given the same trials (what the crash test relies on).
+
+Adaptive files live in ``<experiments>/adaptive/``; :func:`load_all_designs` merges them with the
+grid designs of ``<experiments>/*.toml``. Threshold designs need the two-interval trial, which
+the lab does not run yet: they are checked (an invalid one is reported) but not offered; they
+run in ``crepitus adaptive simulate``.
+
+Pure and thread-safe (no clock, no I/O except reading the design files). Nothing here imports
+scikit-learn, so the store can import it at start-up cheaply.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Final
+
+from backend.study.adaptive.schema import (
+    DeviceLimits,
+    OptimizeSpec,
+    ThresholdSpec,
+    load_adaptive,
+    spec_from_json,
+)
+from backend.study.design import ExperimentDesign, load_designs
+from backend.study.errors import DesignError
+from backend.study.schema import ExperimentSpec, ProtocolSpec
+
+#: The folder of adaptive designs inside the experiments folder.
+ADAPTIVE_FOLDER: Final = "adaptive"
+
+#: Checks used when the caller gives no device limits: the RE35 dummy's 2.8 N·m, a 1 ms period
+#: and the relaxed leg's passive damping 0.3 N·m·s/rad (as ``crepitus adaptive simulate``).
+DEFAULT_LIMITS: Final = DeviceLimits(torque_limit=2.8, period=0.001, damping=0.3)
+
+
+@dataclass(frozen=True, slots=True)
+class AdaptiveDesign(ExperimentDesign):
+    """An ``optimize`` design run as a session (see the module docstring).
+
+    Attributes:
+        adaptive: the validated adaptive design (bounds, budget, seed, chooser options).
+    """
+
+    adaptive: OptimizeSpec
+
+    @property
+    def trial_count(self) -> int:
+        """The budget: the most answers the chooser asks for."""
+        return self.adaptive.budget
+
+    @property
+    def searched(self) -> tuple[str, ...]:
+        """The searched parameters (paper symbols), in file order."""
+        return tuple(self.adaptive.parameters)
+
+    def to_json(self) -> str:
+        return self.adaptive.model_dump_json()
+
+    def stimulus_of(self, params: Mapping[str, float]) -> dict[str, float]:
+        """The searched part of a trial's full model (paper symbol → value)."""
+        return {symbol: float(params[symbol]) for symbol in self.searched}
+
+    def params_of(self, stimulus: Mapping[str, float]) -> dict[str, float]:
+        """The full model (J, k_r, T_k, T_smax) of a stimulus: the fixed values added."""
+        return {**self.adaptive.fixed, **{k: float(v) for k, v in stimulus.items()}}
+
+
+def adaptive_design(spec: OptimizeSpec, source: str) -> AdaptiveDesign:
+    """The session design of ``spec`` (its shell grid built and every corner checked).
+
+    Raises:
+        DesignError: a corner of the box is not a valid model.
+    """
+    shell = ExperimentSpec(
+        name=spec.name,
+        version=spec.version,
+        title=spec.title,
+        description=spec.description,
+        protocol=ProtocolSpec(
+            sets=1,
+            method="random",
+            trial_seconds=spec.trial_seconds,
+            early_end=True,
+            interrupted="repeat",
+        ),
+        factors={
+            symbol: list(p.levels) if p.levels is not None else [p.lower, p.upper]
+            for symbol, p in spec.parameters.items()
+        },
+        fixed=dict(spec.fixed),
+        scale=spec.scale,
+    )
+    built = ExperimentDesign.from_json(shell.model_dump_json(), source)
+    return AdaptiveDesign(
+        spec=built.spec,
+        source=source,
+        combinations=built.combinations,
+        scale=built.scale,
+        adaptive=spec,
+    )
+
+
+def design_from_json(text: str, source: str) -> ExperimentDesign:
+    """A session's stored design: an adaptive one (it has a ``kind``) or a grid one."""
+    try:
+        kind = json.loads(text).get("kind")
+    except (ValueError, AttributeError):
+        kind = None
+    if kind == "optimize":
+        spec = spec_from_json(text)
+        assert isinstance(spec, OptimizeSpec)
+        return adaptive_design(spec, source)
+    return ExperimentDesign.from_json(text, source)
+
+
+def load_all_designs(
+    directory: Path, limits: DeviceLimits = DEFAULT_LIMITS
+) -> tuple[dict[str, ExperimentDesign], dict[str, str]]:
+    """The grid designs of ``directory/*.toml`` and the adaptive ones of
+    ``directory/adaptive/*.toml``: valid designs by name, and errors by file.
+
+    A name used twice is an error for the later file (grid files first, then adaptive files,
+    each sorted by file name). An adaptive design is checked against ``limits`` (torque limit,
+    passivity bound).
+    """
+    designs, errors = load_designs(directory)
+    for path in sorted((directory / ADAPTIVE_FOLDER).glob("*.toml")):
+        try:
+            spec = load_adaptive(path, limits)
+        except DesignError as error:
+            errors[str(path)] = str(error)
+            continue
+        if isinstance(spec, ThresholdSpec):
+            continue  # valid, but simulate-only until the lab runs two-interval trials
+        if spec.name in designs:
+            errors[str(path)] = (
+                f"{path}: name: {spec.name!r} is already used by {designs[spec.name].source}; "
+                "experiment names must be unique"
+            )
+            continue
+        try:
+            designs[spec.name] = adaptive_design(spec, str(path))
+        except DesignError as error:
+            errors[str(path)] = str(error)
+    return designs, errors
