@@ -25,6 +25,7 @@ from backend.api.auth import TokenRegistry, new_secret
 from backend.api.models import ErrorOut
 from backend.api.pairing import PairingBook
 from backend.api.routes import (
+    adaptive,
     device,
     experiments,
     live,
@@ -44,10 +45,12 @@ from backend.api.tickets import TicketBook
 from backend.control import Controller, ControllerLike, ProcessController
 from backend.hardware import Device, load_profile, open_device
 from backend.hardware.profile import DEFAULT_PROFILE_PATH
+from backend.model.knee import KneeConfig
 from backend.settings import Settings
 from backend.store.public import DB_FILENAME
 from backend.store.service import SessionService
 from backend.store.tokens import TokenStore
+from backend.study.adaptive.schema import DeviceLimits
 
 log = logging.getLogger(__name__)
 
@@ -87,7 +90,10 @@ def create_app(
         store = service
         if store is None:
             store = await asyncio.to_thread(
-                SessionService, settings.data_dir / DB_FILENAME, settings.experiments_dir
+                SessionService,
+                settings.data_dir / DB_FILENAME,
+                settings.experiments_dir,
+                adaptive_limits=app.state.adaptive_limits,
             )
         token_store = await asyncio.to_thread(TokenStore, store.db_path)
         await asyncio.to_thread(app.state.tokens.attach, token_store)
@@ -132,9 +138,15 @@ def create_app(
     )
     profile = load_profile(settings.device_profile or DEFAULT_PROFILE_PATH)
     app.state.torque_limit_nm = profile.torque_limit
+    # Adaptive designs are checked against the torque limit and the passivity bound at the
+    # control period, with the relaxed leg's damping (docs/adaptive.md).
+    app.state.adaptive_limits = DeviceLimits(
+        profile.torque_limit, settings.control.period_s, KneeConfig().leg_damping
+    )
     errors.install(app)
     routers = (
-        meta, device, experiments, sessions, trials, pairing, participant, report, tickets, live
+        meta, device, experiments, sessions, trials, pairing, participant, report, tickets, live,
+        adaptive,
     )
     for module in routers:
         app.include_router(module.router)

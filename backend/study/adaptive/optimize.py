@@ -169,6 +169,12 @@ def _fit(state: OptimizeState, space: ParameterSpace) -> surrogate.Surrogate:
     )
 
 
+def fit_surrogate(state: OptimizeState) -> surrogate.Surrogate:
+    """The surrogate conditioned on every answer of ``state`` (for the console and analysis);
+    its inputs are the box's normalized coordinates (:class:`ParameterSpace`)."""
+    return _fit(state, ParameterSpace.of(state.spec))
+
+
 def _presented(state: OptimizeState, space: ParameterSpace) -> FloatArray:
     return np.array([space.to_unit(dict(a.stimulus)) for a in state.history])
 
