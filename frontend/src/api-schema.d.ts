@@ -576,10 +576,77 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/sessions/{session_id}/adaptive": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Adaptive
+         * @description The adaptive session's chooser: parameters, budget, answers, recommendation (404 for a
+         *     grid session).
+         */
+        get: operations["get_adaptive_api_sessions__session_id__adaptive_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/sessions/{session_id}/adaptive/surface": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Surface
+         * @description The posterior mean and SD over ``x`` × ``y`` (the others at the incumbent); 409 before
+         *     the first answer.
+         */
+        get: operations["get_surface_api_sessions__session_id__adaptive_surface_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
 }
 export type webhooks = Record<string, never>;
 export interface components {
     schemas: {
+        /** AdaptiveOut */
+        AdaptiveOut: {
+            /**
+             * Kind
+             * @constant
+             */
+            kind: "optimize";
+            /** Parameters */
+            parameters: components["schemas"]["SearchedParameterOut"][];
+            /** Fixed */
+            fixed: {
+                [key: string]: number;
+            };
+            /** Budget */
+            budget: number;
+            /** Answers */
+            answers: number;
+            /**
+             * Stop Reason
+             * @description Why the stopping rule ended the session.
+             */
+            stop_reason: string | null;
+            /** @description None before the first answer. */
+            recommendation: components["schemas"]["RecommendationOut"] | null;
+        };
         /**
          * AnchorOut
          * @description One anchor statement of the rating scale, at ``value``.
@@ -812,6 +879,15 @@ export interface components {
             saved_rating: number | null;
             scale: components["schemas"]["ScaleOut"];
         };
+        /** PresentedOut */
+        PresentedOut: {
+            /** X */
+            x: number;
+            /** Y */
+            y: number;
+            /** Rating */
+            rating: number;
+        };
         /**
          * RatingAck
          * @description Sent only after the rating is committed.
@@ -847,6 +923,25 @@ export interface components {
             reason: string;
         };
         /**
+         * RecommendationOut
+         * @description The posterior-mean argmax: its stimulus, mean rating and 95 % credible interval, and
+         *     P(its true mean is within the design's stop tolerance of the best).
+         */
+        RecommendationOut: {
+            /** Stimulus */
+            stimulus: {
+                [key: string]: number;
+            };
+            /** Mean */
+            mean: number;
+            /** Lower */
+            lower: number;
+            /** Upper */
+            upper: number;
+            /** Probability Best */
+            probability_best: number;
+        };
+        /**
          * ReportOut
          * @description Where the freshly written analysis report is, and how long the analysis took (s).
          */
@@ -879,6 +974,25 @@ export interface components {
              * @description Lowest value first.
              */
             anchors: components["schemas"]["AnchorOut"][];
+        };
+        /**
+         * SearchedParameterOut
+         * @description One searched parameter: its box (``min``…``max``, its ``unit``) and axis scale.
+         */
+        SearchedParameterOut: {
+            /** Symbol */
+            symbol: string;
+            /** Unit */
+            unit: string;
+            /** Min */
+            min: number;
+            /** Max */
+            max: number;
+            /**
+             * Scale
+             * @enum {string}
+             */
+            scale: "linear" | "log";
         };
         /** SessionIn */
         SessionIn: {
@@ -930,6 +1044,46 @@ export interface components {
             scale: components["schemas"]["ScaleOut"];
             /** Trials */
             trials: components["schemas"]["TrialOut"][];
+        };
+        /**
+         * SurfaceOut
+         * @description ``mean[j][i]`` and ``sd[j][i]`` [rating points] are at ``x_values[i]``, ``y_values[j]``.
+         */
+        SurfaceOut: {
+            /** X */
+            x: string;
+            /** Y */
+            y: string;
+            /**
+             * X Scale
+             * @enum {string}
+             */
+            x_scale: "linear" | "log";
+            /**
+             * Y Scale
+             * @enum {string}
+             */
+            y_scale: "linear" | "log";
+            /** X Values */
+            x_values: number[];
+            /** Y Values */
+            y_values: number[];
+            /** Mean */
+            mean: number[][];
+            /** Sd */
+            sd: number[][];
+            /**
+             * Held
+             * @description The other parameters, at the incumbent.
+             */
+            held: {
+                [key: string]: number;
+            };
+            incumbent: components["schemas"]["RecommendationOut"];
+            /** Presented */
+            presented: components["schemas"]["PresentedOut"][];
+            /** Answers */
+            answers: number;
         };
         /** TicketIn */
         TicketIn: {
@@ -4274,6 +4428,218 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["TicketOut"];
+                };
+            };
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not logged in, or the token is unknown or expired */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The caller's role may not do this, or a cross-site request */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No such session, trial or experiment */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not allowed in the current state (or the device refuses) */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The request is not valid: what was wrong and what is accepted */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Too many attempts */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+        };
+    };
+    get_adaptive_api_sessions__session_id__adaptive_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                session_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["AdaptiveOut"];
+                };
+            };
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not logged in, or the token is unknown or expired */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The caller's role may not do this, or a cross-site request */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No such session, trial or experiment */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not allowed in the current state (or the device refuses) */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The request is not valid: what was wrong and what is accepted */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Too many attempts */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+        };
+    };
+    get_surface_api_sessions__session_id__adaptive_surface_get: {
+        parameters: {
+            query: {
+                /** @description A searched parameter. */
+                x: string;
+                /** @description Another one. */
+                y: string;
+                points?: number;
+            };
+            header?: never;
+            path: {
+                session_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["SurfaceOut"];
                 };
             };
             /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */

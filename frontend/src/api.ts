@@ -32,6 +32,10 @@ export type Session = Schemas["SessionOut"];
 export type Ticket = Schemas["TicketOut"];
 /** One paired tablet of a session (`GET /api/sessions/{sid}/pairings`). */
 export type TabletPairing = Schemas["TokenOut"];
+/** An adaptive session's chooser (`GET /api/sessions/{sid}/adaptive`). */
+export type AdaptiveInfo = Schemas["AdaptiveOut"];
+/** The surrogate's posterior over two parameters (`GET …/adaptive/surface`). */
+export type Surface = Schemas["SurfaceOut"];
 
 // ---- the client -------------------------------------------------------------------------------
 

@@ -12,84 +12,15 @@ planned before the kill, and both must end with the same recommendation.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import pytest
 
-from tests.utils.adaptive_lab import QUICK, adaptive_experiments, rating_of
-from tests.utils.server import SECRET, LabServer
-from tests.utils.waiting import wait_for
+from tests.utils.adaptive_lab import Lab, adaptive_experiments
+from tests.utils.server import LabServer
 
 BUDGET = 9
 
 pytestmark = pytest.mark.slow
-
-
-class Lab:
-    """One adaptive session on one server, driven as the console and the tablet do."""
-
-    def __init__(self, server: LabServer) -> None:
-        self.server = server
-        status, body = server.request(
-            "POST", "/api/sessions", {"experiment": QUICK, "participant": "P01"}, SECRET
-        )
-        assert status == 201, body
-        self.sid: str = body["id"]
-        status, code = server.request("POST", f"/api/sessions/{self.sid}/pairing", None, SECRET)
-        assert status == 201, code
-        status, paired = server.request("POST", "/api/pair", {"code": code["code"]})
-        assert status == 200, paired
-        self.token: str = paired["token"]
-        self.keys = 0
-
-    def session(self) -> Any:
-        return self.server.get(f"/api/sessions/{self.sid}", token=SECRET)
-
-    def pending(self) -> dict[str, float]:
-        current = self.session()["current_trial"]
-        assert current is not None and current["status"] == "pending", current
-        params: dict[str, float] = current["params"]
-        return params
-
-    def start(self) -> None:
-        status, body = self.server.request(
-            "POST", f"/api/sessions/{self.sid}/trials/start", None, SECRET
-        )
-        assert status == 200, body
-
-    def await_rating(self) -> dict[str, Any]:
-        seen: list[Any] = []
-
-        def asked() -> bool:
-            seen.append(self.session())
-            return bool(seen[-1]["phase"] == "awaiting_rating")
-
-        assert wait_for(asked, 30.0, poll_s=0.05), seen[-1]["phase"]
-        trial: dict[str, Any] = seen[-1]["current_trial"]
-        return trial
-
-    def rate(self, trial: dict[str, Any]) -> None:
-        self.keys += 1
-        status, body = self.server.request(
-            "POST",
-            "/api/participant/ratings",
-            {"trial_id": trial["id"], "value": rating_of(trial["params"]),
-             "idempotency_key": f"crash-test-key-{self.keys:04d}"},
-            self.token,
-        )  # fmt: skip
-        assert status == 200, body
-
-    def one_trial(self) -> None:
-        self.start()
-        self.rate(self.await_rating())
-
-    def rated(self) -> list[dict[str, float]]:
-        return [t["params"] for t in self.session()["trials"] if t["status"] == "rated"]
-
-    def recommendation(self) -> Any:
-        return self.server.get(f"/api/sessions/{self.sid}/adaptive", token=SECRET)[
-            "recommendation"
-        ]
 
 
 def make_server(root: Path) -> LabServer:

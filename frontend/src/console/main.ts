@@ -6,6 +6,7 @@ import { Api, describeError } from "../api";
 import type { DeviceStatus, Experiment, ObserverLink, Pairing, ReportMade, Session, TabletPairing } from "../api";
 import { byId, download, el, fragmentParam } from "../dom";
 import { LiveChart } from "../live";
+import { AdaptivePanel } from "./heatmap";
 import { initialState, targetTrial } from "./state";
 import type { ConsoleState } from "./state";
 import { confirmDialog, flash, renderDevice, renderPairings, renderServerDown, renderSession, renderSetup, showRun } from "./view";
@@ -25,6 +26,7 @@ export function initConsole(store: Storage = localStorage): void {
   const api = new Api(store.getItem(KEY_STORE));
   const state: ConsoleState = initialState();
   let chart: LiveChart | null = null;
+  const adaptive = new AdaptivePanel(api);
   let pairingsAt = 0;
   let pairedCount = -1;
   const sessionPath = (suffix: string): string => `/api/sessions/${state.session?.id ?? ""}${suffix}`;
@@ -107,6 +109,7 @@ export function initConsole(store: Storage = localStorage): void {
     await newPairing();
     renderSession(state);
     void refreshPairings();
+    void adaptive.open(id);
   }
 
   byId("leave").addEventListener("click", () => {
@@ -253,6 +256,7 @@ export function initConsole(store: Storage = localStorage): void {
     try {
       state.session = await api.get<Session>(`/api/sessions/${state.session.id}`);
       renderSession(state);
+      void adaptive.refresh(state.session);
       const count = state.session.tablets_paired;
       if (count !== pairedCount || Date.now() - pairingsAt > PAIRINGS_EVERY_MS) {
         pairedCount = count;
