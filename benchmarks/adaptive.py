@@ -8,8 +8,12 @@
   defaults were tuned on. Targets: 20-trial median regret ≤ the grid's, 54-trial ≤ half of it.
 * ``threshold``: recovery (estimate within 25 %) of ``threshold_t_smax.toml`` in 40 trials,
   observer α = 0.05 N·m, β = 3.5; target ≥ 80 %.
-* ``chooser_ms``: median wall time of ``next_trial(state)`` (an answer committed → the next
-  trial ready) at trial 20 and trial 60; target ≤ 200 ms.
+* ``chooser_ms``: median wall time of ``next_trial(state)`` at trial 20 and trial 60; and,
+  through the lab's store path (``store_trial_20`` / ``store_trial_60``), the median wall time
+  of ``SessionService.submit_rating`` for the 20th / 60th answer of an adaptive session on a real
+  SQLite file: the rating's commit (with the chooser state), then the chooser, then the next
+  trial appended in its own transaction. That is an upper bound of "an answer's commit → the
+  next trial ready" (it also holds the rating's own commit). Target ≤ 200 ms.
 
 Run: ``.venv/bin/python benchmarks/adaptive.py [--sessions 200] [--random 6]
 [--random-sessions 60]``.
@@ -136,12 +140,56 @@ def threshold_chooser_ms(spec: ThresholdSpec, trials: int, repeats: int) -> floa
     return statistics.median(samples)
 
 
+def store_answer_ms(trials: int, repeats: int) -> float:
+    """Median wall time [ms] of the ``trials``-th answer of an adaptive session through
+    :class:`SessionService` (rating commit + chooser + next trial appended), ``repeats`` sessions
+    with different chooser seeds, rated by the interior surface plus noise."""
+    from backend.store.service import SessionService
+
+    text = (ROOT / "experiments/adaptive/adaptive_best.toml").read_text(encoding="utf-8")
+    text = text.replace("budget = 20", f"budget = {trials + 1}")
+    best = load_adaptive(ROOT / "experiments/adaptive/adaptive_best.toml", LIMITS)
+    assert isinstance(best, OptimizeSpec)
+    interior = load_surface(ROOT / "experiments/surfaces/interior.csv", tuple(best.parameters))
+    rate = rater(best, NOISE_SD)
+    samples = []
+    with tempfile.TemporaryDirectory() as folder:
+        experiments = Path(folder) / "experiments"
+        (experiments / "adaptive").mkdir(parents=True)
+        (experiments / "adaptive" / "adaptive_best.toml").write_text(text, encoding="utf-8")
+        service = SessionService(Path(folder) / "data" / "crepitus.sqlite3", experiments)
+        try:
+            for r in range(repeats):
+                rng = np.random.default_rng([9, r])
+                sid = service.create_session("adaptive_best", "P01", "experimenter", seed=r).session_id
+                for n in range(trials):
+                    trial = service.start_trial(sid, "experimenter")
+                    service.end_trial(sid, "experimenter")
+                    stimulus = {s: trial.params.as_symbols()[s] for s in best.parameters}
+                    value = rate(interior.mean(stimulus), rng)
+                    t0 = time.perf_counter()
+                    service.submit_rating(sid, trial.trial_id, value, f"k{r}-{n}", "participant")
+                    if n == trials - 1:
+                        samples.append((time.perf_counter() - t0) * 1000.0)
+                assert service.get_session(sid).current_trial is not None  # the next one is ready
+        finally:
+            service.close()
+    return statistics.median(samples)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--sessions", type=int, default=200, help="sessions per shipped surface")
     parser.add_argument("--random", type=int, default=6, help="random surfaces")
     parser.add_argument("--random-sessions", type=int, default=60, help="sessions per random one")
     parser.add_argument("--speed-repeats", type=int, default=7)
+    parser.add_argument(
+        "--only", choices=("all", "optimize", "threshold", "speed"), default="all",
+        help="one part only (speed: the chooser timings, a minute instead of an hour)",
+    )
+    parser.add_argument(
+        "--surfaces", default=None, help="comma-separated surfaces (paper, interior, random_N)"
+    )
     args = parser.parse_args(argv)
     best = load_adaptive(ROOT / "experiments/adaptive/adaptive_best.toml", LIMITS)
     limen = load_adaptive(ROOT / "experiments/adaptive/threshold_t_smax.toml", LIMITS)
@@ -149,32 +197,48 @@ def main(argv: list[str] | None = None) -> int:
     symbols = tuple(best.parameters)
     space = ParameterSpace.of(best)
     report: dict[str, object] = {"noise_sd": NOISE_SD}
-    surfaces: dict[str, object] = {}
-    for name in ("paper", "interior"):
-        surface = load_surface(ROOT / f"experiments/surfaces/{name}.csv", symbols)
-        surfaces[name] = optimize_targets(best, surface, args.sessions)
-        print(name, surfaces[name], file=sys.stderr, flush=True)
-    with tempfile.TemporaryDirectory() as folder:
-        for seed in range(args.random):
-            path = Path(folder) / f"random_{seed}.csv"
-            write_surface(path, space, random_surface(seed, space))
-            surface = load_surface(path, symbols)
-            surfaces[f"random_{seed}"] = optimize_targets(best, surface, args.random_sessions)
-            print(seed, surfaces[f"random_{seed}"], file=sys.stderr, flush=True)
-    report["optimize"] = surfaces
-    result = simulate_threshold(limen, Observer(0.05, 3.5), args.sessions, seed=1)
-    report["threshold"] = {
-        "recovered_40": result["recovered"],
-        "median_threshold_error": round(result["median_threshold_error"], 4),
-        "target_met": result["recovered"] >= 0.8,
-    }
+    wanted = None if args.surfaces is None else set(args.surfaces.split(","))
+    if args.only in ("all", "optimize"):
+        surfaces: dict[str, object] = {}
+        for name in ("paper", "interior"):
+            if wanted is not None and name not in wanted:
+                continue
+            surface = load_surface(ROOT / f"experiments/surfaces/{name}.csv", symbols)
+            surfaces[name] = optimize_targets(best, surface, args.sessions)
+            print(name, surfaces[name], file=sys.stderr, flush=True)
+        with tempfile.TemporaryDirectory() as folder:
+            for seed in range(args.random):
+                key = f"random_{seed}"
+                if wanted is not None and key not in wanted:
+                    continue
+                path = Path(folder) / f"{key}.csv"
+                write_surface(path, space, random_surface(seed, space))
+                surface = load_surface(path, symbols)
+                surfaces[key] = optimize_targets(best, surface, args.random_sessions)
+                print(seed, surfaces[key], file=sys.stderr, flush=True)
+        report["optimize"] = surfaces
+    if args.only in ("all", "threshold"):
+        result = simulate_threshold(limen, Observer(0.05, 3.5), args.sessions, seed=1)
+        report["threshold"] = {
+            "recovered_40": result["recovered"],
+            "median_threshold_error": round(result["median_threshold_error"], 4),
+            "target_met": result["recovered"] >= 0.8,
+        }
+    if args.only not in ("all", "speed"):
+        print(json.dumps(report, indent=1))
+        return 0
     interior = load_surface(ROOT / "experiments/surfaces/interior.csv", symbols)
     report["chooser_ms"] = {
         "optimize_trial_20": round(chooser_ms(best, interior, 20, args.speed_repeats), 1),
         "optimize_trial_60": round(chooser_ms(best, interior, 60, args.speed_repeats), 1),
         "threshold_trial_20": round(threshold_chooser_ms(limen, 20, args.speed_repeats), 1),
         "threshold_trial_60": round(threshold_chooser_ms(limen, 60, args.speed_repeats), 1),
+        "store_trial_20": round(store_answer_ms(20, args.speed_repeats), 1),
+        "store_trial_60": round(store_answer_ms(60, args.speed_repeats), 1),
     }
+    speeds = report["chooser_ms"]
+    assert isinstance(speeds, dict)
+    speeds["target_met"] = max(speeds["store_trial_20"], speeds["store_trial_60"]) <= 200.0
     print(json.dumps(report, indent=1))
     return 0
 
