@@ -161,7 +161,8 @@ def store_answer_ms(trials: int, repeats: int) -> float:
         try:
             for r in range(repeats):
                 rng = np.random.default_rng([9, r])
-                sid = service.create_session("adaptive_best", "P01", "experimenter", seed=r).session_id
+                view = service.create_session("adaptive_best", "P01", "experimenter", seed=r)
+                sid = view.session_id
                 for n in range(trials):
                     trial = service.start_trial(sid, "experimenter")
                     service.end_trial(sid, "experimenter")

@@ -51,6 +51,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sim.add_argument("--period", type=float, default=0.001, help="control period T [s]")
     sim.add_argument("--damping", type=float, default=KneeConfig().leg_damping,
                      help="physical damping b [N·m·s/rad] for the passivity bound")
+    export = actions.add_parser(
+        "export", help="write the adaptive sessions of a data folder as NAME.adaptive.json"
+    )
+    export.add_argument("--data", type=Path, required=True, help="data folder or database")
+    export.add_argument("--out", type=Path, required=True, help="the .adaptive.json to write")
 
 
 def parse_observer(text: str) -> Observer:
@@ -79,6 +84,34 @@ def parse_observer(text: str) -> Observer:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.action == "export":
+        return _export(args)
+    return _simulate(args)
+
+
+def _export(args: argparse.Namespace) -> int:
+    """The data folder's adaptive sessions as one export document (never overwrites)."""
+    from backend.store.public import read_adaptive
+    from backend.study.adaptive.export import SUFFIX, document
+
+    out: Path = args.out
+    if not out.name.endswith(SUFFIX):
+        raise CliError(f"--out must end with {SUFFIX} (crepitus analyze recognises it by it)")
+    if out.exists():
+        raise CliError(f"--out {out} exists; choose a new name (exports are never overwritten)")
+    try:
+        records = read_adaptive(args.data)
+    except FileNotFoundError as error:
+        raise CliError(str(error)) from None
+    try:
+        out.write_text(json.dumps(document(records), indent=1) + "\n", encoding="utf-8")
+    except OSError as error:
+        raise CliError(f"cannot write {out}: {error}") from None
+    print(f"wrote {out}: {len(records)} adaptive session(s)")
+    return 0
+
+
+def _simulate(args: argparse.Namespace) -> int:
     # Imported here: every crepitus command imports this module at start, and scikit-learn,
     # questplus and xarray take seconds to import.
     from pydantic import ValidationError

@@ -2,7 +2,9 @@
 
 Each INPUT is a ratings CSV, a data folder or a database; or all INPUTs are answers CSVs
 (training mode, recognised by their columns, analysed together as one class: one report in
-``--out``). One ratings input writes one report in ``--out``; several write one report per
+``--out``); or all are adaptive exports (``*.adaptive.json``, ``crepitus adaptive export``):
+recommendations, partial dependence and psychometric fits (:mod:`analysis.adaptive`).
+One ratings input writes one report in ``--out``; several write one report per
 input under ``--out/inputs/<name>/`` plus the combined report in ``--out`` itself. The
 analysis package is imported only when the command runs, so other subcommands start without
 loading statsmodels and matplotlib.
@@ -64,6 +66,8 @@ def run(args: argparse.Namespace) -> int:
     training = _training_inputs(args)
     if training:
         return _run_training(training, out)
+    if any(path.name.endswith(".adaptive.json") for path in args.inputs):
+        return _run_adaptive(args, out)
     try:
         loaded = [load_ratings(path, args.exclude_degraded) for path in args.inputs]
         traces = [load_trace(path) for path in args.trace]
@@ -117,6 +121,26 @@ def _run_training(paths: list[Path], out: Path) -> int:
 
     try:
         run(paths, out)
+    except AnalysisInputError as error:
+        raise CliError(str(error)) from None
+    except OSError as error:
+        raise CliError(f"could not write the report: {error}") from None
+    print(out / "report.html")
+    return 0
+
+
+def _run_adaptive(args: argparse.Namespace, out: Path) -> int:
+    """Adaptive sessions (``*.adaptive.json``, from ``crepitus adaptive export``)."""
+    from analysis.adaptive import is_adaptive_input, write_adaptive_report
+    from analysis.errors import AnalysisInputError
+
+    if not all(is_adaptive_input(path) for path in args.inputs):
+        raise CliError("give either .adaptive.json exports or ratings inputs, not both")
+    if args.trace or args.trial or args.factors or args.exclude_degraded:
+        raise CliError("--factors, --trace, --trial and --exclude-degraded apply to ratings, "
+                       "not to adaptive exports")
+    try:
+        write_adaptive_report(args.inputs, out)
     except AnalysisInputError as error:
         raise CliError(str(error)) from None
     except OSError as error:

@@ -286,3 +286,13 @@ def sessions_to_plan(connection: sqlite3.Connection) -> list[str]:
             (SessionState.COMPLETED,),
         )
     ]
+
+
+def all_states(connection: sqlite3.Connection) -> list[tuple[str, str, str, dict[str, Any]]]:
+    """(session_id, participant, experiment, chooser state) of every adaptive session, in
+    creation order."""
+    rows = connection.execute(
+        "SELECT a.session_id, s.participant, s.experiment, a.state_json FROM adaptive_state a"
+        " JOIN sessions s ON s.session_id = a.session_id ORDER BY s.created_at, s.session_id"
+    ).fetchall()
+    return [(str(r[0]), str(r[1]), str(r[2]), json.loads(r[3])) for r in rows]

@@ -18,9 +18,11 @@ import numpy as np
 import numpy.typing as npt
 import platformdirs
 
+from backend.store import adaptive
 from backend.store.migrations import schema_version
 from backend.store.rows import EXPORT_COLUMNS, all_export_rows
 from backend.store.traces import read_trace
+from backend.study.adaptive.export import AdaptiveRecord
 
 #: The database file name inside a data folder.
 DB_FILENAME: Final = "crepitus.sqlite3"
@@ -32,6 +34,7 @@ __all__ = [
     "StoredTrace",
     "database_path",
     "default_data_dir",
+    "read_adaptive",
     "read_ratings",
     "read_traces",
 ]
@@ -66,6 +69,29 @@ def read_ratings(path: Path) -> list[dict[str, object]]:
         return all_export_rows(connection)
     finally:
         connection.close()
+
+
+def read_adaptive(path: Path) -> list[AdaptiveRecord]:
+    """Every adaptive session's chooser state (design and answers in order), from a data folder
+    or database file, oldest first; [] when there is none. Opens the database read-only.
+
+    Raises:
+        FileNotFoundError: no database at ``path``.
+    """
+    connection = _open_read_only(Path(path))
+    try:
+        if schema_version(connection) == 0 or not _has_table(connection, "adaptive_state"):
+            return []
+        return [AdaptiveRecord(*row) for row in adaptive.all_states(connection)]
+    finally:
+        connection.close()
+
+
+def _has_table(connection: sqlite3.Connection, name: str) -> bool:
+    found = connection.execute(
+        "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = ?", (name,)
+    ).fetchone()
+    return found is not None
 
 
 @dataclass(frozen=True)

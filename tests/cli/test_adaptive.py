@@ -78,3 +78,38 @@ def test_bad_input_is_one_line_exit_2(tmp_path: Path, args: list[str], message: 
     assert message in result.stderr
     assert "Traceback" not in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_lab_sessions_export_and_analyze_end_to_end(tmp_path: Path) -> None:
+    from backend.store.service import SessionService
+    from tests.utils.adaptive_lab import QUICK, adaptive_experiments, rating_of
+
+    experiments = adaptive_experiments(tmp_path / "experiments", budget=5, initial_trials=3)
+    data = tmp_path / "data"
+    service = SessionService(data / "crepitus.sqlite3", experiments)
+    for n, code in enumerate(("P01", "P02")):
+        sid = service.create_session(QUICK, code, "experimenter", seed=n).session_id
+        for k in range(5):
+            trial = service.start_trial(sid, "experimenter")
+            service.end_trial(sid, "experimenter")
+            value = rating_of(trial.params.as_symbols())
+            service.submit_rating(sid, trial.trial_id, value, f"key-{n}-{k}", "participant")
+    service.close()
+    export = tmp_path / "lab.adaptive.json"
+    made = crepitus("export", "--data", str(data), "--out", str(export))
+    assert made.returncode == 0, made.stderr
+    assert "2 adaptive session(s)" in made.stdout
+    sessions = json.loads(export.read_text())["sessions"]
+    assert [s["participant"] for s in sessions] == ["P01", "P02"]
+    assert all(len(s["state"]["history"]) == 5 for s in sessions)
+    again = crepitus("export", "--data", str(data), "--out", str(export))
+    assert again.returncode != 0 and "never overwritten" in again.stderr
+    report = subprocess.run(
+        [sys.executable, "-m", "backend.cli", "analyze", str(export), "--out",
+         str(tmp_path / "report")],
+        capture_output=True, text=True, timeout=300, cwd=ROOT,
+    )  # fmt: skip
+    assert report.returncode == 0, report.stderr
+    summary = json.loads((tmp_path / "report/summary.json").read_text())["adaptive"][QUICK]
+    assert set(summary["participants"]) == {"P01", "P02"}
+    assert summary["group"]["answers"] == 10
