@@ -191,6 +191,11 @@ def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float
         return space.from_unit(_sobol(space.dimension, spec.seed, spec.optimize.initial_trials)[n])
     model = _fit(state, space)
     who = _participants(state).get(participant, -1)
+    if n >= spec.budget - spec.optimize.final_trials:
+        # the last trials measure the current recommendation (the posterior-mean argmax)
+        candidates = _recommend_candidates(state, space, model, who)
+        mean, _ = model.predict(candidates, who)
+        return space.from_unit(candidates[int(np.argmax(mean))])
     presented = _presented(state, space)
     rng = np.random.default_rng([spec.seed, n])
     base = _sobol(space.dimension, spec.seed + 1, ACQUISITION_CANDIDATES)
@@ -204,7 +209,9 @@ def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float
     candidates = np.vstack([base, local, presented])
     mean, sd = model.predict(candidates, who)
     options = spec.optimize
-    if options.acquisition == "ucb":
+    if options.acquisition == "kg":
+        score = _knowledge_gradient(model, candidates, mean, sd, who, options.noise_sd)
+    elif options.acquisition == "ucb":
         score = mean + options.ucb_beta * sd
     else:
         incumbent = float(np.max(model.predict(presented, who)[0]))
@@ -212,6 +219,42 @@ def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float
         z = gap / np.maximum(sd, 1e-12)
         score = gap * norm.cdf(z) + sd * norm.pdf(z)
     return space.from_unit(candidates[int(np.argmax(score))])
+
+
+#: Knowledge gradient: the best-mean points it compares against, and its quadrature over Z.
+KG_REFERENCE = 48
+KG_SHORTLIST = 384
+_KG_NODES, _KG_WEIGHTS = np.polynomial.hermite_e.hermegauss(20)
+_KG_WEIGHTS = _KG_WEIGHTS / _KG_WEIGHTS.sum()
+
+
+def _knowledge_gradient(
+    model: surrogate.Surrogate,
+    candidates: FloatArray,
+    mean: FloatArray,
+    sd: FloatArray,
+    who: int,
+    noise_sd: float,
+) -> FloatArray:
+    """KG(x) = E[max over A of the posterior mean after one more rating at x] − max over A of
+    the mean now (Frazier, Powell and Dayanik 2009), A the ``KG_REFERENCE`` candidates of best
+    mean: the expected gain of the recommendation (a posterior-mean argmax) from rating x,
+    which is what the final recommendation needs under noise. The expectation over the
+    rating's standard-normal innovation Z is a 20-point Gauss–Hermite sum; the posterior
+    covariance of f(x) with f(A) comes from the fitted GP's Cholesky factor (cross terms only).
+    Only the ``KG_SHORTLIST`` candidates of highest mean + 2·SD are scored (−∞ elsewhere).
+    """
+    reference = np.argsort(-mean)[:KG_REFERENCE]
+    # KG is evaluated where it can be large: the candidates of highest mean + 2 SD
+    shortlist = np.argsort(-(mean + 2.0 * sd))[:KG_SHORTLIST]
+    cross = model.cross_covariance(candidates[shortlist], candidates[reference], who)
+    slope = cross / np.sqrt(sd[shortlist] ** 2 + noise_sd**2)[:, None]  # (shortlist, A)
+    level = mean[reference]
+    best = level[None, :, None] + slope[:, :, None] * _KG_NODES[None, None, :]
+    expected = np.max(best, axis=1) @ _KG_WEIGHTS
+    score = np.full(len(candidates), -np.inf)
+    score[shortlist] = expected - np.max(level)
+    return score
 
 
 def _recommend_candidates(

@@ -96,7 +96,8 @@ class OptimizeOptions(_Strict):
 
     Attributes:
         initial_trials: seeded scrambled-Sobol trials before the surrogate chooses.
-        acquisition: ``ei`` (expected improvement over the best posterior mean) or ``ucb``.
+        acquisition: ``ei`` (expected improvement over the best posterior mean), ``ucb``, or
+            ``kg`` (the knowledge gradient: the expected gain of the posterior-mean argmax).
         ucb_beta: the UCB multiplier of the posterior SD (only for ``ucb``).
         stop_probability: stop early once P(incumbent within ``stop_tolerance`` of the best)
             exceeds this; 1.0 never stops early.
@@ -105,10 +106,14 @@ class OptimizeOptions(_Strict):
         signal_sd: prior SD of the rating surface about its mean (rating points).
         length_scale: prior correlation length in normalized units (the box is 0…1 per axis).
         participant_sd: prior SD of a participant's offset in group mode (rating points).
+        final_trials: the last trials of the budget present the current recommendation (the
+            posterior-mean argmax) again, so the stimulus finally recommended has been measured
+            (0: none; docs/adaptive.md, "random 5").
     """
 
     initial_trials: int = Field(default=8, ge=1, le=100)
-    acquisition: Literal["ei", "ucb"] = "ei"
+    final_trials: int = Field(default=0, ge=0, le=100)
+    acquisition: Literal["ei", "ucb", "kg"] = "ei"
     ucb_beta: float = Field(default=1.0, gt=0, le=10)
     stop_probability: float = Field(default=0.95, gt=0, le=1)
     stop_tolerance: float = Field(default=0.1, gt=0)
@@ -132,6 +137,12 @@ class OptimizeSpec(_Common):
         if self.optimize.initial_trials > self.budget:
             raise ValueError(
                 f"optimize.initial_trials ({self.optimize.initial_trials}) must not exceed "
+                f"budget ({self.budget})"
+            )
+        planned = self.optimize.initial_trials + self.optimize.final_trials
+        if planned > self.budget:
+            raise ValueError(
+                f"optimize.initial_trials + optimize.final_trials ({planned}) must not exceed "
                 f"budget ({self.budget})"
             )
         return self

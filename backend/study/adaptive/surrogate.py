@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from scipy.linalg import solve_triangular
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import Hyperparameter, Kernel, Matern
@@ -94,6 +95,17 @@ class Surrogate:
         mean, sd = self.model.predict(np.hstack([u, column]), return_std=True)
         # An index never seen (−1) shares no offset with any rating, so this is f's posterior.
         return np.asarray(mean, dtype=np.float64) + self.prior_mean, np.asarray(sd, np.float64)
+
+    def cross_covariance(self, u: FloatArray, v: FloatArray, participant: int = -1) -> FloatArray:
+        """Posterior covariance of f + b_p between points ``u`` (n × d) and ``v`` (m × d):
+        k(u, v) − k(u, X) (K + σ²I)⁻¹ k(X, v), from the fitted Cholesky factor; (n, m)."""
+        gp = self.model
+        a = np.hstack([u, np.full((u.shape[0], 1), float(participant))])
+        b = np.hstack([v, np.full((v.shape[0], 1), float(participant))])
+        kernel = gp.kernel_
+        left = solve_triangular(gp.L_, kernel(gp.X_train_, a), lower=True)
+        right = solve_triangular(gp.L_, kernel(gp.X_train_, b), lower=True)
+        return np.asarray(kernel(a, b) - left.T @ right, dtype=np.float64)
 
     def sample(
         self, u: FloatArray, draws: int, seed: int, participant: int = -1
