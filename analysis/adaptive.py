@@ -87,6 +87,37 @@ def load_records(path: Path) -> list[AdaptiveRecord]:
     return records
 
 
+def adaptive_session_ids(path: Path) -> set[str]:
+    """The adaptive sessions of a data folder or database (empty for any other input)."""
+    from analysis.ratings import is_store
+
+    if is_adaptive_input(path) or not is_store(path):
+        return set()
+    from backend.store.public import read_adaptive
+
+    try:
+        return {r.session_id for r in read_adaptive(path)}
+    except OSError:
+        return set()  # the grid loader reports the unreadable store
+
+
+def grid_ratings(path: Path, exclude_degraded: bool) -> Any:
+    """The ratings of a data folder's *grid* sessions (its adaptive sessions left out: their
+    continuous parameters are not factor levels), or None when it has no grid session."""
+    import pandas as pd
+
+    from analysis.ratings import load_ratings, validate_frame
+    from backend.store.public import read_ratings
+
+    adaptive = adaptive_session_ids(path)
+    if not adaptive:
+        return load_ratings(path, exclude_degraded)
+    rows = [row for row in read_ratings(path) if row["session_id"] not in adaptive]
+    if not rows:
+        return None
+    return validate_frame(pd.DataFrame(rows), source=str(path), exclude_degraded=exclude_degraded)
+
+
 # ------------------------------------------------------------------------------- optimize
 
 

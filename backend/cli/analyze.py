@@ -47,9 +47,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from analysis.adaptive import adaptive_session_ids, grid_ratings, write_adaptive_report
     from analysis.errors import AnalysisInputError
     from analysis.pipeline import DEFAULT_RESAMPLES, DEFAULT_SEED, analyze
-    from analysis.ratings import Ratings, combine, is_store, load_ratings
+    from analysis.ratings import Ratings, combine, is_store
     from analysis.report import write_report
     from analysis.traces import Trace, load_stored_traces, load_trace
 
@@ -69,19 +70,27 @@ def run(args: argparse.Namespace) -> int:
     if any(path.name.endswith(".adaptive.json") for path in args.inputs):
         return _run_adaptive(args, out)
     try:
-        loaded = [load_ratings(path, args.exclude_degraded) for path in args.inputs]
+        # Adaptive sessions in a data folder get their own report (out/adaptive/); the grid
+        # analysis sees only the grid sessions.
+        adaptive = [path for path in args.inputs if adaptive_session_ids(path)]
+        if adaptive:
+            write_adaptive_report(adaptive, out / "adaptive")
+            print(out / "adaptive" / "report.html")
+        grids = [(path, grid_ratings(path, args.exclude_degraded)) for path in args.inputs]
+        inputs = [path for path, ratings in grids if ratings is not None]
+        if not inputs:
+            return 0
+        loaded = [ratings for _, ratings in grids if ratings is not None]
         traces = [load_trace(path) for path in args.trace]
-        stores = [path for path in args.inputs if is_store(path)]
+        stores = [path for path in inputs if is_store(path)]
         if args.trial and not stores:
             raise CliError("--trial reads stored telemetry: give a data folder or database "
                            "as INPUT (or plot a trace CSV with --trace)")
         jobs: list[tuple[Ratings, Path, str | None, Path | None]] = []
         if len(loaded) == 1:
-            jobs.append((loaded[0], out, None, args.inputs[0]))
+            jobs.append((loaded[0], out, None, inputs[0]))
         else:
-            for ratings, folder, path in zip(
-                loaded, _folder_names(args.inputs), args.inputs, strict=True
-            ):
+            for ratings, folder, path in zip(loaded, _folder_names(inputs), inputs, strict=True):
                 jobs.append((ratings, out / "inputs" / folder, None, path))
             jobs.append((combine(loaded, source=f"{len(loaded)} inputs combined"), out,
                          f"Crepitus rating analysis: {len(loaded)} inputs combined", None))

@@ -113,3 +113,32 @@ def test_lab_sessions_export_and_analyze_end_to_end(tmp_path: Path) -> None:
     summary = json.loads((tmp_path / "report/summary.json").read_text())["adaptive"][QUICK]
     assert set(summary["participants"]) == {"P01", "P02"}
     assert summary["group"]["answers"] == 10
+
+
+def test_analyze_on_a_data_folder_separates_adaptive_from_grid_sessions(tmp_path: Path) -> None:
+    from backend.store.service import SessionService
+    from tests.utils.adaptive_lab import QUICK, adaptive_experiments, rating_of
+
+    experiments = adaptive_experiments(tmp_path / "experiments", budget=4, initial_trials=3)
+    data = tmp_path / "data"
+    service = SessionService(data / "crepitus.sqlite3", experiments)
+    for experiment, code in ((QUICK, "P01"), ("crepitus_rating", "P02")):
+        sid = service.create_session(experiment, code, "experimenter", seed=4).session_id
+        k = 0
+        while service.get_session(sid).current_trial is not None:
+            trial = service.start_trial(sid, "experimenter")
+            service.end_trial(sid, "experimenter")
+            value = rating_of(trial.params.as_symbols())
+            service.submit_rating(sid, trial.trial_id, value, f"key-{code}-{k}", "participant")
+            k += 1
+    service.close()
+    report = subprocess.run(
+        [sys.executable, "-m", "backend.cli", "analyze", str(data), "--out", str(tmp_path / "r")],
+        capture_output=True, text=True, timeout=600, cwd=ROOT,
+    )  # fmt: skip
+    assert report.returncode == 0, report.stderr
+    adaptive = json.loads((tmp_path / "r/adaptive/summary.json").read_text())["adaptive"]
+    assert list(adaptive) == [QUICK] and adaptive[QUICK]["group"]["answers"] == 4
+    grid = json.loads((tmp_path / "r/summary.json").read_text())
+    text = json.dumps(grid)
+    assert "P02" in text and "P01" not in text  # the grid analysis saw the grid session only
