@@ -11,6 +11,7 @@ Requests pass :mod:`backend.api.security` first (Host, Origin, JSON bodies, size
 from __future__ import annotations
 
 import asyncio
+import importlib
 import logging
 from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
@@ -50,6 +51,7 @@ from backend.settings import Settings
 from backend.store.public import DB_FILENAME
 from backend.store.service import SessionService
 from backend.store.tokens import TokenStore
+from backend.study.adaptive.lab import ADAPTIVE_FOLDER
 from backend.study.adaptive.schema import DeviceLimits
 
 log = logging.getLogger(__name__)
@@ -71,6 +73,8 @@ ERROR_RESPONSES: dict[int | str, dict[str, object]] = {
 }
 
 PAGES = {"/": "index.html", "/participant": "participant.html", "/observe": "observer.html"}
+#: The adaptive chooser's module, imported at start-up when adaptive designs exist.
+CHOOSER = "backend.study.adaptive.optimize"
 
 
 def create_app(
@@ -94,6 +98,7 @@ def create_app(
                 settings.data_dir / DB_FILENAME,
                 settings.experiments_dir,
                 adaptive_limits=app.state.adaptive_limits,
+                plan_in_background=True,
             )
         token_store = await asyncio.to_thread(TokenStore, store.db_path)
         await asyncio.to_thread(app.state.tokens.attach, token_store)
@@ -107,9 +112,16 @@ def create_app(
         app.state.hub = hub
         await runtime.start()
         hub.start(asyncio.get_running_loop())
+        # The adaptive chooser imports scikit-learn (seconds): load it beside the start-up, not
+        # in the first adaptive request (which would wait for it).
+        warm = None
+        if any((settings.experiments_dir / ADAPTIVE_FOLDER).glob("*.toml")):
+            warm = asyncio.create_task(asyncio.to_thread(importlib.import_module, CHOOSER))
         try:
             yield
         finally:
+            if warm is not None:
+                await warm
             await runtime.stop()
             hub.stop()
             if owns_controller:

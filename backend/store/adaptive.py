@@ -41,7 +41,6 @@ from backend.study.states import SessionState, TrialStatus
 
 if TYPE_CHECKING:
     from backend.store.acting import Act
-    from backend.study.adaptive.optimize import OptimizeState
 
 
 @dataclass(frozen=True, slots=True)
@@ -142,17 +141,19 @@ def is_adaptive(design: ExperimentDesign) -> bool:
 
 def state_of(
     connection: sqlite3.Connection, session: SessionRow, design: AdaptiveDesign
-) -> OptimizeState:
-    """The chooser state of the session's rated trials (participant: the session's code)."""
-    from backend.study.adaptive import optimize  # scikit-learn: imported on first use
-
-    history = tuple(
-        optimize.Answer(
-            design.stimulus_of(json.loads(params)), rating, participant=session.participant
-        )
-        for params, rating in rated_trials(connection, session.session_id)
-    )
-    return optimize.OptimizeState(design.adaptive, history)
+) -> dict[str, Any]:
+    """The chooser state (``OptimizeState.to_dict()`` format) of the session's rated trials,
+    each answer with the session's participant code. Built here without importing the chooser
+    (scikit-learn takes seconds to import), as it runs inside the rating's transaction."""
+    return {
+        "kind": "optimize",
+        "design": design.adaptive.model_dump(mode="json"),
+        "history": [
+            {"stimulus": design.stimulus_of(json.loads(params)), "rating": rating,
+             "participant": session.participant}
+            for params, rating in rated_trials(connection, session.session_id)
+        ],
+    }  # fmt: skip
 
 
 def first_trial(session_id: str, design: AdaptiveDesign) -> TrialRow:
@@ -165,9 +166,7 @@ def first_trial(session_id: str, design: AdaptiveDesign) -> TrialRow:
 
 def start_state(design: AdaptiveDesign) -> dict[str, Any]:
     """The persisted state of a new session: the design, no answers."""
-    from backend.study.adaptive import optimize
-
-    return optimize.start(design.adaptive).to_dict()
+    return {"kind": "optimize", "design": design.adaptive.model_dump(mode="json"), "history": []}
 
 
 def _trial_row(
@@ -190,8 +189,8 @@ def refresh(act: Act) -> int:
     design = act.design
     assert isinstance(design, AdaptiveDesign)
     state = state_of(act.connection, act.session, design)
-    write(act.connection, act.session.session_id, state.to_dict(), act.now())
-    return len(state.history)
+    write(act.connection, act.session.session_id, state, act.now())
+    return len(state["history"])
 
 
 def more_planned(connection: sqlite3.Connection, session_id: str) -> Callable[[int], bool]:

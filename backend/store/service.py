@@ -19,9 +19,11 @@ audit log.
 
 from __future__ import annotations
 
+import logging
 import secrets
 import threading
 from collections.abc import Callable, Iterator, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
@@ -63,6 +65,8 @@ from backend.study.trials import build_trial_list
 
 RECOVERY_REASON = "the server stopped while the trial was running (recovered at restart)"
 
+log = logging.getLogger(__name__)
+
 Columns = Mapping[str, npt.ArrayLike]
 Quality = Mapping[str, float]
 
@@ -84,6 +88,10 @@ class SessionService:
             passes False so it does not cut a trial in progress.
         adaptive_limits: what adaptive designs (``experiments/adaptive/``) are checked against:
             the device's torque limit, control period and damping (passivity bound).
+        plan_in_background: choose an adaptive session's next trial on a worker thread after
+            the answer's commit, so the rating is acknowledged without waiting for the chooser
+            (the server); False: before ``submit_rating`` returns (deterministic, for tests).
+            Either way ``start_trial`` plans first if the trial is not there yet.
     """
 
     def __init__(
@@ -93,6 +101,7 @@ class SessionService:
         clock: Callable[[], datetime] = _utc_now,
         recover: bool = True,
         adaptive_limits: DeviceLimits = DEFAULT_LIMITS,
+        plan_in_background: bool = False,
     ) -> None:
         self._db_path = Path(db_path)
         self._traces = TraceStore(self._db_path.parent)
@@ -101,6 +110,11 @@ class SessionService:
         self._lock = threading.RLock()
         self._designs: dict[str, ExperimentDesign] = {}
         self._adaptive_limits = adaptive_limits
+        self._planner = (
+            ThreadPoolExecutor(max_workers=1, thread_name_prefix="adaptive-plan")
+            if plan_in_background
+            else None
+        )
         self._connection = connect(self._db_path)
         migrate(self._connection)
         if recover:
@@ -113,6 +127,8 @@ class SessionService:
         return self._db_path
 
     def close(self) -> None:
+        if self._planner is not None:
+            self._planner.shutdown(wait=True)  # a choice in progress finishes first
         with self._lock:
             self._connection.close()
 
@@ -373,10 +389,21 @@ class SessionService:
             if previous is not None:
                 return act.replay(previous, trial_id, value)
             receipt = act.rate(repository.trial(self._connection, session_id, trial_id), value, key)
-            if adaptive.is_adaptive(act.design):
+            chooses = adaptive.is_adaptive(act.design)
+            if chooses:
                 adaptive.refresh(act)  # the chooser state commits with the answer
-        self.plan_next(session_id)  # after the commit: the next trial of an adaptive session
+        if chooses:  # after the commit: the next trial of an adaptive session
+            if self._planner is None:
+                self.plan_next(session_id)
+            else:
+                self._planner.submit(self._plan_logged, session_id)
         return receipt
+
+    def _plan_logged(self, session_id: str) -> None:
+        try:
+            self.plan_next(session_id)
+        except Exception:  # the next start_trial (or restart) chooses again
+            log.exception("choosing the next trial of session %s failed", session_id)
 
     # ----------------------------------------------------------------- adaptive sessions
 

@@ -184,3 +184,14 @@ def test_the_stored_design_is_the_adaptive_file_and_grid_sessions_are_untouched(
     with pytest.raises(Exception, match="not an adaptive one"):
         service.adaptive_state(grid.session_id)
     service.close()
+
+
+def test_the_stored_state_is_the_choosers_own_format(tmp_path: Path, experiments: Path) -> None:
+    service = open_service(tmp_path, experiments)
+    session_id = service.create_session(QUICK, "P01", "experimenter").session_id
+    presented = [answer_next(service, session_id, f"key-{n}") for n in range(2)]
+    design, row = service.adaptive_state(session_id)
+    state = optimize.OptimizeState.from_dict(row.state)
+    assert state.to_dict() == row.state
+    assert [dict(a.stimulus) for a in state.history] == [design.stimulus_of(p) for p in presented]
+    service.close()

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import math
 import shutil
+import urllib.request
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -37,6 +39,23 @@ def adaptive_experiments(
     return folder
 
 
+def create_adaptive_session(server: LabServer, participant: str = "P01") -> str:
+    """POST /api/sessions for the quick design, allowing a minute: the first adaptive session
+    after a start may wait for the chooser's import (scikit-learn, seconds on a loaded machine;
+    the server loads it in the background from start-up), longer than LabServer's 10 s."""
+    request = urllib.request.Request(
+        server.url + "/api/sessions",
+        data=json.dumps({"experiment": QUICK, "participant": participant}).encode(),
+        method="POST",
+        headers={"Content-Type": "application/json", "Origin": server.url,
+                 "Authorization": f"Bearer {SECRET}"},
+    )  # fmt: skip
+    with urllib.request.urlopen(request, timeout=60) as response:
+        assert response.status == 201
+        session_id: str = json.loads(response.read())["id"]
+    return session_id
+
+
 def rating_of(params: Mapping[str, float]) -> float:
     """A smooth true surface (best near T_smax 0.85 N·m, J 0.006 kg·m², T_k 0.1 N·m), on the
     paper's scale (1–3, steps of 0.05): the same stimulus always gets the same rating."""
@@ -55,11 +74,7 @@ class Lab:
     def __init__(self, server: LabServer, session_id: str | None = None) -> None:
         self.server = server
         if session_id is None:
-            status, body = server.request(
-                "POST", "/api/sessions", {"experiment": QUICK, "participant": "P01"}, SECRET
-            )
-            assert status == 201, body
-            session_id = body["id"]
+            session_id = create_adaptive_session(server)
         self.sid: str = session_id
         status, code = server.request("POST", f"/api/sessions/{self.sid}/pairing", None, SECRET)
         assert status == 201, code
@@ -72,9 +87,16 @@ class Lab:
         return self.server.get(f"/api/sessions/{self.sid}", token=SECRET)
 
     def pending(self) -> dict[str, float]:
-        current = self.session()["current_trial"]
-        assert current is not None and current["status"] == "pending", current
-        params: dict[str, float] = current["params"]
+        """The next trial's parameters, once the server has chosen it (after the answer's
+        commit, on its worker thread)."""
+        seen: list[Any] = []
+
+        def chosen() -> bool:
+            seen.append(self.session()["current_trial"])
+            return seen[-1] is not None and seen[-1]["status"] == "pending"
+
+        assert wait_for(chosen, 30.0, poll_s=0.05), seen[-1]
+        params: dict[str, float] = seen[-1]["params"]
         return params
 
     def start(self) -> None:
