@@ -15,14 +15,19 @@ from backend.api.deps import ExperimenterDep, ServiceDep
 from backend.api.limits import torque_problem
 from backend.api.models import ExperimentOut
 from backend.store.service import SessionService
+from backend.study.adaptive.lab import ADAPTIVE_FOLDER
 
 router = APIRouter(prefix="/api/experiments", tags=["experiments"])
 
 
 def experiment_list(service: SessionService, torque_limit_nm: float) -> list[ExperimentOut]:
-    """Every experiment file, valid or not, sorted by name (runs file I/O: a worker thread)."""
+    """Every experiment file, valid or not: grid designs then adaptive ones, each sorted by
+    name (runs file I/O: a worker thread)."""
     out = []
+    adaptive: set[str] = set()  # names of the files in experiments/adaptive/
     for s in service.list_experiments():
+        if Path(s.source).parent.name == ADAPTIVE_FOLDER:
+            adaptive.add(s.name)
         problem = torque_problem(s, torque_limit_nm)
         out.append(
             ExperimentOut(
@@ -38,6 +43,8 @@ def experiment_list(service: SessionService, torque_limit_nm: float) -> list[Exp
             )
         )
     for source, message in service.experiment_errors().items():
+        if Path(source).parent.name == ADAPTIVE_FOLDER:
+            adaptive.add(Path(source).stem)
         out.append(
             ExperimentOut(
                 name=Path(source).stem,
@@ -51,7 +58,8 @@ def experiment_list(service: SessionService, torque_limit_nm: float) -> list[Exp
                 trial_seconds=None,
             )
         )
-    return sorted(out, key=lambda e: (e.name, not e.valid))
+    # Grid designs first (the console preselects the first: the paper's), then adaptive ones.
+    return sorted(out, key=lambda e: (e.name in adaptive, e.name, not e.valid))
 
 
 @router.get("", response_model=list[ExperimentOut])

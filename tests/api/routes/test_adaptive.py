@@ -56,7 +56,10 @@ def run_one(client: TestClient, sid: str, participant: dict[str, str], n: int) -
 def test_an_adaptive_session_runs_from_the_console_and_the_tablet_to_its_budget(
     lab: TestClient, experiments: Path
 ) -> None:
-    listed = {e["name"]: e for e in lab.get("/api/experiments").json()}
+    experiments = lab.get("/api/experiments").json()
+    names = [e["name"] for e in experiments]
+    assert names.index("crepitus_rating") < names.index(QUICK)  # the console preselects grid
+    listed = {e["name"]: e for e in experiments}
     assert listed[QUICK]["valid"] and listed[QUICK]["trial_count"] == BUDGET
     created = lab.post("/api/sessions", json={"experiment": QUICK, "participant": "P07"})
     assert created.status_code == 201, created.text
