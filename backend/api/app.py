@@ -11,6 +11,7 @@ Requests pass :mod:`backend.api.security` first (Host, Origin, JSON bodies, size
 from __future__ import annotations
 
 import asyncio
+import importlib
 import logging
 from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import AbstractAsyncContextManager, asynccontextmanager
@@ -25,6 +26,7 @@ from backend.api.auth import TokenRegistry, new_secret
 from backend.api.models import ErrorOut
 from backend.api.pairing import PairingBook
 from backend.api.routes import (
+    adaptive,
     device,
     experiments,
     live,
@@ -44,10 +46,13 @@ from backend.api.tickets import TicketBook
 from backend.control import Controller, ControllerLike, ProcessController
 from backend.hardware import Device, load_profile, open_device
 from backend.hardware.profile import DEFAULT_PROFILE_PATH
+from backend.model.knee import KneeConfig
 from backend.settings import Settings
 from backend.store.public import DB_FILENAME
 from backend.store.service import SessionService
 from backend.store.tokens import TokenStore
+from backend.study.adaptive.lab import ADAPTIVE_FOLDER
+from backend.study.adaptive.schema import DeviceLimits
 
 log = logging.getLogger(__name__)
 
@@ -68,6 +73,8 @@ ERROR_RESPONSES: dict[int | str, dict[str, object]] = {
 }
 
 PAGES = {"/": "index.html", "/participant": "participant.html", "/observe": "observer.html"}
+#: The adaptive chooser's module, imported at start-up when adaptive designs exist.
+CHOOSER = "backend.study.adaptive.optimize"
 
 
 def create_app(
@@ -95,9 +102,15 @@ def create_app(
     )
     profile = load_profile(settings.device_profile or DEFAULT_PROFILE_PATH)
     app.state.torque_limit_nm = profile.torque_limit
+    # Adaptive designs are checked against the torque limit and the passivity bound at the
+    # control period, with the relaxed leg's damping (docs/adaptive.md).
+    app.state.adaptive_limits = DeviceLimits(
+        profile.torque_limit, settings.control.period_s, KneeConfig().leg_damping
+    )
     errors.install(app)
     routers = (
-        meta, device, experiments, sessions, trials, pairing, participant, report, tickets, live
+        meta, device, experiments, sessions, trials, pairing, participant, report, tickets, live,
+        adaptive,
     )
     for module in routers:
         app.include_router(module.router)
@@ -126,7 +139,11 @@ def _lifespan(
         store = service
         if store is None:
             store = await asyncio.to_thread(
-                SessionService, settings.data_dir / DB_FILENAME, settings.experiments_dir
+                SessionService,
+                settings.data_dir / DB_FILENAME,
+                settings.experiments_dir,
+                adaptive_limits=app.state.adaptive_limits,
+                plan_in_background=True,
             )
         token_store = await asyncio.to_thread(TokenStore, store.db_path)
         await asyncio.to_thread(app.state.tokens.attach, token_store)
@@ -140,9 +157,16 @@ def _lifespan(
         app.state.hub = hub
         await runtime.start()
         hub.start(asyncio.get_running_loop())
+        # The adaptive chooser imports scikit-learn (seconds): load it beside the start-up, not
+        # in the first adaptive request (which would wait for it).
+        warm = None
+        if any((settings.experiments_dir / ADAPTIVE_FOLDER).glob("*.toml")):
+            warm = asyncio.create_task(asyncio.to_thread(importlib.import_module, CHOOSER))
         try:
             yield
         finally:
+            if warm is not None:
+                await warm
             await runtime.stop()
             hub.stop()
             if owns_controller:

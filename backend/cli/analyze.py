@@ -2,7 +2,9 @@
 
 Each INPUT is a ratings CSV, a data folder or a database; or all INPUTs are answers CSVs
 (training mode, recognised by their columns, analysed together as one class: one report in
-``--out``). One ratings input writes one report in ``--out``; several write one report per
+``--out``); or all are adaptive exports (``*.adaptive.json``, ``crepitus adaptive export``):
+recommendations, partial dependence and psychometric fits (:mod:`analysis.adaptive`).
+One ratings input writes one report in ``--out``; several write one report per
 input under ``--out/inputs/<name>/`` plus the combined report in ``--out`` itself. The
 analysis package is imported only when the command runs, so other subcommands start without
 loading statsmodels and matplotlib.
@@ -12,8 +14,12 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from backend.cli import CliError
+
+if TYPE_CHECKING:
+    from analysis.ratings import Ratings
 
 NAME = "analyze"
 HELP = "Analyse ratings (ANOVA, best parameters, mixed/ordinal models) and write HTML reports."
@@ -45,17 +51,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from analysis.adaptive import adaptive_session_ids, grid_ratings, write_adaptive_report
     from analysis.errors import AnalysisInputError
     from analysis.pipeline import DEFAULT_RESAMPLES, DEFAULT_SEED, analyze
-    from analysis.ratings import Ratings, combine, is_store, load_ratings
+    from analysis.ratings import is_store
     from analysis.report import write_report
     from analysis.traces import Trace, load_stored_traces, load_trace
 
-    factors = None
-    if args.factors is not None:
-        factors = [f.strip() for f in args.factors.split(",") if f.strip()]
-        if not factors:
-            raise CliError("--factors is empty; give e.g. --factors T_k,T_smax,J")
+    factors = _factors(args)
     seed = DEFAULT_SEED if args.seed is None else args.seed
     resamples = DEFAULT_RESAMPLES if args.resamples is None else args.resamples
     out: Path = args.out
@@ -64,23 +67,26 @@ def run(args: argparse.Namespace) -> int:
     training = _training_inputs(args)
     if training:
         return _run_training(training, out)
+    if any(path.name.endswith(".adaptive.json") for path in args.inputs):
+        return _run_adaptive(args, out)
     try:
-        loaded = [load_ratings(path, args.exclude_degraded) for path in args.inputs]
+        # Adaptive sessions in a data folder get their own report (out/adaptive/); the grid
+        # analysis sees only the grid sessions.
+        adaptive = [path for path in args.inputs if adaptive_session_ids(path)]
+        if adaptive:
+            write_adaptive_report(adaptive, out / "adaptive")
+            print(out / "adaptive" / "report.html")
+        grids = [(path, grid_ratings(path, args.exclude_degraded)) for path in args.inputs]
+        inputs = [path for path, ratings in grids if ratings is not None]
+        if not inputs:
+            return 0
+        loaded = [ratings for _, ratings in grids if ratings is not None]
         traces = [load_trace(path) for path in args.trace]
-        stores = [path for path in args.inputs if is_store(path)]
+        stores = [path for path in inputs if is_store(path)]
         if args.trial and not stores:
             raise CliError("--trial reads stored telemetry: give a data folder or database "
                            "as INPUT (or plot a trace CSV with --trace)")
-        jobs: list[tuple[Ratings, Path, str | None, Path | None]] = []
-        if len(loaded) == 1:
-            jobs.append((loaded[0], out, None, args.inputs[0]))
-        else:
-            for ratings, folder, path in zip(
-                loaded, _folder_names(args.inputs), args.inputs, strict=True
-            ):
-                jobs.append((ratings, out / "inputs" / folder, None, path))
-            jobs.append((combine(loaded, source=f"{len(loaded)} inputs combined"), out,
-                         f"Crepitus rating analysis: {len(loaded)} inputs combined", None))
+        jobs = _jobs(loaded, inputs, out)
         progress = tqdm(jobs, desc="analyze", unit="report", disable=len(jobs) < 2)
         for ratings, folder, title, path in progress:
             progress.set_postfix_str(Path(ratings.source).name)
@@ -97,6 +103,34 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"could not write the report: {error}") from None
     print(out / "report.html")
     return 0
+
+
+def _factors(args: argparse.Namespace) -> list[str] | None:
+    """``--factors`` as a list (None: the design's own)."""
+    if args.factors is None:
+        return None
+    factors = [f.strip() for f in args.factors.split(",") if f.strip()]
+    if not factors:
+        raise CliError("--factors is empty; give e.g. --factors T_k,T_smax,J")
+    return factors
+
+
+def _jobs(
+    loaded: list[Ratings], inputs: list[Path], out: Path
+) -> list[tuple[Ratings, Path, str | None, Path | None]]:
+    """The reports to write: (ratings, folder, title, input): one for a single input; else one
+    per input under ``out/inputs/`` and the combined one in ``out``."""
+    from analysis.ratings import combine
+
+    if len(loaded) == 1:
+        return [(loaded[0], out, None, inputs[0])]
+    jobs: list[tuple[Ratings, Path, str | None, Path | None]] = [
+        (ratings, out / "inputs" / folder, None, path)
+        for ratings, folder, path in zip(loaded, _folder_names(inputs), inputs, strict=True)
+    ]
+    jobs.append((combine(loaded, source=f"{len(loaded)} inputs combined"), out,
+                 f"Crepitus rating analysis: {len(loaded)} inputs combined", None))  # fmt: skip
+    return jobs
 
 
 def _training_inputs(args: argparse.Namespace) -> list[Path]:
@@ -117,6 +151,26 @@ def _run_training(paths: list[Path], out: Path) -> int:
 
     try:
         run(paths, out)
+    except AnalysisInputError as error:
+        raise CliError(str(error)) from None
+    except OSError as error:
+        raise CliError(f"could not write the report: {error}") from None
+    print(out / "report.html")
+    return 0
+
+
+def _run_adaptive(args: argparse.Namespace, out: Path) -> int:
+    """Adaptive sessions (``*.adaptive.json``, from ``crepitus adaptive export``)."""
+    from analysis.adaptive import is_adaptive_input, write_adaptive_report
+    from analysis.errors import AnalysisInputError
+
+    if not all(is_adaptive_input(path) for path in args.inputs):
+        raise CliError("give either .adaptive.json exports or ratings inputs, not both")
+    if args.trace or args.trial or args.factors or args.exclude_degraded:
+        raise CliError("--factors, --trace, --trial and --exclude-degraded apply to ratings, "
+                       "not to adaptive exports")
+    try:
+        write_adaptive_report(args.inputs, out)
     except AnalysisInputError as error:
         raise CliError(str(error)) from None
     except OSError as error:
