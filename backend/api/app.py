@@ -25,6 +25,7 @@ from backend.api.auth import TokenRegistry, new_secret
 from backend.api.models import ErrorOut
 from backend.api.pairing import PairingBook
 from backend.api.routes import (
+    answers,
     device,
     experiments,
     live,
@@ -134,7 +135,8 @@ def create_app(
     app.state.torque_limit_nm = profile.torque_limit
     errors.install(app)
     routers = (
-        meta, device, experiments, sessions, trials, pairing, participant, report, tickets, live
+        meta, device, experiments, sessions, trials, pairing, participant, answers, report,
+        tickets, live,
     )
     for module in routers:
         app.include_router(module.router)

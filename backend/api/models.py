@@ -16,6 +16,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, StringConstraints
 
 from backend.api.tickets import TICKET_PATH_PATTERN
+from backend.api.training_models import ParticipantTraining
 from backend.study.inputs import PARTICIPANT_PATTERN
 
 
@@ -151,6 +152,10 @@ class SessionIn(_In):
             strip_whitespace=True, min_length=1, max_length=32, pattern=PARTICIPANT_PATTERN
         ),
     ] = Field(description="A pseudonymous participant code such as P01.")
+    mode: Literal["practice", "exam", "grading"] | None = Field(
+        None,
+        description="A case set's session mode, if not its file's (training, issue 13).",
+    )
 
 
 class NoteOut(_Model):
@@ -260,6 +265,9 @@ class ParticipantState(_Model):
     seconds_left: float | None
     saved_rating: float | None = Field(description="The last rating the server committed.")
     scale: ScaleOut
+    training: ParticipantTraining | None = Field(
+        default=None, description="Training mode: the questions, feedback, score; null for ratings."
+    )
 
 
 class RatingIn(_In):

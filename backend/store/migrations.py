@@ -113,8 +113,32 @@ _V_TOKENS: Final = (
     "CREATE INDEX tokens_by_session ON tokens(session_id)",
 )
 
+#: Training mode (issue 13): one row per (trial, question) answered; ``value_json`` is the
+#: checked answer (JSON null for an optional question left blank), all rows of one submission
+#: share its idempotency key; ``answer_seconds`` is the time from the trial's end to the commit.
+_V_ANSWERS: Final = (
+    """CREATE TABLE answers (
+        answer_id INTEGER PRIMARY KEY AUTOINCREMENT,
+        session_id TEXT NOT NULL REFERENCES sessions(session_id),
+        trial_id TEXT NOT NULL REFERENCES trials(trial_id),
+        question_id TEXT NOT NULL,
+        value_json TEXT NOT NULL,
+        idempotency_key TEXT NOT NULL,
+        actor TEXT NOT NULL,
+        recorded_at TEXT NOT NULL,
+        answer_seconds REAL CHECK (answer_seconds IS NULL OR answer_seconds >= 0),
+        UNIQUE (trial_id, question_id)
+    )""",
+    "CREATE INDEX answers_by_key ON answers(idempotency_key)",
+    "CREATE INDEX answers_by_session ON answers(session_id, answer_id)",
+    """CREATE TRIGGER answers_no_delete BEFORE DELETE ON answers
+       BEGIN SELECT RAISE(ABORT, 'answers are never deleted; void the trial instead'); END""",
+    """CREATE TRIGGER answers_no_update BEFORE UPDATE ON answers
+       BEGIN SELECT RAISE(ABORT, 'answers are never changed; void the trial instead'); END""",
+)
+
 #: Migration ``i`` takes the schema from version ``i`` to ``i + 1``.
-MIGRATIONS: Final[tuple[tuple[str, ...], ...]] = (_V1, _TRIAL_QUALITY, _V_TOKENS)
+MIGRATIONS: Final[tuple[tuple[str, ...], ...]] = (_V1, _TRIAL_QUALITY, _V_TOKENS, _V_ANSWERS)
 SCHEMA_VERSION: Final = len(MIGRATIONS)
 
 

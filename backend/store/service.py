@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from backend.store import assemble, records, repository
+from backend.store import answers, assemble, records, repository
 from backend.store.acting import Act, TraceHandoff, hand_off
 from backend.store.database import connect, write_transaction
 from backend.store.export import export_ratings, trace_export_name
@@ -41,6 +41,7 @@ from backend.store.traces import TraceStore, validate_columns
 from backend.study import inputs
 from backend.study.design import ExperimentDesign, load_designs
 from backend.study.errors import NotFound
+from backend.study.scoring import with_mode
 from backend.study.snapshots import (
     AuditEntry,
     ExperimentSummary,
@@ -173,9 +174,16 @@ class SessionService:
     # ----------------------------------------------------------------- sessions
 
     def create_session(
-        self, experiment: str, participant: str, actor: str, seed: int | None = None
+        self,
+        experiment: str,
+        participant: str,
+        actor: str,
+        seed: int | None = None,
+        mode: str | None = None,
     ) -> SessionView:
-        """A new session of ``experiment`` for a pseudonymous ``participant`` code.
+        """A new session of ``experiment`` for a pseudonymous ``participant`` code (a trainee's
+        code persists across sessions); a case set may run in another ``mode`` (practice,
+        exam) than its file's, kept in the session's stored design.
 
         The seed is drawn at random unless given; the full trial list is stored at once, so the
         order survives any restart.
@@ -186,7 +194,7 @@ class SessionService:
         require_actor(actor)
         code = inputs.participant_code(participant)
         chosen = inputs.seed(seed)
-        design = self._load_design(experiment)
+        design = with_mode(self._load_design(experiment), mode)
         chosen_seed = secrets.randbits(32) if chosen is None else chosen
         planned = build_trial_list(design, chosen_seed)
         session_id = "s" + secrets.token_hex(6)
@@ -331,10 +339,37 @@ class SessionService:
         """
         key = inputs.idempotency_key(idempotency_key)
         with self._act(session_id, actor, view=False) as act:
+            answers.require_rating(act)
             previous = records.rating_by_key(self._connection, key)
             if previous is not None:
                 return act.replay(previous, trial_id, value)
             return act.rate(repository.trial(self._connection, session_id, trial_id), value, key)
+
+    def submit_answers(
+        self,
+        session_id: str,
+        trial_id: str,
+        given: Mapping[str, object],
+        idempotency_key: str,
+        actor: str,
+    ) -> answers.AnswersReceipt:
+        """Record the answers to the questions of the trial awaiting them (training mode);
+        returns after the COMMIT. Retries as :meth:`submit_rating` (see
+        :mod:`backend.store.answers`)."""
+        key = inputs.idempotency_key(idempotency_key)
+        with self._act(session_id, actor, view=False) as act:
+            return answers.submit(act, trial_id, given, key)
+
+    def session_answers(self, session_id: str) -> dict[str, dict[str, answers.AnswerRow]]:
+        """The session's answers by trial id, then question id."""
+        with self._lock:
+            repository.session(self._connection, session_id)
+            return answers.by_trial(self._connection, session_id)
+
+    def design_of(self, session_id: str) -> ExperimentDesign:
+        """The design stored with the session (its questions, cases and mode)."""
+        with self._lock:
+            return self._design_of(repository.session(self._connection, session_id))
 
     # ----------------------------------------------------------------- telemetry
 

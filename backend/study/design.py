@@ -19,7 +19,7 @@ from pydantic import ValidationError
 
 from backend.model.params import SYMBOLS, StickSlipParams
 from backend.study.errors import DesignError
-from backend.study.scale import Anchor, RatingScale
+from backend.study.scale import RatingScale
 from backend.study.schema import ExperimentSpec
 
 #: The most trials one session may plan (combinations × sets).
@@ -104,15 +104,7 @@ def _build(spec: ExperimentSpec, source: str) -> ExperimentDesign:
             raise DesignError(
                 f"{source}: factors: combination ({shown}) is not a valid model: {error}"
             ) from None
-    scale = RatingScale(
-        minimum=spec.scale.min,
-        maximum=spec.scale.max,
-        step=spec.scale.step,
-        anchors=tuple(
-            Anchor(value=a.value, text=a.text)
-            for a in sorted(spec.scale.anchors, key=lambda a: a.value)
-        ),
-    )
+    scale = spec.scale.as_scale()
     return ExperimentDesign(spec=spec, source=source, combinations=tuple(combinations), scale=scale)
 
 

@@ -14,6 +14,9 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from backend.model.params import SYMBOLS, UNITS
+from backend.study.cases import CaseSpec, Mode, check_cases
+from backend.study.questions import QuestionSpec, unique_ids
+from backend.study.scale import Anchor, RatingScale
 
 _ACCEPTED_SYMBOLS = ", ".join(SYMBOLS)
 
@@ -109,6 +112,19 @@ class ScaleSpec(_Strict):
         return self
 
 
+    def as_scale(self) -> RatingScale:
+        """The scale as the study engine uses it (anchors lowest first)."""
+        return RatingScale(
+            minimum=self.min,
+            maximum=self.max,
+            step=self.step,
+            anchors=tuple(
+                Anchor(value=a.value, text=a.text)
+                for a in sorted(self.anchors, key=lambda a: a.value)
+            ),
+        )
+
+
 #: The paper's scale (section 4.2): 1 to 3 in 0.05 steps, with its three anchor statements.
 #: An experiment file without a ``[scale]`` table uses it.
 PAPER_SCALE = ScaleSpec(
@@ -138,9 +154,29 @@ class ExperimentSpec(_Strict):
     title: str = Field(min_length=1, max_length=200)
     description: str = ""
     protocol: ProtocolSpec
-    factors: dict[str, list[float]] = Field(min_length=1)
+    factors: dict[str, list[float]] = Field(
+        default_factory=dict, description="the factorial design; not with cases"
+    )
     fixed: dict[str, float] = Field(default_factory=dict)
     scale: ScaleSpec = PAPER_SCALE
+    mode: Mode | None = Field(
+        default=None,
+        description="rating (the default without cases), practice (the default with cases), "
+        "exam or grading; see backend/study/cases.py",
+    )
+    questions: list[QuestionSpec] = Field(
+        default_factory=list, description="what each trial asks; none: the single rating"
+    )
+    cases: list[CaseSpec] = Field(
+        default_factory=list, description="a case set: presets with their truth, instead of factors"
+    )
+
+    @property
+    def session_mode(self) -> Mode:
+        """The mode a session runs in unless created in another."""
+        if self.mode is not None:
+            return self.mode
+        return "practice" if self.cases else "rating"
 
     @field_validator("factors")
     @classmethod
@@ -174,7 +210,25 @@ class ExperimentSpec(_Strict):
         return fixed
 
     @model_validator(mode="after")
+    def _questions_and_cases(self) -> ExperimentSpec:
+        unique_ids(self.questions)
+        if self.cases:
+            if self.factors or self.fixed:
+                raise ValueError("a case set lists cases, not factors or fixed; choose one")
+            if self.mode == "rating":
+                raise ValueError("mode rating is for factorial experiments; a case set is "
+                                 "practice, exam or grading")
+            check_cases(self.cases, self.questions, self.scale.as_scale())
+        elif self.mode not in (None, "rating"):
+            raise ValueError(f"mode {self.mode} needs [[cases]] with their truth")
+        return self
+
+    @model_validator(mode="after")
     def _every_parameter_once(self) -> ExperimentSpec:
+        if self.cases:
+            return self
+        if not self.factors:
+            raise ValueError("factors: give at least one factor (or [[cases]] for a case set)")
         both = sorted(set(self.factors) & set(self.fixed))
         if both:
             raise ValueError(f"{', '.join(both)} is both a factor and fixed; choose one")

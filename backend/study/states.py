@@ -38,6 +38,7 @@ class Action(StrEnum):
     END_TRIAL = "end_trial"
     INTERRUPT_TRIAL = "interrupt_trial"
     SUBMIT_RATING = "submit_rating"
+    SUBMIT_ANSWERS = "submit_answers"
     PAUSE = "pause"
     RESUME = "resume"
     VOID_TRIAL = "void_trial"
@@ -50,6 +51,7 @@ ALLOWED: Final[dict[Action, frozenset[SessionState]]] = {
     Action.END_TRIAL: frozenset({S.RUNNING}),
     Action.INTERRUPT_TRIAL: frozenset({S.RUNNING}),
     Action.SUBMIT_RATING: frozenset({S.AWAITING_RATING}),
+    Action.SUBMIT_ANSWERS: frozenset({S.AWAITING_RATING}),
     Action.PAUSE: frozenset({S.CREATED, S.READY, S.AWAITING_RATING}),
     Action.RESUME: frozenset({S.PAUSED}),
     Action.VOID_TRIAL: frozenset(

@@ -198,6 +198,7 @@ _RULES: Final[dict[Action, _Rule]] = {
     Action.END_TRIAL: _end,
     Action.INTERRUPT_TRIAL: _interrupt,
     Action.SUBMIT_RATING: _rate,
+    Action.SUBMIT_ANSWERS: _rate,  # a trial's answers (training mode) end it as a rating does
     Action.PAUSE: _pause,
     Action.RESUME: _resume,
     Action.VOID_TRIAL: _void,

@@ -535,6 +535,27 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/participant/answers": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Answer
+         * @description Answer the questions of the trial awaiting its answers. Errors name the field
+         *     (``answers.<question>``) and what it accepts.
+         */
+        post: operations["answer_api_participant_answers_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/report": {
         parameters: {
             query?: never;
@@ -589,6 +610,39 @@ export interface components {
             value: number;
             /** Text */
             text: string;
+        };
+        /**
+         * AnswersAck
+         * @description Sent only after the answers are committed.
+         */
+        AnswersAck: {
+            /** Trial Id */
+            trial_id: string;
+            /** Answers */
+            answers: {
+                [key: string]: number | string | number[] | null;
+            };
+            /**
+             * Saved
+             * @constant
+             */
+            saved: true;
+            /** Duplicate */
+            duplicate: boolean;
+        };
+        /**
+         * AnswersIn
+         * @description A trial's answers, by question id. Strict: no coercion.
+         */
+        AnswersIn: {
+            /** Trial Id */
+            trial_id: string;
+            /** Answers */
+            answers: {
+                [key: string]: number | string | number[] | null;
+            };
+            /** Idempotency Key */
+            idempotency_key: string;
         };
         /** AuditOut */
         AuditOut: {
@@ -811,6 +865,71 @@ export interface components {
              */
             saved_rating: number | null;
             scale: components["schemas"]["ScaleOut"];
+            /** @description Training mode: the questions, feedback, score; null for ratings. */
+            training?: components["schemas"]["ParticipantTraining"] | null;
+        };
+        /**
+         * ParticipantTraining
+         * @description The training part of the participant's screen: the questions; in practice the last
+         *     answered case's feedback; the score where the mode allows it (an exam: once complete).
+         */
+        ParticipantTraining: {
+            /**
+             * Mode
+             * @enum {string}
+             */
+            mode: "practice" | "exam" | "grading" | "rating";
+            /** Questions */
+            questions: components["schemas"]["QuestionOut"][];
+            /**
+             * Answered Trial Id
+             * @description The trial whose answers the server committed last.
+             */
+            answered_trial_id: string | null;
+            /**
+             * Feedback
+             * @description Practice only: the last answered case's truth and right/wrong.
+             */
+            feedback: components["schemas"]["ResultOut"][] | null;
+            /** Feedback Trial Number */
+            feedback_trial_number: number | null;
+            /**
+             * Score
+             * @description Per question type; an exam's only once the session is complete.
+             */
+            score: components["schemas"]["ScoreOut"][] | null;
+        };
+        /**
+         * QuestionOut
+         * @description One question as the participant's screen renders it.
+         */
+        QuestionOut: {
+            /** Id */
+            id: string;
+            /** Prompt */
+            prompt: string;
+            /**
+             * Type
+             * @enum {string}
+             */
+            type: "rating" | "choice" | "ordinal_grade" | "range" | "direction" | "text";
+            /**
+             * Options
+             * @description choice, ordinal_grade, direction: the labels
+             */
+            options: string[];
+            /** Required */
+            required: boolean;
+            /**
+             * Min
+             * @description range: lowest angle offered [rad]
+             */
+            min: number | null;
+            /**
+             * Max
+             * @description range: highest angle offered [rad]
+             */
+            max: number | null;
         };
         /**
          * RatingAck
@@ -857,6 +976,24 @@ export interface components {
             seconds: number;
         };
         /**
+         * ResultOut
+         * @description One answer beside the case's truth (practice feedback).
+         */
+        ResultOut: {
+            /** Question Id */
+            question_id: string;
+            /** Type */
+            type: string;
+            /** Prompt */
+            prompt: string;
+            /** Answer */
+            answer: number | string | number[] | null;
+            /** Truth */
+            truth: number | string | number[] | null;
+            /** Correct */
+            correct: boolean | null;
+        };
+        /**
          * ScaleOut
          * @description The session's rating scale, from its experiment file (``[scale]``).
          *
@@ -880,6 +1017,20 @@ export interface components {
              */
             anchors: components["schemas"]["AnchorOut"][];
         };
+        /**
+         * ScoreOut
+         * @description The score of one question type: ``correct`` of ``n`` scored answers.
+         */
+        ScoreOut: {
+            /** Type */
+            type: string;
+            /** N */
+            n: number;
+            /** Correct */
+            correct: number;
+            /** Rate */
+            rate: number;
+        };
         /** SessionIn */
         SessionIn: {
             /** Experiment */
@@ -889,6 +1040,11 @@ export interface components {
              * @description A pseudonymous participant code such as P01.
              */
             participant: string;
+            /**
+             * Mode
+             * @description A case set's session mode, if not its file's (training, issue 13).
+             */
+            mode?: ("practice" | "exam" | "grading") | null;
         };
         /** SessionOut */
         SessionOut: {
@@ -4068,6 +4224,111 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["RatingAck"];
+                };
+            };
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not logged in, or the token is unknown or expired */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The caller's role may not do this, or a cross-site request */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No such session, trial or experiment */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not allowed in the current state (or the device refuses) */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The request is not valid: what was wrong and what is accepted */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Too many attempts */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+        };
+    };
+    answer_api_participant_answers_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["AnswersIn"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["AnswersAck"];
                 };
             };
             /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */

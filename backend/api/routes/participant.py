@@ -15,6 +15,7 @@ from fastapi import APIRouter
 from backend.api.auth import Principal
 from backend.api.deps import ParticipantDep, RuntimeDep, TokensDep
 from backend.api.models import ParticipantState, RatingAck, RatingIn
+from backend.api.training_views import training_state
 from backend.api.views import participant_state
 from backend.study.states import SessionState
 
@@ -33,7 +34,9 @@ def _session_of(principal: Principal) -> str:
 async def state(runtime: RuntimeDep, caller: ParticipantDep) -> ParticipantState:
     session_id = _session_of(caller)
     view = await asyncio.to_thread(runtime.service.get_session, session_id)
-    return participant_state(view, runtime.seconds_left(session_id))
+    state = participant_state(view, runtime.seconds_left(session_id))
+    training = await asyncio.to_thread(training_state, runtime.service, view)
+    return state if training is None else state.model_copy(update={"training": training})
 
 
 @router.post("/ratings", response_model=RatingAck)

@@ -57,7 +57,12 @@ async def create_session(
     limit: float = request.app.state.torque_limit_nm
     await asyncio.to_thread(check_torque, runtime.service, body.experiment, limit)
     view = await asyncio.to_thread(
-        runtime.service.create_session, body.experiment, body.participant, "experimenter"
+        runtime.service.create_session,
+        body.experiment,
+        body.participant,
+        "experimenter",
+        None,
+        body.mode,
     )
     return experimenter_view(runtime, view)
 
