@@ -10,19 +10,28 @@ from backend.api.models import (
     ScaleOut,
     TrialOut,
 )
+from backend.api.training_models import AnswersAck, ParticipantTraining, QuestionOut
 
 
 def test_participant_models_have_no_parameter_fields_and_forbid_extras() -> None:
     assert set(ParticipantState.model_fields) == {
         "session_id", "phase", "trial_id", "trial_number", "total_trials", "seconds_left",
-        "saved_rating", "scale",
+        "saved_rating", "scale", "training",
     }  # fmt: skip
+    # Training mode's part: questions, and the truth only where the mode allows (issue 13).
+    assert set(ParticipantTraining.model_fields) == {
+        "mode", "questions", "answered_trial_id", "feedback", "feedback_trial_number", "score",
+    }  # fmt: skip
+    assert not {"params", "preset", "case", "model"} & set(QuestionOut.model_fields)
     # The scale is the experiment's rating scale, nothing about the trial.
     assert set(ScaleOut.model_fields) == {"min", "max", "step", "decimals", "anchors"}
     assert set(AnchorOut.model_fields) == {"value", "text"}
     assert set(RatingAck.model_fields) == {"trial_id", "value", "saved", "duplicate"}
     assert set(PairingResult.model_fields) == {"token", "session_id", "expires_at"}
-    for model in (ParticipantState, RatingAck, PairingResult, ScaleOut, AnchorOut):
+    for model in (
+        ParticipantState, RatingAck, PairingResult, ScaleOut, AnchorOut, ParticipantTraining,
+        QuestionOut, AnswersAck,
+    ):  # fmt: skip
         assert model.model_config.get("extra") == "forbid"
     # Parameters live only on the experimenter's trial model.
     assert "params" in TrialOut.model_fields
