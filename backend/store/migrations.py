@@ -113,6 +113,10 @@ _V_TOKENS: Final = (
     "CREATE INDEX tokens_by_session ON tokens(session_id)",
 )
 
+#: The render model of each trial (issue 12): ``RenderModel.as_dict()`` as JSON. NULL for a
+#: trial stored before models were recorded: it rendered the crepitus-only model of params_json.
+_TRIAL_MODEL: Final = ("ALTER TABLE trials ADD COLUMN model_json TEXT",)
+
 #: Training mode (issue 13): one row per (trial, question) answered; ``value_json`` is the
 #: checked answer (JSON null for an optional question left blank), all rows of one submission
 #: share its idempotency key; ``answer_seconds`` is the time from the trial's end to the commit.
@@ -138,7 +142,13 @@ _V_ANSWERS: Final = (
 )
 
 #: Migration ``i`` takes the schema from version ``i`` to ``i + 1``.
-MIGRATIONS: Final[tuple[tuple[str, ...], ...]] = (_V1, _TRIAL_QUALITY, _V_TOKENS, _V_ANSWERS)
+MIGRATIONS: Final[tuple[tuple[str, ...], ...]] = (
+    _V1,
+    _TRIAL_QUALITY,
+    _V_TOKENS,
+    _TRIAL_MODEL,
+    _V_ANSWERS,
+)
 SCHEMA_VERSION: Final = len(MIGRATIONS)
 
 
