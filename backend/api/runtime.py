@@ -110,7 +110,9 @@ class LabRuntime:
                 )
             trial = await asyncio.to_thread(self.service.start_trial, session_id, "experimenter")
             try:
-                self.controller.start_trial(trial.params, trial.trial_id)
+                model = trial.render_model if trial.render_model is not None else trial.params
+                assert model is not None  # a trial stores its model or the paper's params
+                self.controller.start_trial(model, trial.trial_id)
             except ControllerError as error:
                 await asyncio.to_thread(
                     self.service.interrupt_trial,

@@ -56,7 +56,7 @@ def scale_out(scale: RatingScale) -> ScaleOut:
 
 def trial_out(trial: TrialView, reveal_params: bool) -> TrialOut:
     params = None
-    if reveal_params:
+    if reveal_params and trial.params is not None:
         symbols = trial.params.as_symbols()
         params = ParamsOut(
             T_k=symbols["T_k"], T_smax=symbols["T_smax"], J=symbols["J"], k_r=symbols["k_r"]

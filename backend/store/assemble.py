@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import sqlite3
 
+from backend.model import render
 from backend.model.params import StickSlipParams
 from backend.store import records
 from backend.store.records import TrialRecord
@@ -24,7 +26,7 @@ def trial_view(record: TrialRecord, notes: tuple[Note, ...]) -> TrialView:
         set_number=row.set_number,
         index_in_set=record.index_in_set,
         combination=row.combination,
-        params=StickSlipParams.from_symbols(record.params),
+        params=StickSlipParams.from_symbols(record.params) if record.params else None,
         status=row.status,
         rating=record.rating,
         rating_time=record.rating_time,
@@ -36,6 +38,9 @@ def trial_view(record: TrialRecord, notes: tuple[Note, ...]) -> TrialView:
         trace_missing=record.trace_missing,
         quality=record.quality,
         notes=notes,
+        render_model=(
+            None if row.model_json is None else render.from_dict(json.loads(row.model_json))
+        ),
     )
 
 
@@ -85,7 +90,7 @@ def experiment_summary(design: ExperimentDesign) -> ExperimentSummary:
         source=design.source,
         factors={symbol: tuple(levels) for symbol, levels in spec.factors.items()},
         fixed=dict(spec.fixed),
-        combination_count=len(design.combinations),
+        combination_count=len(design.models) or len(design.combinations),
         sets=spec.protocol.sets,
         planned_trials=design.trial_count,
         trial_seconds=spec.protocol.trial_seconds,

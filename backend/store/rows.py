@@ -91,7 +91,7 @@ def export_rows(connection: sqlite3.Connection, session_id: str) -> list[dict[st
             "set": trial.set_number,
             "index_in_set": record.index_in_set,
             "overall_index": record.overall_index,
-            **{symbol: record.params[symbol] for symbol in ("T_k", "T_smax", "J", "k_r")},
+            **{symbol: record.params.get(symbol) for symbol in ("T_k", "T_smax", "J", "k_r")},
             "rating": record.rating,
             "rating_time": record.rating_time,
             "trial_start": trial.started_at,

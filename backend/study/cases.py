@@ -15,11 +15,15 @@ A session may be created in another mode than its file's (practice or exam).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Final, Literal
+from pathlib import Path
+from typing import Any, Final, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from backend.study.errors import InvalidInput
+from backend.model import render
+from backend.model.render import RenderModel, RenderModelError
+from backend.study.errors import DesignError, InvalidInput
+from backend.study.presets import PRESETS_DIR, preset_document
 from backend.study.questions import QuestionSpec, check_answer
 from backend.study.scale import RatingScale
 
@@ -30,6 +34,8 @@ CASE_MODES: Final = ("practice", "exam", "grading")
 SCORED_TYPES: Final = ("choice", "ordinal_grade", "direction", "range")
 
 Truth = str | list[float]
+#: The control period a case's model is validated at on load [s] (the default 1 kHz loop).
+LOAD_PERIOD_S: Final = 0.001
 
 
 class CaseSpec(BaseModel):
@@ -44,6 +50,11 @@ class CaseSpec(BaseModel):
     truth: dict[str, Truth] = Field(
         default_factory=dict,
         description="question id → the true label, or [lo, hi] rad for a range question",
+    )
+    model: dict[str, Any] | None = Field(
+        default=None,
+        description="the preset's render model (``[[component]]`` tables), filled from "
+        "presets/ at load so a stored session keeps what it rendered; not written by hand",
     )
 
 
@@ -89,3 +100,30 @@ def truths(case: CaseSpec, questions: Sequence[QuestionSpec]) -> Mapping[str, Tr
     """The case's truth by question id, for the questions that have one."""
     found = {q.id: truth_of(case, q) for q in questions}
     return {key: value for key, value in found.items() if value is not None}
+
+
+def case_models(
+    cases: Sequence[CaseSpec], source: str, presets_dir: Path = PRESETS_DIR
+) -> tuple[tuple[CaseSpec, ...], tuple[RenderModel, ...]]:
+    """Each case with its preset's model snapshotted into it, and the models, validated for
+    the default device at the 1 kHz loop (the controller checks again before each trial).
+
+    Raises:
+        DesignError: naming the file, ``cases[<i>].preset`` and what is wrong.
+    """
+    snapshotted: list[CaseSpec] = []
+    models: list[RenderModel] = []
+    for index, case in enumerate(cases):
+        where = f"{source}: cases[{index}] ({case.id}).preset"
+        try:
+            document = case.model
+            if document is None:
+                full = preset_document(case.preset, presets_dir)
+                document = {"component": full["component"]}
+            model = render.from_dict(document)
+            render.validate(model, LOAD_PERIOD_S)
+        except RenderModelError as error:
+            raise DesignError(f"{where}: {error}") from None
+        snapshotted.append(case.model_copy(update={"model": document}))
+        models.append(model)
+    return tuple(snapshotted), tuple(models)

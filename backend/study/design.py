@@ -18,6 +18,8 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from backend.model.params import SYMBOLS, StickSlipParams
+from backend.model.render import RenderModel
+from backend.study.cases import case_models
 from backend.study.errors import DesignError
 from backend.study.scale import RatingScale
 from backend.study.schema import ExperimentSpec
@@ -36,12 +38,15 @@ class ExperimentDesign:
         combinations: every factor combination, in factor-major order (the first factor varies
             slowest), each a full :class:`StickSlipParams` (J, k_r, T_k, T_smax).
         scale: the rating scale.
+        models: a case set's render model of each case (:mod:`backend.study.cases`), in the
+            order of ``spec.cases``; empty for a factorial design.
     """
 
     spec: ExperimentSpec
     source: str
     combinations: tuple[StickSlipParams, ...]
     scale: RatingScale
+    models: tuple[RenderModel, ...] = ()
 
     @property
     def name(self) -> str:
@@ -58,7 +63,7 @@ class ExperimentDesign:
     @property
     def trial_count(self) -> int:
         """Planned trials: combinations × sets (27 × 2 = 54 for the paper)."""
-        return len(self.combinations) * self.sets
+        return (len(self.models) or len(self.combinations)) * self.sets
 
     def to_json(self) -> str:
         """The design as JSON, stored with each session so it is restorable without the file."""
@@ -85,6 +90,10 @@ def _format_validation(source: str, error: ValidationError) -> str:
 
 
 def _build(spec: ExperimentSpec, source: str) -> ExperimentDesign:
+    if spec.cases:
+        cases, models = case_models(spec.cases, source)
+        spec = spec.model_copy(update={"cases": list(cases)})
+        return ExperimentDesign(spec, source, (), spec.scale.as_scale(), models)
     factor_names = list(spec.factors)
     planned = math.prod(len(spec.factors[name]) for name in factor_names) * spec.protocol.sets
     if planned > MAX_TRIALS:

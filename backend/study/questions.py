@@ -254,11 +254,13 @@ def truth_label(value: AnswerValue | None) -> str:
 def is_correct(
     question: QuestionSpec, truth: AnswerValue | None, answer: AnswerValue | None
 ) -> bool | None:
-    """Whether ``answer`` matches the case's ``truth``; None when not scored (no truth, no
-    answer, a rating or a note). A range is correct when each end is within the question's
-    tolerance of the truth's."""
-    if truth is None or answer is None or question.type in ("rating", "text"):
+    """Whether ``answer`` matches the case's ``truth``; None when not scored (no truth, a
+    rating or a note); a blank answer to a question with a truth is wrong. A range is correct
+    when each end is within the question's tolerance of the truth's."""
+    if truth is None or question.type in ("rating", "text"):
         return None
+    if answer is None:
+        return False  # the case has a truth and the trainee left the question blank
     if question.type == "range":
         assert isinstance(truth, list) and isinstance(answer, list)
         tolerance = question.range_tolerance

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from backend.model.params import StickSlipParams
+from backend.model.render import RenderModel
 from backend.study.scale import RatingScale
 from backend.study.states import SessionState, TrialStatus
 
@@ -62,6 +63,8 @@ class TrialView:
             stored, e.g. the controller returned none or the disk refused it; the audit log says
             why.
         quality: the link quality of the trial, when the controller measured it.
+        render_model: the render model stored with the trial (None for a trial stored before
+            models were); ``params`` is None when it is not the paper's crepitus-only model.
     """
 
     trial_id: str
@@ -70,7 +73,7 @@ class TrialView:
     set_number: int
     index_in_set: int
     combination: int
-    params: StickSlipParams
+    params: StickSlipParams | None
     status: TrialStatus
     rating: float | None
     rating_time: str | None
@@ -82,6 +85,7 @@ class TrialView:
     trace_missing: bool
     quality: TrialQuality | None
     notes: tuple[Note, ...]
+    render_model: RenderModel | None = None
 
 
 @dataclass(frozen=True, slots=True)

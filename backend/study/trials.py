@@ -65,7 +65,7 @@ def set_orders(
 def build_trial_list(design: ExperimentDesign, seed: int) -> tuple[PlannedTrial, ...]:
     """The immutable trial list of one session: sets in order, each a permutation."""
     orders = set_orders(
-        len(design.combinations),
+        len(design.models) or len(design.combinations),
         design.sets,
         seed,
         design.spec.protocol.forbid_boundary_repeat,
@@ -73,14 +73,20 @@ def build_trial_list(design: ExperimentDesign, seed: int) -> tuple[PlannedTrial,
     trials: list[PlannedTrial] = []
     for set_index, order in enumerate(orders):
         for position, combination in enumerate(order):
+            if design.models:  # a case set (backend.study.cases): the case's preset
+                model = design.models[combination]
+                params = render.paper_params(model)
+            else:
+                params = design.combinations[combination]
+                model = render.from_stick_slip(params)
             trials.append(
                 PlannedTrial(
                     set_number=set_index + 1,
                     index_in_set=position + 1,
                     overall_index=len(trials) + 1,
                     combination=combination,
-                    model=render.from_stick_slip(design.combinations[combination]),
-                    params=design.combinations[combination],
+                    model=model,
+                    params=params,
                 )
             )
     return tuple(trials)
