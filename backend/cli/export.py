@@ -12,7 +12,10 @@ from backend.store.service import SessionService
 from backend.study.errors import StudyError
 
 NAME = "export"
-HELP = "Export sessions as long-format ratings CSV (one row per trial), optionally with traces."
+HELP = (
+    "Export sessions as long-format ratings CSV (one row per trial) and, for training "
+    "sessions, answers CSV (one row per answer), optionally with traces."
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -54,6 +57,10 @@ def run(args: argparse.Namespace) -> int:
         for session in sessions:
             print(service.export_session_csv(session.session_id, args.out))
             written += 1
+            answered = service.export_session_answers_csv(session.session_id, args.out)
+            if answered is not None:  # training mode: the answers CSV (docs/analysis.md)
+                print(answered)
+                written += 1
             if args.traces:
                 for trial in session.trials:
                     if trial.has_telemetry:

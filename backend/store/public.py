@@ -18,6 +18,7 @@ import numpy as np
 import numpy.typing as npt
 import platformdirs
 
+from backend.store.answer_rows import ANSWER_COLUMNS, all_answer_rows
 from backend.store.migrations import schema_version
 from backend.store.rows import EXPORT_COLUMNS, all_export_rows
 from backend.store.traces import read_trace
@@ -27,11 +28,13 @@ DB_FILENAME: Final = "crepitus.sqlite3"
 APP_NAME: Final = "crepitus-lab"
 
 __all__ = [
+    "ANSWER_COLUMNS",
     "DB_FILENAME",
     "EXPORT_COLUMNS",
     "StoredTrace",
     "database_path",
     "default_data_dir",
+    "read_answers",
     "read_ratings",
     "read_traces",
 ]
@@ -64,6 +67,24 @@ def read_ratings(path: Path) -> list[dict[str, object]]:
         if schema_version(connection) == 0:
             return []
         return all_export_rows(connection)
+    finally:
+        connection.close()
+
+
+def read_answers(path: Path) -> list[dict[str, object]]:
+    """Every answer of every training session as a long-format row, from a data folder or
+    database file: the columns of the answers CSV (:data:`ANSWER_COLUMNS`, docs/analysis.md).
+    Opens the database read-only and never migrates it; a database without answers gives [].
+
+    Raises:
+        FileNotFoundError: no database at ``path``.
+    """
+    connection = _open_read_only(Path(path))
+    try:
+        has_answers = connection.execute(
+            "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'answers'"
+        ).fetchone()
+        return [] if has_answers is None else all_answer_rows(connection)
     finally:
         connection.close()
 

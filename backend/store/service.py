@@ -31,6 +31,7 @@ import numpy.typing as npt
 
 from backend.store import answers, assemble, records, repository
 from backend.store.acting import Act, TraceHandoff, hand_off
+from backend.store.answer_rows import export_answers
 from backend.store.database import connect, write_transaction
 from backend.store.export import export_ratings, trace_export_name
 from backend.store.migrations import migrate
@@ -421,6 +422,13 @@ class SessionService:
             session = repository.session(self._connection, session_id)
             rows = export_rows(self._connection, session_id)
         return export_ratings(session, rows, Path(out_dir))
+
+    def export_session_answers_csv(self, session_id: str, out_dir: Path) -> Path | None:
+        """Write the answers CSV of a session with questions
+        (``<participant>_<experiment>_<date>_answers.csv``, :mod:`backend.store.answer_rows`);
+        None when its experiment asks none."""
+        with self._lock:
+            return export_answers(self._connection, session_id, Path(out_dir))
 
     def export_trial_trace_csv(self, trial_id: str, out_dir: Path) -> Path:
         """Write one trial's trace as CSV
