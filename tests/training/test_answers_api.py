@@ -10,7 +10,8 @@ from typing import Any
 from fastapi.testclient import TestClient
 
 from backend.study.design import load_design
-from tests.utils.factories import REPO, pair_participant, wait_for_phase
+from tests.utils.factories import REPO, pair_participant
+from tests.utils.waiting import wait_for
 
 CREPITUS = load_design(REPO / "experiments" / "training_crepitus.toml")
 
@@ -25,26 +26,42 @@ def _session(client: TestClient, mode: str | None = None, participant: str = "T0
 
 
 def _run_trial(client: TestClient, sid: str) -> dict[str, Any]:
-    started = client.post(f"/api/sessions/{sid}/trials/start")
-    assert started.status_code == 200, started.text
-    wait_for_phase(client, sid, "awaiting_rating")
-    trial: dict[str, Any] = started.json()["current_trial"]
-    return trial
+    """Start the next trial and wait for it to await answers; a trial the loaded machine cut
+    (re-queued by the experiment's policy) is started again."""
+    for _ in range(5):
+        started = client.post(f"/api/sessions/{sid}/trials/start")
+        assert started.status_code == 200, started.text
+        trial: dict[str, Any] = started.json()["current_trial"]
+
+        def settled(trial_id: str = trial["id"]) -> bool:
+            status = _trial(client, sid, trial_id)["status"]
+            return bool(status in ("awaiting_rating", "interrupted"))
+
+        assert wait_for(settled, 10.0, poll_s=0.02)
+        if _trial(client, sid, trial["id"])["status"] == "awaiting_rating":
+            return trial
+    raise AssertionError("five trials in a row were cut")
 
 
-def _case_of(client: TestClient, sid: str, trial_id: str) -> Any:
-    """The case a trial presents, from the experimenter's view (combination → case)."""
-    session = client.get(f"/api/sessions/{sid}").json()
-    index = [t["id"] for t in session["trials"]].index(trial_id)
-    return session["trials"][index]
+def _trial(client: TestClient, sid: str, trial_id: str) -> dict[str, Any]:
+    trials = client.get(f"/api/sessions/{sid}").json()["trials"]
+    (found,) = [t for t in trials if t["id"] == trial_id]
+    return dict(found)
 
 
-def _post(client: TestClient, who: dict[str, str], trial_id: str, answers: object,
-          key: str | None = None) -> Any:
+def _combination(client: TestClient, sid: str, trial_id: str) -> int:
+    runtime = client.app.state.runtime  # type: ignore[attr-defined]
+    view = runtime.service.get_session(sid)
+    (trial,) = [t for t in view.trials if t.trial_id == trial_id]
+    return int(trial.combination)
+
+
+def _post(
+    client: TestClient, who: dict[str, str], trial_id: str, answers: object, key: str | None = None
+) -> Any:
     return client.post(
         "/api/participant/answers",
-        json={"trial_id": trial_id, "answers": answers,
-              "idempotency_key": key or uuid.uuid4().hex},
+        json={"trial_id": trial_id, "answers": answers, "idempotency_key": key or uuid.uuid4().hex},
         headers=who,
     )
 
@@ -71,8 +88,12 @@ def test_bad_answers_are_refused_naming_the_field(client: TestClient) -> None:
     # Nothing was stored by the refusals; a good submission is.
     ok = _post(client, who, trial_id, {"crepitus": "absent"})
     assert ok.status_code == 200, ok.text
-    assert ok.json() == {"trial_id": trial_id, "answers": {"crepitus": "absent"},
-                         "saved": True, "duplicate": False}
+    assert ok.json() == {
+        "trial_id": trial_id,
+        "answers": {"crepitus": "absent"},
+        "saved": True,
+        "duplicate": False,
+    }
 
 
 def test_a_retried_submission_is_stored_once_and_a_changed_one_conflicts(
@@ -91,8 +112,11 @@ def test_a_retried_submission_is_stored_once_and_a_changed_one_conflicts(
     # One audit entry, the answers in it; the rating route refuses a session with questions.
     audit = client.get(f"/api/sessions/{sid}/audit").json()
     assert [a["action"] for a in audit].count("submit_answers") == 1
-    rating = client.post("/api/participant/ratings", headers=who, json={
-        "trial_id": trial_id, "value": 2.0, "idempotency_key": uuid.uuid4().hex})
+    rating = client.post(
+        "/api/participant/ratings",
+        headers=who,
+        json={"trial_id": trial_id, "value": 2.0, "idempotency_key": uuid.uuid4().hex},
+    )
     assert rating.status_code == 409 and "asks questions" in rating.json()["detail"]
 
 
@@ -100,24 +124,24 @@ def test_practice_shows_the_truth_of_the_case_just_answered(client: TestClient) 
     sid = _session(client)
     who = pair_participant(client, sid)
     trial = _run_trial(client, sid)
-    combination = client.get(f"/api/sessions/{sid}").json()
     state = client.get("/api/participant/state", headers=who).json()
     assert state["training"]["feedback"] is None
     assert [q["id"] for q in state["training"]["questions"]] == [
-        "crepitus", "where", "direction", "note"]
+        "crepitus",
+        "where",
+        "direction",
+        "note",
+    ]
     assert _post(client, who, trial["id"], {"crepitus": "present"}).status_code == 200
     after = client.get("/api/participant/state", headers=who).json()["training"]
     # The truth is the case's, as the file says (the trial's combination indexes the cases).
-    runtime = client.app.state.runtime  # type: ignore[attr-defined]
-    view = runtime.service.get_session(sid)
-    case = CREPITUS.spec.cases[view.trials[0].combination]
+    case = CREPITUS.spec.cases[_combination(client, sid, trial["id"])]
     results = {r["question_id"]: r for r in after["feedback"]}
     assert results["crepitus"]["truth"] == case.truth["crepitus"]
     assert results["crepitus"]["correct"] == (case.truth["crepitus"] == "present")
     if "direction" in case.truth:  # a blank answer to a question with a truth is wrong
         assert results["direction"]["correct"] is False
-    assert after["feedback_trial_number"] == 1
-    assert combination["trials"][0]["id"] == trial["id"]
+    assert after["feedback_trial_number"] == _trial(client, sid, trial["id"])["overall_index"]
 
 
 def _texts(payload: object) -> str:
@@ -127,13 +151,12 @@ def _texts(payload: object) -> str:
 def test_an_exam_shows_no_truth_before_its_end_then_a_score(client: TestClient) -> None:
     sid = _session(client, mode="exam", participant="T02")
     who = pair_participant(client, sid)
-    runtime = client.app.state.runtime  # type: ignore[attr-defined]
     seen: list[str] = []
     expected_right = 0
     for number in range(CREPITUS.trial_count):
         trial = _run_trial(client, sid)
         seen.append(_texts(client.get("/api/participant/state", headers=who).json()))
-        case = CREPITUS.spec.cases[runtime.service.get_session(sid).trials[number].combination]
+        case = CREPITUS.spec.cases[_combination(client, sid, trial["id"])]
         answer = "present" if number % 3 else "absent"  # some right, some wrong
         expected_right += answer == case.truth["crepitus"]
         ack = _post(client, who, trial["id"], {"crepitus": answer})

@@ -49,8 +49,9 @@ def test_a_class_exports_every_answer_and_analyze_recovers_the_counts(tmp_path: 
             truth = dict(CREPITUS.spec.cases[trial.combination].truth)
             right = (number + len(trainee)) % 3 != 0
             right_by_trainee[trainee] = right_by_trainee.get(trainee, 0) + right
-            service.submit_answers(sid, trial_id, _answer_for(truth, right), f"k-{trial_id}",
-                                   "participant")
+            service.submit_answers(
+                sid, trial_id, _answer_for(truth, right), f"k-{trial_id}", "participant"
+            )
     rows = read_answers(data)
     assert len(rows) == 3 * CREPITUS.trial_count * 4  # four questions per case
     assert {r["session_index"] for r in rows if r["participant"] == "T1"} == {1, 2}
@@ -87,8 +88,9 @@ def test_grading_answers_are_scored_against_the_intended_grade(tmp_path: Path) -
     grades = MAS.spec.questions[0].options
     for number in range(MAS.trial_count):
         trial_id = run_to_rating(service, sid)
-        service.submit_answers(sid, trial_id, {"mas": grades[number % 6]}, f"k{number:07d}",
-                               "participant")
+        service.submit_answers(
+            sid, trial_id, {"mas": grades[number % 6]}, f"k{number:07d}", "participant"
+        )
     rows = [r for r in read_answers(tmp_path / "db.sqlite3") if r["question"] == "mas"]
     assert {r["mode"] for r in rows} == {"grading"}
     assert all(r["levels"] == "0|1|1+|2|3|4" for r in rows)
@@ -102,8 +104,9 @@ def test_answers_are_audited_immutable_and_refused_in_the_wrong_mode(tmp_path: P
     service = SessionService(db, EXPERIMENTS, clock=StepClock())
     sid = service.create_session("training_crepitus", "T9", "experimenter", 1).session_id
     trial_id = run_to_rating(service, sid)
-    receipt = service.submit_answers(sid, trial_id, {"crepitus": "absent", "note": "  soft "},
-                                     "key-audited", "participant")
+    receipt = service.submit_answers(
+        sid, trial_id, {"crepitus": "absent", "note": "  soft "}, "key-audited", "participant"
+    )
     assert receipt.answers == {"crepitus": "absent", "note": "soft"}
     (entry,) = [a for a in service.audit_log(sid) if a.action == "submit_answers"]
     assert entry.after["answers"] == {"crepitus": "absent", "note": "soft"}
@@ -141,7 +144,9 @@ def test_an_acknowledged_answer_survives_sigkill(tmp_path: Path) -> None:
     service.close()
     with subprocess.Popen(
         [sys.executable, "-c", _WORKER, str(db), sid],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
         cwd=Path(__file__).resolve().parents[2],
     ) as worker:
         assert worker.stdout is not None
@@ -153,8 +158,9 @@ def test_an_acknowledged_answer_survives_sigkill(tmp_path: Path) -> None:
     stored = reopened.session_answers(sid)[line[1]]
     assert stored["crepitus"].value == "present" and stored["where"].value == [0.5, 1.2]
     # The tablet's retry after the crash is replayed, not stored twice.
-    again = reopened.submit_answers(sid, line[1], {"crepitus": "present", "where": [0.5, 1.2]},
-                                    "key-survives", "participant")
+    again = reopened.submit_answers(
+        sid, line[1], {"crepitus": "present", "where": [0.5, 1.2]}, "key-survives", "participant"
+    )
     assert again.replayed
     assert len(reopened.session_answers(sid)[line[1]]) == 4
     reopened.close()

@@ -11,10 +11,11 @@ import { byId, el, fragmentParam } from "../dom";
 import { anchorsHighFirst, formatRating, label, middle, newIdempotencyKey, nudge, retryDelayS, snap, ticks } from "../rating";
 import { adoptLegacy, afterFailure, forget, keep, pendingFor, pendingOfSession, resendOnceReachable } from "./pending";
 import type { PendingRating } from "./pending";
+import { initTraining } from "./training";
 
 const TOKEN_STORE = "crepitus.participant_token";
 const SESSION_STORE = "crepitus.participant_session";
-const SCREENS = ["pair", "waiting", "trial", "rating", "done"] as const;
+const SCREENS = ["pair", "waiting", "trial", "rating", "questions", "done"] as const;
 type ScreenId = (typeof SCREENS)[number];
 
 /** Wires the participant page; call once from participant.html. */
@@ -38,6 +39,9 @@ export function initParticipant(store: Storage = localStorage): void {
   const setNet = (ok: boolean): void => void (byId("net").hidden = ok);
   const fmt = (value: number): string => (lastScale ? formatRating(lastScale, value) : String(value));
   const kept = (): PendingRating[] => (sessionId ? pendingOfSession(store, sessionId) : []);
+
+  // Training mode's questions, feedback and score (issue 13): rendered when the state has them.
+  const training = initTraining(api, store, { show, setNet, unpaired: () => unpaired(), poll: () => poll() });
 
   // ---- pairing ------------------------------------------------------------------------------
 
@@ -66,6 +70,7 @@ export function initParticipant(store: Storage = localStorage): void {
       await poll();
       wake?.();
       void sendPending();
+      training.resend(sessionId);
     } catch (error) {
       byId("pair-error").textContent = describeError(error);
     }
@@ -204,6 +209,7 @@ export function initParticipant(store: Storage = localStorage): void {
 
   function render(s: ParticipantState): void {
     byId("waiting-progress").textContent = s.trial_number ? `Trial ${s.trial_number} of ${s.total_trials}` : `${s.total_trials} trials`;
+    if (training.render(s)) return;
     if (s.phase === "done") return show("done");
     if (s.phase === "trial") {
       show("trial");
@@ -248,6 +254,7 @@ export function initParticipant(store: Storage = localStorage): void {
       }
       setNet(true);
       render(state);
+      training.resend(sessionId);
       if (kept().length && !sending) void sendPending();
       else if (resendOnceReachable(sendError)) wake?.(); // e.g. the server restarted: send now
     } catch (error) {
