@@ -35,6 +35,7 @@ from backend.api.routes import (
     report,
     sessions,
     tickets,
+    trainees,
     trials,
 )
 from backend.api.routes.experiments import experiment_list
@@ -135,8 +136,8 @@ def create_app(
     app.state.torque_limit_nm = profile.torque_limit
     errors.install(app)
     routers = (
-        meta, device, experiments, sessions, trials, pairing, participant, answers, report,
-        tickets, live,
+        meta, device, experiments, sessions, trials, pairing, participant, answers, trainees,
+        report, tickets, live,
     )
     for module in routers:
         app.include_router(module.router)

@@ -89,3 +89,76 @@ class AnswersAck(_Out):
     answers: dict[str, AnswerJson]
     saved: Literal[True]
     duplicate: bool
+
+
+class ProportionOut(_Out):
+    """``correct`` of ``n`` with the 95 % Wilson interval; null rate / interval when n = 0."""
+
+    n: int
+    correct: int
+    rate: float | None
+    ci95_low: float | None
+    ci95_high: float | None
+
+
+class TruthAccuracyOut(ProportionOut):
+    question: str
+    truth: str
+
+
+class ConfusionOut(_Out):
+    """Rows the truth, columns the answer, in ``levels`` order."""
+
+    question: str
+    levels: list[str]
+    matrix: list[list[int]]
+
+
+class KappaOut(_Out):
+    question: str
+    n: int
+    linear: float | None
+    quadratic: float | None
+    skipped_reason: str | None
+
+
+class CurvePointOut(_Out):
+    session_index: int
+    n: int
+    correct: int
+    rate: float
+
+
+class TraineeOut(_Out):
+    """One trainee (a pseudonymous code) over all their practice and exam sessions."""
+
+    participant: str
+    sessions: int
+    accuracy: ProportionOut
+    per_truth: list[TruthAccuracyOut]
+    confusion: list[ConfusionOut]
+    weighted_kappa: list[KappaOut]
+    seconds_per_case: float | None = Field(
+        description="Median time from a case's end to the commit of its answers [s]."
+    )
+    curve: list[CurvePointOut]
+
+
+class ConfusedCaseOut(_Out):
+    """How often a case's question is answered wrongly across the class."""
+
+    case: str
+    question: str
+    truth: str
+    n: int
+    wrong: int
+    wrong_rate: float
+    most_given_wrong: str | None
+
+
+class TraineesOut(_Out):
+    """The instructor's Trainees page: per trainee, and the class's most confused cases."""
+
+    n_answers: int
+    trainees: list[TraineeOut]
+    cases: list[ConfusedCaseOut]

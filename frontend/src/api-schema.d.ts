@@ -556,6 +556,26 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/trainees": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Trainees
+         * @description Every trainee's practice and exam answers in the data folder, analysed.
+         */
+        get: operations["trainees_api_trainees_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/report": {
         parameters: {
             query?: never;
@@ -667,6 +687,49 @@ export interface components {
             confirm: true;
         };
         /**
+         * ConfusedCaseOut
+         * @description How often a case's question is answered wrongly across the class.
+         */
+        ConfusedCaseOut: {
+            /** Case */
+            case: string;
+            /** Question */
+            question: string;
+            /** Truth */
+            truth: string;
+            /** N */
+            n: number;
+            /** Wrong */
+            wrong: number;
+            /** Wrong Rate */
+            wrong_rate: number;
+            /** Most Given Wrong */
+            most_given_wrong: string | null;
+        };
+        /**
+         * ConfusionOut
+         * @description Rows the truth, columns the answer, in ``levels`` order.
+         */
+        ConfusionOut: {
+            /** Question */
+            question: string;
+            /** Levels */
+            levels: string[];
+            /** Matrix */
+            matrix: number[][];
+        };
+        /** CurvePointOut */
+        CurvePointOut: {
+            /** Session Index */
+            session_index: number;
+            /** N */
+            n: number;
+            /** Correct */
+            correct: number;
+            /** Rate */
+            rate: number;
+        };
+        /**
          * DeviceStatusOut
          * @description The device panel: mode, link, loop rate (Hz), lateness (ms), faults.
          */
@@ -770,6 +833,19 @@ export interface components {
             status: "ok";
             /** Version */
             version: string;
+        };
+        /** KappaOut */
+        KappaOut: {
+            /** Question */
+            question: string;
+            /** N */
+            n: number;
+            /** Linear */
+            linear: number | null;
+            /** Quadratic */
+            quadratic: number | null;
+            /** Skipped Reason */
+            skipped_reason: string | null;
         };
         /** NoteIn */
         NoteIn: {
@@ -898,6 +974,22 @@ export interface components {
              * @description Per question type; an exam's only once the session is complete.
              */
             score: components["schemas"]["ScoreOut"][] | null;
+        };
+        /**
+         * ProportionOut
+         * @description ``correct`` of ``n`` with the 95 % Wilson interval; null rate / interval when n = 0.
+         */
+        ProportionOut: {
+            /** N */
+            n: number;
+            /** Correct */
+            correct: number;
+            /** Rate */
+            rate: number | null;
+            /** Ci95 Low */
+            ci95_low: number | null;
+            /** Ci95 High */
+            ci95_high: number | null;
         };
         /**
          * QuestionOut
@@ -1133,6 +1225,42 @@ export interface components {
              */
             last_seen_at: string | null;
         };
+        /**
+         * TraineeOut
+         * @description One trainee (a pseudonymous code) over all their practice and exam sessions.
+         */
+        TraineeOut: {
+            /** Participant */
+            participant: string;
+            /** Sessions */
+            sessions: number;
+            accuracy: components["schemas"]["ProportionOut"];
+            /** Per Truth */
+            per_truth: components["schemas"]["TruthAccuracyOut"][];
+            /** Confusion */
+            confusion: components["schemas"]["ConfusionOut"][];
+            /** Weighted Kappa */
+            weighted_kappa: components["schemas"]["KappaOut"][];
+            /**
+             * Seconds Per Case
+             * @description Median time from a case's end to the commit of its answers [s].
+             */
+            seconds_per_case: number | null;
+            /** Curve */
+            curve: components["schemas"]["CurvePointOut"][];
+        };
+        /**
+         * TraineesOut
+         * @description The instructor's Trainees page: per trainee, and the class's most confused cases.
+         */
+        TraineesOut: {
+            /** N Answers */
+            n_answers: number;
+            /** Trainees */
+            trainees: components["schemas"]["TraineeOut"][];
+            /** Cases */
+            cases: components["schemas"]["ConfusedCaseOut"][];
+        };
         /** TrialOut */
         TrialOut: {
             /** Id */
@@ -1188,6 +1316,23 @@ export interface components {
             saturated_ticks: number;
             /** Degraded */
             degraded: boolean;
+        };
+        /** TruthAccuracyOut */
+        TruthAccuracyOut: {
+            /** N */
+            n: number;
+            /** Correct */
+            correct: number;
+            /** Rate */
+            rate: number | null;
+            /** Ci95 Low */
+            ci95_low: number | null;
+            /** Ci95 High */
+            ci95_high: number | null;
+            /** Question */
+            question: string;
+            /** Truth */
+            truth: string;
         };
         /** WhoAmI */
         WhoAmI: {
@@ -4329,6 +4474,107 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["AnswersAck"];
+                };
+            };
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not logged in, or the token is unknown or expired */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The caller's role may not do this, or a cross-site request */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No such session, trial or experiment */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not allowed in the current state (or the device refuses) */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The request is not valid: what was wrong and what is accepted */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Too many attempts */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+        };
+    };
+    trainees_api_trainees_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["TraineesOut"];
                 };
             };
             /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */

@@ -7,6 +7,7 @@ import type { DeviceStatus, Experiment, ObserverLink, Pairing, ReportMade, Sessi
 import { byId, download, el, fragmentParam } from "../dom";
 import { LiveChart } from "../live";
 import { initialState, targetTrial } from "./state";
+import { showTrainees } from "./trainees";
 import type { ConsoleState } from "./state";
 import { confirmDialog, flash, renderDevice, renderPairings, renderServerDown, renderSession, renderSetup, showRun } from "./view";
 
@@ -41,6 +42,14 @@ export function initConsole(store: Storage = localStorage): void {
       await refreshSession();
     }
   }
+
+  // ---- the Trainees page (training mode) -----------------------------------------------------
+
+  byId("trainees-open").addEventListener("click", () => {
+    byId("trainees").hidden = false;
+    void showTrainees(api);
+  });
+  byId("trainees-close").addEventListener("click", () => void (byId("trainees").hidden = true));
 
   // ---- device panel and e-stop ------------------------------------------------------------
 
@@ -89,7 +98,8 @@ export function initConsole(store: Storage = localStorage): void {
     act(async () => {
       const participant = byId<HTMLInputElement>("participant").value.trim();
       const experiment = byId<HTMLSelectElement>("experiment").value;
-      const created = await api.post<Session>("/api/sessions", { experiment, participant });
+      const mode = byId<HTMLSelectElement>("mode").value; // a case set's mode (training, issue 13)
+      const created = await api.post<Session>("/api/sessions", mode ? { experiment, participant, mode } : { experiment, participant });
       await openSession(created.id);
     }),
   );
