@@ -6,6 +6,9 @@ call (validation, reads, ``BEGIN IMMEDIATE … COMMIT`` with WAL + ``synchronous
 disk, measured in the same run, so ``ratio_p50`` shows the service's overhead over the fsync
 floor. ``rating_during_telemetry_ms`` repeats the rating timing while another thread saves
 60 000-row traces, to show the telemetry save is off the rating path.
+``answer_commit_ms`` times ``SessionService.submit_answers`` of ``training_crepitus`` (four
+questions: a choice, a range, a direction and a note, one row each in the same transaction),
+beside the rating commit of the same run (``answer_vs_rating_p50``; issue 13).
 Target: rating commit p99 ≤ 20 ms.
 
 Usage: ``python benchmarks/store.py [--dir DIR] [--sessions N]``.
@@ -79,6 +82,25 @@ def rate_sessions(service: SessionService, sessions: int, tag: str) -> list[floa
     return samples
 
 
+#: One training_crepitus submission: every question answered (4 answer rows).
+ANSWERS = {"crepitus": "present", "where": [0.5, 1.3], "direction": "flexion", "note": "mid"}
+
+
+def answer_sessions(service: SessionService, sessions: int) -> list[float]:
+    samples = []
+    for number in range(sessions):
+        view = service.create_session("training_crepitus", f"BT{number}", "experimenter")
+        for index in range(view.planned_trials):
+            trial = service.start_trial(view.session_id, "experimenter")
+            service.end_trial(view.session_id, "experimenter")
+            start = time.perf_counter()
+            service.submit_answers(
+                view.session_id, trial.trial_id, ANSWERS, f"t-{number}-{index}", "participant"
+            )
+            samples.append(time.perf_counter() - start)
+    return samples
+
+
 def baseline(path: Path, count: int) -> list[float]:
     connection = connect(path)
     connection.execute("CREATE TABLE IF NOT EXISTS bench (id INTEGER PRIMARY KEY, value REAL)")
@@ -118,6 +140,7 @@ def main() -> int:
         service = SessionService(root / DB_FILENAME, EXPERIMENTS)
         base = baseline(root / "baseline.sqlite3", 54 * args.sessions)
         ratings = rate_sessions(service, args.sessions, "a")
+        answers = answer_sessions(service, max(1, 54 * args.sessions // 10))
 
         view = service.create_session("crepitus_rating", "Btele", "experimenter")
         trial_ids = [t.trial_id for t in view.trials]
@@ -151,6 +174,8 @@ def main() -> int:
         "baseline_commit_ms": summary(base),
         "ratio_p50": round(statistics.median(ratings) / statistics.median(base), 2),
         "ratio_p99": round(float(np.percentile(ratings, 99)) / float(np.percentile(base, 99)), 2),
+        "answer_commit_ms": summary(answers),
+        "answer_vs_rating_p50": round(statistics.median(answers) / statistics.median(ratings), 2),
         "rating_during_telemetry_ms": summary(during),
         "telemetry_save_service_ms": summary(save_samples) if save_samples else None,
         "telemetry_write_npz_ms": summary(uncompressed),
