@@ -68,6 +68,12 @@ class ParticipantTraining(_Out):
     score: list[ScoreOut] | None = Field(
         description="Per question type; an exam's only once the session is complete."
     )
+    can_feel_again: bool = Field(
+        description="Practice, between cases: the last answered case may be felt again."
+    )
+    again_truth: list[ResultOut] | None = Field(
+        description="Practice: the truth of the case being felt again (the current trial)."
+    )
 
 
 class AnswersIn(BaseModel):
@@ -80,6 +86,20 @@ class AnswersIn(BaseModel):
         Field(max_length=50)
     )
     idempotency_key: Annotated[str, StringConstraints(min_length=8, max_length=128)]
+
+
+class AgainIn(BaseModel):
+    """Feel an answered practice case again (its truth shown)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    trial_id: Annotated[str, StringConstraints(min_length=1, max_length=100)]
+
+
+class AgainAck(_Out):
+    """The case is queued next, as trial ``trial_id``."""
+
+    trial_id: str
 
 
 class AnswersAck(_Out):

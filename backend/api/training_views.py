@@ -10,7 +10,14 @@ from backend.store.answers import AnswerRow
 from backend.store.service import SessionService
 from backend.study.design import ExperimentDesign
 from backend.study.questions import AnswerValue, QuestionSpec
-from backend.study.scoring import feedback_allowed, results, score, score_allowed
+from backend.study.scoring import (
+    AGAIN_REASON,
+    QuestionResult,
+    feedback_allowed,
+    results,
+    score,
+    score_allowed,
+)
 from backend.study.snapshots import SessionView
 from backend.study.states import SessionState, TrialStatus
 
@@ -28,6 +35,13 @@ def question_out(question: QuestionSpec) -> QuestionOut:
     )
 
 
+def _result(result: QuestionResult) -> ResultOut:
+    return ResultOut(
+        question_id=result.question_id, type=result.type, prompt=result.prompt,
+        answer=result.answer, truth=result.truth, correct=result.correct,
+    )
+
+
 def _values(rows: dict[str, AnswerRow]) -> dict[str, AnswerValue | None]:
     return {question_id: row.value for question_id, row in rows.items()}
 
@@ -39,21 +53,20 @@ def participant_training(
     if not design.spec.questions:
         return None
     mode = design.spec.session_mode
-    counted = {t.trial_id: t for t in view.trials if t.status is TrialStatus.RATED}
+    rated = {t.trial_id: t for t in view.trials if t.status is TrialStatus.RATED}
+    counted = {k: t for k, t in rated.items() if t.reason != AGAIN_REASON}
     answered = [(trial_id, rows) for trial_id, rows in answers.items() if trial_id in counted]
-    last = max(answered, key=lambda item: min(r.answer_id for r in item[1].values()), default=None)
+    last = max(
+        ((tid, rows) for tid, rows in answers.items() if tid in rated),
+        key=lambda item: min(r.answer_id for r in item[1].values()),
+        default=None,
+    )
     feedback = None
     number = None
     if last is not None and feedback_allowed(mode):
-        trial = counted[last[0]]
+        trial = rated[last[0]]
         number = trial.overall_index
-        feedback = [
-            ResultOut(
-                question_id=r.question_id, type=r.type, prompt=r.prompt, answer=r.answer,
-                truth=r.truth, correct=r.correct,
-            )
-            for r in results(design, trial.combination, _values(last[1]))
-        ]
+        feedback = [_result(r) for r in results(design, trial.combination, _values(last[1]))]
     scores = None
     if score_allowed(mode, view.state is SessionState.COMPLETED):
         scores = [
@@ -62,8 +75,23 @@ def participant_training(
                 design, ((counted[tid].combination, _values(rows)) for tid, rows in answered)
             )
         ]
+    current = view.current_trial
+    again_truth = None
+    if (
+        feedback_allowed(mode)
+        and current is not None
+        and current.reason == AGAIN_REASON
+        and current.status in (TrialStatus.RUNNING, TrialStatus.AWAITING_RATING)
+    ):
+        again_truth = [_result(r) for r in results(design, current.combination, {})]
     return ParticipantTraining(
         mode=mode,
+        can_feel_again=bool(
+            feedback_allowed(mode) and last is not None and view.state is SessionState.READY
+            and not any(t.repeat_of == last[0] and t.status is TrialStatus.PENDING
+                        for t in view.trials)
+        ),
+        again_truth=again_truth,
         questions=[question_out(q) for q in design.spec.questions],
         answered_trial_id=None if last is None else last[0],
         feedback=feedback,

@@ -1,10 +1,11 @@
 """Answers as long-format rows: one row per answer, the contract of ``docs/analysis.md``
 ("The answers CSV"), read by :mod:`analysis.training`.
 
-Each answered trial (status ``rated``; a voided trial's answers are kept in the store but not
-exported) gives one row per question it asks, with the case's truth and whether the answer is
-right (:func:`backend.study.questions.is_correct`), the case's preset and paper parameters (empty
-for a composed model) and the session's constants. ``session_index`` numbers a participant's
+Each answered trial (status ``rated``; a voided trial's answers, and those of a practice case
+felt again with its truth shown, are kept in the store but not exported) gives one row per
+question it asks, with the case's truth and whether the answer is right
+(:func:`backend.study.questions.is_correct`), the case's preset and paper parameters (empty for
+a composed model) and the session's constants. ``session_index`` numbers a participant's
 sessions with answers, 1, 2, … in creation order, across the whole database.
 """
 
@@ -21,7 +22,7 @@ from backend.store.export import ratings_stem
 from backend.store.files import create_unique, csv_cell
 from backend.study.design import ExperimentDesign
 from backend.study.questions import is_correct, truth_label
-from backend.study.scoring import case_of
+from backend.study.scoring import AGAIN_REASON, case_of
 from backend.study.states import TrialStatus
 
 #: Answers CSV columns, in order: the contract's required ones first.
@@ -82,8 +83,8 @@ def answer_rows(
     for record in records.trial_records(connection, session_id):
         trial = record.row
         given = stored.get(trial.trial_id)
-        if given is None or trial.status is not TrialStatus.RATED:
-            continue
+        if given is None or trial.status is not TrialStatus.RATED or trial.reason == AGAIN_REASON:
+            continue  # not answered, voided, or a case felt again with its truth shown
         case = case_of(design, trial.combination)
         for question in questions:
             answer = given.get(question.id)

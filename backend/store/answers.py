@@ -21,7 +21,8 @@ from backend.store import repository
 from backend.store.acting import Act
 from backend.study.errors import IdempotencyConflict, InvalidInput, InvalidTransition
 from backend.study.questions import AnswerValue, check_answers, effective
-from backend.study.states import Action, SessionState
+from backend.study.scoring import AGAIN_REASON
+from backend.study.states import Action, SessionState, TrialStatus
 from backend.study.transitions import TrialFacts, decide
 
 
@@ -174,3 +175,35 @@ def require_rating(act: Act) -> None:
             f"({', '.join(q.id for q in act.design.spec.questions)}), not a single rating; "
             "submit the answers to /api/participant/answers"
         )
+
+
+def again(act: Act, trial_id: str) -> str:
+    """Queue the case of an answered practice trial to be felt again, next, with its truth
+    shown (:data:`~backend.study.scoring.AGAIN_REASON`); returns the new trial's id.
+
+    Raises:
+        InvalidTransition: not a practice session, the trial is not answered, the session is
+            not between cases, or the case is queued again already.
+    """
+    connection, session_id = act.connection, act.session.session_id
+    if act.design.spec.session_mode != "practice":
+        raise InvalidTransition(
+            f"session {session_id} is {act.design.spec.session_mode}: a case can be felt again "
+            "only in practice"
+        )
+    trial = repository.trial(connection, session_id, trial_id)
+    if trial.status is not TrialStatus.RATED or not by_trial(connection, session_id).get(trial_id):
+        raise InvalidTransition(
+            f"trial {trial_id} is {trial.status.value}; only an answered case can be felt again"
+        )
+    if act.session.state is not SessionState.READY:
+        raise InvalidTransition(
+            f"session {session_id} is {act.session.state.value}; a case can be felt again only "
+            "between cases (ready)"
+        )
+    if any(a.status is TrialStatus.PENDING for a in repository.attempts_of(connection, trial_id)):
+        raise InvalidTransition(f"the case of trial {trial_id} is queued to be felt again already")
+    new_id = repository.queue_attempt(connection, trial, "next")
+    repository.set_trial(connection, new_id, TrialStatus.PENDING, reason=AGAIN_REASON)
+    act.audit("feel_again", {}, {"queued_next": new_id}, trial_id=trial_id, detail=AGAIN_REASON)
+    return new_id

@@ -361,6 +361,12 @@ class SessionService:
         with self._act(session_id, actor, view=False) as act:
             return answers.submit(act, trial_id, given, key)
 
+    def feel_again(self, session_id: str, trial_id: str, actor: str) -> str:
+        """Queue an answered practice case to be felt again next, its truth shown; returns the
+        new trial's id (:func:`backend.store.answers.again`)."""
+        with self._act(session_id, actor, view=False) as act:
+            return answers.again(act, trial_id)
+
     def session_answers(self, session_id: str) -> dict[str, dict[str, answers.AnswerRow]]:
         """The session's answers by trial id, then question id."""
         with self._lock:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, replace
+from typing import Final
 
 from backend.study.cases import CASE_MODES, CaseSpec, Mode, truth_of
 from backend.study.design import ExperimentDesign
@@ -40,6 +41,11 @@ class TypeScore:
     @property
     def rate(self) -> float:
         return self.correct / self.n if self.n else 0.0
+
+
+#: The reason a practice trial carries when the trainee asked to feel its case again: it shows
+#: the truth while it runs, and it counts in no score or export.
+AGAIN_REASON: Final = "feel it again (practice: the truth shown)"
 
 
 def case_of(design: ExperimentDesign, combination: int) -> CaseSpec | None:

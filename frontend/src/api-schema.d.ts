@@ -556,6 +556,27 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/participant/again": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Feel Again
+         * @description Practice: feel an answered case again, next, with its truth shown (it counts in no score
+         *     or export); 409 in an exam, before the case is answered or while a case runs.
+         */
+        post: operations["feel_again_api_participant_again_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/trainees": {
         parameters: {
             query?: never;
@@ -621,6 +642,22 @@ export interface paths {
 export type webhooks = Record<string, never>;
 export interface components {
     schemas: {
+        /**
+         * AgainAck
+         * @description The case is queued next, as trial ``trial_id``.
+         */
+        AgainAck: {
+            /** Trial Id */
+            trial_id: string;
+        };
+        /**
+         * AgainIn
+         * @description Feel an answered practice case again (its truth shown).
+         */
+        AgainIn: {
+            /** Trial Id */
+            trial_id: string;
+        };
         /**
          * AnchorOut
          * @description One anchor statement of the rating scale, at ``value``.
@@ -974,6 +1011,16 @@ export interface components {
              * @description Per question type; an exam's only once the session is complete.
              */
             score: components["schemas"]["ScoreOut"][] | null;
+            /**
+             * Can Feel Again
+             * @description Practice, between cases: the last answered case may be felt again.
+             */
+            can_feel_again: boolean;
+            /**
+             * Again Truth
+             * @description Practice: the truth of the case being felt again (the current trial).
+             */
+            again_truth: components["schemas"]["ResultOut"][] | null;
         };
         /**
          * ProportionOut
@@ -4474,6 +4521,111 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["AnswersAck"];
+                };
+            };
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not logged in, or the token is unknown or expired */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The caller's role may not do this, or a cross-site request */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No such session, trial or experiment */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not allowed in the current state (or the device refuses) */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The request is not valid: what was wrong and what is accepted */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Too many attempts */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+        };
+    };
+    feel_again_api_participant_again_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["AgainIn"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["AgainAck"];
                 };
             };
             /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */

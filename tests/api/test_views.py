@@ -21,6 +21,7 @@ def test_participant_models_have_no_parameter_fields_and_forbid_extras() -> None
     # Training mode's part: questions, and the truth only where the mode allows (issue 13).
     assert set(ParticipantTraining.model_fields) == {
         "mode", "questions", "answered_trial_id", "feedback", "feedback_trial_number", "score",
+        "can_feel_again", "again_truth",
     }  # fmt: skip
     assert not {"params", "preset", "case", "model"} & set(QuestionOut.model_fields)
     # The scale is the experiment's rating scale, nothing about the trial.

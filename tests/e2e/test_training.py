@@ -18,6 +18,7 @@ import pytest
 from playwright.sync_api import Browser, Page, Response, WebSocket, expect
 
 from backend.study.design import load_design
+from backend.study.scoring import AGAIN_REASON
 from tests.e2e.pages import create_session, open_console, open_participant, start_trial
 from tests.utils.browser import screenshot
 from tests.utils.server import SECRET, LabServer
@@ -32,6 +33,11 @@ def _current_trial_id(server: LabServer, session_id: str) -> str:
     """The trial awaiting answers, from the experimenter's view of the session."""
     trial = server.get(f"/api/sessions/{session_id}", token=SECRET)["current_trial"]
     return str(trial["id"])
+
+
+def _trials(server: LabServer, session_id: str) -> list[Any]:
+    trials: list[Any] = server.get(f"/api/sessions/{session_id}", token=SECRET)["trials"]
+    return trials
 
 
 def _answer(participant: Page, truth: dict[str, Any], right: bool) -> None:
@@ -57,10 +63,13 @@ def test_a_trainee_completes_a_ten_case_practice_session(
     )
     session_id = server.get("/api/sessions", token=SECRET)[0]["id"]
     runtime_cases = []
+    offset = 0  # positions added by the case felt again
     for number in range(1, CREPITUS.trial_count + 1):
         start_trial(console)
         expect(participant.locator("#questions")).to_be_visible(timeout=15_000)
-        expect(participant.locator("#questions-title")).to_have_text(f"Case {number} of 10")
+        expect(participant.locator("#questions-title")).to_have_text(
+            f"Case {number + offset} of 10"
+        )
         combination = _combination(server, _current_trial_id(server, session_id))
         case = CREPITUS.spec.cases[combination]
         runtime_cases.append(case.id)
@@ -68,7 +77,7 @@ def test_a_trainee_completes_a_ten_case_practice_session(
             participant.click('[data-question="crepitus"] button[data-option="absent"]')
             participant.reload()
             expect(participant.locator("#questions")).to_be_visible(timeout=15_000)
-            expect(participant.locator("#questions-title")).to_have_text("Case 6 of 10")
+            expect(participant.locator("#questions-title")).to_have_text("Case 7 of 10")
             expect(participant.locator("#answers-submit")).to_be_disabled()
         right = number % 4 != 0
         _answer(participant, dict(case.truth), right)
@@ -76,12 +85,33 @@ def test_a_trainee_completes_a_ten_case_practice_session(
         last = number == CREPITUS.trial_count  # the last case's answer shows on the done screen
         feedback = participant.locator("#done-feedback" if last else "#feedback")
         expect(feedback).to_be_visible(timeout=15_000)
-        expect(feedback).to_contain_text(f"Case {number}: the answer")
+        expect(feedback).to_contain_text(f"Case {number + offset}: the answer")
         verdict = feedback.locator('[data-result="crepitus"]')
         expect(verdict.locator(".truth")).to_have_text(str(case.truth["crepitus"]))
         expect(verdict.locator(".verdict")).to_have_text("✓ right" if right else "✗ wrong")
         if number == 1:
             screenshot(participant, "training_practice_feedback")
+        if number == 2:  # feel it again: the same case next, its truth shown, counted nowhere
+            participant.click("#again")
+            expect(participant.locator("#waiting-text")).to_contain_text("comes again next")
+            start_trial(console)
+            truth_box = participant.locator("#again-truth")
+            expect(truth_box).to_be_visible(timeout=15_000)
+            expect(truth_box.locator('[data-truth="crepitus"] .truth')).to_have_text(
+                str(case.truth["crepitus"])
+            )
+            screenshot(participant, "training_feel_again")
+            expect(participant.locator("#questions")).to_be_visible(timeout=15_000)
+            expect(participant.locator("#answers-submit")).to_be_enabled()  # the truth, filled in
+            participant.click("#answers-submit")
+            expect(participant.locator("#feedback")).to_contain_text("Case 3: the answer")
+            trials = _trials(server, session_id)
+            listed = [(t["overall_index"], t["status"], t["reason"]) for t in trials[:5]]
+            assert listed[2] == (3, "rated", AGAIN_REASON), listed
+            again = participant.locator('#feedback [data-result="crepitus"] .verdict')
+            expect(again).to_have_text("✓ right")
+            expect(participant.locator("#feedback")).not_to_contain_text("✗ wrong")
+            offset = 1
     expect(participant.locator("#done")).to_be_visible(timeout=15_000)
     expect(participant.locator("#score")).to_contain_text("choice: ")
     screenshot(participant, "training_practice_done")

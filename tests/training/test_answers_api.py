@@ -9,6 +9,7 @@ from typing import Any
 
 from fastapi.testclient import TestClient
 
+from backend.store.public import read_answers
 from backend.study.design import load_design
 from tests.utils.factories import REPO, pair_participant
 from tests.utils.waiting import wait_for
@@ -177,3 +178,46 @@ def test_an_exam_shows_no_truth_before_its_end_then_a_score(client: TestClient) 
     # where / direction: blank on every case with crepitus (6 of 10), so all wrong
     assert (scores["range"]["n"], scores["range"]["correct"]) == (6, 0)
     assert final["training"]["feedback"] is None  # an exam never shows per-case truth
+
+
+def test_practice_can_feel_a_case_again_with_its_truth_and_an_exam_cannot(
+    client: TestClient,
+) -> None:
+    sid = _session(client)
+    who = pair_participant(client, sid)
+    first = _run_trial(client, sid)
+    early = client.post("/api/participant/again", json={"trial_id": first["id"]}, headers=who)
+    assert early.status_code == 409 and "only an answered case" in early.json()["detail"]
+    assert _post(client, who, first["id"], {"crepitus": "absent"}).status_code == 200
+    state = client.get("/api/participant/state", headers=who).json()["training"]
+    assert state["can_feel_again"] is True
+    again = client.post("/api/participant/again", json={"trial_id": first["id"]}, headers=who)
+    assert again.status_code == 200, again.text
+    twice = client.post("/api/participant/again", json={"trial_id": first["id"]}, headers=who)
+    assert twice.status_code == 409
+    # The next trial is the same case; while it runs the screen has its truth.
+    repeat = _run_trial(client, sid)
+    assert repeat["id"] == again.json()["trial_id"]
+    case = CREPITUS.spec.cases[_combination(client, sid, first["id"])]
+    assert _combination(client, sid, repeat["id"]) == _combination(client, sid, first["id"])
+    during = client.get("/api/participant/state", headers=who).json()["training"]
+    truths = {r["question_id"]: r["truth"] for r in during["again_truth"]}
+    assert truths["crepitus"] == case.truth["crepitus"]
+    answered = _post(client, who, repeat["id"], {"crepitus": str(case.truth["crepitus"])})
+    assert answered.status_code == 200
+    # The case felt again counts in no score and no export row.
+    score = client.get("/api/participant/state", headers=who).json()["training"]["score"]
+    assert {s["type"]: s["n"] for s in score}["choice"] == 1
+    runtime = client.app.state.runtime  # type: ignore[attr-defined]
+    rows = read_answers(runtime.service.db_path)
+    assert {r["trial_id"] for r in rows} == {first["id"]}
+    # An exam refuses it.
+    exam = _session(client, mode="exam", participant="T03")
+    exam_who = pair_participant(client, exam)
+    trial = _run_trial(client, exam)
+    assert _post(client, exam_who, trial["id"], {"crepitus": "absent"}).status_code == 200
+    refused = client.post("/api/participant/again", json={"trial_id": trial["id"]},
+                          headers=exam_who)
+    assert refused.status_code == 409 and "only in practice" in refused.json()["detail"]
+    exam_state = client.get("/api/participant/state", headers=exam_who).json()["training"]
+    assert exam_state["can_feel_again"] is False and exam_state["again_truth"] is None

@@ -14,7 +14,7 @@ from fastapi import APIRouter
 
 from backend.api.deps import ParticipantDep, RuntimeDep, TokensDep
 from backend.api.routes.participant import DONE_GRACE_S, _session_of
-from backend.api.training_models import AnswersAck, AnswersIn
+from backend.api.training_models import AgainAck, AgainIn, AnswersAck, AnswersIn
 from backend.study.states import SessionState
 
 router = APIRouter(prefix="/api/participant", tags=["participant"])
@@ -43,3 +43,13 @@ async def answer(
         saved=True,
         duplicate=receipt.replayed,
     )
+
+
+@router.post("/again", response_model=AgainAck)
+async def feel_again(body: AgainIn, runtime: RuntimeDep, caller: ParticipantDep) -> AgainAck:
+    """Practice: feel an answered case again, next, with its truth shown (it counts in no score
+    or export); 409 in an exam, before the case is answered or while a case runs."""
+    trial_id = await asyncio.to_thread(
+        runtime.service.feel_again, _session_of(caller), body.trial_id, "participant"
+    )
+    return AgainAck(trial_id=trial_id)

@@ -66,6 +66,7 @@ export function initTraining(api: Api, store: KeyStore, hooks: TrainingHooks): T
   let sendError: unknown = null;
   let wake: (() => void) | null = null;
   let current: ParticipantState | null = null;
+  let againOf: string | null = null; // the answered trial whose case comes again next
 
   // ---- the form -----------------------------------------------------------------------------
 
@@ -155,6 +156,20 @@ export function initTraining(api: Api, store: KeyStore, hooks: TrainingHooks): T
   function buildForm(s: ParticipantState, training: Training): void {
     questions = training.questions;
     answers = {};
+    layOut(s);
+    // A case felt again (practice): its answers are the truth, filled in for the trainee.
+    for (const truth of training.again_truth ?? []) {
+      if (truth.truth === null) continue;
+      answers[truth.question_id] = truth.truth;
+      if (Array.isArray(truth.truth)) {
+        byId<HTMLInputElement>(`q-${truth.question_id}-lo`).value = String(truth.truth[0]);
+        byId<HTMLInputElement>(`q-${truth.question_id}-hi`).value = String(truth.truth[1]);
+        byId<HTMLInputElement>(`q-${truth.question_id}-hi`).dispatchEvent(new Event("input"));
+      }
+    }
+  }
+
+  function layOut(s: ParticipantState): void {
     const form = byId("question-list");
     form.replaceChildren(
       ...questions.map((q) => {
@@ -251,6 +266,34 @@ export function initTraining(api: Api, store: KeyStore, hooks: TrainingHooks): T
 
   // ---- feedback and score -------------------------------------------------------------------
 
+  byId("again").addEventListener("click", () => {
+    const trialId = current?.training?.answered_trial_id;
+    if (!trialId) return;
+    byId<HTMLButtonElement>("again").disabled = true;
+    api
+      .post("/api/participant/again", { trial_id: trialId })
+      .then(() => {
+        againOf = trialId;
+        byId("again").hidden = true;
+        return hooks.poll();
+      })
+      .catch((error: unknown) => void (byId("waiting-text").textContent = `Not possible: ${describeError(error)}`))
+      .finally(() => void (byId<HTMLButtonElement>("again").disabled = false));
+  });
+
+  function renderAgainTruth(training: Training): void {
+    const box = byId("again-truth");
+    const truths = (training.again_truth ?? []).filter((t) => t.truth !== null);
+    box.hidden = truths.length === 0;
+    box.replaceChildren(
+      ...(truths.length
+        ? [el("h2", {}, "Feel it again: the answer is"),
+           ...truths.map((t) => el("div", { class: "result", "data-truth": t.question_id },
+             el("div", { class: "result-prompt" }, t.prompt), el("strong", { class: "truth" }, show(t.truth))))]
+        : []),
+    );
+  }
+
   function renderFeedback(training: Training, into: string): void {
     const box = byId(into);
     const results = training.feedback ?? [];
@@ -299,8 +342,12 @@ export function initTraining(api: Api, store: KeyStore, hooks: TrainingHooks): T
       if (s.phase === "waiting") {
         const answered = training.answered_trial_id !== null;
         byId("waiting-text").className = answered ? "saved" : "";
-        byId("waiting-text").textContent = answered ? "Saved ✓ Your answers are recorded. The next case starts soon." : "The next case starts soon.";
+        byId("waiting-text").textContent =
+          againOf !== null && againOf === training.answered_trial_id
+            ? "The case comes again next, with its answer shown."
+            : answered ? "Saved ✓ Your answers are recorded. The next case starts soon." : "The next case starts soon.";
         renderFeedback(training, "feedback");
+        byId("again").hidden = !training.can_feel_again;
         hooks.show("waiting");
         return true;
       }
@@ -311,6 +358,7 @@ export function initTraining(api: Api, store: KeyStore, hooks: TrainingHooks): T
         return true;
       }
       byId("feedback").hidden = true;
+      renderAgainTruth(training); // the trial screen: the truth of a case felt again
       return false;
     },
     resend(sessionId: string | null): void {
