@@ -5,6 +5,8 @@ feedback after a case, an exam's score once the session is complete, never for g
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from backend.api.training_models import ParticipantTraining, QuestionOut, ResultOut, ScoreOut
 from backend.store.answers import AnswerRow
 from backend.store.service import SessionService
@@ -83,7 +85,10 @@ def participant_training(
         and current.reason == AGAIN_REASON
         and current.status in (TrialStatus.RUNNING, TrialStatus.AWAITING_RATING)
     ):
-        again_truth = [_result(r) for r in results(design, current.combination, {})]
+        again_truth = [
+            _result(replace(r, correct=None))  # the truth alone: nothing is answered yet
+            for r in results(design, current.combination, {})
+        ]
     return ParticipantTraining(
         mode=mode,
         can_feel_again=bool(

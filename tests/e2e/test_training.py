@@ -91,6 +91,7 @@ def test_a_trainee_completes_a_ten_case_practice_session(
         expect(verdict.locator(".verdict")).to_have_text("✓ right" if right else "✗ wrong")
         if number == 1:
             screenshot(participant, "training_practice_feedback")
+            expect(console.locator("#rating-state")).to_have_text("Trial 1: answered")
         if number == 2:  # feel it again: the same case next, its truth shown, counted nowhere
             participant.click("#again")
             expect(participant.locator("#waiting-text")).to_contain_text("comes again next")

@@ -104,6 +104,9 @@ export function ratingBox(s: Session): RatingBox {
       kind: voided ? "" : "done",
     };
   }
+  if (s.phase !== "running" && last?.status === "rated") {
+    return { text: `Trial ${last.overall_index}: answered`, kind: "done" }; // training: answers
+  }
   return { text: s.phase === "running" ? "Trial running" : "–", kind: "" };
 }
 
