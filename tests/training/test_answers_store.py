@@ -83,20 +83,37 @@ def test_a_class_exports_every_answer_and_analyze_recovers_the_counts(tmp_path: 
 
 
 def test_grading_answers_are_scored_against_the_intended_grade(tmp_path: Path) -> None:
-    service = SessionService(tmp_path / "db.sqlite3", EXPERIMENTS, clock=StepClock())
-    sid = service.create_session("spasticity_mas", "C1", "experimenter", 3).session_id
+    data = tmp_path / "data"
+    data.mkdir()
+    service = SessionService(data / "crepitus.sqlite3", EXPERIMENTS, clock=StepClock())
     grades = MAS.spec.questions[0].options
-    for number in range(MAS.trial_count):
-        trial_id = run_to_rating(service, sid)
-        service.submit_answers(
-            sid, trial_id, {"mas": grades[number % 6]}, f"k{number:07d}", "participant"
-        )
-    rows = [r for r in read_answers(tmp_path / "db.sqlite3") if r["question"] == "mas"]
+    for clinician, shift in (("C1", 0), ("C2", 1)):
+        sid = service.create_session("spasticity_mas", clinician, "experimenter", 3).session_id
+        for number in range(MAS.trial_count):
+            trial_id = run_to_rating(service, sid)
+            service.submit_answers(
+                sid, trial_id, {"mas": grades[(number + shift) % 6]}, f"k{clinician}{number:07d}",
+                "participant",
+            )
+    service.close()
+    rows = [r for r in read_answers(data) if r["question"] == "mas"]
     assert {r["mode"] for r in rows} == {"grading"}
     assert all(r["levels"] == "0|1|1+|2|3|4" for r in rows)
     assert all(r["correct"] == int(r["answer"] == r["truth"]) for r in rows)
     assert sorted({r["case"] for r in rows}) == ["mas-0", "mas-1", "mas-1plus", "mas-2", "mas-3"]
-    service.close()
+    # The analysis reports agreement with the intended grade and across the two clinicians.
+    out = tmp_path / "export"
+    assert main(["export", "--data", str(data), "--out", str(out)]) == 0
+    report = tmp_path / "report"
+    assert main(["analyze", *map(str, sorted(out.glob("*_answers*.csv"))), "--out",
+                 str(report)]) == 0
+    training = json.loads((report / "summary.json").read_text())["training"]
+    (kappa,) = training["weighted_kappa"]
+    assert kappa["question"] == "mas" and kappa["n"] == len(rows)
+    per_question = {q["question"]: q for q in training["accuracy"]["per_question"]}
+    assert per_question["mas"]["correct"] == sum(r["correct"] for r in rows)
+    (agreement,) = [c for c in training["clinician_consistency"] if c["question"] == "mas"]
+    assert agreement["n_raters"] == 2 and agreement["n_cases"] == 5
 
 
 def test_answers_are_audited_immutable_and_refused_in_the_wrong_mode(tmp_path: Path) -> None:
