@@ -187,6 +187,7 @@ class TrialOut(_Model):
     ended_at: str | None
     reason: str | None
     params: ParamsOut | None = Field(None, description="Experimenter only.")
+    case: str | None = Field(None, description="Training mode's case id; experimenter only.")
     notes: list[NoteOut]
     trace_missing: bool = Field(
         False, description="The trial ran but no trace is stored (the audit log says why)."

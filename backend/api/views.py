@@ -72,6 +72,7 @@ def trial_out(trial: TrialView, reveal_params: bool) -> TrialOut:
         ended_at=trial.ended_at,
         reason=trial.reason,
         params=params,
+        case=trial.case if reveal_params else None,
         notes=[NoteOut(text=n.text, actor=n.actor, at=n.at) for n in trial.notes],
         trace_missing=trial.trace_missing,
         quality=None if trial.quality is None else TrialQualityOut(**asdict(trial.quality)),

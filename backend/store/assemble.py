@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sqlite3
+from dataclasses import replace
 
 from backend.model import render
 from backend.model.params import StickSlipParams
@@ -52,6 +53,9 @@ def session_view(
         trial_view(record, tuple(n for n in notes if n.trial_id == record.row.trial_id))
         for record in records.trial_records(connection, session.session_id)
     )
+    if design.spec.cases:  # training mode: name each trial's case (experimenter views only)
+        cases = design.spec.cases
+        trials = tuple(replace(t, case=cases[t.combination].id) for t in trials)
     current = next((t for t in trials if t.status in _OPEN), None)
     if current is None:
         current = next((t for t in trials if t.status is TrialStatus.PENDING), None)

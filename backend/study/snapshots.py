@@ -86,6 +86,7 @@ class TrialView:
     quality: TrialQuality | None
     notes: tuple[Note, ...]
     render_model: RenderModel | None = None
+    case: str | None = None  # training mode: the case set's case id (backend/study/cases.py)
 
 
 @dataclass(frozen=True, slots=True)

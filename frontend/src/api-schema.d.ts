@@ -1330,6 +1330,11 @@ export interface components {
             reason: string | null;
             /** @description Experimenter only. */
             params?: components["schemas"]["ParamsOut"] | null;
+            /**
+             * Case
+             * @description Training mode's case id; experimenter only.
+             */
+            case?: string | null;
             /** Notes */
             notes: components["schemas"]["NoteOut"][];
             /**

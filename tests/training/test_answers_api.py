@@ -143,6 +143,8 @@ def test_practice_shows_the_truth_of_the_case_just_answered(client: TestClient) 
     if "direction" in case.truth:  # a blank answer to a question with a truth is wrong
         assert results["direction"]["correct"] is False
     assert after["feedback_trial_number"] == _trial(client, sid, trial["id"])["overall_index"]
+    # The experimenter's view names the case (the participant's never does: exam test below).
+    assert _trial(client, sid, trial["id"])["case"] == case.id
 
 
 def _texts(payload: object) -> str:

@@ -158,6 +158,7 @@ export function renderSession(state: ConsoleState): void {
   if (state.revealed && shown?.params) {
     for (const [name, value] of paramRows(shown.params)) params.append(el("dt", {}, name), el("dd", {}, value));
   }
+  if (state.revealed && shown?.case) params.append(el("dt", {}, "case"), el("dd", {}, shown.case)); // training
 
   const complete = s.phase === "complete";
   for (const id of ["export", "report"]) {
