@@ -27,6 +27,7 @@ from backend.api.models import ErrorOut
 from backend.api.pairing import PairingBook
 from backend.api.routes import (
     adaptive,
+    answers,
     device,
     experiments,
     live,
@@ -36,6 +37,7 @@ from backend.api.routes import (
     report,
     sessions,
     tickets,
+    trainees,
     trials,
 )
 from backend.api.routes.experiments import experiment_list
@@ -109,8 +111,8 @@ def create_app(
     )
     errors.install(app)
     routers = (
-        meta, device, experiments, sessions, trials, pairing, participant, report, tickets, live,
-        adaptive,
+        meta, device, experiments, sessions, trials, pairing, participant, answers, trainees,
+        report, tickets, live, adaptive,
     )
     for module in routers:
         app.include_router(module.router)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sqlite3
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import TypeGuard
 
 from backend.model import render
@@ -51,6 +52,9 @@ def session_view(
         trial_view(record, tuple(n for n in notes if n.trial_id == record.row.trial_id))
         for record in records.trial_records(connection, session.session_id)
     )
+    if design.spec.cases:  # training mode: name each trial's case (experimenter views only)
+        cases = design.spec.cases
+        trials = tuple(replace(t, case=cases[t.combination].id) for t in trials)
     current = next((t for t in trials if t.status in _OPEN), None)
     if current is None:
         current = next((t for t in trials if t.status is TrialStatus.PENDING), None)
@@ -103,7 +107,7 @@ def experiment_summary(design: ExperimentDesign) -> ExperimentSummary:
             if (numbers := _numbers(levels)) is not None
         },
         fixed={name: float(v) for name, v in spec.fixed.items() if _is_number(v)},
-        combination_count=len(design.combinations),
+        combination_count=len(design.models) or len(design.combinations),
         sets=spec.protocol.sets,
         planned_trials=design.trial_count,
         trial_seconds=spec.protocol.trial_seconds,

@@ -19,6 +19,7 @@ import numpy.typing as npt
 import platformdirs
 
 from backend.store import adaptive
+from backend.store.answer_rows import ANSWER_COLUMNS, all_answer_rows
 from backend.store.migrations import schema_version
 from backend.store.rows import EXPORT_COLUMNS, all_export_rows
 from backend.store.traces import read_trace
@@ -29,12 +30,14 @@ DB_FILENAME: Final = "crepitus.sqlite3"
 APP_NAME: Final = "crepitus-lab"
 
 __all__ = [
+    "ANSWER_COLUMNS",
     "DB_FILENAME",
     "EXPORT_COLUMNS",
     "StoredTrace",
     "database_path",
     "default_data_dir",
     "read_adaptive",
+    "read_answers",
     "read_ratings",
     "read_traces",
 ]
@@ -83,6 +86,23 @@ def read_adaptive(path: Path) -> list[AdaptiveRecord]:
         if schema_version(connection) == 0 or not _has_table(connection, "adaptive_state"):
             return []
         return [AdaptiveRecord(*row) for row in adaptive.all_states(connection)]
+    finally:
+        connection.close()
+
+
+def read_answers(path: Path) -> list[dict[str, object]]:
+    """Every answer of every training session as a long-format row, from a data folder or
+    database file: the columns of the answers CSV (:data:`ANSWER_COLUMNS`, docs/analysis.md).
+    Opens the database read-only and never migrates it; a database without answers gives [].
+
+    Raises:
+        FileNotFoundError: no database at ``path``.
+    """
+    connection = _open_read_only(Path(path))
+    try:
+        if not _has_table(connection, "answers"):
+            return []
+        return all_answer_rows(connection)
     finally:
         connection.close()
 

@@ -31,8 +31,9 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from backend.store import adaptive, assemble, records, repository
+from backend.store import adaptive, answers, assemble, records, repository
 from backend.store.acting import Act, TraceHandoff, hand_off
+from backend.store.answer_rows import export_answers
 from backend.store.database import connect, write_transaction
 from backend.store.export import export_ratings, trace_export_name
 from backend.store.migrations import migrate
@@ -51,6 +52,7 @@ from backend.study.adaptive.lab import (
 from backend.study.adaptive.schema import DeviceLimits
 from backend.study.design import ExperimentDesign
 from backend.study.errors import NotFound
+from backend.study.scoring import with_mode
 from backend.study.snapshots import (
     AuditEntry,
     ExperimentSummary,
@@ -213,9 +215,16 @@ class SessionService:
     # ----------------------------------------------------------------- sessions
 
     def create_session(
-        self, experiment: str, participant: str, actor: str, seed: int | None = None
+        self,
+        experiment: str,
+        participant: str,
+        actor: str,
+        seed: int | None = None,
+        mode: str | None = None,
     ) -> SessionView:
-        """A new session of ``experiment`` for a pseudonymous ``participant`` code.
+        """A new session of ``experiment`` for a pseudonymous ``participant`` code (a trainee's
+        code persists across sessions); a case set may run in another ``mode`` (practice,
+        exam) than its file's, kept in the session's stored design.
 
         The seed is drawn at random unless given; the full trial list is stored at once, so the
         order survives any restart. An adaptive session stores its first trial only (the list
@@ -228,7 +237,7 @@ class SessionService:
         require_actor(actor)
         code = inputs.participant_code(participant)
         chosen = inputs.seed(seed)
-        design = self._load_design(experiment)
+        design = with_mode(self._load_design(experiment), mode)
         session_id = "s" + secrets.token_hex(6)
         if isinstance(design, AdaptiveDesign):
             chosen_seed = design.adaptive.seed if chosen is None else chosen
@@ -385,6 +394,7 @@ class SessionService:
         """
         key = inputs.idempotency_key(idempotency_key)
         with self._act(session_id, actor, view=False) as act:
+            answers.require_rating(act)
             previous = records.rating_by_key(self._connection, key)
             if previous is not None:
                 return act.replay(previous, trial_id, value)
@@ -444,6 +454,38 @@ class SessionService:
             )
         return design, row
 
+    def submit_answers(
+        self,
+        session_id: str,
+        trial_id: str,
+        given: Mapping[str, object],
+        idempotency_key: str,
+        actor: str,
+    ) -> answers.AnswersReceipt:
+        """Record the answers to the questions of the trial awaiting them (training mode);
+        returns after the COMMIT. Retries as :meth:`submit_rating` (see
+        :mod:`backend.store.answers`)."""
+        key = inputs.idempotency_key(idempotency_key)
+        with self._act(session_id, actor, view=False) as act:
+            return answers.submit(act, trial_id, given, key)
+
+    def feel_again(self, session_id: str, trial_id: str, actor: str) -> str:
+        """Queue an answered practice case to be felt again next, its truth shown; returns the
+        new trial's id (:func:`backend.store.answers.again`)."""
+        with self._act(session_id, actor, view=False) as act:
+            return answers.again(act, trial_id)
+
+    def session_answers(self, session_id: str) -> dict[str, dict[str, answers.AnswerRow]]:
+        """The session's answers by trial id, then question id."""
+        with self._lock:
+            repository.session(self._connection, session_id)
+            return answers.by_trial(self._connection, session_id)
+
+    def design_of(self, session_id: str) -> ExperimentDesign:
+        """The design stored with the session (its questions, cases and mode)."""
+        with self._lock:
+            return self._design_of(repository.session(self._connection, session_id))
+
     # ----------------------------------------------------------------- telemetry
 
     def save_telemetry(
@@ -494,6 +536,13 @@ class SessionService:
             session = repository.session(self._connection, session_id)
             rows = export_rows(self._connection, session_id)
         return export_ratings(session, rows, Path(out_dir))
+
+    def export_session_answers_csv(self, session_id: str, out_dir: Path) -> Path | None:
+        """Write the answers CSV of a session with questions
+        (``<participant>_<experiment>_<date>_answers.csv``, :mod:`backend.store.answer_rows`);
+        None when its experiment asks none."""
+        with self._lock:
+            return export_answers(self._connection, session_id, Path(out_dir))
 
     def export_trial_trace_csv(self, trial_id: str, out_dir: Path) -> Path:
         """Write one trial's trace as CSV

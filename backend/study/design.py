@@ -37,9 +37,10 @@ from backend.model import render
 from backend.model.components import RE35_LIMITS
 from backend.model.params import SYMBOLS, StickSlipParams
 from backend.model.render import RenderModel, RenderModelError
+from backend.study.cases import case_models
 from backend.study.errors import DesignError
 from backend.study.presets import PRESETS_DIR, preset_document
-from backend.study.scale import Anchor, RatingScale
+from backend.study.scale import RatingScale
 from backend.study.schema import PRESET_FACTOR, ExperimentSpec, Level
 
 #: The most trials one session may plan (combinations × sets).
@@ -59,8 +60,10 @@ class ExperimentDesign:
             combination, in factor-major order (the first factor varies slowest), where the
             combination's model is the paper's crepitus-only model, else None.
         scale: the rating scale.
-        models: the render model of each combination, in the same order.
-        levels: each combination's factor levels (factor name → level), in the same order.
+        models: the render model of each combination, in the same order; for a case set
+            (:mod:`backend.study.cases`), of each case, in the order of ``spec.cases``.
+        levels: each combination's factor levels (factor name → level), in the same order;
+            empty for a case set.
     """
 
     spec: ExperimentSpec
@@ -85,7 +88,7 @@ class ExperimentDesign:
     @property
     def trial_count(self) -> int:
         """Planned trials: combinations × sets (27 × 2 = 54 for the paper)."""
-        return len(self.combinations) * self.sets
+        return (len(self.models) or len(self.combinations)) * self.sets
 
     def to_json(self) -> str:
         """The design as JSON, stored with each session so it is restorable without the file."""
@@ -266,6 +269,16 @@ def _model_for(
 def _build(
     spec: ExperimentSpec, source: str, presets_dir: Path = PRESETS_DIR
 ) -> ExperimentDesign:
+    if spec.cases:
+        cases, case_set = case_models(spec.cases, source)
+        spec = spec.model_copy(update={"cases": list(cases)})
+        return ExperimentDesign(
+            spec,
+            source,
+            tuple(render.paper_params(m) for m in case_set),
+            spec.scale.as_scale(),
+            tuple(case_set),
+        )
     factor_names = list(spec.factors)
     planned = math.prod(len(spec.factors[name]) for name in factor_names) * spec.protocol.sets
     if planned > MAX_TRIALS:
@@ -282,15 +295,7 @@ def _build(
         levels = dict(zip(factor_names, combination, strict=True))
         models.append(_model_for(spec, source, levels, bases))
         all_levels.append(levels)
-    scale = RatingScale(
-        minimum=spec.scale.min,
-        maximum=spec.scale.max,
-        step=spec.scale.step,
-        anchors=tuple(
-            Anchor(value=a.value, text=a.text)
-            for a in sorted(spec.scale.anchors, key=lambda a: a.value)
-        ),
-    )
+    scale = spec.scale.as_scale()
     return ExperimentDesign(
         spec=spec,
         source=source,

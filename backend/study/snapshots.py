@@ -65,6 +65,8 @@ class TrialView:
             stored, e.g. the controller returned none or the disk refused it; the audit log says
             why.
         quality: the link quality of the trial, when the controller measured it.
+        render_model: the render model stored with the trial (None for a trial stored before
+            models were); ``params`` is None when it is not the paper's crepitus-only model.
     """
 
     trial_id: str
@@ -86,6 +88,7 @@ class TrialView:
     quality: TrialQuality | None
     notes: tuple[Note, ...]
     model: RenderModel | None = None
+    case: str | None = None  # training mode: the case set's case id (backend/study/cases.py)
 
     @property
     def render_model(self) -> RenderModel:

@@ -64,7 +64,7 @@ def set_orders(
 def build_trial_list(design: ExperimentDesign, seed: int) -> tuple[PlannedTrial, ...]:
     """The immutable trial list of one session: sets in order, each a permutation."""
     orders = set_orders(
-        len(design.combinations),
+        len(design.models),
         design.sets,
         seed,
         design.spec.protocol.forbid_boundary_repeat,

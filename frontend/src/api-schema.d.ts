@@ -535,6 +535,68 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/participant/answers": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Answer
+         * @description Answer the questions of the trial awaiting its answers. Errors name the field
+         *     (``answers.<question>``) and what it accepts.
+         */
+        post: operations["answer_api_participant_answers_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/participant/again": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Feel Again
+         * @description Practice: feel an answered case again, next, with its truth shown (it counts in no score
+         *     or export); 409 in an exam, before the case is answered or while a case runs.
+         */
+        post: operations["feel_again_api_participant_again_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/trainees": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Trainees
+         * @description Every trainee's practice and exam answers in the data folder, analysed.
+         */
+        get: operations["trainees_api_trainees_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/report": {
         parameters: {
             query?: never;
@@ -648,6 +710,22 @@ export interface components {
             recommendation: components["schemas"]["RecommendationOut"] | null;
         };
         /**
+         * AgainAck
+         * @description The case is queued next, as trial ``trial_id``.
+         */
+        AgainAck: {
+            /** Trial Id */
+            trial_id: string;
+        };
+        /**
+         * AgainIn
+         * @description Feel an answered practice case again (its truth shown).
+         */
+        AgainIn: {
+            /** Trial Id */
+            trial_id: string;
+        };
+        /**
          * AnchorOut
          * @description One anchor statement of the rating scale, at ``value``.
          */
@@ -656,6 +734,39 @@ export interface components {
             value: number;
             /** Text */
             text: string;
+        };
+        /**
+         * AnswersAck
+         * @description Sent only after the answers are committed.
+         */
+        AnswersAck: {
+            /** Trial Id */
+            trial_id: string;
+            /** Answers */
+            answers: {
+                [key: string]: number | string | number[] | null;
+            };
+            /**
+             * Saved
+             * @constant
+             */
+            saved: true;
+            /** Duplicate */
+            duplicate: boolean;
+        };
+        /**
+         * AnswersIn
+         * @description A trial's answers, by question id. Strict: no coercion.
+         */
+        AnswersIn: {
+            /** Trial Id */
+            trial_id: string;
+            /** Answers */
+            answers: {
+                [key: string]: number | string | number[] | null;
+            };
+            /** Idempotency Key */
+            idempotency_key: string;
         };
         /** AuditOut */
         AuditOut: {
@@ -678,6 +789,49 @@ export interface components {
              * @constant
              */
             confirm: true;
+        };
+        /**
+         * ConfusedCaseOut
+         * @description How often a case's question is answered wrongly across the class.
+         */
+        ConfusedCaseOut: {
+            /** Case */
+            case: string;
+            /** Question */
+            question: string;
+            /** Truth */
+            truth: string;
+            /** N */
+            n: number;
+            /** Wrong */
+            wrong: number;
+            /** Wrong Rate */
+            wrong_rate: number;
+            /** Most Given Wrong */
+            most_given_wrong: string | null;
+        };
+        /**
+         * ConfusionOut
+         * @description Rows the truth, columns the answer, in ``levels`` order.
+         */
+        ConfusionOut: {
+            /** Question */
+            question: string;
+            /** Levels */
+            levels: string[];
+            /** Matrix */
+            matrix: number[][];
+        };
+        /** CurvePointOut */
+        CurvePointOut: {
+            /** Session Index */
+            session_index: number;
+            /** N */
+            n: number;
+            /** Correct */
+            correct: number;
+            /** Rate */
+            rate: number;
         };
         /**
          * DeviceStatusOut
@@ -784,6 +938,19 @@ export interface components {
             /** Version */
             version: string;
         };
+        /** KappaOut */
+        KappaOut: {
+            /** Question */
+            question: string;
+            /** N */
+            n: number;
+            /** Linear */
+            linear: number | null;
+            /** Quadratic */
+            quadratic: number | null;
+            /** Skipped Reason */
+            skipped_reason: string | null;
+        };
         /** NoteIn */
         NoteIn: {
             /** Text */
@@ -878,6 +1045,49 @@ export interface components {
              */
             saved_rating: number | null;
             scale: components["schemas"]["ScaleOut"];
+            /** @description Training mode: the questions, feedback, score; null for ratings. */
+            training?: components["schemas"]["ParticipantTraining"] | null;
+        };
+        /**
+         * ParticipantTraining
+         * @description The training part of the participant's screen: the questions; in practice the last
+         *     answered case's feedback; the score where the mode allows it (an exam: once complete).
+         */
+        ParticipantTraining: {
+            /**
+             * Mode
+             * @enum {string}
+             */
+            mode: "practice" | "exam" | "grading" | "rating";
+            /** Questions */
+            questions: components["schemas"]["QuestionOut"][];
+            /**
+             * Answered Trial Id
+             * @description The trial whose answers the server committed last.
+             */
+            answered_trial_id: string | null;
+            /**
+             * Feedback
+             * @description Practice only: the last answered case's truth and right/wrong.
+             */
+            feedback: components["schemas"]["ResultOut"][] | null;
+            /** Feedback Trial Number */
+            feedback_trial_number: number | null;
+            /**
+             * Score
+             * @description Per question type; an exam's only once the session is complete.
+             */
+            score: components["schemas"]["ScoreOut"][] | null;
+            /**
+             * Can Feel Again
+             * @description Practice, between cases: the last answered case may be felt again.
+             */
+            can_feel_again: boolean;
+            /**
+             * Again Truth
+             * @description Practice: the truth of the case being felt again (the current trial).
+             */
+            again_truth: components["schemas"]["ResultOut"][] | null;
         };
         /** PresentedOut */
         PresentedOut: {
@@ -887,6 +1097,54 @@ export interface components {
             y: number;
             /** Rating */
             rating: number;
+        };
+        /**
+         * ProportionOut
+         * @description ``correct`` of ``n`` with the 95 % Wilson interval; null rate / interval when n = 0.
+         */
+        ProportionOut: {
+            /** N */
+            n: number;
+            /** Correct */
+            correct: number;
+            /** Rate */
+            rate: number | null;
+            /** Ci95 Low */
+            ci95_low: number | null;
+            /** Ci95 High */
+            ci95_high: number | null;
+        };
+        /**
+         * QuestionOut
+         * @description One question as the participant's screen renders it.
+         */
+        QuestionOut: {
+            /** Id */
+            id: string;
+            /** Prompt */
+            prompt: string;
+            /**
+             * Type
+             * @enum {string}
+             */
+            type: "rating" | "choice" | "ordinal_grade" | "range" | "direction" | "text";
+            /**
+             * Options
+             * @description choice, ordinal_grade, direction: the labels
+             */
+            options: string[];
+            /** Required */
+            required: boolean;
+            /**
+             * Min
+             * @description range: lowest angle offered [rad]
+             */
+            min: number | null;
+            /**
+             * Max
+             * @description range: highest angle offered [rad]
+             */
+            max: number | null;
         };
         /**
          * RatingAck
@@ -952,6 +1210,24 @@ export interface components {
             seconds: number;
         };
         /**
+         * ResultOut
+         * @description One answer beside the case's truth (practice feedback).
+         */
+        ResultOut: {
+            /** Question Id */
+            question_id: string;
+            /** Type */
+            type: string;
+            /** Prompt */
+            prompt: string;
+            /** Answer */
+            answer: number | string | number[] | null;
+            /** Truth */
+            truth: number | string | number[] | null;
+            /** Correct */
+            correct: boolean | null;
+        };
+        /**
          * ScaleOut
          * @description The session's rating scale, from its experiment file (``[scale]``).
          *
@@ -974,6 +1250,20 @@ export interface components {
              * @description Lowest value first.
              */
             anchors: components["schemas"]["AnchorOut"][];
+        };
+        /**
+         * ScoreOut
+         * @description The score of one question type: ``correct`` of ``n`` scored answers.
+         */
+        ScoreOut: {
+            /** Type */
+            type: string;
+            /** N */
+            n: number;
+            /** Correct */
+            correct: number;
+            /** Rate */
+            rate: number;
         };
         /**
          * SearchedParameterOut
@@ -1003,6 +1293,11 @@ export interface components {
              * @description A pseudonymous participant code such as P01.
              */
             participant: string;
+            /**
+             * Mode
+             * @description A case set's session mode, if not its file's (training, issue 13).
+             */
+            mode?: ("practice" | "exam" | "grading") | null;
         };
         /** SessionOut */
         SessionOut: {
@@ -1131,6 +1426,42 @@ export interface components {
              */
             last_seen_at: string | null;
         };
+        /**
+         * TraineeOut
+         * @description One trainee (a pseudonymous code) over all their practice and exam sessions.
+         */
+        TraineeOut: {
+            /** Participant */
+            participant: string;
+            /** Sessions */
+            sessions: number;
+            accuracy: components["schemas"]["ProportionOut"];
+            /** Per Truth */
+            per_truth: components["schemas"]["TruthAccuracyOut"][];
+            /** Confusion */
+            confusion: components["schemas"]["ConfusionOut"][];
+            /** Weighted Kappa */
+            weighted_kappa: components["schemas"]["KappaOut"][];
+            /**
+             * Seconds Per Case
+             * @description Median time from a case's end to the commit of its answers [s].
+             */
+            seconds_per_case: number | null;
+            /** Curve */
+            curve: components["schemas"]["CurvePointOut"][];
+        };
+        /**
+         * TraineesOut
+         * @description The instructor's Trainees page: per trainee, and the class's most confused cases.
+         */
+        TraineesOut: {
+            /** N Answers */
+            n_answers: number;
+            /** Trainees */
+            trainees: components["schemas"]["TraineeOut"][];
+            /** Cases */
+            cases: components["schemas"]["ConfusedCaseOut"][];
+        };
         /** TrialOut */
         TrialOut: {
             /** Id */
@@ -1153,6 +1484,11 @@ export interface components {
             reason: string | null;
             /** @description Experimenter only. */
             params?: components["schemas"]["ParamsOut"] | null;
+            /**
+             * Case
+             * @description Training mode's case id; experimenter only.
+             */
+            case?: string | null;
             /** Notes */
             notes: components["schemas"]["NoteOut"][];
             /**
@@ -1186,6 +1522,23 @@ export interface components {
             saturated_ticks: number;
             /** Degraded */
             degraded: boolean;
+        };
+        /** TruthAccuracyOut */
+        TruthAccuracyOut: {
+            /** N */
+            n: number;
+            /** Correct */
+            correct: number;
+            /** Rate */
+            rate: number | null;
+            /** Ci95 Low */
+            ci95_low: number | null;
+            /** Ci95 High */
+            ci95_high: number | null;
+            /** Question */
+            question: string;
+            /** Truth */
+            truth: string;
         };
         /** WhoAmI */
         WhoAmI: {
@@ -4222,6 +4575,317 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["RatingAck"];
+                };
+            };
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not logged in, or the token is unknown or expired */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The caller's role may not do this, or a cross-site request */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No such session, trial or experiment */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not allowed in the current state (or the device refuses) */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The request is not valid: what was wrong and what is accepted */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Too many attempts */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+        };
+    };
+    answer_api_participant_answers_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["AnswersIn"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["AnswersAck"];
+                };
+            };
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not logged in, or the token is unknown or expired */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The caller's role may not do this, or a cross-site request */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No such session, trial or experiment */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not allowed in the current state (or the device refuses) */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The request is not valid: what was wrong and what is accepted */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Too many attempts */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+        };
+    };
+    feel_again_api_participant_again_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["AgainIn"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["AgainAck"];
+                };
+            };
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not logged in, or the token is unknown or expired */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The caller's role may not do this, or a cross-site request */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No such session, trial or experiment */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not allowed in the current state (or the device refuses) */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The request is not valid: what was wrong and what is accepted */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Too many attempts */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+        };
+    };
+    trainees_api_trainees_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["TraineesOut"];
                 };
             };
             /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
