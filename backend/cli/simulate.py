@@ -143,27 +143,8 @@ def run(args: argparse.Namespace) -> int:
         drive = VirtualHand(
             reference=Sinusoid(amplitude=args.amplitude, frequency=args.frequency, center=center)
         )
-    if args.renderer == "firmware" and isinstance(params, RenderModel):
-        from backend.hardware.firmware_components import (
-            FirmwareModelRefused,
-            simulate_firmware_model,
-        )
-        from backend.hardware.firmware_core import FirmwareLibraryError
-
-        chain = ActuatorChain(saturation=TorqueSaturation(limit=RE35_LIMITS.torque_limit))
-        try:
-            trace = simulate_firmware_model(
-                params, drive, duration=args.duration, dt=args.dt, actuator=chain
-            )
-        except (FirmwareLibraryError, FirmwareModelRefused) as error:
-            raise CliError(str(error)) from None
-    elif args.renderer == "firmware" and isinstance(params, StickSlipParams):
-        from backend.hardware.firmware_core import FirmwareLibraryError, simulate_firmware
-
-        try:
-            trace = simulate_firmware(params, drive, duration=args.duration, dt=args.dt)
-        except FirmwareLibraryError as error:
-            raise CliError(str(error)) from None
+    if args.renderer == "firmware":
+        trace = _firmware_trace(params, drive, args.duration, args.dt)
     elif isinstance(params, RenderModel):
         # The device's own torque limit (profiles/re35_dummy.toml), which the model is
         # validated against, rather than the chain's conservative 1.5 N·m default.
@@ -183,6 +164,30 @@ def run(args: argparse.Namespace) -> int:
         f"({sticks} stick phases in {args.duration:g} s)"
     )
     return 0
+
+
+def _firmware_trace(
+    params: StickSlipParams | RenderModel,
+    drive: VirtualHand | Trajectory,
+    duration: float,
+    dt: float,
+) -> Trace:
+    """The trace rendered by the C firmware core (``--renderer firmware``): the paper model,
+    or a render model through the firmware's symptom library."""
+    from backend.hardware.firmware_components import (
+        FirmwareModelRefused,
+        simulate_firmware_model,
+    )
+    from backend.hardware.firmware_core import FirmwareLibraryError, simulate_firmware
+
+    try:
+        if isinstance(params, RenderModel):
+            # The device's own torque limit, as for the Python renderer of a model.
+            chain = ActuatorChain(saturation=TorqueSaturation(limit=RE35_LIMITS.torque_limit))
+            return simulate_firmware_model(params, drive, duration, dt, actuator=chain)
+        return simulate_firmware(params, drive, duration=duration, dt=dt)
+    except (FirmwareLibraryError, FirmwareModelRefused) as error:
+        raise CliError(str(error)) from None
 
 
 def write_trace_csv(trace: Trace, path: Path) -> None:

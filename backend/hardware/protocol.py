@@ -35,17 +35,15 @@ from backend.hardware.protocol_messages import (
     HelloRequest,
     Message,
     MessageType,
-    ModelOp,
-    ModelReply,
     ProtocolError,
     RenderControl,
-    RenderModelPart,
     RenderParams,
     RenderSampleMessage,
     Reply,
     ReplyResult,
     SampleMessage,
 )
+from backend.hardware.protocol_model import ModelOp, ModelReply, RenderModelPart
 
 __all__ = [
     "CODECS",

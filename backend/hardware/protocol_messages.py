@@ -16,6 +16,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Final, Generic, NamedTuple, TypeVar
 
+from backend.hardware.protocol_model import (
+    ModelReply,
+    RenderModelPart,
+    decode_render_model,
+    encode_render_model,
+)
+
 
 class ProtocolError(ValueError):
     """A payload that is not a valid message (bad CRC, version, type or length)."""
@@ -230,46 +237,6 @@ class CommandFlag(enum.IntFlag):
         return flags
 
 
-class ModelOp(enum.IntEnum):
-    """RENDER_MODEL.op: a model is uploaded as BEGIN, VALUES…, COMMIT."""
-
-    BEGIN = 0  #: component = the number of components; values = (current bandwidth [Hz],)
-    VALUES = 1  #: values[offset…] of component ``component``, of kind ``kind``
-    COMMIT = 2  #: check the whole model; on success it is what start_render renders
-
-
-#: Most values one RENDER_MODEL part carries (the 128-byte payload limit).
-MODEL_MAX_VALUES: Final = 28
-
-
-class RenderModelPart(NamedTuple):
-    """Host → device (version 2): one part of a component-model upload (docs/protocol.md).
-
-    ``kind`` is a component kind code (``firmware_components.KIND_CODES``), ``offset`` the
-    index of ``values[0]`` in the component's value vector; ``values`` are float32.
-    """
-
-    seq: int
-    op: int
-    component: int
-    kind: int
-    offset: int
-    values: tuple[float, ...] = ()
-
-
-class ModelReply(NamedTuple):
-    """Device → host: the answer to a RENDER_MODEL part. ``result`` is a :class:`ReplyResult`;
-    a refusal names the ``component`` and the ``field`` (index into its values; 255 none) and
-    the ``bound`` the device applied."""
-
-    seq: int
-    op: int
-    result: int
-    component: int
-    field: int
-    bound: float
-
-
 Message = (
     HelloRequest
     | Hello
@@ -393,33 +360,6 @@ def _decode_fault(body: bytes) -> FaultReport:
     return FaultReport(time_us, faults, reason.decode("ascii"))
 
 
-_MODEL_HEAD: Final = struct.Struct("<IBBBB")
-
-
-def _encode_render_model(message: RenderModelPart) -> bytes:
-    if len(message.values) > MODEL_MAX_VALUES:
-        raise ValueError(
-            f"a RENDER_MODEL part carries at most {MODEL_MAX_VALUES} values, "
-            f"got {len(message.values)}"
-        )
-    head = _MODEL_HEAD.pack(
-        message.seq & 0xFFFFFFFF, message.op, message.component, message.kind, message.offset
-    )
-    return head + struct.pack(f"<{len(message.values)}f", *message.values)
-
-
-def _decode_render_model(body: bytes) -> RenderModelPart:
-    extra = len(body) - _MODEL_HEAD.size
-    if extra < 0 or extra % 4 or extra // 4 > MODEL_MAX_VALUES:
-        raise ProtocolError(
-            f"RENDER_MODEL body must be {_MODEL_HEAD.size} bytes and up to {MODEL_MAX_VALUES} "
-            f"float32 values, got {len(body)} bytes"
-        )
-    seq, op, component, kind, offset = _MODEL_HEAD.unpack(body[: _MODEL_HEAD.size])
-    values = struct.unpack(f"<{extra // 4}f", body[_MODEL_HEAD.size :])
-    return RenderModelPart(seq, op, component, kind, offset, tuple(values))
-
-
 #: Every message on the wire, one row each (docs/protocol.md, "Messages").
 CODECS: Final[tuple[Codec[Any], ...]] = (
     fixed(MessageType.HELLO_REQUEST, struct.Struct("<BH"), HelloRequest),
@@ -446,7 +386,7 @@ CODECS: Final[tuple[Codec[Any], ...]] = (
     fixed(MessageType.RENDER_PARAMS, struct.Struct("<I17fbH"), RenderParams),
     fixed(MessageType.REPLY, struct.Struct("<IBBBf"), Reply),
     fixed(MessageType.RENDER_CONTROL, struct.Struct("<IB"), RenderControl),
-    Codec(MessageType.RENDER_MODEL, RenderModelPart, _encode_render_model, _decode_render_model),
+    Codec(MessageType.RENDER_MODEL, RenderModelPart, encode_render_model, decode_render_model),
     fixed(MessageType.MODEL_REPLY, struct.Struct("<IBBBBf"), ModelReply),
 )
 #: :data:`CODECS` by type byte (decoding) and by message tuple (encoding).
