@@ -15,6 +15,9 @@ from backend.model.render import from_toml
 from tests.firmware.test_qemu import qemu_pty  # noqa: F401  (the fixture)
 from tests.hardware.test_component_upload import ANGLE_ONLY, device_angle
 
+#: Over a real pty to firmware running on the real clock (the emulator thread, QEMU).
+pytestmark = pytest.mark.realtime
+
 
 def test_the_elf_renders_an_uploaded_model_and_refuses_one_too_stiff_for_its_period(
     qemu_pty: str,  # noqa: F811

@@ -35,6 +35,8 @@ from backend.model.render import RenderModel, from_toml
 from backend.study.presets import load_preset
 
 PROFILE = load_profile()
+#: Over a real pty to firmware running on the real clock (the emulator thread, QEMU).
+pytestmark = pytest.mark.realtime
 #: Angle-only components (no damping, no velocity term): the torque is a function of the
 #: device's φ alone, so each sample's torque can be recomputed from its encoder count. The
 #: default hand sweeps about 0.15–1.35 rad; the catch and the limit lie inside.
