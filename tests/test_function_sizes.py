@@ -14,9 +14,7 @@ FUNCTION_LIMIT = 60
 LONG_FUNCTIONS_ALLOWED = {"model/stick_slip.py::_advance"}
 
 #: Files not yet split, each with who will split it. Remove an entry once its file is split.
-ALLOWED_FILES = {
-    "store/service.py": "the store engineer (issue 10 §2: the session service split)",
-}
+ALLOWED_FILES: dict[str, str] = {}
 
 
 def oversized(source: str, where: str) -> list[str]:

@@ -21,40 +21,30 @@ from __future__ import annotations
 
 import logging
 import secrets
-import threading
-from collections.abc import Callable, Iterator, Mapping
-from concurrent.futures import ThreadPoolExecutor
-from contextlib import contextmanager
-from datetime import UTC, datetime
+from collections.abc import Callable, Mapping
+from datetime import datetime
 from pathlib import Path
 
-import numpy as np
 import numpy.typing as npt
 
 from backend.store import adaptive, answers, assemble, records, repository
-from backend.store.acting import Act, TraceHandoff, hand_off
-from backend.store.answer_rows import export_answers
-from backend.store.database import connect, write_transaction
-from backend.store.export import export_ratings, trace_export_name
-from backend.store.migrations import migrate
-from backend.store.quality import parse_quality
-from backend.store.repository import SessionRow
-from backend.store.rows import export_rows
-from backend.store.traces import TraceStore, validate_columns
+from backend.store.acting import Act
+from backend.store.database import write_transaction
+from backend.store.repository import SessionRow, TrialRow
+from backend.store.service_adaptive import AdaptiveService
+from backend.store.service_core import RECOVERY_REASON, utc_now
+from backend.store.service_files import FilesService
+from backend.store.service_training import TrainingService
 from backend.study import inputs
 from backend.study.adaptive.lab import (
     DEFAULT_LIMITS,
     AdaptiveDesign,
     adaptive_design,
-    design_from_json,
-    load_all_designs,
 )
 from backend.study.adaptive.schema import DeviceLimits
 from backend.study.design import ExperimentDesign
-from backend.study.errors import NotFound
 from backend.study.scoring import with_mode
 from backend.study.snapshots import (
-    AuditEntry,
     ExperimentSummary,
     Note,
     RatingReceipt,
@@ -65,19 +55,13 @@ from backend.study.states import Action, SessionState, require_actor
 from backend.study.transitions import decide
 from backend.study.trials import build_trial_list
 
-RECOVERY_REASON = "the server stopped while the trial was running (recovered at restart)"
-
 log = logging.getLogger(__name__)
 
 Columns = Mapping[str, npt.ArrayLike]
 Quality = Mapping[str, float]
 
 
-def _utc_now() -> datetime:
-    return datetime.now(UTC)
-
-
-class SessionService:
+class SessionService(AdaptiveService, TrainingService, FilesService):
     """Sessions of rating experiments, stored in SQLite at ``db_path``.
 
     Args:
@@ -100,105 +84,16 @@ class SessionService:
         self,
         db_path: Path,
         experiments_dir: Path,
-        clock: Callable[[], datetime] = _utc_now,
+        clock: Callable[[], datetime] = utc_now,
         recover: bool = True,
         adaptive_limits: DeviceLimits = DEFAULT_LIMITS,
         plan_in_background: bool = False,
     ) -> None:
-        self._db_path = Path(db_path)
-        self._traces = TraceStore(self._db_path.parent)
-        self._experiments_dir = Path(experiments_dir)
-        self._clock = clock
-        self._lock = threading.RLock()
-        self._designs: dict[str, ExperimentDesign] = {}
-        self._adaptive_limits = adaptive_limits
-        self._planner = (
-            ThreadPoolExecutor(max_workers=1, thread_name_prefix="adaptive-plan")
-            if plan_in_background
-            else None
-        )
-        self._connection = connect(self._db_path)
-        migrate(self._connection)
+        super().__init__(db_path, experiments_dir, clock, adaptive_limits, plan_in_background)
         if recover:
             self._recover()
             for session_id in self._open_adaptive_sessions():
                 self.plan_next(session_id)
-
-    @property
-    def db_path(self) -> Path:
-        return self._db_path
-
-    def close(self) -> None:
-        if self._planner is not None:
-            self._planner.shutdown(wait=True)  # a choice in progress finishes first
-        with self._lock:
-            self._connection.close()
-
-    # ----------------------------------------------------------------- internals
-
-    def _now(self) -> str:
-        return (
-            self._clock().astimezone(UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
-        )
-
-    def _design_of(self, session: SessionRow) -> ExperimentDesign:
-        design = self._designs.get(session.session_id)
-        if design is None:
-            design = design_from_json(
-                session.design_json, f"session {session.session_id} (stored design)"
-            )
-            self._designs[session.session_id] = design
-        return design
-
-    @contextmanager
-    def _act(self, session_id: str, actor: str, view: bool = True) -> Iterator[Act]:
-        """Act on one session: check the actor, take the lock, open the transaction, and
-        hand out the session with its audit writer. With ``view``, ``act.session_view`` is the
-        session as committed, read before any other writer can change it."""
-        require_actor(actor)
-        with self._lock:
-            with write_transaction(self._connection):
-                session = repository.session(self._connection, session_id)
-                act = Act(self._connection, session, actor, self._now, self._design_of(session))
-                if adaptive.is_adaptive(act.design):
-                    act.more_planned = adaptive.more_planned(self._connection, session_id)
-                yield act
-            if view:
-                act.set_view(self._view(session_id))
-
-    def _hand_off(
-        self, session_id: str, columns: Columns | None, quality: Quality | None
-    ) -> TraceHandoff:
-        with self._lock:
-            running = repository.open_trial(self._connection, session_id)
-        return hand_off(self._traces, running, columns, quality)
-
-    def _view(self, session_id: str) -> SessionView:
-        session = repository.session(self._connection, session_id)
-        return assemble.session_view(self._connection, session, self._design_of(session))
-
-    def _recover(self) -> None:
-        with self._lock, write_transaction(self._connection):
-            for session in repository.sessions_in(self._connection, SessionState.RUNNING):
-                act = Act(self._connection, session, "system", self._now, self._design_of(session))
-                act.recover(RECOVERY_REASON, self._traces)
-
-    def _all_designs(self) -> tuple[dict[str, ExperimentDesign], dict[str, str]]:
-        return load_all_designs(self._experiments_dir, self._adaptive_limits)
-
-    def _open_adaptive_sessions(self) -> list[str]:
-        with self._lock:
-            return adaptive.sessions_to_plan(self._connection)
-
-    def _load_design(self, name: str) -> ExperimentDesign:
-        designs, errors = self._all_designs()
-        if name in designs:
-            return designs[name]
-        problems = "".join(f"; {message}" for message in errors.values())
-        raise NotFound(
-            f"no valid experiment named {name!r} in {self._experiments_dir}; available: "
-            f"{', '.join(sorted(designs)) or 'none'}{problems}"
-        )
 
     # ----------------------------------------------------------------- experiments
 
@@ -239,19 +134,12 @@ class SessionService:
         chosen = inputs.seed(seed)
         design = with_mode(self._load_design(experiment), mode)
         session_id = "s" + secrets.token_hex(6)
-        if isinstance(design, AdaptiveDesign):
-            chosen_seed = design.adaptive.seed if chosen is None else chosen
-            spec = design.adaptive.model_copy(update={"seed": chosen_seed})
-            design = adaptive_design(spec, design.source)
-            trials = [adaptive.first_trial(session_id, design)]
-        else:
-            chosen_seed = secrets.randbits(32) if chosen is None else chosen
-            trials = repository.planned_rows(session_id, build_trial_list(design, chosen_seed))
+        design, chosen_seed, trials = _planned(design, session_id, chosen)
         now = self._now()
         row = SessionRow(
             session_id, code, design.name, design.version, design.to_json(), chosen_seed,
             SessionState.CREATED, None, now, now,
-        )
+        )  # fmt: skip
         with self._lock:
             with write_transaction(self._connection):
                 repository.insert_session(self._connection, row)
@@ -263,7 +151,7 @@ class SessionService:
                     "state": SessionState.CREATED, "participant": code,
                     "experiment": design.name, "experiment_version": design.version,
                     "seed": chosen_seed, "trials": design.trial_count,
-                })
+                })  # fmt: skip
                 self._designs[session_id] = design
             return self._view(session_id)
 
@@ -409,150 +297,20 @@ class SessionService:
                 self._planner.submit(self._plan_logged, session_id)
         return receipt
 
-    def _plan_logged(self, session_id: str) -> None:
-        try:
-            self.plan_next(session_id)
-        except Exception:  # the next start_trial (or restart) chooses again
-            log.exception("choosing the next trial of session %s failed", session_id)
 
-    # ----------------------------------------------------------------- adaptive sessions
+def _planned(
+    design: ExperimentDesign, session_id: str, seed: int | None
+) -> tuple[ExperimentDesign, int, list[TrialRow]]:
+    """A new session's design, seed and stored trials: the whole trial list of a grid design
+    (seed drawn at random unless given); the first trial of an adaptive one, whose seed is the
+    design's unless given (its list grows after each answer)."""
+    if isinstance(design, AdaptiveDesign):
+        chosen = design.adaptive.seed if seed is None else seed
+        spec = design.adaptive.model_copy(update={"seed": chosen})
+        adaptive_one = adaptive_design(spec, design.source)
+        return adaptive_one, chosen, [adaptive.first_trial(session_id, adaptive_one)]
+    chosen = secrets.randbits(32) if seed is None else seed
+    return design, chosen, repository.planned_rows(session_id, build_trial_list(design, chosen))
 
-    def plan_next(self, session_id: str) -> str | None:
-        """Choose and append the next trial of an adaptive session that waits for one; returns
-        its id (None: a grid session, a trial already planned, or the stopping rule ended the
-        session). The chooser runs outside the service lock; the trial is appended in its own
-        transaction, only if the answers did not change meanwhile. Idempotent."""
-        for _ in range(3):  # the answers changed while the chooser ran: choose again
-            with self._lock:
-                session = repository.session(self._connection, session_id)
-                if not adaptive.is_adaptive(self._design_of(session)):
-                    return None
-                row = adaptive.needs_plan(self._connection, session)
-            if row is None:
-                return None
-            choice = adaptive.choose(row, session.participant)
-            with self._act(session_id, "system", view=False) as act:
-                planned = adaptive.apply(act, choice)
-            if planned is not None or choice.stimulus is None:
-                return planned
-        return None
 
-    def adaptive_state(self, session_id: str) -> tuple[AdaptiveDesign, adaptive.ChooserRow]:
-        """An adaptive session's design and its persisted chooser state.
-
-        Raises:
-            NotFound: no such session, or it is not an adaptive session.
-        """
-        with self._lock:
-            session = repository.session(self._connection, session_id)
-            design = self._design_of(session)
-            row = adaptive.read(self._connection, session_id)
-        if not isinstance(design, AdaptiveDesign) or row is None:
-            raise NotFound(
-                f"session {session_id} runs the grid design {session.experiment!r}, not an "
-                "adaptive one; adaptive designs are in experiments/adaptive/"
-            )
-        return design, row
-
-    def submit_answers(
-        self,
-        session_id: str,
-        trial_id: str,
-        given: Mapping[str, object],
-        idempotency_key: str,
-        actor: str,
-    ) -> answers.AnswersReceipt:
-        """Record the answers to the questions of the trial awaiting them (training mode);
-        returns after the COMMIT. Retries as :meth:`submit_rating` (see
-        :mod:`backend.store.answers`)."""
-        key = inputs.idempotency_key(idempotency_key)
-        with self._act(session_id, actor, view=False) as act:
-            return answers.submit(act, trial_id, given, key)
-
-    def feel_again(self, session_id: str, trial_id: str, actor: str) -> str:
-        """Queue an answered practice case to be felt again next, its truth shown; returns the
-        new trial's id (:func:`backend.store.answers.again`)."""
-        with self._act(session_id, actor, view=False) as act:
-            return answers.again(act, trial_id)
-
-    def session_answers(self, session_id: str) -> dict[str, dict[str, answers.AnswerRow]]:
-        """The session's answers by trial id, then question id."""
-        with self._lock:
-            repository.session(self._connection, session_id)
-            return answers.by_trial(self._connection, session_id)
-
-    def design_of(self, session_id: str) -> ExperimentDesign:
-        """The design stored with the session (its questions, cases and mode)."""
-        with self._lock:
-            return self._design_of(repository.session(self._connection, session_id))
-
-    # ----------------------------------------------------------------- telemetry
-
-    def save_telemetry(
-        self, trial_id: str, columns: Columns, quality: Quality | None = None
-    ) -> None:
-        """Store a trial's full-rate trace as ``traces/<session>/<trial>.npz`` and its link
-        quality, for a trial that ended without them. The file is written without holding the
-        service lock, so ratings are not delayed; only the linking row is.
-
-        Args:
-            columns: ``t, phi, phi_dot, theta, torque, command, phase, flags`` and any further
-                numeric columns (e.g. ``torque_commanded``), 1-D and equally long.
-            quality: ``ticks, new_sample_fraction, longest_gap_ms, bad_frames, crc_errors,
-                saturated_ticks, degraded`` (see :class:`~backend.study.snapshots.TrialQuality`).
-
-        Raises:
-            NotFound: unknown trial. StudyError: bad columns or quality, or telemetry already
-                stored.
-        """
-        arrays = validate_columns(trial_id, columns)
-        parsed = None if quality is None else parse_quality(trial_id, quality)
-        with self._lock:
-            trial = repository.trial_by_id(self._connection, trial_id)
-            if trial is None:
-                raise NotFound(f"no trial {trial_id!r} to attach telemetry to")
-            records.require_no_telemetry(self._connection, trial_id)
-        path = self._traces.save(trial.session_id, trial_id, arrays)
-        handoff = TraceHandoff(trial_id=trial_id, path=path, rows=len(arrays["t"]), quality=parsed)
-        with self._act(trial.session_id, "system", view=False) as act:
-            records.require_no_telemetry(self._connection, trial_id)
-            after = act.link(trial_id, handoff)
-            act.audit("save_telemetry", {}, after, trial_id=trial_id, detail=path)
-
-    def load_telemetry(self, trial_id: str) -> dict[str, npt.NDArray[np.generic]]:
-        """The stored trace of a trial, by column name."""
-        with self._lock:
-            path = records.telemetry_path(self._connection, trial_id)
-        if path is None:
-            raise NotFound(f"no telemetry stored for trial {trial_id!r}")
-        return self._traces.load(path)
-
-    # ----------------------------------------------------------------- export and audit
-
-    def export_session_csv(self, session_id: str, out_dir: Path) -> Path:
-        """Write ``<participant>_<experiment>_<date>.csv`` (one row per trial); never
-        overwrites: an existing name gets ``_2``, ``_3``, …"""
-        with self._lock:
-            session = repository.session(self._connection, session_id)
-            rows = export_rows(self._connection, session_id)
-        return export_ratings(session, rows, Path(out_dir))
-
-    def export_session_answers_csv(self, session_id: str, out_dir: Path) -> Path | None:
-        """Write the answers CSV of a session with questions
-        (``<participant>_<experiment>_<date>_answers.csv``, :mod:`backend.store.answer_rows`);
-        None when its experiment asks none."""
-        with self._lock:
-            return export_answers(self._connection, session_id, Path(out_dir))
-
-    def export_trial_trace_csv(self, trial_id: str, out_dir: Path) -> Path:
-        """Write one trial's trace as CSV
-        (``<participant>_<experiment>_<date>_trial<NN>_<trial_id>.csv``, phase as words)."""
-        with self._lock:
-            stem, path = trace_export_name(self._connection, trial_id)
-        return self._traces.export_csv(path, Path(out_dir), stem)
-
-    def audit_log(self, session_id: str) -> list[AuditEntry]:
-        """The session's audit entries, oldest first. There is no API to change them."""
-        with self._lock:
-            repository.session(self._connection, session_id)
-            return records.audit(self._connection, session_id)
+__all__ = ["RECOVERY_REASON", "SessionService"]
