@@ -101,15 +101,16 @@ def adaptive_session_ids(path: Path) -> set[str]:
         return set()  # the grid loader reports the unreadable store
 
 
-def grid_ratings(path: Path, exclude_degraded: bool) -> Any:
+def grid_ratings(path: Path, exclude_degraded: bool, skip: frozenset[str] = frozenset()) -> Any:
     """The ratings of a data folder's *grid* sessions (its adaptive sessions left out: their
-    continuous parameters are not factor levels), or None when it has no grid session."""
+    continuous parameters are not factor levels; and the sessions in ``skip``, e.g. training
+    sessions, which have answers instead), or None when it has no grid session."""
     import pandas as pd
 
-    from analysis.ratings import load_ratings, validate_frame
+    from analysis.ratings import is_store, load_ratings, validate_frame
     from backend.store.public import read_ratings
 
-    adaptive = adaptive_session_ids(path)
+    adaptive = adaptive_session_ids(path) | (skip if is_store(path) else set())
     if not adaptive:
         return load_ratings(path, exclude_degraded)
     rows = [row for row in read_ratings(path) if row["session_id"] not in adaptive]

@@ -34,6 +34,8 @@ LEVEL_SEPARATOR: Final = "|"
 MARKER_COLUMNS: Final = frozenset({"question", "question_type", "answer"})
 _TRUE: Final = frozenset({"1", "1.0", "true", "yes"})
 _FALSE: Final = frozenset({"0", "0.0", "false", "no"})
+#: First characters the export neutralises with a quote (backend.store.files.FORMULA_STARTS).
+_FORMULA: Final = ("=", "+", "-", "@", "\t", "\r")
 _TEXT_COLUMNS: Final = ("participant", "session_id", "mode", "case", "question",
                         "question_type", "truth", "answer", "correct", "answer_time", "levels")
 
@@ -107,7 +109,7 @@ def load_answers(path: Path) -> Answers:
     except (pd.errors.ParserError, UnicodeDecodeError) as error:
         first_line = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise AnalysisInputError(f"{path}: not a readable CSV file ({first_line})") from None
-    return validate_answers(frame, source=str(path))
+    return validate_answers(unquoted(frame), source=str(path))
 
 
 def load_many(paths: Sequence[Path]) -> Answers:
@@ -118,12 +120,42 @@ def load_many(paths: Sequence[Path]) -> Answers:
     frames = []
     for path in paths:
         load_answers(path)
-        frames.append(pd.read_csv(path, dtype={c: str for c in _TEXT_COLUMNS},
-                                  keep_default_na=False, skipinitialspace=True))
+        frames.append(unquoted(pd.read_csv(path, dtype={c: str for c in _TEXT_COLUMNS},
+                                           keep_default_na=False, skipinitialspace=True)))
     if len(frames) == 1:
         return load_answers(paths[0])
     return validate_answers(pd.concat(frames, ignore_index=True),
                             source=f"{len(frames)} answers files combined")
+
+
+def unquoted(frame: pd.DataFrame) -> pd.DataFrame:
+    """The text columns as the store holds them: the export puts a single quote before text
+    that begins like a spreadsheet formula (``= + - @``, tab, CR; ``backend.store.files.
+    csv_cell``), e.g. the range ``'-0.35|2.4``; it is taken off again here."""
+    for column in _TEXT_COLUMNS:
+        if column in frame:
+            frame[column] = frame[column].map(
+                lambda v: v[1:] if isinstance(v, str) and v[:1] == "'" and v[1:2] in _FORMULA
+                else v
+            )  # fmt: skip
+    return frame
+
+
+def load_store_answers(paths: Sequence[Path]) -> Answers | None:
+    """The answers of every training session in these data folders or databases (the rows of
+    ``backend.store.public.read_answers``, the same contract as the CSV) as one table, or None
+    if they hold no answers."""
+    from backend.store.public import read_answers
+
+    rows = [row for path in paths for row in read_answers(path)]
+    if not rows:
+        return None
+    frame = pd.DataFrame(rows, dtype=object)  # None stays None, not NaN
+    for column in _TEXT_COLUMNS:
+        if column in frame:
+            frame[column] = frame[column].map(lambda v: "" if v is None else str(v))
+    source = str(paths[0]) if len(paths) == 1 else f"{len(paths)} data folders combined"
+    return validate_answers(frame, source=source)
 
 
 def validate_answers(frame: pd.DataFrame, source: str) -> Answers:

@@ -14,7 +14,7 @@ from typing import Any
 
 from analysis.figures import data_uri, png_bytes
 from analysis.training import figures
-from analysis.training.answers import load_many
+from analysis.training.answers import Answers, load_many
 from analysis.training.pipeline import TrainingAnalysis, analyze_answers, summary, tables
 
 TEMPLATE_FILE = "report_template.html"  # jinja2, autoescaped; beside this module
@@ -74,4 +74,9 @@ def run(paths: Sequence[Path], out_dir: Path) -> dict[str, Any]:
         AnalysisInputError: an input breaks the answers contract.
     """
     answers = load_many(paths)
+    return write_training_report(analyze_answers(answers), out_dir)
+
+
+def run_answers(answers: Answers, out_dir: Path) -> dict[str, Any]:
+    """The training report of answers already loaded (e.g. from a data folder)."""
     return write_training_report(analyze_answers(answers), out_dir)

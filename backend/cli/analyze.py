@@ -76,7 +76,11 @@ def run(args: argparse.Namespace) -> int:
         if adaptive:
             write_adaptive_report(adaptive, out / "adaptive")
             print(out / "adaptive" / "report.html")
-        grids = [(path, grid_ratings(path, args.exclude_degraded)) for path in args.inputs]
+        training_sessions = _training_of_stores(args.inputs, out / "training")
+        grids = [
+            (path, grid_ratings(path, args.exclude_degraded, training_sessions))
+            for path in args.inputs
+        ]
         inputs = [path for path, ratings in grids if ratings is not None]
         if not inputs:
             return 0
@@ -143,6 +147,21 @@ def _training_inputs(args: argparse.Namespace) -> list[Path]:
     if answers and (args.trace or args.trial or args.factors):
         raise CliError("--factors, --trace and --trial apply to ratings, not to answers CSVs")
     return answers
+
+
+def _training_of_stores(inputs: list[Path], out: Path) -> frozenset[str]:
+    """Write the training report (``out``) of the training sessions in data-folder inputs, if
+    any; returns their session ids, which the ratings analysis leaves out."""
+    from analysis.ratings import is_store
+    from analysis.training.answers import load_store_answers
+    from analysis.training.report import run_answers
+
+    answers = load_store_answers([path for path in inputs if is_store(path)])
+    if answers is None:
+        return frozenset()
+    run_answers(answers, out)
+    print(out / "report.html")
+    return frozenset(str(sid) for sid in answers.frame["session_id"])
 
 
 def _run_training(paths: list[Path], out: Path) -> int:

@@ -80,6 +80,11 @@ def test_a_class_exports_every_answer_and_analyze_recovers_the_counts(tmp_path: 
     assert per_question["crepitus"]["correct"] == sum(right_by_trainee.values())
     assert set(summary["modes"]) == {"practice", "exam"}
     service.close()
+    # crepitus analyze on the data folder itself gives the same training analysis.
+    folder_report = tmp_path / "folder-report"
+    assert main(["analyze", str(data), "--out", str(folder_report)]) == 0
+    from_folder = json.loads((folder_report / "training" / "summary.json").read_text())
+    assert from_folder["training"]["accuracy"] == accuracy
 
 
 def test_grading_answers_are_scored_against_the_intended_grade(tmp_path: Path) -> None:
