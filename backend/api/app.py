@@ -46,6 +46,7 @@ from backend.api.security import HostGuard, RequestGuard, allowed_hosts
 from backend.api.telemetry import TelemetryHub
 from backend.api.tickets import TicketBook
 from backend.control import Controller, ControllerLike, ProcessController
+from backend.control.assembly import limits_for
 from backend.hardware import Device, load_profile, open_device
 from backend.hardware.profile import DEFAULT_PROFILE_PATH
 from backend.model.knee import KneeConfig
@@ -104,6 +105,10 @@ def create_app(
     )
     profile = load_profile(settings.device_profile or DEFAULT_PROFILE_PATH)
     app.state.torque_limit_nm = profile.torque_limit
+    # Render-model designs are checked at session creation against what this device presents
+    # at the loop period (the controller checks each trial again before it starts).
+    app.state.model_limits = limits_for(profile)
+    app.state.period_s = settings.control.period_s
     # Adaptive designs are checked against the torque limit and the passivity bound at the
     # control period, with the relaxed leg's damping (docs/adaptive.md).
     app.state.adaptive_limits = DeviceLimits(

@@ -140,6 +140,10 @@ class ServiceCore:
         with self._lock:
             return adaptive.sessions_to_plan(self._connection)
 
+    def experiment_design(self, name: str) -> ExperimentDesign:
+        """The valid experiment named ``name``; NotFound names the valid ones and the errors."""
+        return self._load_design(name)
+
     def _load_design(self, name: str) -> ExperimentDesign:
         designs, errors = self._all_designs()
         if name in designs:

@@ -68,3 +68,41 @@ def test_a_huge_design_fails_fast_before_its_trials_are_built() -> None:
         parse_design(text, "huge.toml")
     assert "40 (T_k) × 40 (T_smax) × 40 (J) × 100 (k_r)" in str(refused.value)
     assert MAX_TRIALS == 10_000
+
+
+RIGID = """name = "rigid"
+version = "1"
+title = "Lead-pipe rigidity at two strengths"
+[protocol]
+sets = 1
+method = "random"
+trial_seconds = 10
+[model]
+preset = ["rigidity-lead-pipe"]
+[factors]
+"rigidity.torque" = [0.3, 1.5]
+"""
+
+
+def test_a_render_model_beyond_the_connected_device_is_refused_at_session_creation(
+    tmp_path: Path,
+) -> None:
+    """The file is valid for the RE35 dummy (2.8 N·m), but this dummy's amplifier gives only
+    0.5 A (about 0.93 N·m): the 1.5 N·m level is refused before any session exists, naming the
+    combination and the component, and the 0.3 N·m-only file is accepted."""
+    experiments = tmp_path / "experiments"
+    experiments.mkdir()
+    (experiments / "rigid.toml").write_text(RIGID, encoding="utf-8")
+    gentle = RIGID.replace('name = "rigid"', 'name = "gentle"').replace("[0.3, 1.5]", "[0.3]")
+    (experiments / "gentle.toml").write_text(gentle, encoding="utf-8")
+    profile = (REPO / "profiles" / "re35_dummy.toml").read_text(encoding="utf-8")
+    weak = tmp_path / "weak.toml"
+    weak.write_text(profile.replace("current_limit = 1.5", "current_limit = 0.5"), "utf-8")
+    with lab_client(tmp_path, experiments_dir=experiments, device_profile=weak) as client:
+        refused = client.post("/api/sessions", json={"experiment": "rigid", "participant": "P1"})
+        assert refused.status_code == 422, refused.text
+        detail = refused.json()["detail"]
+        assert "rigidity.torque=1.5" in detail and "'rigidity'" in detail, detail
+        assert client.get("/api/sessions").json() == []
+        accepted = client.post("/api/sessions", json={"experiment": "gentle", "participant": "P1"})
+        assert accepted.status_code == 201, accepted.text

@@ -8,10 +8,11 @@ from fastapi import APIRouter, Request
 from fastapi.responses import FileResponse
 
 from backend.api.deps import DownloadDep, ExperimenterDep, RuntimeDep, ServiceDep, SettingsDep
-from backend.api.limits import torque_problem
+from backend.api.limits import model_problem, torque_problem
 from backend.api.models import AuditOut, ReasonIn, SessionIn, SessionOut
 from backend.api.runtime import LabRuntime
 from backend.api.views import session_out
+from backend.model.components import DeviceLimits
 from backend.store.service import SessionService
 from backend.study.errors import DesignError
 from backend.study.snapshots import SessionView
@@ -40,6 +41,16 @@ async def list_sessions(runtime: RuntimeDep, _: ExperimenterDep) -> list[Session
     return [experimenter_view(runtime, v) for v in views]
 
 
+def check_models(
+    service: SessionService, experiment: str, limits: DeviceLimits, period_s: float
+) -> None:
+    """Refuse an experiment whose render models the device cannot present (422, naming the
+    combination, component and parameter)."""
+    problem = model_problem(service.experiment_design(experiment), limits, period_s)
+    if problem is not None:
+        raise DesignError(f"experiment {experiment!r}: {problem}")
+
+
 def check_torque(service: SessionService, experiment: str, limit_nm: float) -> None:
     """Refuse an experiment whose torque levels the device cannot present (422, the field)."""
     for summary in service.list_experiments():
@@ -56,6 +67,10 @@ async def create_session(
     """A new session; refused (422) if the experiment asks for more torque than the device has."""
     limit: float = request.app.state.torque_limit_nm
     await asyncio.to_thread(check_torque, runtime.service, body.experiment, limit)
+    state = request.app.state
+    await asyncio.to_thread(
+        check_models, runtime.service, body.experiment, state.model_limits, state.period_s
+    )
     view = await asyncio.to_thread(
         runtime.service.create_session,
         body.experiment,
