@@ -313,7 +313,10 @@ class ControlLoop:
             )
 
     def connected(self) -> bool:
-        """A fresh sample arrived within the stale limit (read from any thread)."""
+        """A fresh sample arrived within the stale limit the loop applies now: the render
+        watchdog while the device renders the trial, else the host's (read from any thread)."""
         sample = self.last_sample
         now = self.clock.monotonic_ns() / NS_PER_S
-        return sample is not None and now - sample.host_time <= self.supervisor.stale_s
+        trial = self.requests.trial
+        limit = self.supervisor.stale_limit(trial is not None and trial.update.renderer == "device")
+        return sample is not None and now - sample.host_time <= limit

@@ -142,3 +142,30 @@ def test_while_the_device_renders_the_stale_limit_is_its_render_watchdog() -> No
         assert controller.end_trial().renderer == "device"
     finally:
         controller.stop()
+
+
+def test_connected_follows_the_render_watchdog_while_the_device_renders() -> None:
+    """A 50 ms gap in fresh samples is past the host's 15 ms stale limit (the status shows the
+    link down between trials) but within the 250 ms render watchdog while the device renders
+    the trial itself (the status stays connected, as the loop's own check does)."""
+    device = RenderingDevice(VirtualClock())
+    controller = stepped(device)
+    try:
+        controller.run_for(0.05)
+        assert controller.status().connected
+        device.freeze = True
+        controller.run_for(0.05)
+        assert not controller.status().connected
+        device.freeze = False
+        controller.run_for(0.01)
+        controller.start_trial(PAPER_BEST, "gap")
+        controller.run_for(0.02)
+        assert controller.status().renderer == "device"
+        device.freeze = True
+        controller.run_for(0.05)
+        status = controller.status()
+        assert status.connected and status.faults == () and status.trial_key == "gap"
+        device.freeze = False
+        controller.end_trial()
+    finally:
+        controller.stop()
