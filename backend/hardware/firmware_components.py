@@ -25,12 +25,16 @@ from backend.hardware.component_encoding import (
 )
 from backend.hardware.component_refusals import describe_refusal
 from backend.hardware.firmware_lib import library
+from backend.hardware.firmware_model import (
+    RenderStep,
+    Stepped,
+    closed_loop,
+    float32_inputs,
+)
 from backend.model.actuator import ActuatorChain
 from backend.model.components import DeviceLimits
 from backend.model.components.base import RE35_LIMITS
 from backend.model.drive import Trajectory, VirtualHand
-from backend.model.estimator import MotionEstimator
-from backend.model.knee import KneePlant
 from backend.model.render import RenderModel
 from backend.model.simulation import TRACE_COLUMNS, Trace
 from backend.model.stick_slip import Phase
@@ -194,12 +198,8 @@ class CRenderModel:
         dt: float,
     ) -> ComponentsRun:
         """Step once per sample of φ [rad], φ̇ [rad/s], φ̈ [rad/s²] at period dt [s]."""
-        a = np.ascontiguousarray(phi, dtype=np.float32)
-        b = np.ascontiguousarray(phi_dot, dtype=np.float32)
-        c = np.ascontiguousarray(phi_ddot, dtype=np.float32)
+        a, b, c = float32_inputs(phi, phi_dot, phi_ddot)
         n = len(a)
-        if len(b) != n or len(c) != n:
-            raise ValueError("phi, phi_dot and phi_ddot must have the same length")
         torque = np.zeros(n, dtype=np.float32)
         parts = np.zeros((n, self.count), dtype=np.float32)
         phase = np.zeros(n, dtype=np.uint8)
@@ -267,33 +267,20 @@ def _run_hand(
     chain: ActuatorChain,
     columns: dict[str, npt.NDArray[np.float64]],
 ) -> None:
-    """Fill ``columns`` with the closed loop: the virtual hand on the simulated knee, the
-    encoder, the estimator, the float32 model and the actuator chain, one step per ``dt``."""
-    plant = KneePlant(None, hand)
-    per_rad = plant.config.counts_per_radian
-    estimator = MotionEstimator()
-    phi = round(plant.link_angle * per_rad) / per_rad
-    estimator.reset(phi)
-    c_model = CRenderModel(model, dt, limits, phi=phi)
-    columns["phi"][0] = phi
-    columns["phase"][0] = 1
-    command = 0.0
-    for i in range(1, len(columns["t"])):
-        plant.step(command, dt)
-        phi = round(plant.link_angle * per_rad) / per_rad
-        velocity, acceleration = estimator.update(phi, dt)
-        run = c_model.run([phi], [velocity], [acceleration], dt)
-        torque = float(run.torque[0])
-        command = chain.current(torque, velocity)
-        columns["phi"][i] = phi
-        columns["phi_dot"][i] = velocity
-        columns["theta"][i] = float(run.theta[0])
-        columns["torque"][i] = torque
-        columns["phase"][i] = int(run.phase[0])
-        columns["command"][i] = command
-        columns["hand_torque"][i] = plant.hand_torque
-        for k, column in enumerate(model.columns):
-            columns[column][i] = float(run.parts[0, k])
+    """The closed loop with the float32 render model; also fills the component columns."""
+
+    def start(phi: float) -> RenderStep:
+        c_model = CRenderModel(model, dt, limits, phi=phi)
+
+        def step(i: int, phi: float, velocity: float, acceleration: float) -> Stepped:
+            run = c_model.run([phi], [velocity], [acceleration], dt)
+            for k, column in enumerate(model.columns):
+                columns[column][i] = float(run.parts[0, k])
+            return float(run.torque[0]), float(run.theta[0]), int(run.phase[0])
+
+        return step
+
+    closed_loop(start, hand, dt, chain, columns)
 
 
 def _run_prescribed(

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Final
 
@@ -64,12 +65,8 @@ class CModel:
         events_cap: int = 100_000,
     ) -> ModelRun:
         """Step once per sample of the shaft's φ [rad], φ̇ [rad/s], φ̈ [rad/s²], period dt [s]."""
-        a = np.ascontiguousarray(phi, dtype=np.float32)
-        b = np.ascontiguousarray(phi_dot, dtype=np.float32)
-        c = np.ascontiguousarray(phi_ddot, dtype=np.float32)
+        a, b, c = float32_inputs(phi, phi_dot, phi_ddot)
         n = len(a)
-        if len(b) != n or len(c) != n:
-            raise ValueError("phi, phi_dot and phi_ddot must have the same length")
         torque = np.zeros(n, dtype=np.float32)
         phase = np.zeros(n, dtype=np.uint8)
         theta = np.zeros(n, dtype=np.float32)
@@ -131,40 +128,78 @@ def simulate_firmware(
     return Trace(columns, tuple(events))
 
 
+#: One closed-loop step of a float32 renderer: (step index, φ [rad], φ̇ [rad/s], φ̈ [rad/s²]) →
+#: (T [N·m], θ [rad], phase); it may record more (events, component torques) itself.
+Stepped = tuple[float, float, int]
+RenderStep = Callable[[int, float, float, float], Stepped]
+
+
+def closed_loop(
+    start: Callable[[float], RenderStep],
+    hand: VirtualHand,
+    dt: float,
+    chain: ActuatorChain,
+    columns: dict[str, npt.NDArray[np.float64]],
+) -> None:
+    """The closed loop, step by step: knee plant and hand → encoder φ → estimator → the
+    renderer ``start(φ₀)`` returns → actuator chain → the next step's current. Fills the trace
+    ``columns`` (``crepitus simulate --renderer firmware``, with or without components)."""
+    plant = KneePlant(None, hand)
+    per_rad = plant.config.counts_per_radian
+    estimator = MotionEstimator()
+    phi = round(plant.link_angle * per_rad) / per_rad
+    estimator.reset(phi)
+    step = start(phi)
+    columns["phi"][0] = phi
+    columns["phase"][0] = 1
+    command = 0.0
+    for i in range(1, len(columns["t"])):
+        plant.step(command, dt)
+        phi = round(plant.link_angle * per_rad) / per_rad
+        velocity, acceleration = estimator.update(phi, dt)
+        torque, theta, phase = step(i, phi, velocity, acceleration)
+        command = chain.current(torque, velocity)
+        columns["phi"][i] = phi
+        columns["phi_dot"][i] = velocity
+        columns["theta"][i] = theta
+        columns["torque"][i] = torque
+        columns["phase"][i] = phase
+        columns["command"][i] = command
+        columns["hand_torque"][i] = plant.hand_torque
+
+
+def float32_inputs(
+    phi: npt.ArrayLike, phi_dot: npt.ArrayLike, phi_ddot: npt.ArrayLike
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+    """φ, φ̇, φ̈ as contiguous float32 arrays of one length, for the C batch steppers."""
+    a = np.ascontiguousarray(phi, dtype=np.float32)
+    b = np.ascontiguousarray(phi_dot, dtype=np.float32)
+    c = np.ascontiguousarray(phi_ddot, dtype=np.float32)
+    if len(b) != len(a) or len(c) != len(a):
+        raise ValueError("phi, phi_dot and phi_ddot must have the same length")
+    return a, b, c
+
+
 def _run_hand(
     params: StickSlipParams,
     hand: VirtualHand,
     dt: float,
     columns: dict[str, npt.NDArray[np.float64]],
 ) -> list[tuple[float, Phase]]:
-    """The closed loop, step by step: knee plant and hand → encoder φ → estimator → C model →
-    actuator chain → the next step's current. Fills ``columns``; returns the events."""
-    chain = ActuatorChain()
-    plant = KneePlant(None, hand)
-    per_rad = plant.config.counts_per_radian
-    estimator = MotionEstimator()
-    phi = round(plant.link_angle * per_rad) / per_rad
-    estimator.reset(phi)
-    model = CModel(params, phi=phi)
-    columns["phi"][0] = phi
-    columns["phase"][0] = 1
+    """The closed loop with the C stick-slip model; returns the events (exact times)."""
     events: list[tuple[float, Phase]] = []
-    command = 0.0
-    for i in range(1, len(columns["t"])):
-        plant.step(command, dt)
-        phi = round(plant.link_angle * per_rad) / per_rad
-        velocity, acceleration = estimator.update(phi, dt)
-        batch = model.run([phi], [velocity], [acceleration], dt, events_cap=CR_MAX_EVENTS)
-        torque = float(batch.torque[0])
-        events.extend(((i - 1) * dt + offset, Phase(p)) for _, offset, p in batch.events)
-        command = chain.current(torque, velocity)
-        columns["phi"][i] = phi
-        columns["phi_dot"][i] = velocity
-        columns["theta"][i] = float(batch.theta[0])
-        columns["torque"][i] = torque
-        columns["phase"][i] = int(batch.phase[0])
-        columns["command"][i] = command
-        columns["hand_torque"][i] = plant.hand_torque
+
+    def start(phi: float) -> RenderStep:
+        model = CModel(params, phi=phi)
+
+        def step(i: int, phi: float, velocity: float, acceleration: float) -> Stepped:
+            batch = model.run([phi], [velocity], [acceleration], dt, events_cap=CR_MAX_EVENTS)
+            events.extend(((i - 1) * dt + offset, Phase(p)) for _, offset, p in batch.events)
+            return float(batch.torque[0]), float(batch.theta[0]), int(batch.phase[0])
+
+        return step
+
+    closed_loop(start, hand, dt, ActuatorChain(), columns)
     return events
 
 
