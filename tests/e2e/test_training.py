@@ -96,13 +96,15 @@ def test_a_trainee_completes_a_ten_case_practice_session(
             participant.click("#again")
             expect(participant.locator("#waiting-text")).to_contain_text("comes again next")
             start_trial(console)
-            truth_box = participant.locator("#again-truth")
-            expect(truth_box).to_be_visible(timeout=15_000)
+            # The trial screen shows the truth too, but only for the test server's 0.3 s trial;
+            # the questions screen shows it above the answers it fills in, for as long as needed.
+            expect(participant.locator("#questions")).to_be_visible(timeout=15_000)
+            truth_box = participant.locator("#again-answer")
+            expect(truth_box).to_be_visible()
             expect(truth_box.locator('[data-truth="crepitus"] .truth')).to_have_text(
                 str(case.truth["crepitus"])
             )
             screenshot(participant, "training_feel_again")
-            expect(participant.locator("#questions")).to_be_visible(timeout=15_000)
             expect(participant.locator("#answers-submit")).to_be_enabled()  # the truth, filled in
             participant.click("#answers-submit")
             expect(participant.locator("#feedback")).to_contain_text("Case 3: the answer")

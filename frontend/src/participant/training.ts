@@ -281,8 +281,9 @@ export function initTraining(api: Api, store: KeyStore, hooks: TrainingHooks): T
       .finally(() => void (byId<HTMLButtonElement>("again").disabled = false));
   });
 
-  function renderAgainTruth(training: Training): void {
-    const box = byId("again-truth");
+  /** The truth of a case felt again, on the trial screen and again above its filled-in answers. */
+  function renderAgainTruth(training: Training, into: string): void {
+    const box = byId(into);
     const truths = (training.again_truth ?? []).filter((t) => t.truth !== null);
     box.hidden = truths.length === 0;
     box.replaceChildren(
@@ -332,6 +333,7 @@ export function initTraining(api: Api, store: KeyStore, hooks: TrainingHooks): T
         if (formTrial !== s.trial_id) {
           formTrial = s.trial_id;
           buildForm(s, training);
+          renderAgainTruth(training, "again-answer");
           if (byId("answers-state").className !== "save-state error") byId("answers-state").textContent = "";
         }
         byId("questions-title").textContent = `Case ${s.trial_number ?? ""} of ${s.total_trials}`;
@@ -358,7 +360,7 @@ export function initTraining(api: Api, store: KeyStore, hooks: TrainingHooks): T
         return true;
       }
       byId("feedback").hidden = true;
-      renderAgainTruth(training); // the trial screen: the truth of a case felt again
+      renderAgainTruth(training, "again-truth"); // the trial screen: the truth of a case felt again
       return false;
     },
     resend(sessionId: string | null): void {
