@@ -30,10 +30,12 @@ qemu: build/qemu/crepitus.elf
 fuzz: build/fuzz/fuzz_frames build/fuzz/fuzz_components
 bench: build/bench/crepitus_bench.elf
 
-build/host/libcrepitus_fw.so: $(CORE) ports/host/host_port.c $(HDRS)
+# -ffp-contract=off: the host knee (ports/host/host_knee.c) equals the Python plant to the bit.
+HOST := ports/host/host_port.c ports/host/host_knee.c
+build/host/libcrepitus_fw.so: $(CORE) $(HOST) ports/host/host_knee.h $(HDRS)
 	@mkdir -p $(@D)
-	$(CC) $(WARN) -O2 -fPIC -shared -fvisibility=hidden -fno-math-errno -o $@ \
-	    $(CORE) ports/host/host_port.c -lm
+	$(CC) $(WARN) -O2 -fPIC -shared -fvisibility=hidden -fno-math-errno -ffp-contract=off -o $@ \
+	    $(CORE) $(HOST) -lm
 
 build/stm32f4/crepitus.elf: $(CORE) $(STM32) ports/stm32f4/*.h ports/stm32f4/stm32f405.ld $(HDRS)
 	@mkdir -p $(@D)

@@ -24,6 +24,7 @@ from backend.hardware.firmware_core import (
     decode_stream,
     make_config,
 )
+from backend.hardware.native_knee import NativeKnee
 from backend.hardware.protocol import (
     DELIMITER,
     CommandMessage,
@@ -116,6 +117,8 @@ class FirmwareBoard:
 
     def advance(self, now_us: int) -> None:
         """Run ticks (plant, then core) from the last time up to ``now_us``."""
+        if isinstance(self.plant, NativeKnee):
+            return self._advance_native(self.plant, now_us)
         plant = self.plant
         step = self.core.step
         dt = self._tick_s
@@ -132,6 +135,18 @@ class FirmwareBoard:
         self._current = current
         if ticks:  # only a tick (or a poll, which collects itself) makes the core send
             self._collect()
+
+    def _advance_native(self, plant: NativeKnee, now_us: int) -> None:
+        """:meth:`advance` with the plant in C: up to ``_COLLECT_TICKS`` ticks per call."""
+        ticks = (now_us - self.time_us) // self.tick_us
+        current = self._current
+        while ticks > 0:
+            run = min(ticks, _COLLECT_TICKS)
+            current = plant.run(self.core, run, current, self.estop_input)
+            self.time_us += run * self.tick_us
+            ticks -= run
+            self._collect()  # keep the core's UART buffer from overflowing
+        self._current = current
 
     def advance_hung(self, now_us: int, iwdg: bool = True) -> bool:
         """Device time passes up to ``now_us`` with the core hung: the plant keeps the last
@@ -247,9 +262,9 @@ class FirmwareBoard:
     def handle_command(self, command: CommandMessage, now_us: int) -> None:
         """Apply one command now (the heartbeat)."""
         self.advance(now_us)
-        self.core.receive(encode(command))
-        self.poll()  # takes the applied current
-        self.transmit()  # in-process: the samples are read with :meth:`sample`
+        self._current = self.core.command(*command)  # the frame, encoded and polled in C
+        self._collect()
+        self._outgoing.clear()  # in-process: the samples are read with :meth:`sample`
 
     def take_fault_reports(self) -> list[FaultReport]:
         """Fault reports the core sent since the last call."""

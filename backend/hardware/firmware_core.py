@@ -119,6 +119,11 @@ class HostCore:
         self.tick_us = 1_000_000 // config.tick_hz
         self._step = self._lib.cr_host_step
 
+    @property
+    def handle(self) -> ctypes.c_void_p:
+        """The core's address, for the library's board loops (``cr_knee_run``)."""
+        return self._handle
+
     def set_inputs(self, encoder_count: int, measured_current: float, estop: bool) -> None:
         """The board inputs for the next tick: raw count, current [A], e-stop input."""
         self._lib.cr_host_set_inputs(self._handle, int(encoder_count), measured_current, estop)
@@ -130,7 +135,7 @@ class HostCore:
     def transmit(self) -> bytes:
         """Bytes the core has queued on its UART since the last call."""
         n = self._lib.cr_host_tx(self._handle, self._out, len(self._out))
-        return self._out.raw[:n]
+        return ctypes.string_at(self._out, n) if n else b""  # not .raw: a 16 KiB copy
 
     def tick(self) -> None:
         """One period of the periodic tick (``tick_us``)."""
@@ -139,6 +144,13 @@ class HostCore:
     def step(self, encoder_count: int, measured_current: float, estop: bool) -> float:
         """Poll, then one tick with these inputs; returns the applied current [A]."""
         return float(self._step(self._handle, int(encoder_count), measured_current, estop))
+
+    def command(self, seq: int, current_setpoint: float, flags: int, sample_seq: int) -> float:
+        """A COMMAND frame arriving (encoded in C, the same bytes as
+        :func:`~backend.hardware.protocol.encode`), then :meth:`poll`; returns the applied
+        current [A]. The in-process simulated device's heartbeat."""
+        applied = self._lib.cr_host_command(self._handle, seq, current_setpoint, flags, sample_seq)
+        return float(applied)
 
     def poll(self) -> None:
         """The main loop's work: received frames handled, watchdog kicked."""

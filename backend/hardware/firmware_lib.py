@@ -165,6 +165,7 @@ def library() -> ctypes.CDLL:
     _declare_board(lib)
     _declare_model(lib)
     _declare_wire(lib)
+    _declare_knee(lib)
     _lib = lib
     return lib
 
@@ -186,6 +187,46 @@ def _declare_board(lib: ctypes.CDLL) -> None:
     lib.cr_host_step.argtypes = [p, ctypes.c_int32, f32, ctypes.c_bool]
     lib.cr_host_step.restype = f32
     lib.cr_host_status_get.argtypes = [p, ctypes.POINTER(HostStatus)]
+    lib.cr_host_command.argtypes = [p, ctypes.c_uint32, f32, ctypes.c_uint8, ctypes.c_uint32]
+    lib.cr_host_command.restype = f32
+
+
+class Knee(ctypes.Structure):
+    """``cr_knee`` (``ports/host/host_knee.h``): the host knee's constants and state."""
+
+    _fields_ = [
+        *(
+            (name, ctypes.c_double)
+            for name in (
+                "per_amp", "damping", "stiffness", "rest", "gravity", "f0", "v_s", "inertia",
+                "ref_a", "ref_f", "ref_c", "hand_k", "hand_b", "hand_max", "limit", "h",
+                "blend", "motor_sign", "counts_per_radian", "zero_counts",
+            )
+        ),
+        ("encoder_sign", ctypes.c_int32),
+        ("reference", ctypes.c_int32),
+        ("substeps", ctypes.c_int32),
+        ("pad", ctypes.c_int32),
+        *(
+            (name, ctypes.c_double)
+            for name in ("t", "q", "v", "current", "hand_torque", "acceleration")
+        ),
+    ]  # fmt: skip
+
+
+def _declare_knee(lib: ctypes.CDLL) -> None:
+    """The host knee (``ports/host/host_knee.c``) and the board loop that steps it."""
+    knee = ctypes.POINTER(Knee)
+    lib.cr_knee_size.restype = ctypes.c_size_t
+    lib.cr_knee_step.argtypes = [knee, ctypes.c_double]
+    lib.cr_knee_encoder.argtypes = [knee]
+    lib.cr_knee_encoder.restype = ctypes.c_int32
+    lib.cr_knee_measured.argtypes = [knee]
+    lib.cr_knee_measured.restype = ctypes.c_double
+    lib.cr_knee_run.argtypes = [
+        ctypes.c_void_p, knee, ctypes.c_uint32, ctypes.c_float, ctypes.c_bool
+    ]
+    lib.cr_knee_run.restype = ctypes.c_float
 
 
 def _declare_model(lib: ctypes.CDLL) -> None:

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from backend.hardware import native_knee
 from backend.hardware.firmware_board import FirmwareBoard
+from backend.hardware.native_knee import NativeKnee
 from backend.hardware.profile import DeviceProfile
 from backend.model.drive import Sinusoid, Trajectory, VirtualHand
 from backend.model.knee import KneeConfig, KneePlant
@@ -72,8 +74,11 @@ def build_plant(
     drive: VirtualHand | Trajectory | None = None,
     truth: KneeTruth | None = None,
     substep_s: float = 0.00025,
-) -> ProfiledKnee:
-    """The simulated knee for ``profile``; ``drive`` defaults to :func:`default_hand`."""
+    native: bool = True,
+) -> ProfiledKnee | NativeKnee:
+    """The simulated knee for ``profile``, stepped at ``substep_s`` [s]; ``drive`` defaults to
+    :func:`default_hand`. ``native``: step it in C where :func:`native_knee.supports` it (the
+    same numbers, to the bit, in a fraction of the time); False keeps the Python plant."""
     truth = truth or KneeTruth()
     friction = profile.gear_friction if truth.gear_friction is None else truth.gear_friction
     common = {
@@ -98,6 +103,8 @@ def build_plant(
         config = KneeConfig(**common)  # type: ignore[arg-type]
         plant = KneePlant(config, drive if drive is not None else default_hand())
     zero = profile.joint_zero if truth.joint_zero is None else truth.joint_zero
+    if native and native_knee.supports(plant):
+        return NativeKnee(plant, profile, zero, substep_s)
     return ProfiledKnee(plant, profile, zero)
 
 
@@ -106,12 +113,13 @@ def build_firmware(
     drive: VirtualHand | Trajectory | None = None,
     truth: KneeTruth | None = None,
     substep_us: int = 250,
+    native: bool = True,
 ) -> FirmwareBoard:
     """The C firmware (:class:`FirmwareBoard`) reporting the profile's constants, with the
     simulated knee stepped at its tick (``substep_us`` [µs]; the emulator uses 100, the
-    firmware's 10 kHz default)."""
+    firmware's 10 kHz default); ``native`` as :func:`build_plant`."""
     return FirmwareBoard(
-        build_plant(profile, drive, truth, substep_us * 1e-6),
+        build_plant(profile, drive, truth, substep_us * 1e-6, native),
         device_id=profile.device_id,
         counts_per_rev=profile.counts_per_rev,
         gear_ratio=profile.gear_ratio,

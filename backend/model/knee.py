@@ -220,15 +220,23 @@ class KneePlant:
                 self.motor_current += (command - self.motor_current) * blend
                 self._integrate_cuffed(self._h)
 
-    def _prepare(self, dt: float) -> None:
-        """Substeps and current-loop blend for the period ``dt`` [s] (kept until it changes)."""
+    def substep_constants(self, dt: float) -> tuple[int, float, float]:
+        """How a period ``dt`` [s] is integrated: (substeps, substep h [s], current-loop blend
+        per substep, the exact first-order lag).
+
+        Raises:
+            ValueError: ``dt`` is not a finite period > 0 s.
+        """
         if not dt > 0.0 or not math.isfinite(dt):
             raise ValueError(f"dt must be a finite period > 0 s, got {dt!r}")
         cfg = self.config
         substeps = max(1, math.ceil(dt / cfg.max_step - 1e-9))
         h = dt / substeps
-        # Exact first-order lag of the current loop over one substep.
-        blend = 1.0 - math.exp(-2.0 * math.pi * cfg.current_bandwidth_hz * h)
+        return substeps, h, 1.0 - math.exp(-2.0 * math.pi * cfg.current_bandwidth_hz * h)
+
+    def _prepare(self, dt: float) -> None:
+        """Substeps and current-loop blend for the period ``dt`` [s] (kept until it changes)."""
+        substeps, h, blend = self.substep_constants(dt)
         self._last_dt, self._substeps, self._h, self._blend = dt, substeps, h, blend
 
     def _follow(self, prescribed: Trajectory, t_next: float) -> None:

@@ -5,6 +5,7 @@ import pytest
 
 from backend.clock import VirtualClock
 from backend.hardware.device import Command, DeviceError, DeviceFault, LinkCounters
+from backend.hardware.native_knee import NativeKnee
 from backend.hardware.profile import load_profile
 from backend.hardware.sim_device import MAX_CATCH_UP_US, SimulatedDevice
 
@@ -35,19 +36,14 @@ def test_a_host_stall_is_skipped_not_replayed() -> None:
         device.read_sample()
         before_us = device.core.time_us
         plant = device.core.plant
-        steps: list[float] = []
-        original = plant.step
-
-        def counted(current: float, dt: float) -> None:
-            steps.append(dt)
-            original(current, dt)
-
-        plant.step = counted  # type: ignore[method-assign]
+        assert isinstance(plant, NativeKnee)  # the lab's default plant runs in C
+        physics_before = plant.time
         clock.advance(1.0)
         after = device.read_sample()
         assert after is not None and after.device_time_us == before_us + 1_000_000
         # The device clock jumped the stall; the physics ran only its last MAX_CATCH_UP_US.
-        assert sum(steps) == pytest.approx((MAX_CATCH_UP_US + 250) * 1e-6)  # + one substep
+        ran = plant.time - physics_before
+        assert ran == pytest.approx((MAX_CATCH_UP_US + 250) * 1e-6)  # + one substep
     finally:
         device.close()
 

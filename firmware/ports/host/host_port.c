@@ -14,6 +14,7 @@
 #include <string.h>
 
 #include "../../core/firmware.h"
+#include "host_knee.h"
 
 #define CR_EXPORT __attribute__((visibility("default")))
 #define RX_CAP 8192u
@@ -185,6 +186,32 @@ CR_EXPORT float cr_host_step(cr_host *h, int32_t encoder, float measured, bool e
     h->board.board_us += h->fw.tick_us;
     cr_fw_tick(&h->fw);
     return h->board.enable ? h->board.current : 0.0f;
+}
+
+/* A COMMAND frame arriving, encoded here (the in-process simulated device's heartbeat), then
+ * the main loop's poll, which decodes and handles it as any received frame. Returns the
+ * applied current [A]. */
+CR_EXPORT float cr_host_command(cr_host *h, uint32_t seq, float current_setpoint, uint8_t flags,
+                                uint32_t sample_seq)
+{
+    cr_msg_command c = {seq, current_setpoint, flags, sample_seq};
+    uint8_t frame[64];
+    size_t n = cr_msg_encode_command(&c, frame, sizeof(frame));
+    (void)cr_host_rx(h, frame, n);
+    cr_fw_poll(&h->fw);
+    return h->board.enable ? h->board.current : 0.0f;
+}
+
+/* ticks board periods with the host knee (host_knee.c): the plant with the applied current,
+ * then the core's poll and tick with the plant's encoder count and current, as
+ * FirmwareBoard.advance does with a Python plant. Returns the applied current [A]. */
+CR_EXPORT float cr_knee_run(cr_host *h, cr_knee *k, uint32_t ticks, float current, bool estop)
+{
+    for (uint32_t i = 0; i < ticks; i++) {
+        cr_knee_step(k, (double)current);
+        current = cr_host_step(h, cr_knee_encoder(k), (float)cr_knee_measured(k), estop);
+    }
+    return current;
 }
 
 /* -- HAL ---------------------------------------------------------------------------------- */

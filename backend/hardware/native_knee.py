@@ -1,0 +1,153 @@
+"""The simulated knee stepped in C: the simulated device's and the emulator's fast plant.
+
+:class:`NativeKnee` is a :class:`~backend.hardware.profiled_knee.ProfiledKnee` whose physics runs
+in the host library (``firmware/ports/host/host_knee.c``): the rigid-cuff knee of
+:class:`~backend.model.knee.KneePlant`, the same expressions in the same order in double
+precision, so a run equals the Python plant's to the bit (``tests/hardware/test_native_knee.py``).
+With it the board runs its 4–10 kHz ticks of plant and firmware core in one library call
+(:meth:`NativeKnee.run`) instead of two Python calls per tick.
+
+It covers what the lab simulates: rigid cuffs, a leg left alone or moved by a
+:class:`~backend.model.drive.VirtualHand` whose reference is a
+:class:`~backend.model.drive.Sinusoid` or a :class:`~backend.model.drive.ConstantVelocity`.
+Any other plant (cuff compliance, a prescribed trajectory, another reference) stays in Python:
+:func:`supports` says which. The Python plant remains the reference model.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+from backend.hardware.firmware_core import HostCore
+from backend.hardware.firmware_lib import Knee, library
+from backend.hardware.profile import DeviceProfile
+from backend.model.drive import ConstantVelocity, Sinusoid, VirtualHand
+from backend.model.knee import KneePlant
+
+_NO_HAND, _SINUSOID, _CONSTANT_VELOCITY = 0, 1, 2
+
+
+def supports(plant: KneePlant) -> bool:
+    """Whether ``plant`` runs in C: rigid cuffs, and no drive or a virtual hand tracking a
+    sinusoid or a constant velocity (exactly those classes)."""
+    drive = plant.drive
+    if plant.config.cuff_stiffness is not None:
+        return False
+    if drive is None:
+        return True
+    return isinstance(drive, VirtualHand) and type(drive.reference) in (Sinusoid, ConstantVelocity)
+
+
+class NativeKnee:
+    """``plant`` (its constants and current state) copied into C, stepped there from now on,
+    behind the profile's encoder direction, joint zero and motor direction.
+
+    Args:
+        plant: the Python plant to take over (:func:`supports` must hold); not stepped again.
+        profile: the dummy's directions.
+        joint_zero: the true encoder-angle offset of the anatomical zero [rad].
+        dt: the board's tick [s], the only period :meth:`step` takes.
+
+    Not thread-safe: the board's owner steps it.
+
+    Raises:
+        ValueError: ``plant`` is not one :func:`supports` covers, or ``dt`` is not > 0 s.
+    """
+
+    def __init__(
+        self, plant: KneePlant, profile: DeviceProfile, joint_zero: float, dt: float
+    ) -> None:
+        if not supports(plant):
+            raise ValueError(
+                "the native knee covers rigid cuffs with no drive or a virtual hand tracking a "
+                f"Sinusoid or ConstantVelocity; got {plant.config} driven by {plant.drive!r}"
+            )
+        self._lib = library()
+        self.dt = dt
+        cfg = plant.config
+        substeps, h, blend = plant.substep_constants(dt)
+        hand = plant.drive if isinstance(plant.drive, VirtualHand) else None
+        k = Knee(
+            per_amp=cfg.joint_torque_per_amp,
+            damping=cfg.leg_damping,
+            stiffness=cfg.leg_stiffness,
+            rest=cfg.rest_angle,
+            gravity=cfg.gravity_torque,
+            f0=cfg.gear_friction,
+            v_s=cfg.gear_friction_velocity,
+            inertia=cfg.leg_inertia + cfg.link_inertia,
+            limit=cfg.current_limit,
+            h=h,
+            blend=blend,
+            motor_sign=float(profile.motor_sign),
+            counts_per_radian=cfg.counts_per_radian,
+            zero_counts=joint_zero * cfg.counts_per_radian,
+            encoder_sign=profile.encoder_sign,
+            reference=_NO_HAND,
+            substeps=substeps,
+            t=plant.time,
+            q=plant.leg_angle,
+            v=plant.leg_velocity,
+            current=plant.motor_current,
+            hand_torque=plant.hand_torque,
+        )
+        if hand is not None:
+            k.hand_k, k.hand_b, k.hand_max = hand.stiffness, hand.damping, hand.max_torque
+            reference = hand.reference
+            if isinstance(reference, Sinusoid):
+                k.reference = _SINUSOID
+                k.ref_a, k.ref_f, k.ref_c = (
+                    reference.amplitude, reference.frequency, reference.center,
+                )  # fmt: skip
+            else:
+                assert isinstance(reference, ConstantVelocity)
+                k.reference = _CONSTANT_VELOCITY
+                k.ref_a, k.ref_f = reference.velocity, reference.start_angle
+        self._knee = k
+        self._ref = ctypes.byref(k)
+        self._run = self._lib.cr_knee_run
+
+    # -- the board's Plant -------------------------------------------------------------------
+
+    def step(self, current_command_a: float, dt: float) -> None:
+        """One tick with the current set-point [A] in device direction; ``dt`` is the tick."""
+        if dt != self.dt:
+            raise ValueError(f"the native knee steps its tick of {self.dt} s, not {dt!r} s")
+        self._lib.cr_knee_step(self._ref, current_command_a)
+
+    @property
+    def encoder_count(self) -> int:
+        """The encoder count in device direction."""
+        return int(self._lib.cr_knee_encoder(self._ref))
+
+    @property
+    def motor_current(self) -> float:
+        """The measured motor current in device direction [A]."""
+        return float(self._lib.cr_knee_measured(self._ref))
+
+    def run(self, core: HostCore, ticks: int, current: float, estop: bool) -> float:
+        """``ticks`` board periods: the plant with the applied current ``current`` [A], then
+        ``core``'s poll and tick; returns the applied current after the last [A]."""
+        return float(self._run(core.handle, self._ref, ticks, current, estop))
+
+    # -- what tests and the emulator's status read -------------------------------------------
+
+    @property
+    def time(self) -> float:
+        """Physics time [s] since the plant started."""
+        return float(self._knee.t)
+
+    @property
+    def link_angle(self) -> float:
+        """The knee (leg = link) angle [rad] from the true joint zero."""
+        return float(self._knee.q)
+
+    @property
+    def link_velocity(self) -> float:
+        """[rad/s]"""
+        return float(self._knee.v)
+
+    @property
+    def hand_torque(self) -> float:
+        """The virtual hand's torque on the leg [N·m]."""
+        return float(self._knee.hand_torque)
