@@ -233,17 +233,21 @@ class ControlLoop:
 
     def close_trial(self, trial: Trial) -> None:
         """The first tick without the trial: stop a device renderer, close the recording."""
-        if trial.update.renderer == "device":
-            self.device.stop_render()
+        self._stop_render(trial)
         if trial.recorder is not None:
             trial.recorder.link_end = self.device.link_counters()
         trial.closed.set()
 
     def stop_trial(self, trial: Trial, reason: str) -> None:
         """A fault or e-stop cuts the running trial."""
-        if trial.update.renderer == "device":
-            self.device.stop_render()
+        self._stop_render(trial)
         self.requests.cut(trial, reason)
+
+    def _stop_render(self, trial: Trial) -> None:
+        """Tell the device to stop rendering ``trial``, once (a cut trial closes later too)."""
+        if trial.update.renderer == "device" and not trial.render_stopped:
+            trial.render_stopped = True
+            self.device.stop_render()
 
     # -- write --------------------------------------------------------------------------------
 

@@ -32,6 +32,8 @@ class Trial:
     recorder: TrialRecorder | None
     closed: threading.Event = field(default_factory=threading.Event)
     cut_reason: str | None = None
+    #: The device renderer of this trial was stopped (told once, at a cut or at the close).
+    render_stopped: bool = False
 
 
 class LoopRequests:

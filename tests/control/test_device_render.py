@@ -113,6 +113,8 @@ def test_an_estop_stops_the_device_renderer_at_once() -> None:
         assert device.calls == ["upload", "start", "stop"] and not device.rendering
         assert not device.commands()[-1][1].enable
         assert controller.end_trial().renderer == "device"
+        controller.run_for(0.01)  # the cut trial closes: the device is not told again
+        assert device.calls == ["upload", "start", "stop"]
     finally:
         controller.stop()
 
