@@ -13,6 +13,7 @@ from typing import Final
 
 from backend.store import records, repository
 from backend.store.records import TrialRecord
+from backend.study.adaptive.lab import design_from_json
 
 #: Link-quality columns: ``link_quality`` is the fraction of ticks with a new sample (0–1),
 #: ``degraded`` the controller's flag; all empty for a trial without recorded quality.
@@ -45,6 +46,9 @@ EXPORT_COLUMNS: Final = (
     "J",
     "k_r",
     "rating",
+    "scale_min",
+    "scale_max",
+    "scale_step",
     "rating_time",
     "trial_start",
     "trial_end",
@@ -81,6 +85,9 @@ def _quality_cells(record: TrialRecord) -> dict[str, object]:
 def export_rows(connection: sqlite3.Connection, session_id: str) -> list[dict[str, object]]:
     """Long-format rows of one session, keyed by :data:`EXPORT_COLUMNS`."""
     session = repository.session(connection, session_id)
+    # The rating scale of the session's own stored design, so that each row says what its
+    # rating means (a 1–3 scale in steps of 0.05, or 0–10 in steps of 1, …).
+    scale = design_from_json(session.design_json, f"session {session_id} (stored design)").scale
     notes: dict[str, list[str]] = {}
     for note in records.notes(connection, session_id):
         if note.trial_id is not None:
@@ -99,6 +106,9 @@ def export_rows(connection: sqlite3.Connection, session_id: str) -> list[dict[st
             "overall_index": record.overall_index,
             **{symbol: record.params.get(symbol) for symbol in ("T_k", "T_smax", "J", "k_r")},
             "rating": record.rating,
+            "scale_min": scale.minimum,
+            "scale_max": scale.maximum,
+            "scale_step": scale.step,
             "rating_time": record.rating_time,
             "trial_start": trial.started_at,
             "trial_end": trial.ended_at,

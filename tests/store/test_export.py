@@ -43,6 +43,9 @@ def test_long_format_csv_one_row_per_trial(service: SessionService, tmp_path: Pa
         "1",
     )
     assert first["rating_time"] and first["trial_start"] and first["trial_end"]
+    scale = service.experiment_design("crepitus_rating").scale  # each row says what it means
+    cells = {(r["scale_min"], r["scale_max"], r["scale_step"]) for r in rows}
+    assert cells == {(str(scale.minimum), str(scale.maximum), str(scale.step))}
     assert (second["status"], second["rating"], second["reason"]) == ("voided", "", "noise")
     assert (third["status"], third["reason"]) == ("interrupted", "e-stop")
     params = view.trials[0].params
