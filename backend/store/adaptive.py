@@ -33,9 +33,10 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from backend.store import repository
+from backend.store import repository, threshold
 from backend.store.repository import SessionRow, TrialRow
 from backend.study.adaptive.lab import AdaptiveDesign
+from backend.study.adaptive.lab_threshold import ThresholdDesign
 from backend.study.design import ExperimentDesign
 from backend.study.states import SessionState, TrialStatus
 
@@ -136,7 +137,8 @@ def _next_seq(connection: sqlite3.Connection, session_id: str) -> float:
 
 
 def is_adaptive(design: ExperimentDesign) -> bool:
-    return isinstance(design, AdaptiveDesign)
+    """An optimize or a threshold session (:mod:`backend.store.threshold`)."""
+    return isinstance(design, (AdaptiveDesign, ThresholdDesign))
 
 
 def state_of(
@@ -187,8 +189,11 @@ def refresh(act: Act) -> int:
     """Rebuild and persist the chooser state from the rated trials, in ``act``'s transaction;
     returns the number of answers."""
     design = act.design
-    assert isinstance(design, AdaptiveDesign)
-    state = state_of(act.connection, act.session, design)
+    if isinstance(design, ThresholdDesign):
+        state = threshold.state_of(act.connection, act.session, design)
+    else:
+        assert isinstance(design, AdaptiveDesign)
+        state = state_of(act.connection, act.session, design)
     write(act.connection, act.session.session_id, state, act.now())
     return len(state["history"])
 
@@ -223,9 +228,12 @@ def needs_plan(connection: sqlite3.Connection, session: SessionRow) -> ChooserRo
     return row
 
 
-def choose(row: ChooserRow, participant: str) -> Choice:
+def choose(row: ChooserRow, participant: str) -> Choice | threshold.ThresholdChoice:
     """The chooser's decision from a stored state: pure, slow (the GP); no lock needed."""
     from backend.study.adaptive import optimize
+
+    if row.kind == "threshold":
+        return threshold.choose(row)
 
     state = optimize.OptimizeState.from_dict(row.state)
     if optimize.finished(state):
@@ -239,15 +247,17 @@ def choose(row: ChooserRow, participant: str) -> Choice:
     return Choice(len(state.history), optimize.next_trial(state, participant))
 
 
-def apply(act: Act, choice: Choice) -> str | None:
+def apply(act: Act, choice: Choice | threshold.ThresholdChoice) -> str | None:
     """Append the chosen trial (or complete the session), if the session still waits for
     exactly this choice; returns the new trial's id (None if stopped or already planned)."""
     design = act.design
-    assert isinstance(design, AdaptiveDesign)
     session = act.session
     row = needs_plan(act.connection, session)
     if row is None or row.answers != choice.answers:
         return None  # planned meanwhile (another caller), or the answers changed: plan again
+    if isinstance(choice, threshold.ThresholdChoice):
+        return threshold.apply(act, choice, row, _next_seq(act.connection, session.session_id))
+    assert isinstance(design, AdaptiveDesign)
     if choice.stimulus is None:
         write(act.connection, session.session_id, row.state, act.now(), choice.stop_reason)
         paused = session.state is SessionState.PAUSED

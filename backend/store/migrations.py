@@ -155,6 +155,28 @@ _V_ANSWERS: Final = (
        BEGIN SELECT RAISE(ABORT, 'answers are never changed; void the trial instead'); END""",
 )
 
+#: The two stimuli of a two-interval (threshold) trial (issue 14, item 3): both full models (paper
+#: symbols), which interval held the comparison, Δ = comparison − reference, and the segment
+#: lengths [s] (interval, pause, interval from the trace's first row). A repeated trial (after
+#: an interruption) has no row of its own: it presents its ``repeat_of``'s. Never changed.
+_TRIAL_INTERVALS = (
+    """CREATE TABLE trial_intervals (
+        trial_id TEXT PRIMARY KEY REFERENCES trials(trial_id),
+        session_id TEXT NOT NULL REFERENCES sessions(session_id),
+        first_json TEXT NOT NULL,
+        second_json TEXT NOT NULL,
+        comparison_first INTEGER NOT NULL CHECK (comparison_first IN (0, 1)),
+        difference REAL NOT NULL,
+        interval_seconds REAL NOT NULL CHECK (interval_seconds > 0),
+        pause_seconds REAL NOT NULL CHECK (pause_seconds >= 0)
+    )""",
+    "CREATE INDEX trial_intervals_by_session ON trial_intervals(session_id)",
+    """CREATE TRIGGER trial_intervals_no_update BEFORE UPDATE ON trial_intervals
+       BEGIN SELECT RAISE(ABORT, 'a trial''s stimuli are never changed'); END""",
+    """CREATE TRIGGER trial_intervals_no_delete BEFORE DELETE ON trial_intervals
+       BEGIN SELECT RAISE(ABORT, 'a trial''s stimuli are never deleted'); END""",
+)
+
 #: Migration ``i`` takes the schema from version ``i`` to ``i + 1``.
 MIGRATIONS: Final[tuple[tuple[str, ...], ...]] = (
     _V1,
@@ -163,6 +185,7 @@ MIGRATIONS: Final[tuple[tuple[str, ...], ...]] = (
     _TRIAL_MODEL,
     _ADAPTIVE_STATE,
     _V_ANSWERS,
+    _TRIAL_INTERVALS,
 )
 SCHEMA_VERSION: Final = len(MIGRATIONS)
 

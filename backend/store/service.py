@@ -27,13 +27,14 @@ from pathlib import Path
 
 import numpy.typing as npt
 
-from backend.store import adaptive, answers, assemble, records, repository
+from backend.store import adaptive, answers, assemble, records, repository, threshold
 from backend.store.acting import Act
 from backend.store.database import write_transaction
 from backend.store.repository import SessionRow, TrialRow
 from backend.store.service_adaptive import AdaptiveService
 from backend.store.service_core import RECOVERY_REASON, utc_now
 from backend.store.service_files import FilesService
+from backend.store.service_threshold import ThresholdService
 from backend.store.service_training import TrainingService
 from backend.study import inputs
 from backend.study.adaptive.lab import (
@@ -41,6 +42,7 @@ from backend.study.adaptive.lab import (
     AdaptiveDesign,
     adaptive_design,
 )
+from backend.study.adaptive.lab_threshold import ThresholdDesign
 from backend.study.adaptive.schema import DeviceLimits
 from backend.study.design import ExperimentDesign
 from backend.study.scoring import with_mode
@@ -61,7 +63,7 @@ Columns = Mapping[str, npt.ArrayLike]
 Quality = Mapping[str, float]
 
 
-class SessionService(AdaptiveService, TrainingService, FilesService):
+class SessionService(AdaptiveService, ThresholdService, TrainingService, FilesService):
     """Sessions of rating experiments, stored in SQLite at ``db_path``.
 
     Args:
@@ -146,6 +148,8 @@ class SessionService(AdaptiveService, TrainingService, FilesService):
                 repository.insert_trials(self._connection, trials)
                 if isinstance(design, AdaptiveDesign):
                     adaptive.write(self._connection, session_id, adaptive.start_state(design), now)
+                if isinstance(design, ThresholdDesign):
+                    threshold.start_session(self._connection, session_id, design, trials[0], now)
                 act = Act(self._connection, row, actor, self._now, design)
                 act.audit("create_session", {}, {
                     "state": SessionState.CREATED, "participant": code,
@@ -304,6 +308,8 @@ def _planned(
     """A new session's design, seed and stored trials: the whole trial list of a grid design
     (seed drawn at random unless given); the first trial of an adaptive one, whose seed is the
     design's unless given (its list grows after each answer)."""
+    if isinstance(design, ThresholdDesign):
+        return threshold.planned(design, session_id, seed)
     if isinstance(design, AdaptiveDesign):
         chosen = design.adaptive.seed if seed is None else seed
         spec = design.adaptive.model_copy(update={"seed": chosen})

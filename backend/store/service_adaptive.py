@@ -8,10 +8,16 @@ import logging
 
 from backend.store import adaptive, repository
 from backend.store.service_core import ServiceCore
+from backend.store.threshold import ThresholdChoice
 from backend.study.adaptive.lab import AdaptiveDesign
 from backend.study.errors import NotFound
 
 log = logging.getLogger(__name__)
+
+
+def _stops(choice: adaptive.Choice | ThresholdChoice) -> bool:
+    """The choice ends the session (no trial chosen)."""
+    return (choice.trial if isinstance(choice, ThresholdChoice) else choice.stimulus) is None
 
 
 class AdaptiveService(ServiceCore):
@@ -41,7 +47,7 @@ class AdaptiveService(ServiceCore):
             choice = adaptive.choose(row, session.participant)
             with self._act(session_id, "system", view=False) as act:
                 planned = adaptive.apply(act, choice)
-            if planned is not None or choice.stimulus is None:
+            if planned is not None or _stops(choice):
                 return planned
         return None
 

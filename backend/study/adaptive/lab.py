@@ -15,9 +15,8 @@ The chooser's seed is the design's ``seed``: two sessions of one file with the s
 given the same trials (what the crash test relies on).
 
 Adaptive files live in ``<experiments>/adaptive/``; :func:`load_all_designs` merges them with the
-grid designs of ``<experiments>/*.toml``. Threshold designs need the two-interval trial, which
-the lab does not run yet: they are checked (an invalid one is reported) but not offered; they
-run in ``crepitus adaptive simulate``.
+grid designs of ``<experiments>/*.toml``. A threshold design becomes a
+:class:`~backend.study.adaptive.lab_threshold.ThresholdDesign` (two-interval trials).
 
 Pure and thread-safe (no clock, no I/O except reading the design files). Nothing here imports
 scikit-learn, so the store can import it at start-up cheaply.
@@ -31,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Final
 
+from backend.study.adaptive.lab_threshold import threshold_design
 from backend.study.adaptive.schema import (
     DeviceLimits,
     OptimizeSpec,
@@ -129,6 +129,10 @@ def design_from_json(text: str, source: str) -> ExperimentDesign:
         spec = spec_from_json(text)
         assert isinstance(spec, OptimizeSpec)
         return adaptive_design(spec, source)
+    if kind == "threshold":
+        threshold = spec_from_json(text)
+        assert isinstance(threshold, ThresholdSpec)
+        return threshold_design(threshold, source)
     return ExperimentDesign.from_json(text, source)
 
 
@@ -149,8 +153,6 @@ def load_all_designs(
         except DesignError as error:
             errors[str(path)] = str(error)
             continue
-        if isinstance(spec, ThresholdSpec):
-            continue  # valid, but simulate-only until the lab runs two-interval trials
         if spec.name in designs:
             errors[str(path)] = (
                 f"{path}: name: {spec.name!r} is already used by {designs[spec.name].source}; "
@@ -158,7 +160,10 @@ def load_all_designs(
             )
             continue
         try:
-            designs[spec.name] = adaptive_design(spec, str(path))
+            if isinstance(spec, ThresholdSpec):
+                designs[spec.name] = threshold_design(spec, str(path))
+            else:
+                designs[spec.name] = adaptive_design(spec, str(path))
         except DesignError as error:
             errors[str(path)] = str(error)
     return designs, errors
