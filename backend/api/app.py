@@ -36,6 +36,7 @@ from backend.api.routes import (
     participant,
     report,
     sessions,
+    threshold,
     tickets,
     trainees,
     trials,
@@ -117,7 +118,7 @@ def create_app(
     errors.install(app)
     routers = (
         meta, device, experiments, sessions, trials, pairing, participant, answers, trainees,
-        report, tickets, live, adaptive,
+        report, tickets, live, adaptive, threshold,
     )
     for module in routers:
         app.include_router(module.router)

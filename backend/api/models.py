@@ -255,6 +255,18 @@ class ObserverOut(_Model):
 ParticipantPhase = Literal["waiting", "trial", "rating", "done"]
 
 
+class TwoIntervalOut(_Model):
+    """A threshold session's two-interval trial as the participant's screen times it: the
+    interval and pause lengths and the question asked after both. Never the stimuli, nor
+    which interval holds the comparison."""
+
+    interval_seconds: float = Field(description="Each interval's length [s].")
+    pause_seconds: float = Field(description="The pause between the intervals [s].")
+    question: str = Field(description="Asked after both intervals, e.g. 'Which was stronger?'.")
+    first_value: float = Field(description="The answer value naming the first interval.")
+    second_value: float = Field(description="The answer value naming the second interval.")
+
+
 class ParticipantState(_Model):
     """What the participant's screen shows. Never the trial's parameters."""
 
@@ -268,6 +280,9 @@ class ParticipantState(_Model):
     scale: ScaleOut
     training: ParticipantTraining | None = Field(
         default=None, description="Training mode: the questions, feedback, score; null for ratings."
+    )
+    two_interval: TwoIntervalOut | None = Field(
+        default=None, description="Threshold sessions: the two-interval timing and question."
     )
 
 

@@ -19,6 +19,7 @@ from collections.abc import Callable, Coroutine
 from dataclasses import dataclass, field
 from typing import Any
 
+from backend.api import two_interval
 from backend.control import ControllerError, ControllerLike
 from backend.settings import Settings
 from backend.store.service import SessionService
@@ -109,10 +110,13 @@ class LabRuntime:
                     f"the device reports faults ({', '.join(status.faults)}); clear them first"
                 )
             trial = await asyncio.to_thread(self.service.start_trial, session_id, "experimenter")
+            plan = await two_interval.plan_for(
+                self.service, self.settings, session_id, trial.trial_id
+            )
             try:
                 model = trial.render_model if trial.render_model is not None else trial.params
                 assert model is not None  # a trial stores its model or the paper's params
-                self.controller.start_trial(model, trial.trial_id)
+                self.controller.start_trial(plan or model, trial.trial_id)
             except ControllerError as error:
                 await asyncio.to_thread(
                     self.service.interrupt_trial,
@@ -123,7 +127,8 @@ class LabRuntime:
                 raise DeviceRefused(f"the controller refused the trial: {error}") from error
             view = await asyncio.to_thread(self.service.get_session, session_id)
             now = time.monotonic()
-            active = ActiveTrial(session_id, trial.trial_id, now, now + self.trial_seconds(view))
+            length = plan.total_seconds if plan is not None else self.trial_seconds(view)
+            active = ActiveTrial(session_id, trial.trial_id, now, now + length)
             active.countdown = asyncio.create_task(self._countdown(active))
             self._active = active
             return view

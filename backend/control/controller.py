@@ -46,6 +46,7 @@ from backend.control.requests import LoopRequests, Trial
 from backend.control.settings import ControlSettings
 from backend.control.telemetry import TrialRecorder, TrialRecording
 from backend.control.timing import TimingSnapshot
+from backend.control.two_interval import TwoIntervalPlan, TwoIntervalRender
 from backend.control.update import DeviceRender, HostRender, Update
 from backend.hardware.device import Device, DeviceInfo
 from backend.hardware.profile import DeviceProfile, ProfileError
@@ -236,8 +237,13 @@ class Controller:
 
     # -- trials -------------------------------------------------------------------------------
 
-    def start_trial(self, model: RenderModel | StickSlipParams, trial_key: str) -> None:
+    def start_trial(
+        self, model: RenderModel | StickSlipParams | TwoIntervalPlan, trial_key: str
+    ) -> None:
         """Start rendering ``model``; every component starts at rest (T = 0).
+
+        A :class:`~backend.control.two_interval.TwoIntervalPlan` is a two-interval trial: its
+        two models (both validated) with a zero-torque pause between, on the host.
 
         A :class:`StickSlipParams` is the paper's crepitus-only model
         (:func:`backend.model.render.from_stick_slip`). The model is validated against the
@@ -251,27 +257,57 @@ class Controller:
         """
         if isinstance(model, StickSlipParams):
             model = render.from_stick_slip(model)
+        if isinstance(model, TwoIntervalPlan):
+            self._start_update(self._two_interval(model), trial_key, ())
+            return
         if not isinstance(model, RenderModel):
             raise ControllerError(
                 f"model must be a RenderModel or StickSlipParams, got {type(model).__name__}"
             )
+        self._check_startable()
+        self._validate(model)
+        update, rate = self._renderer(model)
+        self._start_update((update, rate), trial_key, _component_columns(model, update))
+
+    def _check_startable(self) -> None:
         if not self.running:
             raise ControllerError("controller is not running; start it first")
         refusal = self.requests.refusal()
         if refusal is not None:
             raise ControllerError(refusal)
+
+    def _validate(self, model: RenderModel, which: str = "") -> None:
         try:
             render.validate(model, self.settings.period_s, self.limits)
         except RenderModelError as error:
-            raise ControllerError(f"the render model is unsafe on this device: {error}") from None
-        update, rate = self._renderer(model)
+            raise ControllerError(
+                f"the {which}render model is unsafe on this device: {error}"
+            ) from None
+
+    def _two_interval(self, plan: TwoIntervalPlan) -> tuple[Update, float]:
+        """A two-interval trial's update: both models validated, rendered on the host
+        (:mod:`backend.control.two_interval`)."""
+        self._check_startable()
+        self._validate(plan.first, "first interval's ")
+        self._validate(plan.second, "second interval's ")
+        actuator, sign = self.actuator, self.profile.motor_sign
+
+        def host(model: RenderModel) -> HostRender:
+            return HostRender(model, actuator, sign)
+
+        return TwoIntervalRender(plan, host), self.settings.rate_hz
+
+    def _start_update(
+        self, renderer: tuple[Update, float], trial_key: str, columns: tuple[str, ...]
+    ) -> None:
+        update, rate = renderer
         recorder = TrialRecorder(
             trial_key,
             self._capacity,
             self.profile.min_new_sample_fraction,
             update.renderer,
             rate,
-            _component_columns(model, update),
+            columns,
         )
         refusal = self.requests.put(Trial(trial_key, update, recorder))
         if refusal is not None:

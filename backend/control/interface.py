@@ -15,6 +15,7 @@ if TYPE_CHECKING:
     from backend.control.live import LiveSubscription
     from backend.control.telemetry import TrialRecording
     from backend.control.timing import TimingSnapshot
+    from backend.control.two_interval import TwoIntervalPlan
     from backend.model.params import StickSlipParams
     from backend.model.render import RenderModel
 
@@ -33,9 +34,11 @@ class ControllerLike(Protocol):
         """Zero the command, stop the loop, close the device. Idempotent."""
         ...
 
-    def start_trial(self, model: RenderModel | StickSlipParams, trial_key: str) -> None:
-        """Start rendering ``model`` (StickSlipParams: the crepitus-only model); raises
-        ControllerError if refused."""
+    def start_trial(
+        self, model: RenderModel | StickSlipParams | TwoIntervalPlan, trial_key: str
+    ) -> None:
+        """Start rendering ``model`` (StickSlipParams: the crepitus-only model; a
+        TwoIntervalPlan: a two-interval trial); raises ControllerError if refused."""
         ...
 
     def end_trial(self) -> TrialRecording:

@@ -25,6 +25,7 @@ from backend.control.live import LiveFanout, LiveSubscription
 from backend.control.settings import ControlSettings
 from backend.control.telemetry import TrialRecording
 from backend.control.timing import TimingSnapshot
+from backend.control.two_interval import TwoIntervalPlan
 from backend.hardware.profile import DeviceProfile
 from backend.hardware.realtime import make_process_threads_realtime
 from backend.model.params import StickSlipParams
@@ -171,7 +172,9 @@ class ProcessController:
             self._receiver.join(timeout=2.0)
         self._fanout.close_all()
 
-    def start_trial(self, model: RenderModel | StickSlipParams, trial_key: str) -> None:
+    def start_trial(
+        self, model: RenderModel | StickSlipParams | TwoIntervalPlan, trial_key: str
+    ) -> None:
         self._call("start_trial", model, trial_key)
 
     def end_trial(self) -> TrialRecording:

@@ -47,3 +47,13 @@ class ThresholdService(ServiceCore):
                 "threshold designs are the kind = 'threshold' files of experiments/adaptive/"
             )
         return design, row
+
+    def threshold_design(self, session_id: str) -> ThresholdDesign | None:
+        """The session's threshold design, None for any other session (cached: cheap).
+
+        Raises:
+            NotFound: no such session.
+        """
+        with self._lock:
+            design = self._design_of(repository.session(self._connection, session_id))
+        return design if isinstance(design, ThresholdDesign) else None

@@ -680,6 +680,26 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/sessions/{session_id}/adaptive/posterior": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Posterior
+         * @description The threshold session's QUEST+ posterior and estimate (404 for any other session).
+         */
+        get: operations["get_posterior_api_sessions__session_id__adaptive_posterior_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
 }
 export type webhooks = Record<string, never>;
 export interface components {
@@ -1047,6 +1067,8 @@ export interface components {
             scale: components["schemas"]["ScaleOut"];
             /** @description Training mode: the questions, feedback, score; null for ratings. */
             training?: components["schemas"]["ParticipantTraining"] | null;
+            /** @description Threshold sessions: the two-interval timing and question. */
+            two_interval?: components["schemas"]["TwoIntervalOut"] | null;
         };
         /**
          * ParticipantTraining
@@ -1088,6 +1110,45 @@ export interface components {
              * @description Practice: the truth of the case being felt again (the current trial).
              */
             again_truth: components["schemas"]["ResultOut"][] | null;
+        };
+        /**
+         * PosteriorOut
+         * @description ``posterior[j][i]`` = P(α = ``thresholds[i]``, β = ``slopes[j]`` | answers).
+         */
+        PosteriorOut: {
+            /**
+             * Kind
+             * @description Always 'threshold'.
+             */
+            kind: string;
+            /** Parameter */
+            parameter: string;
+            /** Unit */
+            unit: string;
+            /** Reference */
+            reference: number;
+            /** Budget */
+            budget: number;
+            /** Answers */
+            answers: number;
+            /** Question */
+            question: string;
+            /** Stop Reason */
+            stop_reason: string | null;
+            /** Thresholds */
+            thresholds: number[];
+            /** Slopes */
+            slopes: number[];
+            /** Posterior */
+            posterior: number[][];
+            /**
+             * Marginal
+             * @description P(α = thresholds[i]), summed over β.
+             */
+            marginal: number[];
+            estimate: components["schemas"]["ThresholdEstimateOut"];
+            /** History */
+            history: components["schemas"]["ThresholdTrialOut"][];
         };
         /** PresentedOut */
         PresentedOut: {
@@ -1380,6 +1441,35 @@ export interface components {
             /** Answers */
             answers: number;
         };
+        /**
+         * ThresholdEstimateOut
+         * @description Posterior mean threshold α (the parameter's unit), its 95 % interval, and slope β.
+         */
+        ThresholdEstimateOut: {
+            /** Threshold */
+            threshold: number;
+            /** Lower */
+            lower: number;
+            /** Upper */
+            upper: number;
+            /** Slope */
+            slope: number;
+        };
+        /**
+         * ThresholdTrialOut
+         * @description One answered trial: Δ, whether the comparison came first, the answer, and whether it
+         *     named the comparison.
+         */
+        ThresholdTrialOut: {
+            /** Difference */
+            difference: number;
+            /** Comparison First */
+            comparison_first: boolean;
+            /** Chosen */
+            chosen: string;
+            /** Correct */
+            correct: boolean;
+        };
         /** TicketIn */
         TicketIn: {
             /**
@@ -1539,6 +1629,39 @@ export interface components {
             question: string;
             /** Truth */
             truth: string;
+        };
+        /**
+         * TwoIntervalOut
+         * @description A threshold session's two-interval trial as the participant's screen times it: the
+         *     interval and pause lengths and the question asked after both. Never the stimuli, nor
+         *     which interval holds the comparison.
+         */
+        TwoIntervalOut: {
+            /**
+             * Interval Seconds
+             * @description Each interval's length [s].
+             */
+            interval_seconds: number;
+            /**
+             * Pause Seconds
+             * @description The pause between the intervals [s].
+             */
+            pause_seconds: number;
+            /**
+             * Question
+             * @description Asked after both intervals, e.g. 'Which was stronger?'.
+             */
+            question: string;
+            /**
+             * First Value
+             * @description The answer value naming the first interval.
+             */
+            first_value: number;
+            /**
+             * Second Value
+             * @description The answer value naming the second interval.
+             */
+            second_value: number;
         };
         /** WhoAmI */
         WhoAmI: {
@@ -5304,6 +5427,109 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["SurfaceOut"];
+                };
+            };
+            /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not logged in, or the token is unknown or expired */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The caller's role may not do this, or a cross-site request */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description No such session, trial or experiment */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Not allowed in the current state (or the device refuses) */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is larger than the limit (64 KiB by default) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The body is not JSON */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description The request is not valid: what was wrong and what is accepted */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+            /** @description Too many attempts */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorOut"];
+                };
+            };
+        };
+    };
+    get_posterior_api_sessions__session_id__adaptive_posterior_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                session_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["PosteriorOut"];
                 };
             };
             /** @description The body could not be parsed (not UTF-8 JSON), or a foreign Host */

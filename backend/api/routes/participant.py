@@ -16,6 +16,7 @@ from backend.api.auth import Principal
 from backend.api.deps import ParticipantDep, RuntimeDep, TokensDep
 from backend.api.models import ParticipantState, RatingAck, RatingIn
 from backend.api.training_views import training_state
+from backend.api.two_interval import participant_timing
 from backend.api.views import participant_state
 from backend.study.states import SessionState
 
@@ -36,7 +37,12 @@ async def state(runtime: RuntimeDep, caller: ParticipantDep) -> ParticipantState
     view = await asyncio.to_thread(runtime.service.get_session, session_id)
     state = participant_state(view, runtime.seconds_left(session_id))
     training = await asyncio.to_thread(training_state, runtime.service, view)
-    return state if training is None else state.model_copy(update={"training": training})
+    if training is not None:
+        return state.model_copy(update={"training": training})
+    timing = await asyncio.to_thread(
+        participant_timing, runtime.service, runtime.settings, session_id
+    )
+    return state if timing is None else state.model_copy(update={"two_interval": timing})
 
 
 @router.post("/ratings", response_model=RatingAck)

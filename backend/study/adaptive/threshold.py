@@ -211,3 +211,40 @@ def estimate(state: ThresholdState) -> ThresholdEstimate:
 
 def finished(state: ThresholdState) -> bool:
     return len(state.history) >= state.spec.budget
+
+
+@dataclass(frozen=True, slots=True)
+class PosteriorGrid:
+    """The QUEST+ posterior over the (threshold α, slope β) grid, for the console's heat map.
+
+    Attributes:
+        thresholds: α values (the parameter's unit), ascending.
+        slopes: β values, ascending.
+        posterior: ``posterior[j][i]`` = P(α = thresholds[i], β = slopes[j] | answers); sums
+            to 1.
+        marginal: P(α = thresholds[i] | answers), summed over β.
+        estimate: the posterior mean α and β with α's 95 % interval.
+    """
+
+    thresholds: tuple[float, ...]
+    slopes: tuple[float, ...]
+    posterior: tuple[tuple[float, ...], ...]
+    marginal: tuple[float, ...]
+    estimate: ThresholdEstimate
+
+
+def posterior_grid(state: ThresholdState) -> PosteriorGrid:
+    """The posterior of ``state``'s answers on the design's (α, β) grid."""
+    quest = _quest(state)
+    joint = np.asarray(
+        quest.posterior.transpose("slope", "threshold", "lower_asymptote", "lapse_rate").values,
+        dtype=np.float64,
+    )[..., 0, 0]
+    _, thresholds, slopes = _domains(state.spec.model_dump_json())
+    return PosteriorGrid(
+        thresholds=thresholds,
+        slopes=slopes,
+        posterior=tuple(tuple(float(v) for v in row) for row in joint),
+        marginal=tuple(float(v) for v in joint.sum(axis=0)),
+        estimate=estimate(state),
+    )

@@ -57,6 +57,7 @@ def test_participant_state_follows_the_trial_and_never_reveals_parameters(
         "seconds_left": None,
         "saved_rating": 1.5,
         "training": None,  # a rating experiment: no questions (training mode, issue 13)
+        "two_interval": None,  # one stimulus per trial (threshold sessions: issue 14)
     }
 
 
