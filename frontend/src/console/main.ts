@@ -7,6 +7,7 @@ import type { DeviceStatus, Experiment, ObserverLink, Pairing, ReportMade, Sessi
 import { byId, download, el, fragmentParam } from "../dom";
 import { LiveChart } from "../live";
 import { AdaptivePanel } from "./heatmap";
+import { PosteriorPanel } from "./posterior";
 import { initialState, targetTrial } from "./state";
 import { showTrainees } from "./trainees";
 import type { ConsoleState } from "./state";
@@ -28,6 +29,7 @@ export function initConsole(store: Storage = localStorage): void {
   const state: ConsoleState = initialState();
   let chart: LiveChart | null = null;
   const adaptive = new AdaptivePanel(api);
+  const posterior = new PosteriorPanel(api); // threshold sessions (issue 14)
   let pairingsAt = 0;
   let pairedCount = -1;
   const sessionPath = (suffix: string): string => `/api/sessions/${state.session?.id ?? ""}${suffix}`;
@@ -120,6 +122,7 @@ export function initConsole(store: Storage = localStorage): void {
     renderSession(state);
     void refreshPairings();
     void adaptive.open(id);
+    void posterior.open(id);
   }
 
   byId("leave").addEventListener("click", () => {
@@ -267,6 +270,7 @@ export function initConsole(store: Storage = localStorage): void {
       state.session = await api.get<Session>(`/api/sessions/${state.session.id}`);
       renderSession(state);
       void adaptive.refresh(state.session);
+      void posterior.refresh(state.session);
       const count = state.session.tablets_paired;
       if (count !== pairedCount || Date.now() - pairingsAt > PAIRINGS_EVERY_MS) {
         pairedCount = count;

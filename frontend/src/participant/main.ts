@@ -12,10 +12,12 @@ import { anchorsHighFirst, formatRating, label, middle, newIdempotencyKey, nudge
 import { adoptLegacy, afterFailure, forget, keep, pendingFor, pendingOfSession, resendOnceReachable } from "./pending";
 import type { PendingRating } from "./pending";
 import { initTraining } from "./training";
+import { answerValue, countdown, liveSegment, savedText, segmentTitle } from "./two_interval";
+import type { Interval, TwoIntervalTiming } from "./two_interval";
 
 const TOKEN_STORE = "crepitus.participant_token";
 const SESSION_STORE = "crepitus.participant_session";
-const SCREENS = ["pair", "waiting", "trial", "rating", "questions", "done"] as const;
+const SCREENS = ["pair", "waiting", "trial", "rating", "choice", "questions", "done"] as const;
 type ScreenId = (typeof SCREENS)[number];
 
 /** Wires the participant page; call once from participant.html. */
@@ -24,6 +26,7 @@ export function initParticipant(store: Storage = localStorage): void {
   let sessionId = store.getItem(SESSION_STORE);
   let state: ParticipantState | null = null;
   let lastScale: Scale | null = null; // kept past a lost pairing, to show a kept rating
+  let lastTiming: TwoIntervalTiming | null = null; // a threshold session's timing, likewise
   let shownScale = "";
   let chosen: number | null = null;
   let choiceTrial: string | null = null;
@@ -37,7 +40,10 @@ export function initParticipant(store: Storage = localStorage): void {
     for (const screen of SCREENS) byId(screen).hidden = screen !== id;
   };
   const setNet = (ok: boolean): void => void (byId("net").hidden = ok);
-  const fmt = (value: number): string => (lastScale ? formatRating(lastScale, value) : String(value));
+  const fmt = (value: number): string =>
+    lastTiming ? (value === lastTiming.first_value ? "first" : "second") : lastScale ? formatRating(lastScale, value) : String(value);
+  /** Where the send's progress shows: the two-interval answer's line, or the rating's. */
+  const saveState = (): HTMLElement => byId(lastTiming ? "choice-state" : "save-state");
   const kept = (): PendingRating[] => (sessionId ? pendingOfSession(store, sessionId) : []);
 
   // Training mode's questions, feedback and score (issue 13): rendered when the state has them.
@@ -178,14 +184,14 @@ export function initParticipant(store: Storage = localStorage): void {
           if (next === "pair") return unpaired();
           if (next === "refused") {
             forget(store, item);
-            byId("save-state").textContent = `Not saved: ${describeError(error)}`;
-            byId("save-state").className = "save-state error";
+            saveState().textContent = `Not saved: ${describeError(error)}`;
+            saveState().className = "save-state error";
             await poll();
             continue;
           }
           setNet(false);
           sendError = error;
-          byId("save-state").textContent = "Saving… (retrying)";
+          saveState().textContent = "Saving… (retrying)";
           await new Promise<void>((resolve) => {
             wake = resolve;
             setTimeout(resolve, retryDelayS(attempt++) * 1000);
@@ -198,10 +204,40 @@ export function initParticipant(store: Storage = localStorage): void {
     }
   }
 
+  // ---- a two-interval (threshold) trial's answer: first or second --------------------------
+
+  function renderChoice(s: ParticipantState, timing: TwoIntervalTiming): void {
+    const p = s.trial_id ? pendingFor(store, s.session_id, s.trial_id) : null;
+    byId("choice-title").textContent = timing.question;
+    byId("choice-progress").textContent = `Trial ${s.trial_number ?? ""} of ${s.total_trials}`;
+    for (const id of ["choice-first", "choice-second"]) byId<HTMLButtonElement>(id).disabled = p !== null;
+    if (p !== null && !sending) byId("choice-state").textContent = "Saving…";
+    if (p === null && byId("choice-state").className !== "save-state error") byId("choice-state").textContent = "";
+    show("choice");
+  }
+
+  function answer(interval: Interval): void {
+    const timing = state?.two_interval;
+    if (!state?.trial_id || !timing || pendingFor(store, state.session_id, state.trial_id)) return;
+    keep(store, {
+      session_id: state.session_id,
+      trial_id: state.trial_id,
+      value: answerValue(timing, interval),
+      idempotency_key: newIdempotencyKey(),
+      confirmed_at: Date.now(),
+    });
+    byId("choice-state").className = "save-state";
+    renderChoice(state, timing);
+    void sendPending();
+  }
+
+  byId("choice-first").addEventListener("click", () => answer("first"));
+  byId("choice-second").addEventListener("click", () => answer("second"));
+
   function showSaved(value: number): void {
     savedUntil = Date.now() + 1500;
     show("waiting");
-    byId("waiting-text").textContent = `Saved ✓ Your rating ${fmt(value)} is recorded.`;
+    byId("waiting-text").textContent = lastTiming ? savedText(lastTiming, value) : `Saved ✓ Your rating ${fmt(value)} is recorded.`;
     byId("waiting-text").className = "saved";
   }
 
@@ -213,10 +249,17 @@ export function initParticipant(store: Storage = localStorage): void {
     if (s.phase === "done") return show("done");
     if (s.phase === "trial") {
       show("trial");
-      byId("time-left").textContent = s.seconds_left === null ? "–" : Math.ceil(s.seconds_left).toString();
+      const timing = s.two_interval;
+      const live = timing && s.seconds_left !== null ? liveSegment(timing, s.seconds_left) : null;
+      byId("interval-name").hidden = live === null;
+      byId("interval-name").textContent = live ? segmentTitle(live.segment) : "";
+      byId("interval-name").dataset.segment = live ? live.segment : "";
+      const left = live ? live.secondsLeft : s.seconds_left;
+      byId("time-left").textContent = left === null ? "–" : countdown(left);
       byId("trial-progress").textContent = `Trial ${s.trial_number ?? ""} of ${s.total_trials}`;
       return;
     }
+    if (s.phase === "rating" && s.two_interval) return renderChoice(s, s.two_interval);
     if (s.phase === "rating") {
       applyScale(s.scale);
       if (choiceTrial !== s.trial_id) {
@@ -235,7 +278,11 @@ export function initParticipant(store: Storage = localStorage): void {
     const saved = s.saved_rating;
     byId("waiting-text").className = saved !== null ? "saved" : "";
     byId("waiting-text").textContent =
-      saved !== null ? `Saved ✓ Your rating ${formatRating(s.scale, saved)} is recorded. The next trial starts soon.` : "The next trial starts soon.";
+      saved === null
+        ? "The next trial starts soon."
+        : s.two_interval
+          ? `${savedText(s.two_interval, saved)} The next trial starts soon.`
+          : `Saved ✓ Your rating ${formatRating(s.scale, saved)} is recorded. The next trial starts soon.`;
     show("waiting");
   }
 
@@ -247,6 +294,7 @@ export function initParticipant(store: Storage = localStorage): void {
     try {
       state = await api.get<ParticipantState>("/api/participant/state");
       lastScale = state.scale;
+      lastTiming = state.two_interval ?? null;
       if (sessionId !== state.session_id) {
         sessionId = state.session_id;
         store.setItem(SESSION_STORE, sessionId);
