@@ -958,6 +958,27 @@ export interface components {
             /** Version */
             version: string;
         };
+        /**
+         * IntervalTrialOut
+         * @description One two-interval trial of the session (planned, run or answered): both stimuli in
+         *     presentation order (paper symbols), which held the comparison, and Δ.
+         */
+        IntervalTrialOut: {
+            /** Trial Id */
+            trial_id: string;
+            /** First */
+            first: {
+                [key: string]: number;
+            };
+            /** Second */
+            second: {
+                [key: string]: number;
+            };
+            /** Comparison First */
+            comparison_first: boolean;
+            /** Difference */
+            difference: number;
+        };
         /** KappaOut */
         KappaOut: {
             /** Question */
@@ -1149,6 +1170,11 @@ export interface components {
             estimate: components["schemas"]["ThresholdEstimateOut"];
             /** History */
             history: components["schemas"]["ThresholdTrialOut"][];
+            /**
+             * Trials
+             * @description Every trial's stimuli, in run order.
+             */
+            trials: components["schemas"]["IntervalTrialOut"][];
         };
         /** PresentedOut */
         PresentedOut: {

@@ -3,7 +3,7 @@ stimuli and which interval held the comparison, which the participant's screen n
 
 - ``GET /api/sessions/{id}/adaptive/posterior``: the posterior over threshold α × slope β, the
   threshold's marginal, the estimate (posterior means, α's 95 % interval) and the trial history
-  (Δ, order, answer, whether it named the comparison).
+  (Δ, order, answer, whether it named the comparison), and every trial's two stimuli.
 
 Any other session answers 404. QUEST+ runs on a worker thread.
 """
@@ -45,6 +45,17 @@ class ThresholdTrialOut(_Model):
     correct: bool
 
 
+class IntervalTrialOut(_Model):
+    """One two-interval trial of the session (planned, run or answered): both stimuli in
+    presentation order (paper symbols), which held the comparison, and Δ."""
+
+    trial_id: str
+    first: dict[str, float]
+    second: dict[str, float]
+    comparison_first: bool
+    difference: float
+
+
 class PosteriorOut(_Model):
     """``posterior[j][i]`` = P(α = ``thresholds[i]``, β = ``slopes[j]`` | answers)."""
 
@@ -62,6 +73,7 @@ class PosteriorOut(_Model):
     marginal: list[float] = Field(description="P(α = thresholds[i]), summed over β.")
     estimate: ThresholdEstimateOut
     history: list[ThresholdTrialOut]
+    trials: list[IntervalTrialOut] = Field(description="Every trial's stimuli, in run order.")
 
 
 def posterior(service: SessionService, session_id: str) -> PosteriorOut:
@@ -95,6 +107,13 @@ def posterior(service: SessionService, session_id: str) -> PosteriorOut:
                 correct=a.correct,
             )
             for a in state.history
+        ],
+        trials=[
+            IntervalTrialOut(
+                trial_id=trial_id, first=i.first, second=i.second,
+                comparison_first=i.comparison_first, difference=i.difference,
+            )
+            for trial_id, i in service.session_intervals(session_id).items()
         ],
     )  # fmt: skip
 

@@ -25,6 +25,7 @@ const posterior: Posterior = {
     { difference: 0.3, comparison_first: true, chosen: "first", correct: true },
     { difference: 0.12, comparison_first: false, chosen: "first", correct: false },
   ],
+  trials: [],
 };
 
 describe("posteriorPixel", () => {
