@@ -221,7 +221,13 @@ def analyze_threshold(records: Sequence[AdaptiveRecord]) -> dict[str, Any]:
             "slope": estimate.slope,
             "trials": estimate.trials,
             "history": [
-                {"difference": a.difference, "correct": a.correct} for a in state.history
+                {
+                    "difference": a.difference,
+                    "comparison_first": a.comparison_first,
+                    "chosen": a.chosen,
+                    "correct": a.correct,
+                }
+                for a in state.history
             ],
         }
     return {
@@ -333,6 +339,28 @@ def _summary(value: Any) -> Any:
     return value
 
 
+def _history_table(result: dict[str, Any], code: str, history: list[dict[str, Any]]) -> str:
+    """A participant's trial history: per trial, both stimuli's parameter value in the order
+    presented, the answer and whether it named the comparison."""
+    parameter, unit, reference = result["parameter"], result["unit"], result["reference"]
+    rows = [
+        f"<h3>Trial history of {html.escape(code)}</h3><table><tr><th>trial</th>"
+        f"<th>Δ{parameter} ({unit})</th><th>first {parameter}</th><th>second {parameter}</th>"
+        "<th>answer</th><th>correct</th></tr>"
+    ]
+    for number, trial in enumerate(history, start=1):
+        comparison = reference + trial["difference"]
+        first, second = (
+            (comparison, reference) if trial["comparison_first"] else (reference, comparison)
+        )
+        rows.append(
+            f"<tr><td>{number}</td><td>{trial['difference']:.4g}</td><td>{first:.4g}</td>"
+            f"<td>{second:.4g}</td><td>{trial['chosen']}</td>"
+            f"<td>{'yes' if trial['correct'] else 'no'}</td></tr>"
+        )
+    return "".join(rows) + "</table>"
+
+
 def _stimulus(stimulus: dict[str, float]) -> str:
     return ", ".join(f"{s} = {v:.4g}" for s, v in stimulus.items())
 
@@ -388,6 +416,8 @@ def write_adaptive_report(paths: Sequence[Path], out_dir: Path) -> dict[str, Any
                     result, code
                 )
             parts.append("</table>")
+            for code, fit in result["participants"].items():
+                parts.append(_history_table(result, code, fit["history"]))
         for figure_name, png in figures.items():
             (out_dir / "figures" / f"{figure_name}.png").write_bytes(png)
             parts.append(f'<p><img alt="{html.escape(figure_name)}" src="{data_uri(png)}"></p>')

@@ -61,6 +61,10 @@ def run(args: argparse.Namespace) -> int:
             if answered is not None:  # training mode: the answers CSV (docs/analysis.md)
                 print(answered)
                 written += 1
+            intervals = service.export_session_intervals_csv(session.session_id, args.out)
+            if intervals is not None:  # threshold sessions: both stimuli (docs/adaptive.md)
+                print(intervals)
+                written += 1
             if args.traces:
                 for trial in session.trials:
                     if trial.has_telemetry:

@@ -20,6 +20,7 @@ import platformdirs
 
 from backend.store import adaptive
 from backend.store.answer_rows import ANSWER_COLUMNS, all_answer_rows
+from backend.store.interval_rows import INTERVAL_COLUMNS, all_interval_rows
 from backend.store.migrations import schema_version
 from backend.store.rows import EXPORT_COLUMNS, all_export_rows
 from backend.store.traces import read_trace
@@ -33,11 +34,13 @@ __all__ = [
     "ANSWER_COLUMNS",
     "DB_FILENAME",
     "EXPORT_COLUMNS",
+    "INTERVAL_COLUMNS",
     "StoredTrace",
     "database_path",
     "default_data_dir",
     "read_adaptive",
     "read_answers",
+    "read_intervals",
     "read_ratings",
     "read_traces",
 ]
@@ -86,6 +89,23 @@ def read_adaptive(path: Path) -> list[AdaptiveRecord]:
         if schema_version(connection) == 0 or not _has_table(connection, "adaptive_state"):
             return []
         return [AdaptiveRecord(*row) for row in adaptive.all_states(connection)]
+    finally:
+        connection.close()
+
+
+def read_intervals(path: Path) -> list[dict[str, object]]:
+    """Every two-interval (threshold) trial of every session, from a data folder or database
+    file: the columns of the intervals CSV (:data:`INTERVAL_COLUMNS`: both stimuli, their
+    order, the answer). Opens the database read-only; a database without them gives [].
+
+    Raises:
+        FileNotFoundError: no database at ``path``.
+    """
+    connection = _open_read_only(Path(path))
+    try:
+        if schema_version(connection) == 0 or not _has_table(connection, "trial_intervals"):
+            return []
+        return all_interval_rows(connection)
     finally:
         connection.close()
 

@@ -6,7 +6,10 @@ chooser's kind.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from backend.store import adaptive, repository, threshold
+from backend.store.interval_rows import export_intervals
 from backend.store.service_core import ServiceCore
 from backend.study.adaptive.lab_threshold import ThresholdDesign
 from backend.study.errors import NotFound
@@ -57,3 +60,10 @@ class ThresholdService(ServiceCore):
         with self._lock:
             design = self._design_of(repository.session(self._connection, session_id))
         return design if isinstance(design, ThresholdDesign) else None
+
+    def export_session_intervals_csv(self, session_id: str, out_dir: Path) -> Path | None:
+        """Write ``<participant>_<experiment>_<date>_intervals.csv`` (both stimuli, order and
+        answer of each two-interval trial, :mod:`backend.store.interval_rows`); None for a
+        session without two-interval trials."""
+        with self._lock:
+            return export_intervals(self._connection, session_id, Path(out_dir))

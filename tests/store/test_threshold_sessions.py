@@ -154,3 +154,50 @@ def test_a_restart_between_the_commit_and_the_choice_plans_the_same_trial(
     assert (got.first, got.second, got.comparison_first) == (
         calm_intervals.first, calm_intervals.second, calm_intervals.comparison_first,
     )  # fmt: skip
+
+
+def test_the_exports_and_the_analysis_carry_both_stimuli_and_the_answers(
+    tmp_path: Path, experiments: Path
+) -> None:
+    import csv
+
+    from analysis.adaptive import write_adaptive_report
+    from backend.store.public import INTERVAL_COLUMNS, read_adaptive, read_intervals
+
+    service = open_service(tmp_path, experiments)
+    sid = service.create_session(THRESHOLD_QUICK, "P01", "experimenter").session_id
+    answered = [answer_next(service, sid, f"key-{n}") for n in range(BUDGET)]
+    stored = list(service.session_intervals(sid).values())
+    path = service.export_session_intervals_csv(sid, tmp_path / "out")
+    assert service.export_session_intervals_csv(
+        service.create_session("crepitus_rating", "P02", "experimenter").session_id,
+        tmp_path / "out",
+    ) is None  # a grid session has no intervals CSV
+    service.close()
+    assert path is not None and path.name.endswith("_intervals.csv")
+    with path.open(encoding="utf-8", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert tuple(rows[0]) == INTERVAL_COLUMNS
+    data = tmp_path / "data"
+    public = read_intervals(data)
+    assert len(rows) == len(public) == BUDGET
+    together = zip(rows, public, stored, answered, strict=True)
+    for row, cell, intervals, (difference, value) in together:
+        assert float(row["first_T_smax"]) == intervals.first["T_smax"] == cell["first_T_smax"]
+        assert float(row["second_T_smax"]) == intervals.second["T_smax"]
+        assert row["comparison_first"] == str(intervals.comparison_first).lower()  # csv_cell
+        assert float(row["difference"]) == difference
+        assert row["answer"] == cell["answer"] == ("first" if value == 1.0 else "second")
+        assert cell["correct"] == ((cell["answer"] == "first") == intervals.comparison_first)
+    # crepitus analyze on the data folder: the psychometric fit and the trial history
+    assert [r.kind for r in read_adaptive(data)] == ["threshold"]
+    summary = write_adaptive_report([data], tmp_path / "report")
+    fit = summary["adaptive"][THRESHOLD_QUICK]["participants"]["P01"]
+    assert fit["trials"] == BUDGET
+    assert [h["chosen"] for h in fit["history"]] == [c["answer"] for c in public]
+    assert [h["correct"] for h in fit["history"]] == [c["correct"] for c in public]
+    page = (tmp_path / "report" / "report.html").read_text(encoding="utf-8")
+    assert "Trial history of P01" in page
+    first = public[0]
+    cells = [float(str(first[f"{which}_T_smax"])) for which in ("first", "second")]
+    assert f"<td>{cells[0]:.4g}</td><td>{cells[1]:.4g}</td>" in page
