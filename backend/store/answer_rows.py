@@ -20,7 +20,7 @@ from typing import IO, Final
 from backend.store import answers, records, repository
 from backend.store.export import ratings_stem
 from backend.store.files import create_unique, csv_cell
-from backend.study.design import ExperimentDesign
+from backend.study.adaptive.lab import design_from_json
 from backend.study.questions import is_correct, truth_label
 from backend.study.scoring import AGAIN_REASON, case_of
 from backend.study.states import TrialStatus
@@ -75,7 +75,7 @@ def answer_rows(
 ) -> list[dict[str, object]]:
     """Long-format answer rows of one session, keyed by :data:`ANSWER_COLUMNS`."""
     session = repository.session(connection, session_id)
-    design = ExperimentDesign.from_json(session.design_json, f"session {session_id}")
+    design = design_from_json(session.design_json, f"session {session_id}")
     questions = design.spec.questions
     stored = answers.by_trial(connection, session_id)
     index = (indices if indices is not None else _session_indices(connection)).get(session_id)
@@ -140,7 +140,7 @@ def export_answers(
     """Write ``<participant>_<experiment>_<date>_answers.csv``; None for a session whose
     experiment asks no questions (its ratings CSV is the export)."""
     session = repository.session(connection, session_id)
-    design = ExperimentDesign.from_json(session.design_json, f"session {session_id}")
+    design = design_from_json(session.design_json, f"session {session_id}")
     if not design.spec.questions:
         return None
     rows = answer_rows(connection, session_id)
