@@ -110,9 +110,7 @@ class LabRuntime:
                     f"the device reports faults ({', '.join(status.faults)}); clear them first"
                 )
             trial = await asyncio.to_thread(self.service.start_trial, session_id, "experimenter")
-            plan = await two_interval.plan_for(
-                self.service, self.settings, session_id, trial.trial_id
-            )
+            plan = await two_interval.plan_for(self.service, session_id, trial.trial_id)
             try:
                 model = trial.render_model if trial.render_model is not None else trial.params
                 assert model is not None  # a trial stores its model or the paper's params

@@ -3,9 +3,11 @@ participant screen's timing (issue 14, item 3).
 
 A threshold trial's stimuli come from the store (:meth:`SessionService.trial_intervals`); the
 controller gets both as a :class:`~backend.control.two_interval.TwoIntervalPlan`. Each
-interval lasts the design's ``trial_seconds``, or the server's ``--trial-seconds`` when given
-(a short-trial test server), so the plan, the countdown and the participant's screen agree.
-The participant's screen gets only the timing and the question (:func:`participant_timing`).
+interval lasts the design's ``trial_seconds`` and the pause its ``pause_seconds``, as stored
+with the trial (``trial_intervals``), so the plan, the countdown, the participant's screen and
+the stored segment boundaries agree; the server's ``--trial-seconds`` (a grid trial's length)
+does not change them. The participant's screen gets only the timing and the question
+(:func:`participant_timing`).
 """
 
 from __future__ import annotations
@@ -16,42 +18,32 @@ from backend.api.models import TwoIntervalOut
 from backend.control.two_interval import TwoIntervalPlan
 from backend.model import render
 from backend.model.params import StickSlipParams
-from backend.settings import Settings
 from backend.store.service import SessionService
-from backend.study.adaptive.lab_threshold import FIRST, SECOND, ThresholdDesign
-
-
-def interval_seconds(settings: Settings, design: ThresholdDesign) -> float:
-    """Each interval's length [s]: the server's trial length if set, else the design's."""
-    return settings.trial_seconds or design.interval_seconds
+from backend.study.adaptive.lab_threshold import FIRST, SECOND
 
 
 async def plan_for(
-    service: SessionService, settings: Settings, session_id: str, trial_id: str
+    service: SessionService, session_id: str, trial_id: str
 ) -> TwoIntervalPlan | None:
     """The controller's plan of a two-interval trial; None for a one-stimulus trial."""
     intervals = await asyncio.to_thread(service.trial_intervals, session_id, trial_id)
     if intervals is None:
         return None
-    design = await asyncio.to_thread(service.threshold_design, session_id)
-    assert design is not None  # a trial with two stimuli belongs to a threshold session
     return TwoIntervalPlan(
         first=render.from_stick_slip(StickSlipParams.from_symbols(intervals.first)),
         second=render.from_stick_slip(StickSlipParams.from_symbols(intervals.second)),
-        interval_seconds=interval_seconds(settings, design),
+        interval_seconds=intervals.interval_seconds,
         pause_seconds=intervals.pause_seconds,
     )
 
 
-def participant_timing(
-    service: SessionService, settings: Settings, session_id: str
-) -> TwoIntervalOut | None:
+def participant_timing(service: SessionService, session_id: str) -> TwoIntervalOut | None:
     """The participant screen's two-interval timing and question; None for other sessions."""
     design = service.threshold_design(session_id)
     if design is None:
         return None
     return TwoIntervalOut(
-        interval_seconds=interval_seconds(settings, design),
+        interval_seconds=design.interval_seconds,
         pause_seconds=design.pause_seconds,
         question=design.question,
         first_value=FIRST,

@@ -24,7 +24,7 @@ from tests.utils.threshold_lab import THRESHOLD_QUICK, threshold_experiments
 pytestmark = pytest.mark.e2e
 
 BUDGET = 3
-INTERVAL_S = 1.2  # the server's trial length: each interval's
+INTERVAL_S = 1.2  # each interval's (the design's trial_seconds)
 PAUSE_S = 1.0
 
 #: Records every segment the tablet shows, in order (the screen polls; a test would miss a
@@ -47,9 +47,9 @@ def threshold_server(tmp_path: Path) -> Iterator[LabServer]:
     data = tmp_path / "data"
     data.mkdir()
     experiments = threshold_experiments(
-        tmp_path / "experiments", budget=BUDGET, pause_seconds=PAUSE_S
+        tmp_path / "experiments", budget=BUDGET, trial_seconds=INTERVAL_S, pause_seconds=PAUSE_S
     )
-    with LabServer(data, INTERVAL_S, "--experiments", str(experiments)) as running:
+    with LabServer(data, 0.3, "--experiments", str(experiments)) as running:
         yield running
 
 

@@ -66,7 +66,9 @@ class ThresholdLab(Lab):
 def make_server(root: Path) -> LabServer:
     data = root / "data"
     data.mkdir(parents=True)
-    experiments = threshold_experiments(root / "experiments", budget=BUDGET, pause_seconds=0.1)
+    experiments = threshold_experiments(
+        root / "experiments", budget=BUDGET, trial_seconds=0.3, pause_seconds=0.1
+    )
     return LabServer(data, 0.3, "--experiments", str(experiments))
 
 

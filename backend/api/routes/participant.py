@@ -39,9 +39,7 @@ async def state(runtime: RuntimeDep, caller: ParticipantDep) -> ParticipantState
     training = await asyncio.to_thread(training_state, runtime.service, view)
     if training is not None:
         return state.model_copy(update={"training": training})
-    timing = await asyncio.to_thread(
-        participant_timing, runtime.service, runtime.settings, session_id
-    )
+    timing = await asyncio.to_thread(participant_timing, runtime.service, session_id)
     return state if timing is None else state.model_copy(update={"two_interval": timing})
 
 

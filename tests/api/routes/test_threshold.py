@@ -19,13 +19,13 @@ from tests.utils.threshold_lab import THRESHOLD_QUICK, threshold_experiments
 
 BUDGET = 3
 PAUSE_S = 0.2
-INTERVAL_S = 0.3  # the test server's trial length: each interval's
+INTERVAL_S = 0.25  # each interval's (the design's trial_seconds, not the server's 0.3 s)
 
 
 @pytest.fixture
 def lab(tmp_path: Path) -> Iterator[TestClient]:
     experiments = threshold_experiments(
-        tmp_path / "experiments", budget=BUDGET, pause_seconds=PAUSE_S
+        tmp_path / "experiments", budget=BUDGET, trial_seconds=INTERVAL_S, pause_seconds=PAUSE_S
     )
     (tmp_path / "data").mkdir()
     with lab_client(tmp_path / "data", experiments_dir=experiments) as client:
