@@ -46,7 +46,7 @@ from backend.control.requests import LoopRequests, Trial
 from backend.control.settings import ControlSettings
 from backend.control.telemetry import TrialRecorder, TrialRecording
 from backend.control.timing import TimingSnapshot
-from backend.control.two_interval import TwoIntervalPlan, TwoIntervalRender
+from backend.control.two_interval import TwoIntervalPlan, two_interval_update
 from backend.control.update import DeviceRender, HostRender, Update
 from backend.hardware.device import Device, DeviceInfo
 from backend.hardware.profile import DeviceProfile, ProfileError
@@ -242,9 +242,7 @@ class Controller:
     ) -> None:
         """Start rendering ``model``; every component starts at rest (T = 0).
 
-        A :class:`~backend.control.two_interval.TwoIntervalPlan` is a two-interval trial: its
-        two models (both validated) with a zero-torque pause between, on the host.
-
+        A :class:`~backend.control.two_interval.TwoIntervalPlan` is a two-interval trial.
         A :class:`StickSlipParams` is the paper's crepitus-only model
         (:func:`backend.model.render.from_stick_slip`). The model is validated against the
         device profile at the loop period (:func:`backend.model.render.validate`) first. A
@@ -257,14 +255,15 @@ class Controller:
         """
         if isinstance(model, StickSlipParams):
             model = render.from_stick_slip(model)
-        if isinstance(model, TwoIntervalPlan):
-            self._start_update(self._two_interval(model), trial_key, ())
-            return
-        if not isinstance(model, RenderModel):
+        if not isinstance(model, RenderModel | TwoIntervalPlan):
             raise ControllerError(
                 f"model must be a RenderModel or StickSlipParams, got {type(model).__name__}"
             )
         self._check_startable()
+        if isinstance(model, TwoIntervalPlan):  # both models validated, on the host
+            sign = self.profile.motor_sign
+            two = two_interval_update(model, self._validate, self.actuator, sign)
+            return self._start_update((two, self.settings.rate_hz), trial_key, ())
         self._validate(model)
         update, rate = self._renderer(model)
         self._start_update((update, rate), trial_key, _component_columns(model, update))
@@ -280,22 +279,8 @@ class Controller:
         try:
             render.validate(model, self.settings.period_s, self.limits)
         except RenderModelError as error:
-            raise ControllerError(
-                f"the {which}render model is unsafe on this device: {error}"
-            ) from None
-
-    def _two_interval(self, plan: TwoIntervalPlan) -> tuple[Update, float]:
-        """A two-interval trial's update: both models validated, rendered on the host
-        (:mod:`backend.control.two_interval`)."""
-        self._check_startable()
-        self._validate(plan.first, "first interval's ")
-        self._validate(plan.second, "second interval's ")
-        actuator, sign = self.actuator, self.profile.motor_sign
-
-        def host(model: RenderModel) -> HostRender:
-            return HostRender(model, actuator, sign)
-
-        return TwoIntervalRender(plan, host), self.settings.rate_hz
+            message = f"the {which}render model is unsafe on this device: {error}"
+            raise ControllerError(message) from None
 
     def _start_update(
         self, renderer: tuple[Update, float], trial_key: str, columns: tuple[str, ...]

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from backend.control.update import ZERO_OUTPUT, HostRender, Measured, Output
+from backend.model.actuator import ActuatorChain
 from backend.model.render import RenderModel
 
 Segment = Literal["first", "pause", "second", "after"]
@@ -116,3 +117,20 @@ class TwoIntervalRender:
                 second = self._second = self._host(self.plan.second)
             return second.update(measured, period)
         return ZERO_OUTPUT
+
+
+def two_interval_update(
+    plan: TwoIntervalPlan,
+    validate: Callable[[RenderModel, str], None],
+    actuator: ActuatorChain,
+    motor_sign: int,
+) -> TwoIntervalRender:
+    """The update of ``plan`` on the host, after ``validate(model, which)`` passed for both
+    models (it raises, naming the interval, for one the device cannot present)."""
+    validate(plan.first, "first interval's ")
+    validate(plan.second, "second interval's ")
+
+    def host(model: RenderModel) -> HostRender:
+        return HostRender(model, actuator, motor_sign)
+
+    return TwoIntervalRender(plan, host)
