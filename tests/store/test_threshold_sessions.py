@@ -201,3 +201,24 @@ def test_the_exports_and_the_analysis_carry_both_stimuli_and_the_answers(
     first = public[0]
     cells = [float(str(first[f"{which}_T_smax"])) for which in ("first", "second")]
     assert f"<td>{cells[0]:.4g}</td><td>{cells[1]:.4g}</td>" in page
+
+
+def test_a_voided_answer_leaves_the_history_and_buys_one_more_trial(
+    tmp_path: Path, experiments: Path
+) -> None:
+    service = open_service(tmp_path, experiments)
+    sid = service.create_session(THRESHOLD_QUICK, "P01", "experimenter").session_id
+    answer_next(service, sid, "key-0")
+    voided = service.get_session(sid).trials[0]
+    answer_next(service, sid, "key-1")
+    service.void_trial(sid, voided.trial_id, "the participant sneezed", "experimenter")
+    _, row = service.threshold_state(sid)
+    assert row.answers == 1  # only the second answer is left
+    kept = service.trial_intervals(sid, service.get_session(sid).trials[1].trial_id)
+    assert kept is not None
+    assert row.state["history"][0]["difference"] == kept.difference
+    for n in range(2, BUDGET + 1):  # BUDGET answers still count, one more trial than planned
+        answer_next(service, sid, f"key-{n}")
+    done = service.get_session(sid)
+    assert done.state is SessionState.COMPLETED
+    assert len(done.trials) == BUDGET + 1
