@@ -46,6 +46,7 @@ from backend.control.requests import LoopRequests, Trial
 from backend.control.settings import ControlSettings
 from backend.control.telemetry import TrialRecorder, TrialRecording
 from backend.control.timing import TimingSnapshot
+from backend.control.two_interval import TwoIntervalPlan, two_interval_update
 from backend.control.update import DeviceRender, HostRender, Update
 from backend.hardware.device import Device, DeviceInfo
 from backend.hardware.profile import DeviceProfile, ProfileError
@@ -236,9 +237,12 @@ class Controller:
 
     # -- trials -------------------------------------------------------------------------------
 
-    def start_trial(self, model: RenderModel | StickSlipParams, trial_key: str) -> None:
+    def start_trial(
+        self, model: RenderModel | StickSlipParams | TwoIntervalPlan, trial_key: str
+    ) -> None:
         """Start rendering ``model``; every component starts at rest (T = 0).
 
+        A :class:`~backend.control.two_interval.TwoIntervalPlan` is a two-interval trial.
         A :class:`StickSlipParams` is the paper's crepitus-only model
         (:func:`backend.model.render.from_stick_slip`). The model is validated against the
         device profile at the loop period (:func:`backend.model.render.validate`) first. A
@@ -251,27 +255,44 @@ class Controller:
         """
         if isinstance(model, StickSlipParams):
             model = render.from_stick_slip(model)
-        if not isinstance(model, RenderModel):
+        if not isinstance(model, RenderModel | TwoIntervalPlan):
             raise ControllerError(
                 f"model must be a RenderModel or StickSlipParams, got {type(model).__name__}"
             )
+        self._check_startable()
+        if isinstance(model, TwoIntervalPlan):  # both models validated, on the host
+            sign = self.profile.motor_sign
+            two = two_interval_update(model, self._validate, self.actuator, sign)
+            return self._start_update((two, self.settings.rate_hz), trial_key, ())
+        self._validate(model)
+        update, rate = self._renderer(model)
+        self._start_update((update, rate), trial_key, _component_columns(model, update))
+
+    def _check_startable(self) -> None:
         if not self.running:
             raise ControllerError("controller is not running; start it first")
         refusal = self.requests.refusal()
         if refusal is not None:
             raise ControllerError(refusal)
+
+    def _validate(self, model: RenderModel, which: str = "") -> None:
         try:
             render.validate(model, self.settings.period_s, self.limits)
         except RenderModelError as error:
-            raise ControllerError(f"the render model is unsafe on this device: {error}") from None
-        update, rate = self._renderer(model)
+            message = f"the {which}render model is unsafe on this device: {error}"
+            raise ControllerError(message) from None
+
+    def _start_update(
+        self, renderer: tuple[Update, float], trial_key: str, columns: tuple[str, ...]
+    ) -> None:
+        update, rate = renderer
         recorder = TrialRecorder(
             trial_key,
             self._capacity,
             self.profile.min_new_sample_fraction,
             update.renderer,
             rate,
-            _component_columns(model, update),
+            columns,
         )
         refusal = self.requests.put(Trial(trial_key, update, recorder))
         if refusal is not None:
