@@ -9,6 +9,7 @@ from backend.api.models import (
     RatingAck,
     ScaleOut,
     TrialOut,
+    TwoIntervalOut,
 )
 from backend.api.training_models import AnswersAck, ParticipantTraining, QuestionOut
 
@@ -16,8 +17,13 @@ from backend.api.training_models import AnswersAck, ParticipantTraining, Questio
 def test_participant_models_have_no_parameter_fields_and_forbid_extras() -> None:
     assert set(ParticipantState.model_fields) == {
         "session_id", "phase", "trial_id", "trial_number", "total_trials", "seconds_left",
-        "saved_rating", "scale", "training",
+        "saved_rating", "scale", "training", "two_interval",
     }  # fmt: skip
+    # Threshold sessions: only the timing and the question, never the stimuli or the order.
+    assert set(TwoIntervalOut.model_fields) == {
+        "interval_seconds", "pause_seconds", "question", "first_value", "second_value",
+    }  # fmt: skip
+    assert TwoIntervalOut.model_config.get("extra") == "forbid"
     # Training mode's part: questions, and the truth only where the mode allows (issue 13).
     assert set(ParticipantTraining.model_fields) == {
         "mode", "questions", "answered_trial_id", "feedback", "feedback_trial_number", "score",
