@@ -263,7 +263,8 @@ class Controller:
         if isinstance(model, TwoIntervalPlan):  # both models validated, on the host
             sign = self.profile.motor_sign
             two = two_interval_update(model, self._validate, self.actuator, sign)
-            return self._start_update((two, self.settings.rate_hz), trial_key, ())
+            seconds = model.total_seconds + 1.0  # the whole trial is recorded, past max_trial_s
+            return self._start_update((two, self.settings.rate_hz), trial_key, (), seconds)
         self._validate(model)
         update, rate = self._renderer(model)
         self._start_update((update, rate), trial_key, _component_columns(model, update))
@@ -283,17 +284,17 @@ class Controller:
             raise ControllerError(message) from None
 
     def _start_update(
-        self, renderer: tuple[Update, float], trial_key: str, columns: tuple[str, ...]
+        self,
+        renderer: tuple[Update, float],
+        trial_key: str,
+        columns: tuple[str, ...],
+        seconds: float | None = None,
     ) -> None:
+        """Put the trial in the loop's slot; it records ``max_trial_s`` or ``seconds`` [s]."""
         update, rate = renderer
-        recorder = TrialRecorder(
-            trial_key,
-            self._capacity,
-            self.profile.min_new_sample_fraction,
-            update.renderer,
-            rate,
-            columns,
-        )
+        capacity = max(self._capacity, math.ceil((seconds or 0.0) * self.settings.rate_hz))
+        limit = self.profile.min_new_sample_fraction
+        recorder = TrialRecorder(trial_key, capacity, limit, update.renderer, rate, columns)
         refusal = self.requests.put(Trial(trial_key, update, recorder))
         if refusal is not None:
             raise ControllerError(refusal)

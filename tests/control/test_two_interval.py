@@ -167,3 +167,21 @@ def test_a_plan_needs_positive_intervals_and_a_pause_of_at_least_zero(
     model = render.from_stick_slip(REFERENCE)
     with pytest.raises(ValueError, match="seconds must be a finite number"):
         TwoIntervalPlan(model, model, interval, pause)
+
+
+def test_a_two_interval_trial_longer_than_max_trial_s_is_recorded_whole() -> None:
+    """The recording fits the plan (2 × interval + pause), not only the settings' max_trial_s."""
+    device = TamperedDevice(VirtualClock())
+    controller = Controller(device, ControlSettings(max_trial_s=1.0), clock=device.clock)
+    controller.start(thread=False)
+    try:
+        long_plan = TwoIntervalPlan(
+            render.from_stick_slip(REFERENCE), render.from_stick_slip(COMPARISON), 0.8, 0.3
+        )
+        controller.start_trial(long_plan, "long")
+        controller.run_for(long_plan.total_seconds)
+        recording = controller.end_trial()
+    finally:
+        controller.stop()
+    assert not recording.truncated
+    assert len(recording) == round(long_plan.total_seconds / PERIOD_S)
