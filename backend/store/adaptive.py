@@ -22,6 +22,18 @@ The chooser's history is the session's rated trials in the order their ratings w
 a voided rating leaves it (and the budget then allows one more trial). An interrupted trial has
 no answer: it is presented again next, with the same stimulus (``interrupted = "repeat"``).
 
+**Group mode** (``mode = "group"``, :attr:`AdaptiveDesign.pooled`): the sessions of one design
+(experiment name and version, each stored in group mode) share one surrogate. A session's state
+then holds the *pool*: every rated trial of those sessions, in the order the ratings committed
+(``rating_id``), each answer tagged with its session's participant code (the surrogate's
+per-participant offset) and its session, plus ``pool`` (the session's participant, its own
+answers, the pool's sessions and participants, and the last rating it holds). The snapshot is
+taken in the transaction of the session's *own* answer (or void): an answer of another session
+enters at this session's next answer, never between its answer and its next trial, so the next
+trial is a pure function of what that transaction persisted and a crash changes nothing. The
+budget and the stopping rule count the session's own answers (:func:`choose`); a voided rating
+leaves the pool at the next snapshot of each session.
+
 SQL here takes the caller's connection and never commits (see :mod:`backend.store.repository`).
 """
 
@@ -41,6 +53,7 @@ from backend.study.states import SessionState, TrialStatus
 
 if TYPE_CHECKING:
     from backend.store.acting import Act
+    from backend.study.adaptive.optimize import OptimizeState
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,6 +81,8 @@ class Choice:
     answers: int
     stimulus: dict[str, float] | None
     stop_reason: str | None = None
+    #: the persisted state it was chosen from (applied only if that is still the state)
+    based_on: Mapping[str, Any] | None = None
 
 
 # ------------------------------------------------------------------------------- SQL
@@ -125,6 +140,22 @@ def rated_trials(connection: sqlite3.Connection, session_id: str) -> list[tuple[
     return [(str(row[0]), float(row[1])) for row in rows]
 
 
+def pool_rows(
+    connection: sqlite3.Connection, session: SessionRow
+) -> list[tuple[int, str, str, str, float]]:
+    """(rating_id, session_id, participant, params_json, rating) of every rated trial of the
+    group-mode sessions of ``session``'s design (name and version), in commit order."""
+    rows = connection.execute(
+        "SELECT r.rating_id, s.session_id, s.participant, t.params_json, r.value"
+        " FROM ratings r JOIN trials t ON t.trial_id = r.trial_id"
+        " JOIN sessions s ON s.session_id = r.session_id"
+        " WHERE s.experiment = ? AND s.experiment_version = ? AND t.status = ?"
+        " AND json_extract(s.design_json, '$.mode') = 'group' ORDER BY r.rating_id",
+        (session.experiment, session.experiment_version, TrialStatus.RATED),
+    ).fetchall()
+    return [(int(r[0]), str(r[1]), str(r[2]), str(r[3]), float(r[4])) for r in rows]
+
+
 def _next_seq(connection: sqlite3.Connection, session_id: str) -> float:
     last = connection.execute(
         "SELECT MAX(seq) FROM trials WHERE session_id = ?", (session_id,)
@@ -144,7 +175,11 @@ def state_of(
 ) -> dict[str, Any]:
     """The chooser state (``OptimizeState.to_dict()`` format) of the session's rated trials,
     each answer with the session's participant code. Built here without importing the chooser
-    (scikit-learn takes seconds to import), as it runs inside the rating's transaction."""
+    (scikit-learn takes seconds to import), as it runs inside the rating's transaction.
+
+    In group mode, the pool (see the module docstring)."""
+    if design.pooled:
+        return _pooled_state(connection, session, design)
     return {
         "kind": "optimize",
         "design": design.adaptive.model_dump(mode="json"),
@@ -154,6 +189,46 @@ def state_of(
             for params, rating in rated_trials(connection, session.session_id)
         ],
     }  # fmt: skip
+
+
+def _pooled_state(
+    connection: sqlite3.Connection, session: SessionRow, design: AdaptiveDesign
+) -> dict[str, Any]:
+    rows = pool_rows(connection, session)
+    return {
+        "kind": "optimize",
+        "design": design.adaptive.model_dump(mode="json"),
+        "history": [
+            {"stimulus": design.stimulus_of(json.loads(params)), "rating": rating,
+             "participant": participant, "session": session_id}
+            for _, session_id, participant, params, rating in rows
+        ],
+        "pool": {
+            "participant": session.participant,
+            "own": sum(1 for row in rows if row[1] == session.session_id),
+            "sessions": len({row[1] for row in rows}),
+            "participants": len({row[2] for row in rows}),
+            "through_rating": rows[-1][0] if rows else None,
+        },
+    }  # fmt: skip
+
+
+def own_answers(row: ChooserRow) -> int:
+    """The session's own answers in its state (the whole history unless pooled)."""
+    pool = row.state.get("pool")
+    return row.answers if pool is None else int(pool["own"])
+
+
+def own_state(state: Mapping[str, Any], session_id: str) -> dict[str, Any]:
+    """A state with the session's own answers only (a pooled one without the others')."""
+    if "pool" not in state:
+        return dict(state)
+    history = [
+        {k: item[k] for k in ("stimulus", "rating", "participant")}
+        for item in state["history"]
+        if item["session"] == session_id
+    ]
+    return {"kind": state["kind"], "design": state["design"], "history": history}
 
 
 def first_trial(session_id: str, design: AdaptiveDesign) -> TrialRow:
@@ -218,7 +293,7 @@ def needs_plan(connection: sqlite3.Connection, session: SessionRow) -> ChooserRo
         return None
     if repository.open_trial(connection, session.session_id) is not None:
         return None
-    if row.answers >= int(row.state["design"]["budget"]):
+    if own_answers(row) >= int(row.state["design"]["budget"]):
         return None
     return row
 
@@ -227,16 +302,35 @@ def choose(row: ChooserRow, participant: str) -> Choice:
     """The chooser's decision from a stored state: pure, slow (the GP); no lock needed."""
     from backend.study.adaptive import optimize
 
-    state = optimize.OptimizeState.from_dict(row.state)
-    if optimize.finished(state):
+    state = chooser_state(row)
+    own = own_answers(row)
+    options = state.spec.optimize
+    early = row.answers > own and own < max(options.initial_trials, 2)  # pooled: own trials first
+    if not early and optimize.finished(state):
         best = optimize.recommend(state)
+        pooled = "" if own == row.answers else f" of its own ({row.answers} in the group's pool)"
         reason = (
-            f"stopping rule: P(incumbent within {state.spec.optimize.stop_tolerance:g} of the "
-            f"best) = {best.probability_best:.3f} > {state.spec.optimize.stop_probability:g} "
-            f"after {len(state.history)} answers"
+            f"stopping rule: P(incumbent within {options.stop_tolerance:g} of the "
+            f"best) = {best.probability_best:.3f} > {options.stop_probability:g} "
+            f"after {own} answers{pooled}"
         )
-        return Choice(len(state.history), None, reason)
-    return Choice(len(state.history), optimize.next_trial(state, participant))
+        return Choice(row.answers, None, reason, row.state)
+    return Choice(row.answers, optimize.next_trial(state, participant), None, row.state)
+
+
+def chooser_state(row: ChooserRow) -> OptimizeState:
+    """The state a session's next trial is chosen from: the stored one. Pooled, its budget is
+    raised by the other sessions' answers: the chooser counts trials by the history's length
+    (its Sobol start, ``final_trials`` and budget), and the session's own budget and last
+    trials must fall on its own trial numbers."""
+    from backend.study.adaptive import optimize
+
+    state = optimize.OptimizeState.from_dict(row.state)
+    others = row.answers - own_answers(row)
+    if others == 0:
+        return state
+    spec = state.spec.model_copy(update={"budget": state.spec.budget + others})
+    return optimize.OptimizeState(spec, state.history)
 
 
 def apply(act: Act, choice: Choice) -> str | None:
@@ -246,7 +340,9 @@ def apply(act: Act, choice: Choice) -> str | None:
     assert isinstance(design, AdaptiveDesign)
     session = act.session
     row = needs_plan(act.connection, session)
-    if row is None or row.answers != choice.answers:
+    if row is None or row.answers != choice.answers or (
+        choice.based_on is not None and row.state != choice.based_on
+    ):
         return None  # planned meanwhile (another caller), or the answers changed: plan again
     if choice.stimulus is None:
         write(act.connection, session.session_id, row.state, act.now(), choice.stop_reason)
@@ -289,9 +385,11 @@ def sessions_to_plan(connection: sqlite3.Connection) -> list[str]:
 
 def all_states(connection: sqlite3.Connection) -> list[tuple[str, str, str, dict[str, Any]]]:
     """(session_id, participant, experiment, chooser state) of every adaptive session, in
-    creation order."""
+    creation order; a pooled state with the session's own answers only (each answer once)."""
     rows = connection.execute(
         "SELECT a.session_id, s.participant, s.experiment, a.state_json FROM adaptive_state a"
         " JOIN sessions s ON s.session_id = a.session_id ORDER BY s.created_at, s.session_id"
     ).fetchall()
-    return [(str(r[0]), str(r[1]), str(r[2]), json.loads(r[3])) for r in rows]
+    return [
+        (str(r[0]), str(r[1]), str(r[2]), own_state(json.loads(r[3]), str(r[0]))) for r in rows
+    ]

@@ -20,10 +20,11 @@ QUICK = "adaptive_quick"
 
 def adaptive_experiments(
     folder: Path, budget: int = 9, initial_trials: int = 4, name: str = QUICK,
-    extra: str = "",
+    extra: str = "", group: bool = False,
 ) -> Path:
     """An experiments folder holding the paper's grid design and, in ``adaptive/``, the shipped
-    ``adaptive_best.toml`` renamed ``name`` with a smaller budget and Sobol start."""
+    ``adaptive_best.toml`` renamed ``name`` with a smaller budget and Sobol start (in group
+    mode if ``group``)."""
     adaptive = folder / "adaptive"
     adaptive.mkdir(parents=True, exist_ok=True)
     shutil.copy(ROOT / "experiments" / "crepitus_rating.toml", folder / "crepitus_rating.toml")
@@ -32,6 +33,7 @@ def adaptive_experiments(
         ('name = "adaptive_best"', f'name = "{name}"'),
         ("budget = 20", f"budget = {budget}"),
         ("initial_trials = 8", f"initial_trials = {initial_trials}"),
+        ('kind = "optimize"', 'kind = "optimize"' + ('\nmode = "group"' if group else "")),
     ):
         assert old in text, old
         text = text.replace(old, new)
@@ -39,13 +41,15 @@ def adaptive_experiments(
     return folder
 
 
-def create_adaptive_session(server: LabServer, participant: str = "P01") -> str:
+def create_adaptive_session(
+    server: LabServer, participant: str = "P01", experiment: str = QUICK
+) -> str:
     """POST /api/sessions for the quick design, allowing a minute: the first adaptive session
     after a start may wait for the chooser's import (scikit-learn, seconds on a loaded machine;
     the server loads it in the background from start-up), longer than LabServer's 10 s."""
     request = urllib.request.Request(
         server.url + "/api/sessions",
-        data=json.dumps({"experiment": QUICK, "participant": participant}).encode(),
+        data=json.dumps({"experiment": experiment, "participant": participant}).encode(),
         method="POST",
         headers={"Content-Type": "application/json", "Origin": server.url,
                  "Authorization": f"Bearer {SECRET}"},

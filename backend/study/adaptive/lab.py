@@ -70,6 +70,11 @@ class AdaptiveDesign(ExperimentDesign):
         """The searched parameters (paper symbols), in file order."""
         return tuple(self.adaptive.parameters)
 
+    @property
+    def pooled(self) -> bool:
+        """Group mode: the sessions of this design share one surrogate (docs/adaptive.md)."""
+        return self.adaptive.mode == "group"
+
     def to_json(self) -> str:
         return self.adaptive.model_dump_json()
 

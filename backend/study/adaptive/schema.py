@@ -124,9 +124,22 @@ class OptimizeOptions(_Strict):
 
 
 class OptimizeSpec(_Common):
-    """``kind = "optimize"``: find the best-rated stimulus in a continuous box."""
+    """``kind = "optimize"``: find the best-rated stimulus in a continuous box.
+
+    ``mode = "group"`` pools the sessions of the design in the lab: each next trial is chosen
+    from one surrogate over every participant's answers, each participant with an offset
+    (``optimize.participant_sd``); the budget and the stopping rule stay per session.
+    """
 
     kind: Literal["optimize"]
+    mode: Literal["individual", "group"] = Field(
+        default="individual",
+        description=(
+            "individual: each session's surrogate holds its own answers; group: the sessions of "
+            "this design (name and version) share one surrogate, with a per-participant offset "
+            "(docs/adaptive.md, 'Group mode')"
+        ),
+    )
     parameters: dict[str, ParameterSpec] = Field(min_length=1)
     optimize: OptimizeOptions = Field(default_factory=OptimizeOptions)
     scale: ScaleSpec
