@@ -699,15 +699,27 @@ export interface components {
             };
             /** Budget */
             budget: number;
-            /** Answers */
+            /**
+             * Answers
+             * @description This session's own answers (the budget counts them).
+             */
             answers: number;
             /**
              * Stop Reason
              * @description Why the stopping rule ended the session.
              */
             stop_reason: string | null;
-            /** @description None before the first answer. */
+            /** @description This participant's (their offset added in group mode); None before the first answer. */
             recommendation: components["schemas"]["RecommendationOut"] | null;
+            /**
+             * Pooled
+             * @description Group mode: the surrogate holds every participant's answers.
+             */
+            pooled: boolean;
+            /** @description Group mode only: what the surrogate holds. */
+            pool: components["schemas"]["PoolOut"] | null;
+            /** @description Group mode only: the group surface's (no offset); None before any answer. */
+            group_recommendation: components["schemas"]["RecommendationOut"] | null;
         };
         /**
          * AgainAck
@@ -1089,6 +1101,19 @@ export interface components {
              */
             again_truth: components["schemas"]["ResultOut"][] | null;
         };
+        /**
+         * PoolOut
+         * @description What a group-mode session's surrogate holds: the answers of every session of its design
+         *     (name and version) committed up to this session's last answer.
+         */
+        PoolOut: {
+            /** Answers */
+            answers: number;
+            /** Participants */
+            participants: number;
+            /** Sessions */
+            sessions: number;
+        };
         /** PresentedOut */
         PresentedOut: {
             /** X */
@@ -1097,6 +1122,11 @@ export interface components {
             y: number;
             /** Rating */
             rating: number;
+            /**
+             * Own
+             * @description Rated by this session's participant (group mode: or another).
+             */
+            own: boolean;
         };
         /**
          * ProportionOut
@@ -1377,8 +1407,19 @@ export interface components {
             incumbent: components["schemas"]["RecommendationOut"];
             /** Presented */
             presented: components["schemas"]["PresentedOut"][];
-            /** Answers */
+            /**
+             * Answers
+             * @description The answers the surrogate holds (the pool's, if pooled).
+             */
             answers: number;
+            /**
+             * Of
+             * @description Whose surface: this participant's (their offset added) or the group's.
+             * @enum {string}
+             */
+            of: "participant" | "group";
+            /** Pooled */
+            pooled: boolean;
         };
         /** TicketIn */
         TicketIn: {
@@ -5288,6 +5329,8 @@ export interface operations {
                 /** @description Another one. */
                 y: string;
                 points?: number;
+                /** @description This participant's surface (their offset added) or the group's. */
+                of?: "participant" | "group";
             };
             header?: never;
             path: {

@@ -2,10 +2,12 @@
 (experimenter only: both show parameters, so the participant's screen never sees them).
 
 - ``GET /api/sessions/{id}/adaptive``: the design's searched parameters, budget, answers so far,
-  why it stopped, and the current recommendation with its 95 % credible interval.
-- ``GET /api/sessions/{id}/adaptive/surface?x=T_smax&y=J&points=24``: the posterior mean and SD
-  over two searched parameters, the others held at the incumbent, with the incumbent and the
-  presented stimuli (:func:`backend.study.adaptive.posterior.posterior_grid`).
+  why it stopped, and the current recommendation with its 95 % credible interval; in group mode
+  (``pooled``) also the pool (answers, participants, sessions) and the group's recommendation.
+- ``GET /api/sessions/{id}/adaptive/surface?x=T_smax&y=J&points=24&of=participant``: the
+  posterior mean and SD over two searched parameters, the others held at the incumbent, with the
+  incumbent and the presented stimuli (:func:`backend.study.adaptive.posterior.posterior_grid`):
+  of this session's participant (their offset added) or of the group (``of=group``).
 
 A grid session answers 404 on both. The surrogate is fitted on a worker thread.
 """
@@ -20,12 +22,12 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from backend.api.deps import ExperimenterDep, ServiceDep
 from backend.model.params import UNITS
-from backend.store.adaptive import ChooserRow
+from backend.store.adaptive import ChooserRow, own_answers
 from backend.store.service import SessionService
 from backend.study.adaptive.lab import AdaptiveDesign
 
 if TYPE_CHECKING:
-    from backend.study.adaptive.optimize import OptimizeState
+    from backend.study.adaptive.optimize import OptimizeState, Recommendation
 
 #: Accepted grid sizes (as :mod:`backend.study.adaptive.posterior`, not imported here: it
 #: imports scikit-learn, which the server loads on the first adaptive request only).
@@ -59,20 +61,38 @@ class RecommendationOut(_Model):
     probability_best: float
 
 
+class PoolOut(_Model):
+    """What a group-mode session's surrogate holds: the answers of every session of its design
+    (name and version) committed up to this session's last answer."""
+
+    answers: int
+    participants: int
+    sessions: int
+
+
 class AdaptiveOut(_Model):
     kind: Literal["optimize"]
     parameters: list[SearchedParameterOut]
     fixed: dict[str, float]
     budget: int
-    answers: int
+    answers: int = Field(description="This session's own answers (the budget counts them).")
     stop_reason: str | None = Field(description="Why the stopping rule ended the session.")
-    recommendation: RecommendationOut | None = Field(description="None before the first answer.")
+    recommendation: RecommendationOut | None = Field(
+        description="This participant's (their offset added in group mode); None before the "
+        "first answer."
+    )
+    pooled: bool = Field(description="Group mode: the surrogate holds every participant's answers.")
+    pool: PoolOut | None = Field(description="Group mode only: what the surrogate holds.")
+    group_recommendation: RecommendationOut | None = Field(
+        description="Group mode only: the group surface's (no offset); None before any answer."
+    )
 
 
 class PresentedOut(_Model):
     x: float
     y: float
     rating: float
+    own: bool = Field(description="Rated by this session's participant (group mode: or another).")
 
 
 class SurfaceOut(_Model):
@@ -89,7 +109,11 @@ class SurfaceOut(_Model):
     held: dict[str, float] = Field(description="The other parameters, at the incumbent.")
     incumbent: RecommendationOut
     presented: list[PresentedOut]
-    answers: int
+    answers: int = Field(description="The answers the surrogate holds (the pool's, if pooled).")
+    of: Literal["participant", "group"] = Field(
+        description="Whose surface: this participant's (their offset added) or the group's."
+    )
+    pooled: bool
 
 
 def _state(
@@ -101,12 +125,22 @@ def _state(
     return design, row, OptimizeState.from_dict(row.state)
 
 
+def _recommendation(best: Recommendation) -> RecommendationOut:
+    return RecommendationOut(
+        stimulus=best.stimulus, mean=best.mean, lower=best.lower, upper=best.upper,
+        probability_best=best.probability_best,
+    )  # fmt: skip
+
+
 def adaptive_info(service: SessionService, session_id: str) -> AdaptiveOut:
     from backend.study.adaptive import optimize
 
     design, row, state = _state(service, session_id)
     spec = design.adaptive
-    best = optimize.recommend(state) if state.history else None
+    pool = row.state.get("pool")
+    participant = None if pool is None else str(pool["participant"])
+    best = optimize.recommend(state, participant) if state.history else None
+    group = optimize.recommend(state) if pool is not None and state.history else None
     return AdaptiveOut(
         kind="optimize",
         parameters=[
@@ -117,20 +151,35 @@ def adaptive_info(service: SessionService, session_id: str) -> AdaptiveOut:
         ],
         fixed=dict(spec.fixed),
         budget=spec.budget,
-        answers=row.answers,
+        answers=own_answers(row),
         stop_reason=row.stop_reason,
-        recommendation=None if best is None else RecommendationOut(
-            stimulus=best.stimulus, mean=best.mean, lower=best.lower, upper=best.upper,
-            probability_best=best.probability_best,
+        recommendation=None if best is None else _recommendation(best),
+        pooled=pool is not None,
+        pool=None if pool is None else PoolOut(
+            answers=row.answers, participants=int(pool["participants"]),
+            sessions=int(pool["sessions"]),
         ),
+        group_recommendation=None if group is None else _recommendation(group),
     )  # fmt: skip
 
 
-def surface(service: SessionService, session_id: str, x: str, y: str, points: int) -> SurfaceOut:
+def surface(
+    service: SessionService,
+    session_id: str,
+    x: str,
+    y: str,
+    points: int,
+    of: Literal["participant", "group"] = "participant",
+) -> SurfaceOut:
     from backend.study.adaptive.posterior import posterior_grid
 
     design, row, state = _state(service, session_id)
-    grid = posterior_grid(state, x, y, points)
+    pool = row.state.get("pool")
+    # a session outside group mode has one participant: its surface is the group's
+    participant = state.history[0].participant if state.history else None
+    if pool is not None:
+        participant = str(pool["participant"])
+    grid = posterior_grid(state, x, y, points, participant if of == "participant" else None)
     best = grid.incumbent
     return SurfaceOut(
         x=grid.x,
@@ -142,12 +191,14 @@ def surface(service: SessionService, session_id: str, x: str, y: str, points: in
         mean=[list(r) for r in grid.mean],
         sd=[list(r) for r in grid.sd],
         held=grid.held,
-        incumbent=RecommendationOut(
-            stimulus=best.stimulus, mean=best.mean, lower=best.lower, upper=best.upper,
-            probability_best=best.probability_best,
-        ),
-        presented=[PresentedOut(x=a, y=b, rating=r) for a, b, r in grid.presented],
+        incumbent=_recommendation(best),
+        presented=[
+            PresentedOut(x=a, y=b, rating=r, own=answer.participant == participant)
+            for (a, b, r), answer in zip(grid.presented, state.history, strict=True)
+        ],
         answers=row.answers,
+        of=of,
+        pooled=pool is not None,
     )  # fmt: skip
 
 
@@ -166,7 +217,11 @@ async def get_surface(
     x: Annotated[str, Query(min_length=1, max_length=16, description="A searched parameter.")],
     y: Annotated[str, Query(min_length=1, max_length=16, description="Another one.")],
     points: Annotated[int, Query(ge=MIN_POINTS, le=MAX_POINTS)] = 24,
+    of: Annotated[
+        Literal["participant", "group"],
+        Query(description="This participant's surface (their offset added) or the group's."),
+    ] = "participant",
 ) -> SurfaceOut:
     """The posterior mean and SD over ``x`` × ``y`` (the others at the incumbent); 409 before
     the first answer."""
-    return await asyncio.to_thread(surface, service, session_id, x, y, points)
+    return await asyncio.to_thread(surface, service, session_id, x, y, points, of)

@@ -47,8 +47,22 @@ class PosteriorGrid:
     presented: tuple[tuple[float, float, float], ...]
 
 
-def posterior_grid(state: optimize.OptimizeState, x: str, y: str, points: int) -> PosteriorGrid:
-    """The posterior mean and SD over (``x``, ``y``), the others at the incumbent.
+def participant_index(state: optimize.OptimizeState, participant: str | None) -> int:
+    """The surrogate's index of ``participant`` (codes numbered in order of first answer, as
+    :func:`backend.study.adaptive.optimize.fit_surrogate` numbers them); −1 for the group
+    surface f (``None``) or a participant without an answer."""
+    if participant is None:
+        return -1
+    codes = list(dict.fromkeys(a.participant for a in state.history))
+    return codes.index(participant) if participant in codes else -1
+
+
+def posterior_grid(
+    state: optimize.OptimizeState, x: str, y: str, points: int, participant: str | None = None
+) -> PosteriorGrid:
+    """The posterior mean and SD over (``x``, ``y``), the others at the incumbent: of the
+    group surface f (``participant=None``), or of f plus ``participant``'s offset (group mode;
+    with one participant both are the same).
 
     Raises:
         InvalidInput: ``x`` or ``y`` is not a searched parameter, they are the same, or
@@ -70,7 +84,7 @@ def posterior_grid(state: optimize.OptimizeState, x: str, y: str, points: int) -
         )
     if not state.history:
         raise InvalidTransition("no rating yet: the surrogate is shown after the first answer")
-    incumbent = optimize.recommend(state)
+    incumbent = optimize.recommend(state, participant)
     model = optimize.fit_surrogate(state)
     ix, iy = space.symbols.index(x), space.symbols.index(y)
     axis = np.linspace(0.0, 1.0, points)
@@ -78,7 +92,7 @@ def posterior_grid(state: optimize.OptimizeState, x: str, y: str, points: int) -
     grid_x, grid_y = np.meshgrid(axis, axis)  # rows: y, columns: x
     u[:, ix] = grid_x.ravel()
     u[:, iy] = grid_y.ravel()
-    mean, sd = model.predict(u)
+    mean, sd = model.predict(u, participant_index(state, participant))
     values = [space.from_unit(point) for point in u[:points]]  # the first row: every x
     x_values = tuple(v[x] for v in values)
     y_values = tuple(space.from_unit(u[j * points])[y] for j in range(points))
