@@ -75,8 +75,11 @@ def rating_of(params: Mapping[str, float]) -> float:
 class Lab:
     """One adaptive session on one server, driven as the console and the tablet do."""
 
-    def __init__(self, server: LabServer, session_id: str | None = None) -> None:
+    def __init__(
+        self, server: LabServer, session_id: str | None = None, key_prefix: str = "crash-test-key"
+    ) -> None:
         self.server = server
+        self.key_prefix = key_prefix  # two Labs on one server need different idempotency keys
         if session_id is None:
             session_id = create_adaptive_session(server)
         self.sid: str = session_id
@@ -126,7 +129,7 @@ class Lab:
             "POST",
             "/api/participant/ratings",
             {"trial_id": trial["id"], "value": rating_of(trial["params"]),
-             "idempotency_key": f"crash-test-key-{self.keys:04d}"},
+             "idempotency_key": f"{self.key_prefix}-{self.keys:04d}"},
             self.token,
         )  # fmt: skip
         assert status == 200, body
