@@ -2,11 +2,16 @@
 // mean or SD over two chosen parameters, the others at the incumbent, the incumbent marked with
 // a cross and the presented stimuli as dots. Drawn on a <canvas>; the geometry and the colours
 // are pure functions (tested in heatmap.test.ts), the wiring is `AdaptivePanel`.
+// A group-mode session (issue 14, item 2) pools every participant's answers: a toggle shows this
+// participant's surface (the group surface plus their offset) or the group's; this participant's
+// ratings are filled dots, the others' rings.
 import { Api, ApiError, describeError } from "../api";
 import type { AdaptiveInfo, Session, Surface } from "../api";
 import { byId, el } from "../dom";
 
 export type Layer = "mean" | "sd";
+/** Whose surface the map shows: this participant's (their offset added) or the group's. */
+export type Whose = "participant" | "group";
 export type Rgb = [number, number, number];
 
 /** Margins of the plot inside the canvas, in CSS pixels (room for the axis labels). */
@@ -91,13 +96,16 @@ export function drawHeatmap(canvas: HTMLCanvasElement, surface: Surface, layer: 
       g.fillRect(MARGIN.left + i * w, MARGIN.top + (ny - 1 - j) * h, w + 0.6, h + 0.6);
     }
   }
-  // presented stimuli: small rings (their position in the plane, whatever the third parameter)
+  // presented stimuli: small rings (their position in the plane, whatever the third parameter);
+  // pooled, this participant's filled
   g.lineWidth = 1.5;
   g.strokeStyle = "rgba(255,255,255,0.85)";
+  g.fillStyle = "rgba(255,255,255,0.85)";
   for (const p of surface.presented) {
     const [px, py] = pixelOf(surface, p.x, p.y, width, height);
     g.beginPath();
     g.arc(px, py, 3.5, 0, 2 * Math.PI);
+    if (surface.pooled && p.own) g.fill();
     g.stroke();
   }
   // the incumbent: a cross, black on white so it shows on every colour
@@ -129,21 +137,50 @@ export function drawHeatmap(canvas: HTMLCanvasElement, surface: Surface, layer: 
   return [ix, iy];
 }
 
-/** The legend line: what the colours span, and what is held where. */
+/** The legend line: whose surface (pooled sessions), what the colours span, and what is held
+ *  where. */
 export function legend(surface: Surface, layer: Layer): string {
   const [low, high] = range(layer === "mean" ? surface.mean : surface.sd);
   const held = Object.entries(surface.held).map(([s, v]) => `${s} = ${short(v)}`);
   const what = layer === "mean" ? "posterior mean rating" : "posterior SD";
-  return `${what} ${short(low)} (dark) to ${short(high)} (bright)${held.length ? `; ${held.join(", ")} (incumbent)` : ""}; ✕ incumbent, ○ presented`;
+  const whose = !surface.pooled ? "" : surface.of === "group" ? "group surface: " : "this participant's surface (group + their offset): ";
+  const marks = surface.pooled ? "✕ incumbent, ● this participant's ratings, ○ others'" : "✕ incumbent, ○ presented";
+  return `${whose}${what} ${short(low)} (dark) to ${short(high)} (bright)${held.length ? `; ${held.join(", ")} (incumbent)` : ""}; ${marks}`;
 }
 
-/** The incumbent line: its stimulus and its mean with the 95 % credible interval. */
-export function incumbentLine(info: AdaptiveInfo): string {
-  const best = info.recommendation;
-  if (!best) return `No rating yet: the map appears after the first answer (${info.answers}/${info.budget}).`;
+/** Whose surface to show for the toggle's `chosen` value, and whether the toggle is offered: only
+ *  a pooled session has two (outside group mode the participant's surface is the group's). */
+export function whoseShown(info: AdaptiveInfo, chosen: string): { whose: Whose; toggle: boolean } {
+  if (!info.pooled) return { whose: "participant", toggle: false };
+  return { whose: chosen === "group" ? "group" : "participant", toggle: true };
+}
+
+/** The surface request for two axes and whose surface. */
+export function surfacePath(sessionId: string, x: string, y: string, whose: Whose, points = 24): string {
+  const query = new URLSearchParams({ x, y, points: String(points), of: whose });
+  return `/api/sessions/${encodeURIComponent(sessionId)}/adaptive/surface?${query.toString()}`;
+}
+
+/** What a pooled session's surrogate holds ("" outside group mode). */
+export function poolLine(info: AdaptiveInfo): string {
+  if (!info.pooled || !info.pool) return "";
+  const { answers, participants, sessions } = info.pool;
+  const plural = (n: number, word: string) => `${n} ${word}${n === 1 ? "" : "s"}`;
+  return `Group mode: the surrogate holds ${plural(answers, "answer")} from ${plural(participants, "participant")} (${plural(sessions, "session")}).`;
+}
+
+/** The incumbent line: its stimulus and its mean with the 95 % credible interval; pooled, this
+ *  participant's or the group's (`whose`), and what the pool holds. */
+export function incumbentLine(info: AdaptiveInfo, whose: Whose = "participant"): string {
+  const { whose: shown } = whoseShown(info, whose);
+  const best = shown === "group" ? info.group_recommendation : info.recommendation;
+  const pool = poolLine(info);
+  const tail = pool ? ` ${pool}` : "";
+  if (!best) return `No rating yet: the map appears after the first answer (${info.answers}/${info.budget}).${tail}`;
   const stimulus = Object.entries(best.stimulus).map(([s, v]) => `${s} ${short(v)}`).join(", ");
   const stop = info.stop_reason ? ` Stopped: ${info.stop_reason}.` : "";
-  return `Incumbent after ${info.answers}/${info.budget} answers: ${stimulus}; mean ${best.mean.toFixed(2)} [${best.lower.toFixed(2)}, ${best.upper.toFixed(2)}], P(within tolerance of the best) ${best.probability_best.toFixed(2)}.${stop}`;
+  const label = !info.pooled ? "Incumbent" : shown === "group" ? "Group's incumbent" : "This participant's incumbent";
+  return `${label} after ${info.answers}/${info.budget} answers: ${stimulus}; mean ${best.mean.toFixed(2)} [${best.lower.toFixed(2)}, ${best.upper.toFixed(2)}], P(within tolerance of the best) ${best.probability_best.toFixed(2)}.${stop}${tail}`;
 }
 
 /** The console's adaptive card: shown for adaptive sessions, redrawn when an answer arrives or
@@ -155,7 +192,7 @@ export class AdaptivePanel {
   private again = false; // a change came while drawing: draw once more afterwards
 
   constructor(private readonly api: Api) {
-    for (const id of ["heat-x", "heat-y", "heat-layer"]) byId(id).addEventListener("change", () => void this.redraw(true));
+    for (const id of ["heat-x", "heat-y", "heat-layer", "heat-whose"]) byId(id).addEventListener("change", () => void this.redraw(true));
   }
 
   /** Called when a session is opened: adaptive sessions show the card, grid ones hide it. */
@@ -196,17 +233,20 @@ export class AdaptivePanel {
     const x = byId<HTMLSelectElement>("heat-x").value;
     const y = byId<HTMLSelectElement>("heat-y").value;
     const layer = byId<HTMLSelectElement>("heat-layer").value as Layer;
-    const key = `${id}:${answers ?? this.info.answers}:${x}:${y}:${layer}`;
+    const chosen = byId<HTMLSelectElement>("heat-whose").value;
+    const key = `${id}:${answers ?? this.info.answers}:${x}:${y}:${layer}:${chosen}`;
     if (!force && key === this.drawnKey) return;
     this.busy = true;
     try {
       this.info = await this.api.get<AdaptiveInfo>(`/api/sessions/${id}/adaptive`);
-      byId("heat-incumbent").textContent = incumbentLine(this.info);
+      const { whose, toggle } = whoseShown(this.info, chosen);
+      byId("heat-whose-label").hidden = !toggle;
+      byId("heat-incumbent").textContent = incumbentLine(this.info, whose);
       const canvas = byId<HTMLCanvasElement>("heatmap");
       if (x === y) {
         byId("heat-note").textContent = "Choose two different parameters.";
       } else if (this.info.answers > 0) {
-        const surface = await this.api.get<Surface>(`/api/sessions/${id}/adaptive/surface?x=${encodeURIComponent(x)}&y=${encodeURIComponent(y)}&points=24`);
+        const surface = await this.api.get<Surface>(surfacePath(id, x, y, whose));
         drawHeatmap(canvas, surface, layer);
         canvas.hidden = false;
         canvas.dataset.answers = String(surface.answers);
@@ -215,7 +255,7 @@ export class AdaptivePanel {
         canvas.hidden = true;
         byId("heat-note").textContent = "";
       }
-      this.drawnKey = `${id}:${this.info.answers}:${x}:${y}:${layer}`;
+      this.drawnKey = `${id}:${this.info.answers}:${x}:${y}:${layer}:${chosen}`;
     } catch (error) {
       byId("heat-note").textContent = `heat map: ${describeError(error)}`;
     } finally {
