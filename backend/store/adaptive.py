@@ -31,8 +31,9 @@ answers, the pool's sessions and participants, and the last rating it holds). Th
 taken in the transaction of the session's *own* answer (or void): an answer of another session
 enters at this session's next answer, never between its answer and its next trial, so the next
 trial is a pure function of what that transaction persisted and a crash changes nothing. The
-budget and the stopping rule count the session's own answers (:func:`choose`); a voided rating
-leaves the pool at the next snapshot of each session.
+budget and the stopping rule count the session's own answers
+(:mod:`backend.study.adaptive.group`); a voided rating leaves the pool at the next snapshot of
+each session.
 
 SQL here takes the caller's connection and never commits (see :mod:`backend.store.repository`).
 """
@@ -53,7 +54,6 @@ from backend.study.states import SessionState, TrialStatus
 
 if TYPE_CHECKING:
     from backend.store.acting import Act
-    from backend.study.adaptive.optimize import OptimizeState
 
 
 @dataclass(frozen=True, slots=True)
@@ -300,37 +300,20 @@ def needs_plan(connection: sqlite3.Connection, session: SessionRow) -> ChooserRo
 
 def choose(row: ChooserRow, participant: str) -> Choice:
     """The chooser's decision from a stored state: pure, slow (the GP); no lock needed."""
-    from backend.study.adaptive import optimize
+    from backend.study.adaptive import group, optimize
 
-    state = chooser_state(row)
+    state = optimize.OptimizeState.from_dict(row.state)
     own = own_answers(row)
-    options = state.spec.optimize
-    early = row.answers > own and own < max(options.initial_trials, 2)  # pooled: own trials first
-    if not early and optimize.finished(state):
+    if group.finished(state, own):
         best = optimize.recommend(state)
         pooled = "" if own == row.answers else f" of its own ({row.answers} in the group's pool)"
         reason = (
-            f"stopping rule: P(incumbent within {options.stop_tolerance:g} of the "
-            f"best) = {best.probability_best:.3f} > {options.stop_probability:g} "
+            f"stopping rule: P(incumbent within {state.spec.optimize.stop_tolerance:g} of the "
+            f"best) = {best.probability_best:.3f} > {state.spec.optimize.stop_probability:g} "
             f"after {own} answers{pooled}"
         )
         return Choice(row.answers, None, reason, row.state)
-    return Choice(row.answers, optimize.next_trial(state, participant), None, row.state)
-
-
-def chooser_state(row: ChooserRow) -> OptimizeState:
-    """The state a session's next trial is chosen from: the stored one. Pooled, its budget is
-    raised by the other sessions' answers: the chooser counts trials by the history's length
-    (its Sobol start, ``final_trials`` and budget), and the session's own budget and last
-    trials must fall on its own trial numbers."""
-    from backend.study.adaptive import optimize
-
-    state = optimize.OptimizeState.from_dict(row.state)
-    others = row.answers - own_answers(row)
-    if others == 0:
-        return state
-    spec = state.spec.model_copy(update={"budget": state.spec.budget + others})
-    return optimize.OptimizeState(spec, state.history)
+    return Choice(row.answers, group.next_trial(state, own, participant), None, row.state)
 
 
 def apply(act: Act, choice: Choice) -> str | None:
