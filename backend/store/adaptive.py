@@ -252,7 +252,7 @@ def _trial_row(
         session_id=session_id,
         seq=seq,
         set_number=1,
-        combination=answers,  # the chooser step that chose it
+        combination=answers,  # the chooser step that chose it: the session's answers before it
         params_json=repository.params_json(design.params_of(stimulus)),
         status=TrialStatus.PENDING,
     )
@@ -342,7 +342,7 @@ def apply(act: Act, choice: Choice) -> str | None:
     trial = _trial_row(
         session.session_id,
         _next_seq(act.connection, session.session_id),
-        choice.answers,
+        own_answers(row),  # the session's own answers (pooled: not the pool's)
         design,
         choice.stimulus,
     )
