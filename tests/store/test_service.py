@@ -89,7 +89,8 @@ def test_participant_must_be_a_pseudonymous_code(service: SessionService, code: 
 
 
 def test_unknown_experiment_session_and_trial(service: SessionService) -> None:
-    with pytest.raises(NotFound, match="available: adaptive_best, adaptive_best_group, crepitus_rating, crepitus_wide"):
+    available = "available: adaptive_best, adaptive_best_group, crepitus_rating, crepitus_wide"
+    with pytest.raises(NotFound, match=available):
         service.create_session("nope", "P01", "experimenter")
     with pytest.raises(NotFound, match="no session 'sX'"):
         service.get_session("sX")
