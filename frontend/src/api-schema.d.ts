@@ -719,15 +719,27 @@ export interface components {
             };
             /** Budget */
             budget: number;
-            /** Answers */
+            /**
+             * Answers
+             * @description This session's own answers (the budget counts them).
+             */
             answers: number;
             /**
              * Stop Reason
              * @description Why the stopping rule ended the session.
              */
             stop_reason: string | null;
-            /** @description None before the first answer. */
+            /** @description This participant's (their offset added in group mode); None before the first answer. */
             recommendation: components["schemas"]["RecommendationOut"] | null;
+            /**
+             * Pooled
+             * @description Group mode: the surrogate holds every participant's answers.
+             */
+            pooled: boolean;
+            /** @description Group mode only: what the surrogate holds. */
+            pool: components["schemas"]["PoolOut"] | null;
+            /** @description Group mode only: the group surface's (no offset); None before any answer. */
+            group_recommendation: components["schemas"]["RecommendationOut"] | null;
         };
         /**
          * AgainAck
@@ -1133,6 +1145,19 @@ export interface components {
             again_truth: components["schemas"]["ResultOut"][] | null;
         };
         /**
+         * PoolOut
+         * @description What a group-mode session's surrogate holds: the answers of every session of its design
+         *     (name and version) committed up to this session's last answer.
+         */
+        PoolOut: {
+            /** Answers */
+            answers: number;
+            /** Participants */
+            participants: number;
+            /** Sessions */
+            sessions: number;
+        };
+        /**
          * PosteriorOut
          * @description ``posterior[j][i]`` = P(α = ``thresholds[i]``, β = ``slopes[j]`` | answers).
          */
@@ -1184,6 +1209,11 @@ export interface components {
             y: number;
             /** Rating */
             rating: number;
+            /**
+             * Own
+             * @description Rated by this session's participant (group mode: or another).
+             */
+            own: boolean;
         };
         /**
          * ProportionOut
@@ -1464,8 +1494,19 @@ export interface components {
             incumbent: components["schemas"]["RecommendationOut"];
             /** Presented */
             presented: components["schemas"]["PresentedOut"][];
-            /** Answers */
+            /**
+             * Answers
+             * @description The answers the surrogate holds (the pool's, if pooled).
+             */
             answers: number;
+            /**
+             * Of
+             * @description Whose surface: this participant's (their offset added) or the group's.
+             * @enum {string}
+             */
+            of: "participant" | "group";
+            /** Pooled */
+            pooled: boolean;
         };
         /**
          * ThresholdEstimateOut
@@ -5437,6 +5478,8 @@ export interface operations {
                 /** @description Another one. */
                 y: string;
                 points?: number;
+                /** @description This participant's surface (their offset added) or the group's. */
+                of?: "participant" | "group";
             };
             header?: never;
             path: {
