@@ -2,7 +2,8 @@
 
 Input: the export format of :mod:`backend.study.adaptive.export` (``crepitus adaptive export``
 writes it from a data folder; a data folder or database is read through
-``backend.store.public.read_adaptive``). Sessions are grouped by experiment (one design each).
+``backend.store.public.read_adaptive``). Sessions are grouped by experiment and version (one
+design each).
 
 - ``optimize``: the recommendation (posterior-mean argmax with its 95 % credible interval) per
   participant, from that participant's own sessions, and for the group, from one surrogate over
@@ -366,10 +367,18 @@ def _stimulus(stimulus: dict[str, float]) -> str:
 
 
 def analyze_records(records: Sequence[AdaptiveRecord]) -> dict[str, dict[str, Any]]:
-    """The result per experiment (optimize or threshold)."""
-    by_experiment: dict[str, list[AdaptiveRecord]] = {}
+    """The result per experiment and version (optimize or threshold): sessions of two versions
+    of a design are not pooled (their bounds may differ; the lab's group mode pools by name and
+    version too). A name with more than one version is reported as ``name vVERSION``."""
+    by_version: dict[tuple[str, str], list[AdaptiveRecord]] = {}
     for record in records:
-        by_experiment.setdefault(record.experiment, []).append(record)
+        version = str(record.state.get("design", {}).get("version", ""))
+        by_version.setdefault((record.experiment, version), []).append(record)
+    names = [name for name, _ in by_version]
+    by_experiment = {
+        name if names.count(name) == 1 else f"{name} v{version}": own
+        for (name, version), own in by_version.items()
+    }
     out = {}
     for name, own in by_experiment.items():
         kinds = {r.kind for r in own}

@@ -113,3 +113,16 @@ def test_a_file_that_is_not_the_export_format_is_refused(tmp_path: Path) -> None
     broken.write_text(json.dumps(data), encoding="utf-8")
     with pytest.raises(AnalysisInputError, match=r"sessions\[1\]: state does not validate"):
         load_records(broken)
+
+
+def test_two_versions_of_a_design_are_analysed_apart(tmp_path: Path) -> None:
+    """As the lab's group mode, the analysis pools sessions of one name and version only."""
+    records, _ = optimize_records()
+    older = records[1].state | {"design": records[1].state["design"] | {"version": "0.9"}}
+    mixed = [records[0], AdaptiveRecord("s9", "P02", records[1].experiment, older)]
+    summary = write_adaptive_report([write(tmp_path / "m.adaptive.json", mixed)], tmp_path / "r")
+    version = records[0].state["design"]["version"]
+    results = summary["adaptive"]
+    assert sorted(results) == sorted([f"adaptive_best v{version}", "adaptive_best v0.9"])
+    assert list(results[f"adaptive_best v{version}"]["participants"]) == ["P01"]
+    assert list(results["adaptive_best v0.9"]["participants"]) == ["P02"]
