@@ -30,6 +30,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -78,6 +79,72 @@ def random_surface(seed: int, space: ParameterSpace) -> Callable[[np.ndarray], f
     )
 
 
+FAMILY_TUNING = 1
+FAMILY_HELD_OUT = 2
+#: Where a family surface's optimum lies, in turn: inside the box, on a face, on an edge, at a
+#: corner (the paper's best cell lay on the grid's edge).
+PLACES = ("interior", "face", "edge", "corner")
+
+
+def family_surface(family: int, index: int, dimension: int) -> Callable[[np.ndarray], float]:
+    """Surface ``index`` of the seeded family ``family``: a smooth rating surface over the
+    normalized box (ratings 1–3), drawn from ``default_rng([20261213, family, index])``.
+
+    Its optimum is aimed ``PLACES[index % 4]``: for a face, edge or corner, the peak's centre
+    lies up to 0.25 outside the box on 1, 2 or 3 axes, so the box's best is on its boundary
+    with a slope there (the rotation and the ripple may move it along the boundary). The
+    shape is, by ``(index // 4) % 3``: an anisotropic rotated Gaussian bump (widths 0.3–0.8
+    of the box), an additive sum of 1-D peaks (the paper's main-effects form; widths 0.5–1.0)
+    or a quadratic bowl; each gets a small
+    random cosine ripple (amplitude ≤ 8 % of the range) so it is not symmetric. It is rescaled
+    so that its best over the box is 2.4–2.9 and its range 0.7–1.4 rating points (the paper
+    surface: best 2.94, range 1.5; its 27 cells span 1.0). Nothing here reads the chooser.
+    """
+    rng = np.random.default_rng([20261213, family, index])
+    d = dimension
+    place = PLACES[index % 4]
+    on_bound = {"interior": 0, "face": 1, "edge": 2, "corner": 3}[place]
+    centre = rng.uniform(0.15, 0.85, d)
+    for axis in rng.permutation(d)[: min(on_bound, d)]:
+        outside = rng.uniform(0.0, 0.25)
+        centre[axis] = -outside if rng.random() < 0.5 else 1.0 + outside
+    shape = (index // 4) % 3
+    width = rng.uniform(0.3, 0.8, d)
+    rotation, _ = np.linalg.qr(rng.normal(size=(d, d)))
+    ripple_k = rng.normal(0.0, 1.0 / 0.35, (4, d))
+    ripple_phase = rng.uniform(0.0, 2 * np.pi, 4)
+    ripple_w = rng.normal(0.0, 1.0, 4)
+
+    def raw(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x = np.atleast_2d(u) - centre
+        if shape == 0:
+            z = (x @ rotation) / width
+            core = np.exp(-0.5 * np.sum(z**2, axis=1))
+        elif shape == 1:
+            core = np.sum(np.exp(-0.5 * (x / (width + 0.2)) ** 2), axis=1) / d
+        else:
+            core = -np.sum(((x @ rotation) / width) ** 2, axis=1)
+        ripple = np.cos(np.atleast_2d(u) @ ripple_k.T + ripple_phase) @ ripple_w
+        return np.asarray(core, dtype=np.float64), np.asarray(ripple, dtype=np.float64)
+
+    corners = np.array(list(itertools.product((0.0, 1.0), repeat=d)))
+    probe = np.vstack([np.random.default_rng(0).uniform(0.0, 1.0, (20000, d)), corners])
+    core, ripple = raw(probe)
+    span = float(core.max() - core.min())
+    ripple_scale = rng.uniform(0.0, 0.08) * span / max(float(np.abs(ripple).max()), 1e-12)
+    values = core + ripple_scale * ripple
+    low, high = float(values.min()), float(values.max())
+    top = rng.uniform(2.4, 2.9)
+    rng_range = rng.uniform(0.7, 1.4)
+
+    def mean(u: np.ndarray) -> float:
+        c, r = raw(u)
+        v = (float((c + ripple_scale * r)[0]) - high) / (high - low) * rng_range + top
+        return float(np.clip(v, 1.0, 3.0))
+
+    return mean
+
+
 def write_surface(path: Path, space: ParameterSpace, mean: Callable[[np.ndarray], float]) -> None:
     """The surface on a 9-point-per-axis grid of the box, as SURFACE.csv."""
     axis = np.linspace(0.0, 1.0, 9)
@@ -102,6 +169,17 @@ def optimize_targets(spec: OptimizeSpec, surface: Surface, sessions: int) -> dic
     baseline = float(out["baseline_grid_median_regret"])  # type: ignore[arg-type]
     out["target_20_met"] = float(out["median_regret_20"]) <= baseline  # type: ignore[arg-type]
     out["target_54_met"] = float(out["median_regret_54"]) <= baseline / 2  # type: ignore[arg-type]
+    return out
+
+
+def _surface_targets(job: tuple[str, str, int]) -> dict[str, object]:
+    """``optimize_targets`` of one (name, SURFACE.csv, sessions), in a worker process."""
+    name, path, sessions = job
+    best = load_adaptive(ROOT / "experiments/adaptive/adaptive_best.toml", LIMITS)
+    assert isinstance(best, OptimizeSpec)
+    surface = load_surface(Path(path), tuple(best.parameters))
+    out = optimize_targets(best, surface, sessions)
+    print(name, out, file=sys.stderr, flush=True)
     return out
 
 
@@ -166,6 +244,7 @@ def store_answer_ms(trials: int, repeats: int) -> float:
                 for n in range(trials):
                     trial = service.start_trial(sid, "experimenter")
                     service.end_trial(sid, "experimenter")
+                    assert trial.params is not None
                     stimulus = {s: trial.params.as_symbols()[s] for s in best.parameters}
                     value = rate(interior.mean(stimulus), rng)
                     t0 = time.perf_counter()
@@ -183,13 +262,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sessions", type=int, default=200, help="sessions per shipped surface")
     parser.add_argument("--random", type=int, default=6, help="random surfaces")
     parser.add_argument("--random-sessions", type=int, default=60, help="sessions per random one")
+    parser.add_argument(
+        "--family", type=int, default=FAMILY_HELD_OUT,
+        help=f"seeded surface family (held out: {FAMILY_HELD_OUT}; tuning: {FAMILY_TUNING})",
+    )
+    parser.add_argument("--family-surfaces", type=int, default=24, help="surfaces of the family")
+    parser.add_argument("--family-sessions", type=int, default=60, help="sessions per one")
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes (surfaces)")
     parser.add_argument("--speed-repeats", type=int, default=7)
     parser.add_argument(
         "--only", choices=("all", "optimize", "threshold", "speed"), default="all",
         help="one part only (speed: the chooser timings, a minute instead of an hour)",
     )
     parser.add_argument(
-        "--surfaces", default=None, help="comma-separated surfaces (paper, interior, random_N)"
+        "--surfaces", default=None,
+        help="comma-separated surfaces (paper, interior, random_N, family_F_N)",
     )
     args = parser.parse_args(argv)
     best = load_adaptive(ROOT / "experiments/adaptive/adaptive_best.toml", LIMITS)
@@ -200,24 +287,38 @@ def main(argv: list[str] | None = None) -> int:
     report: dict[str, object] = {"noise_sd": NOISE_SD}
     wanted = None if args.surfaces is None else set(args.surfaces.split(","))
     if args.only in ("all", "optimize"):
-        surfaces: dict[str, object] = {}
-        for name in ("paper", "interior"):
-            if wanted is not None and name not in wanted:
-                continue
-            surface = load_surface(ROOT / f"experiments/surfaces/{name}.csv", symbols)
-            surfaces[name] = optimize_targets(best, surface, args.sessions)
-            print(name, surfaces[name], file=sys.stderr, flush=True)
         with tempfile.TemporaryDirectory() as folder:
+            jobs: list[tuple[str, str, int]] = []
+            for name in ("paper", "interior"):
+                jobs.append((name, str(ROOT / f"experiments/surfaces/{name}.csv"), args.sessions))
             for seed in range(args.random):
-                key = f"random_{seed}"
-                if wanted is not None and key not in wanted:
-                    continue
-                path = Path(folder) / f"{key}.csv"
+                path = Path(folder) / f"random_{seed}.csv"
                 write_surface(path, space, random_surface(seed, space))
-                surface = load_surface(path, symbols)
-                surfaces[key] = optimize_targets(best, surface, args.random_sessions)
-                print(seed, surfaces[key], file=sys.stderr, flush=True)
+                jobs.append((f"random_{seed}", str(path), args.random_sessions))
+            for index in range(args.family_surfaces):
+                key = f"family_{args.family}_{index}"
+                path = Path(folder) / f"{key}.csv"
+                write_surface(path, space, family_surface(args.family, index, space.dimension))
+                jobs.append((key, str(path), args.family_sessions))
+            if wanted is not None:
+                jobs = [job for job in jobs if job[0] in wanted]
+            with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+                results = list(pool.map(_surface_targets, jobs))
+        surfaces: dict[str, object] = dict(zip((job[0] for job in jobs), results, strict=True))
         report["optimize"] = surfaces
+        family = [v for k, v in surfaces.items() if k.startswith("family_")]
+        if family:
+            report["optimize_family_summary"] = {
+                "family": args.family,
+                "surfaces": len(family),
+                "sessions_per_surface": args.family_sessions,
+                "fraction_target_20_met": round(
+                    sum(bool(v["target_20_met"]) for v in family) / len(family), 3  # type: ignore[index]
+                ),
+                "fraction_target_54_met": round(
+                    sum(bool(v["target_54_met"]) for v in family) / len(family), 3  # type: ignore[index]
+                ),
+            }
     if args.only in ("all", "threshold"):
         result = simulate_threshold(limen, Observer(0.05, 3.5), args.sessions, seed=1)
         report["threshold"] = {

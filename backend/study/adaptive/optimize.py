@@ -23,6 +23,7 @@ Group mode: answers carry a participant code; all participants share f, each has
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -179,6 +180,19 @@ def _presented(state: OptimizeState, space: ParameterSpace) -> FloatArray:
     return np.array([space.to_unit(dict(a.stimulus)) for a in state.history])
 
 
+def _projections(point: FloatArray) -> FloatArray:
+    """``point`` moved onto every face, edge and corner of the box (3^d − 1 points: each axis
+    kept, set to 0 or set to 1). Optima on the box's boundary are common (the paper's best cell
+    lay on its grid's edge), and a random candidate set almost never holds the boundary."""
+    d = point.shape[0]
+    rows = []
+    for choice in itertools.product((None, 0.0, 1.0), repeat=d):
+        if all(c is None for c in choice):
+            continue
+        rows.append([point[i] if c is None else c for i, c in enumerate(choice)])
+    return np.array(rows, dtype=np.float64)
+
+
 def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float]:
     """The stimulus (paper symbol → value) to present next to ``participant``.
 
@@ -206,7 +220,7 @@ def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float
         0.0,
         1.0,
     )
-    candidates = np.vstack([base, local, presented])
+    candidates = np.vstack([base, local, presented, _projections(base[int(np.argmax(mean_base))])])
     mean, sd = model.predict(candidates, who)
     options = spec.optimize
     if options.acquisition == "kg":
@@ -268,7 +282,7 @@ def _recommend_candidates(
     local = np.clip(
         best + rng.normal(0.0, LOCAL_SPREAD / 2, (LOCAL_CANDIDATES, space.dimension)), 0.0, 1.0
     )
-    return np.vstack([coarse, local])
+    return np.vstack([coarse, local, _projections(best)])
 
 
 def _probability_best(

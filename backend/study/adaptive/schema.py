@@ -113,7 +113,7 @@ class OptimizeOptions(_Strict):
 
     initial_trials: int = Field(default=8, ge=1, le=100)
     final_trials: int = Field(default=0, ge=0, le=100)
-    acquisition: Literal["ei", "ucb", "kg"] = "ei"
+    acquisition: Literal["ei", "ucb", "kg"] = "kg"
     ucb_beta: float = Field(default=1.0, gt=0, le=10)
     stop_probability: float = Field(default=0.95, gt=0, le=1)
     stop_tolerance: float = Field(default=0.1, gt=0)

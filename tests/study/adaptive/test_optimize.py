@@ -120,6 +120,9 @@ def test_stopping_rule_ends_a_session_early_on_a_flat_surface(best_spec: Optimiz
             "stop_probability": 0.5,
             "stop_tolerance": 0.3,
             "signal_sd": 0.2,
+            # EI spreads its trials over a flat surface (also to the box's corners, which the
+            # stopping probability weighs); KG stays where the recommendation could move.
+            "acquisition": "ei",
         },
     })
     state = optimize.start(eager)
