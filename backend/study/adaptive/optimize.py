@@ -11,12 +11,15 @@ The procedure (docs/adaptive.md):
 1. ``initial_trials`` stimuli of a scrambled Sobol sequence (``scipy.stats.qmc``, design seed).
 2. Then, for each trial, the GP surrogate (:mod:`.surrogate`) is conditioned on every rating and
    the stimulus maximising the acquisition is chosen among a fixed Sobol candidate set, points
-   around the current best posterior mean and the stimuli already presented: expected
+   around the current best posterior mean, the stimuli already presented and that best point's
+   projections onto every face, edge and corner of the box: the knowledge gradient (``kg``, the
+   default: the expected gain of the posterior-mean argmax from one more rating), expected
    improvement over the best posterior mean at a presented stimulus (``ei``), or UCB μ + β·σ.
 3. The session stops at the budget, or once the posterior probability that the incumbent is
    within ``stop_tolerance`` of the best exceeds ``stop_probability``.
-4. The recommendation is the argmax of the posterior mean over a dense candidate set, with its
-   95 % credible interval.
+4. The recommendation is the argmax of the posterior mean over a dense candidate set (with the
+   presented stimuli and the boundary projections of its best point), with its 95 % credible
+   interval.
 
 Group mode: answers carry a participant code; all participants share f, each has an offset b_p.
 """
