@@ -97,7 +97,8 @@ class OptimizeOptions(_Strict):
     Attributes:
         initial_trials: seeded scrambled-Sobol trials before the surrogate chooses.
         acquisition: ``ei`` (expected improvement over the best posterior mean), ``ucb``, or
-            ``kg`` (the knowledge gradient: the expected gain of the posterior-mean argmax).
+            ``kg`` (the default; the knowledge gradient: the expected gain of the posterior-mean
+            argmax; docs/adaptive.md, "Benchmark").
         ucb_beta: the UCB multiplier of the posterior SD (only for ``ucb``).
         stop_probability: stop early once P(incumbent within ``stop_tolerance`` of the best)
             exceeds this; 1.0 never stops early.
