@@ -4,8 +4,10 @@
   with 20 and with 54 trials, against the paper's 27 × 2 grid (54 trials, best cell mean) with
   the same simulated rater (noise SD 0.3, rounded to 0.05, clipped to 1–3), measured in the same
   run. Surfaces: the two shipped ones and ``--random`` random smooth surfaces drawn here (bumps,
-  quadratic bowls, sums of random cosines; optima inside and on the box), none of which the
-  defaults were tuned on. Targets: 20-trial median regret ≤ the grid's, 54-trial ≤ half of it.
+  quadratic bowls, sums of random cosines; optima inside and on the box), and ``--family-surfaces``
+  of the seeded family ``--family`` (``family_surface``; family 1 is the one choices were
+  compared on, family 2, the default, is held out). Surfaces run in ``--jobs`` processes.
+  Targets: 20-trial median regret ≤ the grid's, 54-trial ≤ half of it.
 * ``threshold``: recovery (estimate within 25 %) of ``threshold_t_smax.toml`` in 40 trials,
   observer α = 0.05 N·m, β = 3.5; target ≥ 80 %.
 * ``chooser_ms``: median wall time of ``next_trial(state)`` at trial 20 and trial 60; and,
@@ -16,7 +18,7 @@
   next trial ready" (it also holds the rating's own commit). Target ≤ 200 ms.
 
 Run: ``.venv/bin/python benchmarks/adaptive.py [--sessions 200] [--random 6]
-[--random-sessions 60]``.
+[--random-sessions 60] [--family 2] [--family-surfaces 24] [--family-sessions 60] [--jobs 2]``.
 """
 
 from __future__ import annotations
