@@ -11,18 +11,22 @@ The procedure (docs/adaptive.md):
 1. ``initial_trials`` stimuli of a scrambled Sobol sequence (``scipy.stats.qmc``, design seed).
 2. Then, for each trial, the GP surrogate (:mod:`.surrogate`) is conditioned on every rating and
    the stimulus maximising the acquisition is chosen among a fixed Sobol candidate set, points
-   around the current best posterior mean and the stimuli already presented: expected
+   around the current best posterior mean, the stimuli already presented and that best point's
+   projections onto every face, edge and corner of the box: the knowledge gradient (``kg``, the
+   default: the expected gain of the posterior-mean argmax from one more rating), expected
    improvement over the best posterior mean at a presented stimulus (``ei``), or UCB μ + β·σ.
 3. The session stops at the budget, or once the posterior probability that the incumbent is
    within ``stop_tolerance`` of the best exceeds ``stop_probability``.
-4. The recommendation is the argmax of the posterior mean over a dense candidate set, with its
-   95 % credible interval.
+4. The recommendation is the argmax of the posterior mean over a dense candidate set (with the
+   presented stimuli and the boundary projections of its best point), with its 95 % credible
+   interval.
 
 Group mode: answers carry a participant code; all participants share f, each has an offset b_p.
 """
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -179,6 +183,19 @@ def _presented(state: OptimizeState, space: ParameterSpace) -> FloatArray:
     return np.array([space.to_unit(dict(a.stimulus)) for a in state.history])
 
 
+def _projections(point: FloatArray) -> FloatArray:
+    """``point`` moved onto every face, edge and corner of the box (3^d − 1 points: each axis
+    kept, set to 0 or set to 1). Optima on the box's boundary are common (the paper's best cell
+    lay on its grid's edge), and a random candidate set almost never holds the boundary."""
+    d = point.shape[0]
+    rows = []
+    for choice in itertools.product((None, 0.0, 1.0), repeat=d):
+        if all(c is None for c in choice):
+            continue
+        rows.append([point[i] if c is None else c for i, c in enumerate(choice)])
+    return np.array(rows, dtype=np.float64)
+
+
 def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float]:
     """The stimulus (paper symbol → value) to present next to ``participant``.
 
@@ -206,7 +223,7 @@ def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float
         0.0,
         1.0,
     )
-    candidates = np.vstack([base, local, presented])
+    candidates = np.vstack([base, local, presented, _projections(base[int(np.argmax(mean_base))])])
     mean, sd = model.predict(candidates, who)
     options = spec.optimize
     if options.acquisition == "kg":
@@ -268,7 +285,7 @@ def _recommend_candidates(
     local = np.clip(
         best + rng.normal(0.0, LOCAL_SPREAD / 2, (LOCAL_CANDIDATES, space.dimension)), 0.0, 1.0
     )
-    return np.vstack([coarse, local])
+    return np.vstack([coarse, local, _projections(best)])
 
 
 def _probability_best(

@@ -97,7 +97,8 @@ class OptimizeOptions(_Strict):
     Attributes:
         initial_trials: seeded scrambled-Sobol trials before the surrogate chooses.
         acquisition: ``ei`` (expected improvement over the best posterior mean), ``ucb``, or
-            ``kg`` (the knowledge gradient: the expected gain of the posterior-mean argmax).
+            ``kg`` (the default; the knowledge gradient: the expected gain of the posterior-mean
+            argmax; docs/adaptive.md, "Benchmark").
         ucb_beta: the UCB multiplier of the posterior SD (only for ``ucb``).
         stop_probability: stop early once P(incumbent within ``stop_tolerance`` of the best)
             exceeds this; 1.0 never stops early.
@@ -113,7 +114,7 @@ class OptimizeOptions(_Strict):
 
     initial_trials: int = Field(default=8, ge=1, le=100)
     final_trials: int = Field(default=0, ge=0, le=100)
-    acquisition: Literal["ei", "ucb", "kg"] = "ei"
+    acquisition: Literal["ei", "ucb", "kg"] = "kg"
     ucb_beta: float = Field(default=1.0, gt=0, le=10)
     stop_probability: float = Field(default=0.95, gt=0, le=1)
     stop_tolerance: float = Field(default=0.1, gt=0)
