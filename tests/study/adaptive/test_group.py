@@ -19,12 +19,13 @@ def flat_pool(spec: OptimizeSpec, answers: int, participant: str = "P01") -> opt
 
 
 def eager(spec: OptimizeSpec) -> OptimizeSpec:
-    """A design whose stopping rule holds soon on a flat surface."""
+    """A design whose stopping rule holds soon on a flat surface (with expected improvement,
+    which rates the box's corners; the knowledge gradient does not, so it runs the budget)."""
     return OptimizeSpec.model_validate({
         **spec.model_dump(),
         "mode": "group",
         "optimize": {**spec.optimize.model_dump(), "stop_probability": 0.5,
-                     "stop_tolerance": 0.3, "signal_sd": 0.2},
+                     "stop_tolerance": 0.3, "signal_sd": 0.2, "acquisition": "ei"},
     })  # fmt: skip
 
 
