@@ -11,7 +11,7 @@ for the experimenter alone.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, StringConstraints
 
@@ -187,6 +187,13 @@ class TrialOut(_Model):
     ended_at: str | None
     reason: str | None
     params: ParamsOut | None = Field(None, description="Experimenter only.")
+    model: dict[str, Any] | None = Field(
+        None,
+        description=(
+            "The trial's render model (RenderModel.as_dict(): its components and their "
+            "parameters, and the preset's name); experimenter only."
+        ),
+    )
     case: str | None = Field(None, description="Training mode's case id; experimenter only.")
     notes: list[NoteOut]
     trace_missing: bool = Field(

@@ -61,6 +61,7 @@ def trial_out(trial: TrialView, reveal_params: bool) -> TrialOut:
         params = ParamsOut(
             T_k=symbols["T_k"], T_smax=symbols["T_smax"], J=symbols["J"], k_r=symbols["k_r"]
         )
+    has_model = trial.model is not None or trial.params is not None
     return TrialOut(
         id=trial.trial_id,
         overall_index=trial.overall_index,
@@ -72,6 +73,7 @@ def trial_out(trial: TrialView, reveal_params: bool) -> TrialOut:
         ended_at=trial.ended_at,
         reason=trial.reason,
         params=params,
+        model=trial.render_model.as_dict() if reveal_params and has_model else None,
         case=trial.case if reveal_params else None,
         notes=[NoteOut(text=n.text, actor=n.actor, at=n.at) for n in trial.notes],
         trace_missing=trial.trace_missing,

@@ -1642,6 +1642,13 @@ export interface components {
             /** @description Experimenter only. */
             params?: components["schemas"]["ParamsOut"] | null;
             /**
+             * Model
+             * @description The trial's render model (RenderModel.as_dict(): its components and their parameters, and the preset's name); experimenter only.
+             */
+            model?: {
+                [key: string]: unknown;
+            } | null;
+            /**
              * Case
              * @description Training mode's case id; experimenter only.
              */

@@ -6,6 +6,7 @@ import {
   headline,
   lastEnded,
   pairingLine,
+  modelRows,
   paramRows,
   qualityCell,
   linkChip,
@@ -240,6 +241,22 @@ describe("tablets", () => {
       ["J", "0.0025 kg·m²"],
       ["k_r", "100 N·m/rad"],
     ]);
+  });
+
+  it("lists a preset's components with their parameters", () => {
+    const model = {
+      name: "spasticity-mas-2",
+      component: [
+        { kind: "spasticity", name: "catch", gain: 1.2, threshold: 0.4 },
+        { kind: "rigidity", name: "tone", torque: 0.3 },
+      ],
+    };
+    expect(modelRows(model)).toEqual([
+      ["preset", "spasticity-mas-2"],
+      ["spasticity catch", "gain = 1.2, threshold = 0.4"],
+      ["rigidity tone", "torque = 0.3"],
+    ]);
+    expect(modelRows({ component: [] })).toEqual([]);
   });
 });
 

@@ -120,6 +120,20 @@ export function paramRows(p: Params): [string, string][] {
   ];
 }
 
+/** The rows of a trial's render model when it is not the paper's crepitus alone: the preset's
+ * name, then one row per component ("kind name": its parameters, in file order). */
+export function modelRows(model: { [key: string]: unknown }): [string, string][] {
+  const rows: [string, string][] = [];
+  if (typeof model.name === "string") rows.push(["preset", model.name]);
+  const components = Array.isArray(model.component) ? model.component : [];
+  for (const component of components as { [key: string]: unknown }[]) {
+    const { kind, name, ...values } = component;
+    const text = Object.entries(values).map(([k, v]) => `${k} = ${String(v)}`).join(", ");
+    rows.push([`${String(kind)} ${String(name)}`, text]);
+  }
+  return rows;
+}
+
 export interface QualityCell {
   text: string;
   title: string;

@@ -3,7 +3,7 @@
 import type { DeviceStatus, Experiment, Session } from "../api";
 import { byId, el } from "../dom";
 import type { ConsoleState, TrialRow } from "./state";
-import { controls, headline, linkChip, pairingLine, paramRows, ratingBox, shownTrial, tabletsLine, trialRows } from "./state";
+import { controls, headline, linkChip, pairingLine, modelRows, paramRows, ratingBox, shownTrial, tabletsLine, trialRows } from "./state";
 
 /** A banner message that hides itself after 6 s. */
 export function flash(text: string, kind: "info" | "error" = "info"): void {
@@ -157,6 +157,8 @@ export function renderSession(state: ConsoleState): void {
   caption.textContent = shown ? `Trial ${shown.overall_index}${shown.status === "pending" ? " (next)" : ""}` : "";
   if (state.revealed && shown?.params) {
     for (const [name, value] of paramRows(shown.params)) params.append(el("dt", {}, name), el("dd", {}, value));
+  } else if (state.revealed && shown?.model) { // a preset or composed model
+    for (const [name, value] of modelRows(shown.model)) params.append(el("dt", {}, name), el("dd", {}, value));
   }
   if (state.revealed && shown?.case) params.append(el("dt", {}, "case"), el("dd", {}, shown.case)); // training
 
