@@ -24,8 +24,10 @@ from tests.utils.threshold_lab import THRESHOLD_QUICK, threshold_experiments
 pytestmark = pytest.mark.e2e
 
 BUDGET = 3
-INTERVAL_S = 1.2  # each interval's (the design's trial_seconds)
-PAUSE_S = 1.0
+# Each interval's length (the design's trial_seconds) and the pause: the tablet polls every
+# 0.3 s, so each segment is seen several times over, even across a stall of a second.
+INTERVAL_S = 2.0
+PAUSE_S = 1.6
 
 #: Records every segment the tablet shows, in order (the screen polls; a test would miss a
 #: segment between two of its own looks).
