@@ -130,17 +130,6 @@ def write(
     )
 
 
-def rated_trials(connection: sqlite3.Connection, session_id: str) -> list[tuple[str, float]]:
-    """(params_json, rating) of the session's rated trials, in the order the ratings
-    committed."""
-    rows = connection.execute(
-        "SELECT t.params_json, r.value FROM ratings r JOIN trials t ON t.trial_id = r.trial_id"
-        " WHERE r.session_id = ? AND t.status = ? ORDER BY r.rating_id",
-        (session_id, TrialStatus.RATED),
-    ).fetchall()
-    return [(str(row[0]), float(row[1])) for row in rows]
-
-
 def pool_rows(
     connection: sqlite3.Connection, session: SessionRow
 ) -> list[tuple[int, str, str, str, float]]:
@@ -188,7 +177,9 @@ def state_of(
         "history": [
             {"stimulus": design.stimulus_of(json.loads(params)), "rating": rating,
              "participant": session.participant}
-            for params, rating in rated_trials(connection, session.session_id)
+            for _, params, rating in repository.rated_in_commit_order(
+                connection, session.session_id
+            )
         ],
     }  # fmt: skip
 
@@ -282,7 +273,7 @@ def more_planned(connection: sqlite3.Connection, session_id: str) -> Callable[[i
         if row is None or row.stop_reason is not None:
             return False
         budget = int(row.state["design"]["budget"])
-        return len(rated_trials(connection, session_id)) + change < budget
+        return len(repository.rated_in_commit_order(connection, session_id)) + change < budget
 
     return more
 

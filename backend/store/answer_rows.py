@@ -11,15 +11,14 @@ sessions with answers, 1, 2, … in creation order, across the whole database.
 
 from __future__ import annotations
 
-import csv
 import sqlite3
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
-from typing import IO, Final
+from typing import Final
 
 from backend.store import answers, records, repository
 from backend.store.export import ratings_stem
-from backend.store.files import create_unique, csv_cell
+from backend.store.files import create_unique, write_csv
 from backend.study.adaptive.lab import design_from_json
 from backend.study.questions import is_correct, truth_label
 from backend.study.scoring import AGAIN_REASON, case_of
@@ -127,13 +126,6 @@ def all_answer_rows(connection: sqlite3.Connection) -> list[dict[str, object]]:
     return rows
 
 
-def write_answers_csv(handle: IO[str], rows: Sequence[Mapping[str, object]]) -> None:
-    writer = csv.writer(handle)
-    writer.writerow(ANSWER_COLUMNS)
-    for row in rows:
-        writer.writerow([csv_cell(row[column]) for column in ANSWER_COLUMNS])
-
-
 def export_answers(
     connection: sqlite3.Connection, session_id: str, out_dir: Path
 ) -> Path | None:
@@ -145,4 +137,4 @@ def export_answers(
         return None
     rows = answer_rows(connection, session_id)
     stem = ratings_stem(session.participant, session.experiment, session.created_at) + "_answers"
-    return create_unique(out_dir, stem, ".csv", lambda handle: write_answers_csv(handle, rows))
+    return create_unique(out_dir, stem, ".csv", lambda h: write_csv(h, ANSWER_COLUMNS, rows))

@@ -8,24 +8,15 @@ as a formula.
 
 from __future__ import annotations
 
-import csv
 import sqlite3
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import IO
 
 from backend.store import records, repository
-from backend.store.files import create_unique, csv_cell
+from backend.store.files import create_unique, write_csv
 from backend.store.repository import SessionRow
 from backend.store.rows import EXPORT_COLUMNS
 from backend.study.errors import NotFound
-
-
-def write_ratings_csv(handle: IO[str], rows: Sequence[Mapping[str, object]]) -> None:
-    writer = csv.writer(handle)
-    writer.writerow(EXPORT_COLUMNS)
-    for row in rows:
-        writer.writerow([csv_cell(row[column]) for column in EXPORT_COLUMNS])
 
 
 def ratings_stem(participant: str, experiment: str, created_at: str) -> str:
@@ -38,7 +29,7 @@ def export_ratings(
 ) -> Path:
     """Write the session's rows as ``<participant>_<experiment>_<date>.csv`` in ``out_dir``."""
     stem = ratings_stem(session.participant, session.experiment, session.created_at)
-    return create_unique(out_dir, stem, ".csv", lambda handle: write_ratings_csv(handle, rows))
+    return create_unique(out_dir, stem, ".csv", lambda h: write_csv(h, EXPORT_COLUMNS, rows))
 
 
 def trace_export_name(connection: sqlite3.Connection, trial_id: str) -> tuple[str, str]:

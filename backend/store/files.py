@@ -15,8 +15,9 @@
 
 from __future__ import annotations
 
+import csv
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Final
 
@@ -72,3 +73,14 @@ def csv_cell(value: object) -> object:
     if isinstance(value, str):
         return "'" + value if value.startswith(FORMULA_STARTS) else value
     return value
+
+
+def write_csv(
+    handle: IO[str], columns: Sequence[str], rows: Sequence[Mapping[str, object]]
+) -> None:
+    """The header ``columns``, then each row's cells in that order through :func:`csv_cell`
+    (the ratings, answers and intervals CSVs)."""
+    writer = csv.writer(handle)
+    writer.writerow(columns)
+    for row in rows:
+        writer.writerow([csv_cell(row[column]) for column in columns])

@@ -11,15 +11,14 @@ second). Columns :data:`INTERVAL_COLUMNS`; every cell through
 
 from __future__ import annotations
 
-import csv
 import sqlite3
 from pathlib import Path
-from typing import IO, Final
+from typing import Final
 
 from backend.model.params import SYMBOLS
 from backend.store import repository, threshold
 from backend.store.export import ratings_stem
-from backend.store.files import create_unique, csv_cell
+from backend.store.files import create_unique, write_csv
 from backend.store.rows import export_rows
 from backend.study.adaptive.lab_threshold import chosen_of
 
@@ -77,13 +76,6 @@ def all_interval_rows(connection: sqlite3.Connection) -> list[dict[str, object]]
     return rows
 
 
-def _write(handle: IO[str], rows: list[dict[str, object]]) -> None:
-    writer = csv.writer(handle)
-    writer.writerow(INTERVAL_COLUMNS)
-    for row in rows:
-        writer.writerow([csv_cell(row[column]) for column in INTERVAL_COLUMNS])
-
-
 def export_intervals(
     connection: sqlite3.Connection, session_id: str, out_dir: Path
 ) -> Path | None:
@@ -94,4 +86,6 @@ def export_intervals(
         return None
     session = repository.session(connection, session_id)
     stem = ratings_stem(session.participant, session.experiment, session.created_at)
-    return create_unique(out_dir, f"{stem}_intervals", ".csv", lambda h: _write(h, rows))
+    return create_unique(
+        out_dir, f"{stem}_intervals", ".csv", lambda h: write_csv(h, INTERVAL_COLUMNS, rows)
+    )

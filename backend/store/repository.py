@@ -111,6 +111,20 @@ def session_ids(connection: sqlite3.Connection) -> list[str]:
     ]
 
 
+def rated_in_commit_order(
+    connection: sqlite3.Connection, session_id: str
+) -> list[tuple[str, str, float]]:
+    """(trial_id, params_json, rating) of the session's rated trials, in the order the ratings
+    committed (an adaptive chooser's history)."""
+    rows = connection.execute(
+        "SELECT t.trial_id, t.params_json, r.value FROM ratings r"
+        " JOIN trials t ON t.trial_id = r.trial_id"
+        " WHERE r.session_id = ? AND t.status = ? ORDER BY r.rating_id",
+        (session_id, TrialStatus.RATED),
+    ).fetchall()
+    return [(str(row[0]), str(row[1]), float(row[2])) for row in rows]
+
+
 def sessions_in(connection: sqlite3.Connection, state: SessionState) -> list[SessionRow]:
     rows = connection.execute("SELECT * FROM sessions WHERE state = ?", (state,)).fetchall()
     return [_session(row) for row in rows]

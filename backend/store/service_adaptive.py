@@ -57,10 +57,7 @@ class AdaptiveService(ServiceCore):
         Raises:
             NotFound: no such session, or it is not an adaptive session.
         """
-        with self._lock:
-            session = repository.session(self._connection, session_id)
-            design = self._design_of(session)
-            row = adaptive.read(self._connection, session_id)
+        session, design, row = self._chooser_state(session_id)
         if not isinstance(design, AdaptiveDesign) or row is None:
             raise NotFound(
                 f"session {session_id} runs the grid design {session.experiment!r}, not an "

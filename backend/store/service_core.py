@@ -100,6 +100,18 @@ class ServiceCore:
             self._designs[session.session_id] = design
         return design
 
+    def _chooser_state(
+        self, session_id: str
+    ) -> tuple[SessionRow, ExperimentDesign, adaptive.ChooserRow | None]:
+        """A session, its design and its persisted chooser state (None: not adaptive).
+
+        Raises:
+            NotFound: no such session.
+        """
+        with self._lock:
+            session = repository.session(self._connection, session_id)
+            return session, self._design_of(session), adaptive.read(self._connection, session_id)
+
     @contextmanager
     def _act(self, session_id: str, actor: str, view: bool = True) -> Iterator[Act]:
         """Act on one session: check the actor, take the lock, open the transaction, and

@@ -40,10 +40,7 @@ class ThresholdService(ServiceCore):
         Raises:
             NotFound: no such session, or it is not a threshold session.
         """
-        with self._lock:
-            session = repository.session(self._connection, session_id)
-            design = self._design_of(session)
-            row = adaptive.read(self._connection, session_id)
+        session, design, row = self._chooser_state(session_id)
         if not isinstance(design, ThresholdDesign) or row is None:
             raise NotFound(
                 f"session {session_id} runs {session.experiment!r}, not a threshold design; "

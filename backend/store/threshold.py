@@ -145,14 +145,9 @@ def session_intervals(connection: sqlite3.Connection, session_id: str) -> dict[s
 def answered(connection: sqlite3.Connection, session_id: str) -> list[tuple[Intervals, str]]:
     """(stimuli, chosen interval) of the session's rated trials, in the order the answers
     committed."""
-    rows = connection.execute(
-        "SELECT t.trial_id, r.value FROM ratings r JOIN trials t ON t.trial_id = r.trial_id"
-        " WHERE r.session_id = ? AND t.status = ? ORDER BY r.rating_id",
-        (session_id, TrialStatus.RATED),
-    ).fetchall()
     out: list[tuple[Intervals, str]] = []
-    for trial_id, value in rows:
-        found = intervals_of(connection, str(trial_id))
+    for trial_id, _, value in repository.rated_in_commit_order(connection, session_id):
+        found = intervals_of(connection, trial_id)
         if found is not None:
             out.append((found, chosen_of(float(value))))
     return out
