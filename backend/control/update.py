@@ -148,14 +148,10 @@ class HostRender:
         compensation = actuator.compensation.torque(phi_dot)
         joint = actuator.saturation.apply(-torque + compensation)
         current = self.motor_sign * actuator.conversion.current(joint)
+        # current, torque, torque_commanded, theta, phase, saturated, torques (positional: the
+        # keyword form costs a microsecond a tick)
         return Output(
-            current=current,
-            torque=torque,
-            torque_commanded=compensation - joint,
-            theta=theta,
-            phase=phase,
-            saturated=abs(joint) >= self.limit,
-            torques=torques,
+            current, torque, compensation - joint, theta, phase, abs(joint) >= self.limit, torques
         )
 
 

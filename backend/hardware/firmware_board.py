@@ -42,6 +42,9 @@ from backend.hardware.protocol import (
 DEFAULT_WATCHDOG_MS: Final = 20
 #: Ticks between drains of the core's UART buffer (16 KiB) in long catch-ups.
 _COLLECT_TICKS: Final = 100
+#: Bytes queued on the core's UART before an in-process read drains them (a run of at most
+#: ``_COLLECT_TICKS`` ticks adds far less than the rest of the 16 KiB buffer).
+_DRAIN_BYTES: Final = 4096
 #: Bytes sent before they are searched for fault reports (about 2 s of samples).
 _SCAN_BYTES: Final = 1 << 16
 
@@ -261,13 +264,53 @@ class FirmwareBoard:
 
     def handle_command(self, command: CommandMessage, now_us: int) -> None:
         """Apply one command now (the heartbeat)."""
-        self.advance(now_us)
-        self._current = self.core.command(*command)  # the frame, encoded and polled in C
-        self._collect()
-        self._outgoing.clear()  # in-process: the samples are read with :meth:`sample`
+        self.command_at(
+            command.seq, command.current_setpoint, command.flags, command.sample_seq, now_us
+        )
+
+    def command_at(
+        self, seq: int, current_setpoint: float, flags: int, sample_seq: int, now_us: int
+    ) -> None:
+        """:meth:`handle_command` with the fields: the ticks up to ``now_us``, then the COMMAND
+        frame (encoded and polled in C). What the core sends stays queued until a read drains
+        it (:meth:`sample_at`) or fault reports are taken; in-process the samples are read
+        with :meth:`sample`, so the sent stream is dropped, not kept for :meth:`transmit`."""
+        if now_us - self.time_us >= self.tick_us:
+            self.advance(now_us)
+        self._current = self.core.command(seq, current_setpoint, flags, sample_seq)
+        self._outgoing.clear()
+
+    def sample_at(self, now_us: int) -> SampleMessage:
+        """The ticks up to ``now_us``, then :meth:`sample`: with the plant in C, one library
+        call (the simulated device's read, 1000 times a second)."""
+        plant = self.plant
+        if not isinstance(plant, NativeKnee):
+            self.advance(now_us)
+            return self.sample()
+        ticks = (now_us - self.time_us) // self.tick_us
+        if ticks > _COLLECT_TICKS:  # a long catch-up: drained between runs
+            self._advance_native(plant, now_us - self.tick_us)
+            ticks = (now_us - self.time_us) // self.tick_us
+        reading = plant.read(self.core, ticks, self._current, self.estop_input)
+        self._current = reading.applied
+        self.time_us += ticks * self.tick_us
+        if reading.tx_pending > _DRAIN_BYTES:
+            self._collect()
+            self._outgoing.clear()
+        self._sample_seq = seq = (self._sample_seq + 1) & 0xFFFFFFFF
+        return SampleMessage(
+            seq,
+            self.time_us,
+            reading.encoder_count,
+            reading.measured,
+            reading.status,
+            reading.faults,
+            reading.last_command_seq,
+        )
 
     def take_fault_reports(self) -> list[FaultReport]:
         """Fault reports the core sent since the last call."""
+        self._collect()
         self._keep_fault_reports()
         reports, self._pending_reports = self._pending_reports, []
         return reports

@@ -180,9 +180,10 @@ def decode_stream(data: bytes, max_frames: int = 1024) -> tuple[list[bytes], Dec
     count = lib.cr_wire_decode_stream(
         data, len(data), out, len(out), lengths, max_frames, ctypes.byref(stats)
     )
+    raw = out.raw  # once: each `.raw` copies the whole buffer
     payloads = []
     position = 0
     for i in range(count):
-        payloads.append(out.raw[position : position + lengths[i]])
+        payloads.append(raw[position : position + lengths[i]])
         position += lengths[i]
     return payloads, stats

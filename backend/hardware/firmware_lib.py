@@ -214,6 +214,21 @@ class Knee(ctypes.Structure):
     ]  # fmt: skip
 
 
+class KneeReading(ctypes.Structure):
+    """``cr_knee_reading`` (``ports/host/host_port.c``): what the simulated device's sample is
+    made of after a run of ticks (:func:`cr_knee_read`)."""
+
+    _fields_ = [
+        ("measured", ctypes.c_double),
+        ("applied", ctypes.c_float),
+        ("encoder_count", ctypes.c_int32),
+        ("last_command_seq", ctypes.c_uint32),
+        ("tx_pending", ctypes.c_uint32),
+        ("status", ctypes.c_uint16),
+        ("faults", ctypes.c_uint16),
+    ]
+
+
 def _declare_knee(lib: ctypes.CDLL) -> None:
     """The host knee (``ports/host/host_knee.c``) and the board loop that steps it."""
     knee = ctypes.POINTER(Knee)
@@ -227,6 +242,10 @@ def _declare_knee(lib: ctypes.CDLL) -> None:
         ctypes.c_void_p, knee, ctypes.c_uint32, ctypes.c_float, ctypes.c_bool
     ]
     lib.cr_knee_run.restype = ctypes.c_float
+    lib.cr_knee_read.argtypes = [
+        ctypes.c_void_p, knee, ctypes.c_uint32, ctypes.c_float, ctypes.c_bool,
+        ctypes.POINTER(KneeReading),
+    ]  # fmt: skip
 
 
 def _declare_model(lib: ctypes.CDLL) -> None:

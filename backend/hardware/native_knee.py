@@ -19,7 +19,7 @@ from __future__ import annotations
 import ctypes
 
 from backend.hardware.firmware_core import HostCore
-from backend.hardware.firmware_lib import Knee, library
+from backend.hardware.firmware_lib import Knee, KneeReading, library
 from backend.hardware.profile import DeviceProfile
 from backend.model.drive import ConstantVelocity, Sinusoid, VirtualHand
 from backend.model.knee import KneePlant
@@ -106,6 +106,9 @@ class NativeKnee:
         self._knee = k
         self._ref = ctypes.byref(k)
         self._run = self._lib.cr_knee_run
+        self._read = self._lib.cr_knee_read
+        self._reading = KneeReading()
+        self._reading_ref = ctypes.byref(self._reading)
 
     # -- the board's Plant -------------------------------------------------------------------
 
@@ -129,6 +132,13 @@ class NativeKnee:
         """``ticks`` board periods: the plant with the applied current ``current`` [A], then
         ``core``'s poll and tick; returns the applied current after the last [A]."""
         return float(self._run(core.handle, self._ref, ticks, current, estop))
+
+    def read(self, core: HostCore, ticks: int, current: float, estop: bool) -> KneeReading:
+        """:meth:`run`, then the plant's encoder count and measured current and the core's
+        status, faults, last command and pending UART bytes, all in one library call (the
+        simulated device's read). The struct is reused: read it before the next call."""
+        self._read(core.handle, self._ref, ticks, current, estop, self._reading_ref)
+        return self._reading
 
     # -- what tests and the emulator's status read -------------------------------------------
 

@@ -120,31 +120,27 @@ class SimulatedDevice:
     def _now_us(self) -> int:
         return (self.clock.monotonic_ns() - self._t0_ns) // 1000
 
-    def _advance(self) -> int:
-        now_us = self._now_us()
-        core = self.core
-        if now_us - core.time_us > MAX_CATCH_UP_US:
-            core.jump_to(now_us - MAX_CATCH_UP_US)
-        core.advance(now_us)
-        return now_us
-
     def read_sample(self) -> Sample | None:
         with self._lock:
             if not self._open:
                 return None
-            self._advance()
-            message = self.core.sample()
-        count = message.encoder_count
+            now_ns = self.clock.monotonic_ns()
+            now_us = (now_ns - self._t0_ns) // 1000
+            core = self.core
+            if now_us - core.time_us > MAX_CATCH_UP_US:
+                core.jump_to(now_us - MAX_CATCH_UP_US)
+            m = core.sample_at(now_us)
+        count = m.encoder_count
         return Sample(
-            seq=message.seq,
-            device_time_us=message.time_us,
-            encoder_count=count,
-            joint_angle=self.profile.counts_to_angle(count),
-            current=message.current,
-            status=message.status,
-            faults=message.faults,
-            last_command_seq=message.last_command_seq,
-            host_time=self.clock.monotonic_ns() / 1e9,
+            m.seq,
+            m.time_us,
+            count,
+            self.profile.counts_to_angle(count),
+            m.current,
+            m.status,
+            m.faults,
+            m.last_command_seq,
+            now_ns / 1e9,
         )
 
     def write_command(self, command: Command) -> None:
@@ -156,7 +152,8 @@ class SimulatedDevice:
         with self._lock:
             if not self._open:
                 return
-            now_us = self._advance()
-            self.core.handle_command(
-                CommandMessage(command.seq, command.current_setpoint, flags, 0), now_us
-            )
+            now_us = self._now_us()
+            core = self.core
+            if now_us - core.time_us > MAX_CATCH_UP_US:
+                core.jump_to(now_us - MAX_CATCH_UP_US)
+            core.command_at(command.seq, command.current_setpoint, flags, 0, now_us)

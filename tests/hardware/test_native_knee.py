@@ -10,7 +10,7 @@ import random
 
 import pytest
 
-from backend.hardware.device import Command
+from backend.hardware.device import Command, DeviceFault
 from backend.hardware.firmware_core import HostCore, make_config
 from backend.hardware.native_knee import NativeKnee, supports
 from backend.hardware.profile import load_profile
@@ -82,6 +82,35 @@ def test_a_board_with_the_c_knee_reports_the_samples_of_the_python_plant() -> No
             board.handle_command(CommandMessage(seq, current, flags, 0), now_us)
     assert samples[0] == samples[1]
     assert len({s.encoder_count for s in samples[1]}) > 100  # type: ignore[attr-defined]
+
+
+def test_the_one_call_read_and_command_give_the_samples_of_the_python_plant() -> None:
+    """The simulated device's path (``sample_at``: ticks and the reading in one library call;
+    ``command_at``: no drain per command) equals advance → sample → handle_command on the
+    Python plant, across stalls and several drains of the UART buffer (the read's own: only one
+    stall, while the output is off, is longer than a run of ticks between drains); and the
+    fault report the core sent is still there to take."""
+    python, native = build_firmware(PROFILE, native=False), build_firmware(PROFILE)
+    assert isinstance(native.plant, NativeKnee)
+    samples: list[list[object]] = [[], []]
+    now_us = 0
+    for seq in range(1, 6000):  # 6 s: the core streams far more than the drain threshold
+        now_us += 1000 if seq % 97 else (7000 if seq % 2 else 22_000)
+        now_us += 60_000 if seq == 150 else 0  # longer than a run of ticks between drains
+        python.advance(now_us)
+        samples[0].append(python.sample())
+        samples[1].append(native.sample_at(now_us))
+        current = 0.8 * math.sin(seq / 50.0)
+        # enabled only after 2 s of streaming: an undrained UART would have dropped the report
+        flags = int(CommandFlag.ENABLE) if 2000 < seq < 5000 else 0
+        python.handle_command(CommandMessage(seq, current, flags, 0), now_us)
+        native.command_at(seq, current, flags, 0, now_us)
+    assert samples[0] == samples[1]
+    assert len({s.encoder_count for s in samples[1]}) > 100  # type: ignore[attr-defined]
+    # a 22 ms stall while enabled tripped the 20 ms watchdog (latched: one report)
+    reports = [board.take_fault_reports() for board in (python, native)]
+    assert reports[0] == reports[1]
+    assert reports[1] and all(r.faults & DeviceFault.WATCHDOG for r in reports[1])
 
 
 def test_the_c_heartbeat_is_the_frame_the_python_encoder_sends() -> None:

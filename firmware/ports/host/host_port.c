@@ -214,6 +214,32 @@ CR_EXPORT float cr_knee_run(cr_host *h, cr_knee *k, uint32_t ticks, float curren
     return current;
 }
 
+/* What the in-process simulated device reads after a run of ticks, in one call: the plant's
+ * encoder count and measured current, the core's status word, latched faults and last applied
+ * command, and how many bytes wait in the UART buffer (the caller drains them when many). */
+typedef struct {
+    double measured;           /* the plant's measured motor current [A] */
+    float applied;             /* the set-point at the amplifier after the last tick [A] */
+    int32_t encoder_count;
+    uint32_t last_command_seq;
+    uint32_t tx_pending;       /* bytes queued on the UART, not yet collected */
+    uint16_t status;
+    uint16_t faults;
+} cr_knee_reading;
+
+/* cr_knee_run, then the reading the simulated device's sample is made of. */
+CR_EXPORT void cr_knee_read(cr_host *h, cr_knee *k, uint32_t ticks, float current, bool estop,
+                            cr_knee_reading *r)
+{
+    r->applied = cr_knee_run(h, k, ticks, current, estop);
+    r->measured = cr_knee_measured(k);
+    r->encoder_count = cr_knee_encoder(k);
+    r->last_command_seq = h->fw.last_command_seq;
+    r->tx_pending = (uint32_t)h->board.tx_len;
+    r->status = cr_fw_status_word(&h->fw);
+    r->faults = h->fw.faults;
+}
+
 /* -- HAL ---------------------------------------------------------------------------------- */
 
 int32_t hal_encoder_count(cr_board *b) { return b->encoder; }
