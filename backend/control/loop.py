@@ -144,7 +144,8 @@ class ControlLoop:
             self.measured = previous._replace(now=now, new_sample=False, sample=None)
             return self.measured, flags
         self.last_sample = sample
-        flags = self._device_faults(sample, flags)
+        if sample.faults:
+            flags = self._device_faults(sample, flags)
         if sample.seq == self.last_sample_seq:
             self.measured = previous._replace(now=now, new_sample=False, sample=sample)
             return self.measured, flags
@@ -171,9 +172,10 @@ class ControlLoop:
         return self.measured, flags
 
     def _device_faults(self, sample: Sample, flags: int) -> int:
+        """A sample reporting faults (``sample.faults`` not 0): flag, latch, note an e-stop."""
         requests = self.requests
         applied_clear = sample.last_command_seq >= self.clear_from_seq
-        if sample.faults and (applied_clear or self.clear_from_seq == 0):
+        if applied_clear or self.clear_from_seq == 0:
             flags |= _DEVICE_FAULT
             if (
                 sample.faults & DeviceFault.ESTOP
@@ -258,13 +260,14 @@ class ControlLoop:
         clearing = self.clear_ticks > 0
         if clearing:
             self.clear_ticks -= 1
+        # seq, current_setpoint, enable, estop, clear_faults, sample_seq (positional: 1 kHz)
         command = Command(
-            seq=self.seq,
-            current_setpoint=current if enable else 0.0,
-            enable=enable,
-            estop=requests.estopped,
-            clear_faults=clearing and not requests.estopped,
-            sample_seq=sample_seq,
+            self.seq,
+            current if enable else 0.0,
+            enable,
+            requests.estopped,
+            clearing and not requests.estopped,
+            sample_seq,
         )
         try:
             self.device.write_command(command)
