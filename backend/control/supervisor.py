@@ -16,6 +16,9 @@ from dataclasses import dataclass
 
 from backend.hardware.device import DeviceFault, Sample, fault_names
 
+#: Every fault bit but the e-stop, as a plain int.
+_NOT_ESTOP = ~int(DeviceFault.ESTOP)
+
 
 class ControlFlag(enum.IntFlag):
     """Per-tick status bits recorded in the telemetry ``flags`` column."""
@@ -85,7 +88,7 @@ class SafetySupervisor:
     @staticmethod
     def check_device(faults: int) -> str | None:
         """Device fault flags other than the e-stop (which the controller handles as e-stop)."""
-        other = faults & ~DeviceFault.ESTOP
+        other = faults & _NOT_ESTOP  # an int mask: IntFlag arithmetic costs µs every tick
         if other:
             return "device_fault: " + ", ".join(fault_names(other))
         return None

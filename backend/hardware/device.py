@@ -25,6 +25,7 @@ host rendering.
 from __future__ import annotations
 
 import enum
+import functools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple, Protocol, runtime_checkable
 
@@ -66,8 +67,12 @@ class DeviceFault(enum.IntFlag):
     INTERNAL = 1 << 15  #: firmware internal error
 
 
+@functools.lru_cache(maxsize=256)
 def fault_names(faults: int) -> tuple[str, ...]:
-    """Lower-case names of the set bits of a :class:`DeviceFault` word, e.g. ``("watchdog",)``."""
+    """Lower-case names of the set bits of a :class:`DeviceFault` word, e.g. ``("watchdog",)``.
+
+    Cached: a latched fault is reported by every sample, and the loop names it every tick
+    (the enum arithmetic took 50 µs a tick)."""
     names = []
     for member in DeviceFault:
         if member is not DeviceFault.NONE and faults & member:
