@@ -110,3 +110,13 @@ def test_a_threshold_session_runs_through_both_screens_to_the_posterior(
     # stored once each, in order, despite the offline retry
     trials = server.get(f"/api/sessions/{sid}", token=SECRET)["trials"]
     assert [t["rating"] for t in trials if t["status"] == "rated"] == [2.0, 1.0, 2.0]
+    # the reveal shows both stimuli of the last trial, each with its role, not the comparison alone
+    last = posterior["trials"][-1]
+    console.click("#reveal")
+    rows = console.locator("#params dd")
+    first_role = "(comparison)" if last["comparison_first"] else "(reference)"
+    second_role = "(reference)" if last["comparison_first"] else "(comparison)"
+    expect(rows.nth(0)).to_contain_text(f"{posterior['parameter']} = ", timeout=15_000)
+    expect(rows.nth(0)).to_contain_text(first_role)
+    expect(rows.nth(2)).to_contain_text(second_role)
+    expect(console.locator("#params dt").nth(3)).to_have_text("Δ")

@@ -30,6 +30,8 @@ export function initConsole(store: Storage = localStorage): void {
   let chart: LiveChart | null = null;
   const adaptive = new AdaptivePanel(api);
   const posterior = new PosteriorPanel(api); // threshold sessions (issue 14)
+  const intervalsOf = (trialId: string): [string, string][] | null => posterior.intervalsOf(trialId);
+  posterior.onDrawn = () => renderSession(state, intervalsOf); // the reveal shows both stimuli
   let pairingsAt = 0;
   let pairedCount = -1;
   const sessionPath = (suffix: string): string => `/api/sessions/${state.session?.id ?? ""}${suffix}`;
@@ -119,7 +121,7 @@ export function initConsole(store: Storage = localStorage): void {
     window.crepitusLive = chart; // read by benchmarks/web.py (frame rate, receipt latency)
     chart.onStatus = (text) => (byId("live-status").textContent = text);
     await newPairing();
-    renderSession(state);
+    renderSession(state, intervalsOf);
     void refreshPairings();
     void adaptive.open(id);
     void posterior.open(id);
@@ -211,7 +213,7 @@ export function initConsole(store: Storage = localStorage): void {
 
   byId("reveal").addEventListener("click", () => {
     state.revealed = !state.revealed;
-    renderSession(state);
+    renderSession(state, intervalsOf);
   });
 
   // ---- downloads and the report, each through a single-use ticket -------------------------
@@ -268,7 +270,7 @@ export function initConsole(store: Storage = localStorage): void {
     if (!state.session) return;
     try {
       state.session = await api.get<Session>(`/api/sessions/${state.session.id}`);
-      renderSession(state);
+      renderSession(state, intervalsOf);
       void adaptive.refresh(state.session);
       void posterior.refresh(state.session);
       const count = state.session.tablets_paired;

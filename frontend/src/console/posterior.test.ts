@@ -1,6 +1,6 @@
 import { describe, expect, it } from "vitest";
 import { MARGIN } from "./heatmap";
-import { estimateLine, historyLines, posteriorPixel } from "./posterior";
+import { estimateLine, historyLines, intervalRows, posteriorPixel } from "./posterior";
 import type { Posterior } from "./posterior";
 
 const posterior: Posterior = {
@@ -57,5 +57,32 @@ describe("text", () => {
       "1. Δ 0.3 N·m, comparison first, answered first ✓",
       "2. Δ 0.12 N·m, comparison second, answered first ✗",
     ]);
+  });
+});
+
+describe("intervalRows", () => {
+  const trial = {
+    trial_id: "t1",
+    first: { T_k: 0.1, T_smax: 0.72, J: 0.03, k_r: 100 },
+    second: { T_k: 0.1, T_smax: 0.65, J: 0.03, k_r: 100 },
+    comparison_first: true,
+    difference: 0.07,
+  };
+
+  it("names each interval's value and role, Δ and what both share", () => {
+    expect(intervalRows(trial, "T_smax")).toEqual([
+      ["first", "T_smax = 0.72 N·m (comparison)"],
+      ["pause", "zero current"],
+      ["second", "T_smax = 0.65 N·m (reference)"],
+      ["Δ", "0.07 N·m"],
+      ["both", "T_k = 0.1 N·m, J = 0.03 kg·m², k_r = 100 N·m/rad"],
+    ]);
+  });
+
+  it("follows the order: the comparison second", () => {
+    const swapped = { ...trial, first: trial.second, second: trial.first, comparison_first: false };
+    const rows = intervalRows(swapped, "T_smax");
+    expect(rows[0]).toEqual(["first", "T_smax = 0.65 N·m (reference)"]);
+    expect(rows[2]).toEqual(["second", "T_smax = 0.72 N·m (comparison)"]);
   });
 });

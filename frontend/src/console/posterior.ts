@@ -38,6 +38,32 @@ export function historyLines(p: Posterior): string[] {
   );
 }
 
+export type IntervalTrial = Posterior["trials"][number];
+
+const UNITS: { [symbol: string]: string } = { T_k: "N·m", T_smax: "N·m", J: "kg·m²", k_r: "N·m/rad" };
+
+function valueText(symbol: string, value: number): string {
+  const unit = UNITS[symbol];
+  return unit ? `${short(value)} ${unit}` : short(value);
+}
+
+/** The revealed stimuli of a two-interval trial: each interval's value of the parameter under
+ * test, which of them is the comparison, Δ, and the parameters both intervals share. */
+export function intervalRows(trial: IntervalTrial, parameter: string): [string, string][] {
+  const role = (comparison: boolean): string => (comparison ? "comparison" : "reference");
+  const rows: [string, string][] = [
+    ["first", `${parameter} = ${valueText(parameter, trial.first[parameter])} (${role(trial.comparison_first)})`],
+    ["pause", "zero current"],
+    ["second", `${parameter} = ${valueText(parameter, trial.second[parameter])} (${role(!trial.comparison_first)})`],
+    ["Δ", valueText(parameter, trial.difference)],
+  ];
+  const shared = Object.keys(trial.first)
+    .filter((symbol) => symbol !== parameter)
+    .map((symbol) => `${symbol} = ${valueText(symbol, trial.first[symbol])}`);
+  if (shared.length) rows.push(["both", shared.join(", ")]);
+  return rows;
+}
+
 /** Draws the posterior on `canvas`; returns the estimate's pixel (also on data-estimate-x/-y). */
 export function drawPosterior(canvas: HTMLCanvasElement, p: Posterior): [number, number] {
   const width = canvas.clientWidth || canvas.width;
@@ -93,18 +119,32 @@ export function drawPosterior(canvas: HTMLCanvasElement, p: Posterior): [number,
   return [ex, ey];
 }
 
-/** The console's threshold card: shown for threshold sessions, redrawn after each answer. */
+/** The console's threshold card: shown for threshold sessions, redrawn after each answer and
+ * whenever a trial is added (the next trial is planned after the answer commits). */
 export class PosteriorPanel {
   private sessionId: string | null = null;
   private drawn = -1;
+  private drawnTrials = -1;
   private busy = false;
+  private last: Posterior | null = null;
+  /** Called after each draw (the console redraws the reveal with the new trials). */
+  onDrawn: () => void = () => {};
 
   constructor(private readonly api: Api) {}
+
+  /** The reveal's rows for a trial of the open threshold session; null for any other trial. */
+  intervalsOf(trialId: string): [string, string][] | null {
+    const p = this.last;
+    const trial = p?.trials.find((t) => t.trial_id === trialId);
+    return p && trial ? intervalRows(trial, p.parameter) : null;
+  }
 
   /** Called when a session is opened: threshold sessions show the card, others hide it. */
   async open(sessionId: string): Promise<void> {
     this.sessionId = null;
     this.drawn = -1;
+    this.drawnTrials = -1;
+    this.last = null;
     byId("posterior-card").hidden = true;
     try {
       await this.draw(sessionId);
@@ -119,10 +159,12 @@ export class PosteriorPanel {
 
   /** Called after every session poll: redraws once per new answer. */
   async refresh(session: Session): Promise<void> {
-    if (this.sessionId !== session.id || this.busy || session.done_trials === this.drawn) return;
+    if (this.sessionId !== session.id || this.busy) return;
+    if (session.done_trials === this.drawn && session.trials.length === this.drawnTrials) return;
     this.busy = true;
     try {
       await this.draw(session.id);
+      this.drawnTrials = session.trials.length;
     } catch (error) {
       byId("posterior-note").textContent = `posterior: ${describeError(error)}`;
     } finally {
@@ -137,5 +179,7 @@ export class PosteriorPanel {
     byId("posterior-estimate").textContent = estimateLine(p);
     byId("posterior-history").replaceChildren(...historyLines(p).map((line) => el("li", {}, line)));
     this.drawn = p.answers;
+    this.last = p;
+    this.onDrawn();
   }
 }

@@ -114,8 +114,12 @@ export function renderPairings(state: ConsoleState, clock: (ms: number) => strin
   if (state.pairingsError) list.append(el("li", { class: "muted" }, `Tablets could not be listed: ${state.pairingsError}`));
 }
 
-/** Draws the run view of `state.session`. */
-export function renderSession(state: ConsoleState): void {
+/** Draws the run view of `state.session`; `intervalsOf` gives a two-interval trial's revealed
+ * stimuli (threshold sessions), null for any other trial. */
+export function renderSession(
+  state: ConsoleState,
+  intervalsOf: (trialId: string) => [string, string][] | null = () => null,
+): void {
   const s = state.session;
   if (!s) return;
   const h = headline(s);
@@ -155,7 +159,10 @@ export function renderSession(state: ConsoleState): void {
   const caption = byId("params-caption");
   caption.hidden = !state.revealed || !shown;
   caption.textContent = shown ? `Trial ${shown.overall_index}${shown.status === "pending" ? " (next)" : ""}` : "";
-  if (state.revealed && shown?.params) {
+  const intervals = state.revealed && shown ? intervalsOf(shown.id) : null;
+  if (intervals) { // a two-interval trial: both stimuli, not only the comparison
+    for (const [name, value] of intervals) params.append(el("dt", {}, name), el("dd", {}, value));
+  } else if (state.revealed && shown?.params) {
     for (const [name, value] of paramRows(shown.params)) params.append(el("dt", {}, name), el("dd", {}, value));
   } else if (state.revealed && shown?.model) { // a preset or composed model
     for (const [name, value] of modelRows(shown.model)) params.append(el("dt", {}, name), el("dd", {}, value));
