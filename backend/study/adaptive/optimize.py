@@ -33,6 +33,7 @@ from functools import lru_cache
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from scipy.stats import norm, qmc
 
 from backend.study.adaptive import surrogate
@@ -156,24 +157,39 @@ def _participants(state: OptimizeState) -> dict[str, int]:
     return index
 
 
-def _fit(state: OptimizeState, space: ParameterSpace) -> surrogate.Surrogate:
+Model = surrogate.Surrogate | surrogate.Averaged
+
+
+def _fit(state: OptimizeState, space: ParameterSpace) -> Model:
     options = state.spec.optimize
     who = _participants(state)
     u = np.array([space.to_unit(dict(a.stimulus)) for a in state.history])
     ratings = np.array([a.rating for a in state.history])
     participants = np.array([who[a.participant] for a in state.history], dtype=np.int64)
-    return surrogate.fit(
-        u,
-        ratings,
-        participants,
-        signal_sd=options.signal_sd,
-        length_scale=options.length_scale,
-        noise_sd=options.noise_sd,
-        participant_sd=options.participant_sd,
+
+    def one(share: float) -> surrogate.Surrogate:
+        return surrogate.fit(
+            u,
+            ratings,
+            participants,
+            signal_sd=options.signal_sd,
+            length_scale=options.length_scale,
+            noise_sd=options.noise_sd,
+            participant_sd=options.participant_sd,
+            additive_share=share,
+        )
+
+    if options.surrogate == "matern":
+        return one(0.0)
+    if options.surrogate == "additive":
+        return one(options.additive_share)
+    return surrogate.average(
+        (one(0.0), one(options.additive_share)),
+        (1.0 - options.additive_prior, options.additive_prior),
     )
 
 
-def fit_surrogate(state: OptimizeState) -> surrogate.Surrogate:
+def fit_surrogate(state: OptimizeState) -> Model:
     """The surrogate conditioned on every answer of ``state`` (for the console and analysis);
     its inputs are the box's normalized coordinates (:class:`ParameterSpace`)."""
     return _fit(state, ParameterSpace.of(state.spec))
@@ -227,7 +243,12 @@ def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float
     mean, sd = model.predict(candidates, who)
     options = spec.optimize
     if options.acquisition == "kg":
-        score = _knowledge_gradient(model, candidates, mean, sd, who, options.noise_sd)
+        if isinstance(model, surrogate.Averaged):
+            score = _averaged_knowledge_gradient(
+                model, candidates, mean, sd, who, options.noise_sd
+            )
+        else:
+            score = _knowledge_gradient(model, candidates, mean, sd, who, options.noise_sd)
     elif options.acquisition == "ucb":
         score = mean + options.ucb_beta * sd
     else:
@@ -261,21 +282,56 @@ def _knowledge_gradient(
     covariance of f(x) with f(A) comes from the fitted GP's Cholesky factor (cross terms only).
     Only the ``KG_SHORTLIST`` candidates of highest mean + 2·SD are scored (−∞ elsewhere).
     """
-    reference = np.argsort(-mean)[:KG_REFERENCE]
     # KG is evaluated where it can be large: the candidates of highest mean + 2 SD
     shortlist = np.argsort(-(mean + 2.0 * sd))[:KG_SHORTLIST]
+    score = np.full(len(candidates), -np.inf)
+    score[shortlist] = _kg_at(model, candidates, shortlist, mean, sd, who, noise_sd)
+    return score
+
+
+def _kg_at(
+    model: surrogate.Surrogate,
+    candidates: FloatArray,
+    shortlist: npt.NDArray[np.intp],
+    mean: FloatArray,
+    sd: FloatArray,
+    who: int,
+    noise_sd: float,
+) -> FloatArray:
+    """The knowledge gradient of one GP at ``candidates[shortlist]`` (its own ``mean``, ``sd``
+    at every candidate)."""
+    reference = np.argsort(-mean)[:KG_REFERENCE]
     cross = model.cross_covariance(candidates[shortlist], candidates[reference], who)
     slope = cross / np.sqrt(sd[shortlist] ** 2 + noise_sd**2)[:, None]  # (shortlist, A)
     level = mean[reference]
     best = level[None, :, None] + slope[:, :, None] * _KG_NODES[None, None, :]
     expected = np.max(best, axis=1) @ _KG_WEIGHTS
+    return np.asarray(expected - np.max(level), dtype=np.float64)
+
+
+def _averaged_knowledge_gradient(
+    model: surrogate.Averaged,
+    candidates: FloatArray,
+    mean: FloatArray,
+    sd: FloatArray,
+    who: int,
+    noise_sd: float,
+) -> FloatArray:
+    """The knowledge gradient under a model average: Σ_m w_m KG_m(x), each member's gain
+    given that member were the truth (the weights held fixed), on the shortlist of highest
+    mixture mean + 2 SD (−∞ elsewhere)."""
+    shortlist = np.argsort(-(mean + 2.0 * sd))[:KG_SHORTLIST]
+    total = np.zeros(len(shortlist))
+    for member, weight in zip(model.members, model.weights, strict=True):
+        m, s = member.predict(candidates, who)
+        total += weight * _kg_at(member, candidates, shortlist, m, s, who, noise_sd)
     score = np.full(len(candidates), -np.inf)
-    score[shortlist] = expected - np.max(level)
+    score[shortlist] = total
     return score
 
 
 def _recommend_candidates(
-    state: OptimizeState, space: ParameterSpace, model: surrogate.Surrogate, who: int
+    state: OptimizeState, space: ParameterSpace, model: Model, who: int
 ) -> FloatArray:
     base = _sobol(space.dimension, state.spec.seed + 2, RECOMMEND_CANDIDATES)
     presented = _presented(state, space)
@@ -290,7 +346,7 @@ def _recommend_candidates(
 
 def _probability_best(
     state: OptimizeState,
-    model: surrogate.Surrogate,
+    model: Model,
     candidates: FloatArray,
     incumbent: FloatArray,
     who: int,

@@ -110,6 +110,16 @@ class OptimizeOptions(_Strict):
         final_trials: the last trials of the budget present the current recommendation (the
             posterior-mean argmax) again, so the stimulus finally recommended has been measured
             (0: none; docs/adaptive.md, "random 5").
+        surrogate: the prior of f. ``matern`` (the default, so that a design or a stored state
+            that does not name it replays as before): s²·Matérn-5/2 over the whole box;
+            ``additive``: s²·(a·mean of 1-D Matérns per axis + (1 − a)·Matérn over the box),
+            a = ``additive_share`` (main effects plus interactions, the paper's ANOVA form);
+            ``average``: the Bayesian model average of those two, weighted by their marginal
+            likelihood and the prior ``additive_prior`` of the additive one
+            (docs/adaptive.md, "Surrogate").
+        additive_share: a, the additive part's share of the prior variance s² (``additive``
+            and ``average``).
+        additive_prior: the additive model's prior probability (``average``).
     """
 
     initial_trials: int = Field(default=8, ge=1, le=100)
@@ -122,6 +132,9 @@ class OptimizeOptions(_Strict):
     signal_sd: float = Field(default=0.6, gt=0, le=5)
     length_scale: float = Field(default=0.5, gt=0.02, le=10)
     participant_sd: float = Field(default=0.25, ge=0, le=2)
+    surrogate: Literal["matern", "additive", "average"] = "matern"
+    additive_share: float = Field(default=0.7, ge=0, le=1)
+    additive_prior: float = Field(default=0.5, gt=0, lt=1)
 
 
 class OptimizeSpec(_Common):

@@ -30,10 +30,14 @@ FloatArray = npt.NDArray[np.float64]
 
 
 class GroupKernel(Kernel):  # type: ignore[misc]
-    """s²·Matérn-5/2 on the first ``dimension`` columns plus τ²·[same participant].
+    """s_f²·Matérn-5/2(u) + (s_a²/d)·Σ_i Matérn-5/2(u_i) on the first ``dimension`` columns,
+    plus τ²·[same participant].
 
-    The last input column is the participant's index (a float); a negative index is a
-    participant never seen, so it shares no offset with anyone. Hyperparameters are fixed.
+    The first term is the full surface (every interaction), the second its additive part, one
+    1-D Matérn per axis (``additive_variance`` s_a² is the variance of their sum; 0, the
+    default, leaves the full kernel alone, exactly as before the additive part existed). The
+    last input column is the participant's index (a float); a negative index is a participant
+    never seen, so it shares no offset with anyone. Hyperparameters are fixed.
     """
 
     def __init__(
@@ -42,11 +46,13 @@ class GroupKernel(Kernel):  # type: ignore[misc]
         signal_variance: float = 0.36,
         length_scale: float = 0.5,
         participant_variance: float = 0.0,
+        additive_variance: float = 0.0,
     ) -> None:
         self.dimension = dimension
         self.signal_variance = signal_variance
         self.length_scale = length_scale
         self.participant_variance = participant_variance
+        self.additive_variance = additive_variance
 
     @property
     def hyperparameter_length_scale(self) -> Hyperparameter:
@@ -55,12 +61,23 @@ class GroupKernel(Kernel):  # type: ignore[misc]
     def _matern(self) -> Matern:
         return Matern(length_scale=self.length_scale, length_scale_bounds="fixed", nu=2.5)
 
+    def additive(self, X: FloatArray, Y: FloatArray) -> FloatArray:
+        """(s_a²/d)·Σ_i Matérn-5/2(X_i, Y_i): the additive part alone, (len(X), len(Y))."""
+        d = self.dimension
+        matern = self._matern()
+        total = np.zeros((X.shape[0], Y.shape[0]))
+        for i in range(d):
+            total += matern(X[:, i : i + 1], Y[:, i : i + 1])
+        return np.asarray(self.additive_variance / d * total, dtype=np.float64)
+
     def __call__(
         self, X: FloatArray, Y: FloatArray | None = None, eval_gradient: bool = False
     ) -> FloatArray | tuple[FloatArray, FloatArray]:
         d = self.dimension
         other = X if Y is None else Y
         spatial = self.signal_variance * self._matern()(X[:, :d], other[:, :d])
+        if self.additive_variance > 0:
+            spatial = spatial + self.additive(X, other)
         same = (X[:, d][:, None] == other[:, d][None, :]) & (X[:, d][:, None] >= 0)
         k = spatial + self.participant_variance * same
         if eval_gradient:
@@ -70,7 +87,8 @@ class GroupKernel(Kernel):  # type: ignore[misc]
     def diag(self, X: FloatArray) -> FloatArray:
         known = X[:, self.dimension] >= 0
         return np.asarray(
-            self.signal_variance + self.participant_variance * known, dtype=np.float64
+            self.signal_variance + self.additive_variance + self.participant_variance * known,
+            dtype=np.float64,
         )
 
     def is_stationary(self) -> bool:
@@ -107,8 +125,13 @@ class Surrogate:
         right = solve_triangular(gp.L_, kernel(gp.X_train_, b), lower=True)
         return np.asarray(kernel(a, b) - left.T @ right, dtype=np.float64)
 
+    @property
+    def log_evidence(self) -> float:
+        """The log marginal likelihood of the ratings under this prior (nats)."""
+        return float(self.model.log_marginal_likelihood_value_)
+
     def sample(
-        self, u: FloatArray, draws: int, seed: int, participant: int = -1
+        self, u: FloatArray, draws: int, seed: int | list[int], participant: int = -1
     ) -> FloatArray:
         """Joint posterior draws of f + b_p at ``u``: an array (len(u), draws).
 
@@ -137,12 +160,24 @@ def fit(
     length_scale: float,
     noise_sd: float,
     participant_sd: float,
+    additive_share: float = 0.0,
 ) -> Surrogate:
-    """Condition the GP on normalized stimuli ``u`` (n × d), their ratings and participants."""
+    """Condition the GP on normalized stimuli ``u`` (n × d), their ratings and participants.
+
+    ``additive_share`` a splits the prior variance s² of f: a·s² to its additive part (one 1-D
+    Matérn per axis), (1 − a)·s² to the full Matérn (the interactions); 0 is the full kernel.
+    """
     dimension = u.shape[1]
     grouped = len(set(participants.tolist())) > 1
     tau2 = participant_sd**2 if grouped else 0.0
-    kernel = GroupKernel(dimension, signal_sd**2, length_scale, tau2)
+    variance = signal_sd**2
+    kernel = GroupKernel(
+        dimension,
+        variance * (1.0 - additive_share),
+        length_scale,
+        tau2,
+        variance * additive_share,
+    )
     model = GaussianProcessRegressor(kernel, alpha=noise_sd**2, optimizer=None)
     prior_mean = float(np.mean(ratings))
     X = np.hstack([u, participants.astype(np.float64)[:, None]])
@@ -150,3 +185,53 @@ def fit(
         warnings.simplefilter("ignore", ConvergenceWarning)
         model.fit(X, ratings - prior_mean)
     return Surrogate(model, prior_mean, dimension, tau2)
+
+
+@dataclass(frozen=True, slots=True)
+class Averaged:
+    """A Bayesian model average of fitted surrogates (the same data, other priors).
+
+    Member m has posterior weight w_m ∝ prior_m · p(ratings | member m), its marginal likelihood
+    (the GP's evidence, all hyperparameters fixed). The posterior of f is the mixture
+    Σ w_m · GP_m: its mean is Σ w_m μ_m, its variance Σ w_m (σ_m² + μ_m²) − mean², and a joint
+    draw is a draw of one member (chosen with probability w_m) from that member's posterior.
+    """
+
+    members: tuple[Surrogate, ...]
+    weights: tuple[float, ...]
+
+    def predict(self, u: FloatArray, participant: int = -1) -> tuple[FloatArray, FloatArray]:
+        """The mixture's posterior mean and SD [rating points] at normalized ``u`` (n × d)."""
+        mean = np.zeros(u.shape[0])
+        second = np.zeros(u.shape[0])
+        for member, weight in zip(self.members, self.weights, strict=True):
+            m, sd = member.predict(u, participant)
+            mean += weight * m
+            second += weight * (sd**2 + m**2)
+        return mean, np.sqrt(np.clip(second - mean**2, 0.0, None))
+
+    def sample(
+        self, u: FloatArray, draws: int, seed: int, participant: int = -1
+    ) -> FloatArray:
+        """Joint posterior draws of the mixture at ``u``: (len(u), draws), seeded.
+
+        The number of draws from each member is multinomial(draws, w) from
+        ``default_rng(seed)``; member m's draws are seeded ``[seed, m]``.
+        """
+        counts = np.random.default_rng(seed).multinomial(draws, np.asarray(self.weights))
+        parts = [
+            member.sample(u, int(count), seed=[seed, m], participant=participant)
+            for m, (member, count) in enumerate(zip(self.members, counts, strict=True))
+            if count > 0
+        ]
+        return np.hstack(parts)
+
+
+def average(members: tuple[Surrogate, ...], prior: tuple[float, ...]) -> Averaged:
+    """The model average of ``members`` (fitted to the same ratings) with prior weights
+    ``prior`` (positive; normalised here): w_m ∝ prior_m · exp(log evidence_m)."""
+    log_w = np.log(np.asarray(prior, dtype=np.float64)) + np.array(
+        [m.log_evidence for m in members]
+    )
+    w = np.exp(log_w - log_w.max())
+    return Averaged(members, tuple(float(v) for v in w / w.sum()))

@@ -1,0 +1,128 @@
+"""Compare chooser variants on the same surfaces and sessions (issue 14; a development tool).
+
+Each variant is ``experiments/adaptive/adaptive_best.toml`` with some ``[optimize]`` options
+replaced (``--variant NAME='{"surrogate": "additive"}'``). Every session runs to the largest
+budget in ``--budgets``, and the recommendation is taken after each smaller budget as well:
+with ``final_trials = 0`` and ``stop_probability = 1`` (the shipped design) a session's first
+n trials do not depend on its budget, so this equals a run with budget n, at a fraction of the
+cost. The simulated rater, its seeds (``default_rng([1, i])`` for session i) and the grid
+baseline are those of ``benchmarks/adaptive.py`` and ``crepitus adaptive simulate``, so the
+numbers are comparable with its record. Prints one JSON line per (variant, surface) to stdout.
+
+Run: ``nice -n 19 .venv/bin/python benchmarks/adaptive_compare.py --family 1 --surfaces 4,5,6
+--sessions 20 --variant base='{}' --variant add='{"surrogate": "additive"}'``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from backend.study.adaptive import optimize
+from backend.study.adaptive.schema import OptimizeSpec, load_adaptive
+from backend.study.adaptive.simulate import _box, grid_session, rater
+from backend.study.adaptive.space import ParameterSpace
+from backend.study.adaptive.surface import Surface, load_surface
+from benchmarks.adaptive import (
+    LIMITS,
+    NOISE_SD,
+    ROOT,
+    family_surface,
+    random_surface,
+    write_surface,
+)
+
+
+def sessions_at(
+    spec: OptimizeSpec, surface: Surface, budgets: list[int], sessions: int
+) -> dict[int, list[float]]:
+    """Per budget, every session's regret (true best − true mean at the recommendation)."""
+    top = max(budgets)
+    long = OptimizeSpec.model_validate({**spec.model_dump(), "budget": top})
+    assert long.optimize.final_trials == 0 and long.optimize.stop_probability >= 1.0
+    best = surface.best(_box(long))
+    rate = rater(long, NOISE_SD)
+    out: dict[int, list[float]] = {b: [] for b in budgets}
+    for i in range(sessions):
+        rng = np.random.default_rng([1, i])
+        state = optimize.start(long)
+        while len(state.history) < top:
+            stimulus = optimize.next_trial(state)
+            state = optimize.update(
+                state, optimize.Answer(stimulus, rate(surface.mean(stimulus), rng))
+            )
+            if len(state.history) in out:
+                chosen = optimize.recommend(state).stimulus
+                out[len(state.history)].append(best - surface.mean(chosen))
+    return out
+
+
+def grid_regrets(spec: OptimizeSpec, surface: Surface, sessions: int) -> list[float]:
+    best = surface.best(_box(spec))
+    return [
+        best - grid_session(spec, surface, NOISE_SD, np.random.default_rng([1, i, 1]))[1]
+        for i in range(sessions)
+    ]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--family", type=int, default=1)
+    parser.add_argument("--surfaces", default="", help="family indices, comma-separated")
+    parser.add_argument("--named", default="", help="paper, interior, random_N (comma-separated)")
+    parser.add_argument("--sessions", type=int, default=20)
+    parser.add_argument("--budgets", default="20,54")
+    parser.add_argument("--variant", action="append", default=[], help="NAME=JSON options")
+    args = parser.parse_args(argv)
+    best = load_adaptive(ROOT / "experiments/adaptive/adaptive_best.toml", LIMITS)
+    assert isinstance(best, OptimizeSpec)
+    space = ParameterSpace.of(best)
+    budgets = [int(b) for b in args.budgets.split(",")]
+    variants: list[tuple[str, OptimizeSpec]] = []
+    for text in args.variant or ["base={}"]:
+        name, _, options = text.partition("=")
+        merged = {**best.optimize.model_dump(), **json.loads(options or "{}")}
+        variants.append(
+            (name, OptimizeSpec.model_validate({**best.model_dump(), "optimize": merged}))
+        )
+    with tempfile.TemporaryDirectory() as folder:
+        surfaces: list[tuple[str, Path]] = []
+        for name in filter(None, args.named.split(",")):
+            if name.startswith("random_"):
+                path = Path(folder) / f"{name}.csv"
+                write_surface(path, space, random_surface(int(name[7:]), space))
+            else:
+                path = ROOT / f"experiments/surfaces/{name}.csv"
+            surfaces.append((name, path))
+        for index in filter(None, args.surfaces.split(",")):
+            key = f"family_{args.family}_{index}"
+            path = Path(folder) / f"{key}.csv"
+            write_surface(path, space, family_surface(args.family, int(index), space.dimension))
+            surfaces.append((key, path))
+        for key, path in surfaces:
+            surface = load_surface(path, tuple(best.parameters))
+            grid = statistics.median(grid_regrets(best, surface, args.sessions))
+            for name, spec in variants:
+                t0 = time.perf_counter()
+                regrets = sessions_at(spec, surface, budgets, args.sessions)
+                line: dict[str, object] = {"surface": key, "variant": name, "grid": round(grid, 4)}
+                for b in budgets:
+                    line[f"median_{b}"] = round(statistics.median(regrets[b]), 4)
+                    line[f"recovered_{b}"] = round(
+                        sum(r <= 0.1 + 1e-12 for r in regrets[b]) / args.sessions, 3
+                    )
+                line["seconds"] = round(time.perf_counter() - t0, 1)
+                print(json.dumps(line), flush=True)
+                print(key, name, file=sys.stderr, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
