@@ -26,15 +26,17 @@ Group mode: answers carry a participant code; all participants share f, each has
 
 from __future__ import annotations
 
+import functools
 import itertools
-from collections.abc import Mapping
+import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from functools import lru_cache
-from typing import Any
+from typing import Any, ParamSpec, TypeVar
 
 import numpy as np
 import numpy.typing as npt
 from scipy.stats import norm, qmc
+from threadpoolctl import ThreadpoolController
 
 from backend.study.adaptive import surrogate
 from backend.study.adaptive.schema import OptimizeSpec
@@ -51,6 +53,24 @@ RECOMMEND_CANDIDATES = 4096
 #: Joint posterior draws for the stopping probability.
 STOP_DRAWS = 256
 STOP_CANDIDATES = 256
+
+
+P = ParamSpec("P")
+R = TypeVar("R")
+#: The chooser's linear algebra is small (tens of ratings × about a thousand candidates): on a
+#: loaded machine a multi-threaded BLAS spends more time handing work out than doing it
+#: (measured on the lab's two cores under load: a 54 × 1300 triangular solve 28 ms with the
+#: default threads, 5 ms with one). ``next_trial`` and ``recommend`` run with one BLAS thread.
+_BLAS = ThreadpoolController()
+
+
+def _one_blas_thread(function: Callable[P, R]) -> Callable[P, R]:
+    @functools.wraps(function)
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+        with _BLAS.limit(limits=1, user_api="blas"):
+            return function(*args, **kwargs)
+
+    return wrapper
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,7 +161,7 @@ def update(state: OptimizeState, answer: Answer) -> OptimizeState:
     return OptimizeState(state.spec, (*state.history, kept))
 
 
-@lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=64)
 def _sobol(dimension: int, seed: int, count: int) -> FloatArray:
     """The first ``count`` points of a scrambled Sobol sequence (cached; read-only)."""
     sampler = qmc.Sobol(dimension, scramble=True, seed=seed)
@@ -167,26 +187,35 @@ def _fit(state: OptimizeState, space: ParameterSpace) -> Model:
     ratings = np.array([a.rating for a in state.history])
     participants = np.array([who[a.participant] for a in state.history], dtype=np.int64)
 
-    def one(share: float) -> surrogate.Surrogate:
+    def one(share: float, length_scale: float) -> surrogate.Surrogate:
         return surrogate.fit(
             u,
             ratings,
             participants,
             signal_sd=options.signal_sd,
-            length_scale=options.length_scale,
+            length_scale=length_scale,
             noise_sd=options.noise_sd,
             participant_sd=options.participant_sd,
             additive_share=share,
         )
 
-    if options.surrogate == "matern":
-        return one(0.0)
-    if options.surrogate == "additive":
-        return one(options.additive_share)
-    return surrogate.average(
-        (one(0.0), one(options.additive_share)),
-        (1.0 - options.additive_prior, options.additive_prior),
-    )
+    shares = {
+        "matern": ((0.0, 1.0),),
+        "additive": ((options.additive_share, 1.0),),
+        "average": ((0.0, 1.0 - options.additive_prior),
+                    (options.additive_share, options.additive_prior)),
+    }[options.surrogate]  # fmt: skip
+    if not options.average_length_scales:
+        if len(shares) == 1:
+            return one(shares[0][0], options.length_scale)
+        lengths = [(options.length_scale, 1.0)]
+    else:
+        lengths = [
+            (v, math.exp(-0.5 * (math.log(v / options.length_scale) / math.log(2.0)) ** 2))
+            for v in options.average_length_scales
+        ]
+    members = [(one(a, v), pa * pv) for a, pa in shares for v, pv in lengths]
+    return surrogate.average(tuple(m for m, _ in members), tuple(p for _, p in members))
 
 
 def fit_surrogate(state: OptimizeState) -> Model:
@@ -212,6 +241,7 @@ def _projections(point: FloatArray) -> FloatArray:
     return np.array(rows, dtype=np.float64)
 
 
+@_one_blas_thread
 def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float]:
     """The stimulus (paper symbol → value) to present next to ``participant``.
 
@@ -262,6 +292,7 @@ def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float
 #: Knowledge gradient: the best-mean points it compares against, and its quadrature over Z.
 KG_REFERENCE = 48
 KG_SHORTLIST = 384
+KG_MIN_WEIGHT = 1e-3
 _KG_NODES, _KG_WEIGHTS = np.polynomial.hermite_e.hermegauss(20)
 _KG_WEIGHTS = _KG_WEIGHTS / _KG_WEIGHTS.sum()
 
@@ -319,10 +350,13 @@ def _averaged_knowledge_gradient(
 ) -> FloatArray:
     """The knowledge gradient under a model average: Σ_m w_m KG_m(x), each member's gain
     given that member were the truth (the weights held fixed), on the shortlist of highest
-    mixture mean + 2 SD (−∞ elsewhere)."""
+    mixture mean + 2 SD (−∞ elsewhere). Members of weight below ``KG_MIN_WEIGHT`` are left
+    out (their share of the gain is at most that fraction of theirs)."""
     shortlist = np.argsort(-(mean + 2.0 * sd))[:KG_SHORTLIST]
     total = np.zeros(len(shortlist))
     for member, weight in zip(model.members, model.weights, strict=True):
+        if weight < KG_MIN_WEIGHT:
+            continue
         m, s = member.predict(candidates, who)
         total += weight * _kg_at(member, candidates, shortlist, m, s, who, noise_sd)
     score = np.full(len(candidates), -np.inf)
@@ -361,6 +395,7 @@ def _probability_best(
     return float(np.mean(within))
 
 
+@_one_blas_thread
 def recommend(state: OptimizeState, participant: str | None = None) -> Recommendation:
     """The posterior-mean argmax for ``participant`` (``None``: the group surface f).
 

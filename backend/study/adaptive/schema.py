@@ -120,7 +120,21 @@ class OptimizeOptions(_Strict):
         additive_share: a, the additive part's share of the prior variance s² (``additive``
             and ``average``).
         additive_prior: the additive model's prior probability (``average``).
+        average_length_scales: if given, each kernel above is averaged over these length
+            scales instead of using ``length_scale`` alone (Bayesian model averaging, weights
+            ∝ marginal likelihood × a log-normal prior centred on ``length_scale`` with a
+            factor-2 SD); empty (the default): ``length_scale`` alone.
     """
+
+    @model_validator(mode="after")
+    def _length_scales(self) -> OptimizeOptions:
+        if any(not 0.02 < v <= 10 for v in self.average_length_scales):
+            raise ValueError(
+                f"average_length_scales {self.average_length_scales}: each must be in (0.02, 10]"
+            )
+        if len(set(self.average_length_scales)) != len(self.average_length_scales):
+            raise ValueError("average_length_scales has repeated values; list each once")
+        return self
 
     initial_trials: int = Field(default=8, ge=1, le=100)
     final_trials: int = Field(default=0, ge=0, le=100)
@@ -135,6 +149,7 @@ class OptimizeOptions(_Strict):
     surrogate: Literal["matern", "additive", "average"] = "matern"
     additive_share: float = Field(default=0.7, ge=0, le=1)
     additive_prior: float = Field(default=0.5, gt=0, lt=1)
+    average_length_scales: list[float] = Field(default_factory=list, max_length=5)
 
 
 class OptimizeSpec(_Common):
