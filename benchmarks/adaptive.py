@@ -40,9 +40,11 @@ import numpy as np
 from backend.study.adaptive import optimize, threshold
 from backend.study.adaptive.schema import DeviceLimits, OptimizeSpec, ThresholdSpec, load_adaptive
 from backend.study.adaptive.simulate import (
+    REGRET_TOLERANCE,
     Observer,
+    _box,
+    grid_session,
     rater,
-    simulate_optimize,
     simulate_threshold,
 )
 from backend.study.adaptive.space import ParameterSpace
@@ -159,18 +161,62 @@ def write_surface(path: Path, space: ParameterSpace, mean: Callable[[np.ndarray]
             writer.writerow([*stimulus.values(), f"{mean(space.to_unit(stimulus)):.4f}"])
 
 
+def sessions_at(
+    spec: OptimizeSpec, surface: Surface, budgets: list[int], sessions: int
+) -> dict[int, list[float]]:
+    """Per budget, every session's regret (true best − true mean at the recommendation).
+
+    Each session runs to the largest budget, and the recommendation is also taken after each
+    smaller one: with ``final_trials = 0`` and ``stop_probability = 1`` (the shipped design)
+    a session's first n trials do not depend on its budget, so this equals a run with budget n
+    (same rater, same seeds as ``simulate_optimize``: ``default_rng([1, i])`` for session i).
+    """
+    top = max(budgets)
+    long = OptimizeSpec.model_validate({**spec.model_dump(), "budget": top})
+    assert long.optimize.final_trials == 0 and long.optimize.stop_probability >= 1.0
+    best = surface.best(_box(long))
+    rate = rater(long, NOISE_SD)
+    out: dict[int, list[float]] = {b: [] for b in budgets}
+    for i in range(sessions):
+        rng = np.random.default_rng([1, i])
+        state = optimize.start(long)
+        while len(state.history) < top:
+            stimulus = optimize.next_trial(state)
+            state = optimize.update(
+                state, optimize.Answer(stimulus, rate(surface.mean(stimulus), rng))
+            )
+            if len(state.history) in out:
+                chosen = optimize.recommend(state).stimulus
+                out[len(state.history)].append(best - surface.mean(chosen))
+    return out
+
+
+def grid_regrets(spec: OptimizeSpec, surface: Surface, sessions: int) -> list[float]:
+    """The paper's 27 × 2 grid with the same rater, session i seeded ``[1, i, 1]`` (as in
+    ``simulate_optimize``): each session's regret."""
+    best = surface.best(_box(spec))
+    return [
+        best - grid_session(spec, surface, NOISE_SD, np.random.default_rng([1, i, 1]))[1]
+        for i in range(sessions)
+    ]
+
+
 def optimize_targets(spec: OptimizeSpec, surface: Surface, sessions: int) -> dict[str, object]:
+    regrets = sessions_at(spec, surface, [20, 54], sessions)
+    grid = grid_regrets(spec, surface, sessions)
     out: dict[str, object] = {}
     for trials in (20, 54):
-        budgeted = OptimizeSpec.model_validate({**spec.model_dump(), "budget": trials})
-        result = simulate_optimize(budgeted, surface, NOISE_SD, sessions, seed=1)
-        out[f"median_regret_{trials}"] = round(result["median_regret"], 4)
-        out[f"recovered_{trials}"] = result["recovered"]
-        out["baseline_grid_median_regret"] = round(result["baseline_grid_median_regret"], 4)
-        out["baseline_grid_recovered"] = result["baseline_grid_recovered"]
-    baseline = float(out["baseline_grid_median_regret"])  # type: ignore[arg-type]
-    out["target_20_met"] = float(out["median_regret_20"]) <= baseline  # type: ignore[arg-type]
-    out["target_54_met"] = float(out["median_regret_54"]) <= baseline / 2  # type: ignore[arg-type]
+        out[f"median_regret_{trials}"] = round(statistics.median(regrets[trials]), 4)
+        out[f"recovered_{trials}"] = round(
+            sum(r <= REGRET_TOLERANCE + 1e-12 for r in regrets[trials]) / sessions, 4
+        )
+    baseline = statistics.median(grid)
+    out["baseline_grid_median_regret"] = round(baseline, 4)
+    out["baseline_grid_recovered"] = round(
+        sum(r <= REGRET_TOLERANCE + 1e-12 for r in grid) / sessions, 4
+    )
+    out["target_20_met"] = float(out["median_regret_20"]) <= round(baseline, 4)  # type: ignore[arg-type]
+    out["target_54_met"] = float(out["median_regret_54"]) <= round(baseline, 4) / 2  # type: ignore[arg-type]
     return out
 
 

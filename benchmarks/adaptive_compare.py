@@ -5,9 +5,10 @@ replaced (``--variant NAME='{"surrogate": "additive"}'``). Every session runs to
 budget in ``--budgets``, and the recommendation is taken after each smaller budget as well:
 with ``final_trials = 0`` and ``stop_probability = 1`` (the shipped design) a session's first
 n trials do not depend on its budget, so this equals a run with budget n, at a fraction of the
-cost. The simulated rater, its seeds (``default_rng([1, i])`` for session i) and the grid
-baseline are those of ``benchmarks/adaptive.py`` and ``crepitus adaptive simulate``, so the
-numbers are comparable with its record. Prints one JSON line per (variant, surface) to stdout.
+cost (``benchmarks.adaptive.sessions_at``). The simulated rater, its seeds (``default_rng([1,
+i])`` for session i) and the grid baseline are those of ``benchmarks/adaptive.py`` and
+``crepitus adaptive simulate``, so the numbers are comparable with its record.
+Prints one JSON line per (variant, surface) to stdout.
 
 Run: ``nice -n 19 .venv/bin/python benchmarks/adaptive_compare.py --family 1 --surfaces 4,5,6
 --sessions 20 --variant base='{}' --variant add='{"surrogate": "additive"}'``.
@@ -23,53 +24,18 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
-from backend.study.adaptive import optimize
 from backend.study.adaptive.schema import OptimizeSpec, load_adaptive
-from backend.study.adaptive.simulate import _box, grid_session, rater
 from backend.study.adaptive.space import ParameterSpace
-from backend.study.adaptive.surface import Surface, load_surface
+from backend.study.adaptive.surface import load_surface
 from benchmarks.adaptive import (
     LIMITS,
-    NOISE_SD,
     ROOT,
     family_surface,
+    grid_regrets,
     random_surface,
+    sessions_at,
     write_surface,
 )
-
-
-def sessions_at(
-    spec: OptimizeSpec, surface: Surface, budgets: list[int], sessions: int
-) -> dict[int, list[float]]:
-    """Per budget, every session's regret (true best − true mean at the recommendation)."""
-    top = max(budgets)
-    long = OptimizeSpec.model_validate({**spec.model_dump(), "budget": top})
-    assert long.optimize.final_trials == 0 and long.optimize.stop_probability >= 1.0
-    best = surface.best(_box(long))
-    rate = rater(long, NOISE_SD)
-    out: dict[int, list[float]] = {b: [] for b in budgets}
-    for i in range(sessions):
-        rng = np.random.default_rng([1, i])
-        state = optimize.start(long)
-        while len(state.history) < top:
-            stimulus = optimize.next_trial(state)
-            state = optimize.update(
-                state, optimize.Answer(stimulus, rate(surface.mean(stimulus), rng))
-            )
-            if len(state.history) in out:
-                chosen = optimize.recommend(state).stimulus
-                out[len(state.history)].append(best - surface.mean(chosen))
-    return out
-
-
-def grid_regrets(spec: OptimizeSpec, surface: Surface, sessions: int) -> list[float]:
-    best = surface.best(_box(spec))
-    return [
-        best - grid_session(spec, surface, NOISE_SD, np.random.default_rng([1, i, 1]))[1]
-        for i in range(sessions)
-    ]
 
 
 def main(argv: list[str] | None = None) -> int:

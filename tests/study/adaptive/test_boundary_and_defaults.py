@@ -87,3 +87,24 @@ def test_family_surfaces_have_their_optimum_where_they_say(index: int) -> None:
     # Another family gives another surface (held-out means not the tuning one).
     other = family_surface(1, index, 3)
     assert any(abs(other(u) - mean(u)) > 0.05 for u in grid[::50])
+
+
+def test_the_benchmarks_prefix_runs_equal_runs_with_the_smaller_budget(
+    best_spec: OptimizeSpec,
+) -> None:
+    # benchmarks/adaptive.py takes the 20-trial recommendation from the 54-trial run; that is
+    # only right if a session's first trials do not depend on its budget
+    from backend.study.adaptive.simulate import simulate_optimize
+    from backend.study.adaptive.surface import load_surface
+    from benchmarks.adaptive import NOISE_SD, grid_regrets, sessions_at
+    from tests.study.adaptive.conftest import SURFACES
+
+    surface = load_surface(SURFACES / "paper.csv", tuple(best_spec.parameters))
+    prefix = sessions_at(best_spec, surface, [10, 13], 2)
+    for budget in (10, 13):
+        short = OptimizeSpec.model_validate({**best_spec.model_dump(), "budget": budget})
+        result = simulate_optimize(short, surface, NOISE_SD, 2, seed=1)
+        assert prefix[budget] == [s["regret"] for s in result["per_session"]]
+        assert grid_regrets(short, surface, 2) == [
+            result["true_best"] - s["baseline_true_mean"] for s in result["per_session"]
+        ]
