@@ -5,8 +5,10 @@
   the same simulated rater (noise SD 0.3, rounded to 0.05, clipped to 1–3), measured in the same
   run. Surfaces: the two shipped ones and ``--random`` random smooth surfaces drawn here (bumps,
   quadratic bowls, sums of random cosines; optima inside and on the box), and ``--family-surfaces``
-  of the seeded family ``--family`` (``family_surface``; family 1 is the one choices were
-  compared on, family 2, the default, is held out). Surfaces run in ``--jobs`` processes.
+  of each seeded family in ``--family`` (``family_surface``; family 1 is the one choices were
+  compared on; families 2 and 3, the default, are held out). Surfaces run in ``--jobs``
+  processes. Each session runs 54 trials; its 20-trial regret is the recommendation after its
+  first 20 (``sessions_at``: the same as a 20-trial session).
   Targets: 20-trial median regret ≤ the grid's, 54-trial ≤ half of it.
 * ``threshold``: recovery (estimate within 25 %) of ``threshold_t_smax.toml`` in 40 trials,
   observer α = 0.05 N·m, β = 3.5; target ≥ 80 %.
@@ -18,7 +20,7 @@
   next trial ready" (it also holds the rating's own commit). Target ≤ 200 ms.
 
 Run: ``.venv/bin/python benchmarks/adaptive.py [--sessions 200] [--random 6]
-[--random-sessions 60] [--family 2] [--family-surfaces 24] [--family-sessions 60] [--jobs 2]``.
+[--random-sessions 60] [--family 2,3] [--family-surfaces 24] [--family-sessions 60] [--jobs 2]``.
 """
 
 from __future__ import annotations
@@ -84,7 +86,10 @@ def random_surface(seed: int, space: ParameterSpace) -> Callable[[np.ndarray], f
 
 
 FAMILY_TUNING = 1
-FAMILY_HELD_OUT = 2
+#: Held out: family 2 was generated and run once after the first chooser was fixed, and then
+#: seen (it was the record the additive kernel was chosen against, on family 1); family 3 was
+#: added, unseen, once the additive kernel was fixed (docs/adaptive.md, "Benchmark").
+FAMILY_HELD_OUT = (2, 3)
 #: Where a family surface's optimum lies, in turn: inside the box, on a face, on an edge, at a
 #: corner (the paper's best cell lay on the grid's edge).
 PLACES = ("interior", "face", "edge", "corner")
@@ -311,8 +316,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--random", type=int, default=6, help="random surfaces")
     parser.add_argument("--random-sessions", type=int, default=60, help="sessions per random one")
     parser.add_argument(
-        "--family", type=int, default=FAMILY_HELD_OUT,
-        help=f"seeded surface family (held out: {FAMILY_HELD_OUT}; tuning: {FAMILY_TUNING})",
+        "--family", default=",".join(map(str, FAMILY_HELD_OUT)),
+        help=f"seeded surface families, comma-separated (held out: {FAMILY_HELD_OUT}; "
+        f"tuning: {FAMILY_TUNING})",
     )
     parser.add_argument("--family-surfaces", type=int, default=24, help="surfaces of the family")
     parser.add_argument("--family-sessions", type=int, default=60, help="sessions per one")
@@ -343,10 +349,11 @@ def main(argv: list[str] | None = None) -> int:
                 path = Path(folder) / f"random_{seed}.csv"
                 write_surface(path, space, random_surface(seed, space))
                 jobs.append((f"random_{seed}", str(path), args.random_sessions))
-            for index in range(args.family_surfaces):
-                key = f"family_{args.family}_{index}"
+            families = [int(f) for f in args.family.split(",") if f]
+            for family, index in itertools.product(families, range(args.family_surfaces)):
+                key = f"family_{family}_{index}"
                 path = Path(folder) / f"{key}.csv"
-                write_surface(path, space, family_surface(args.family, index, space.dimension))
+                write_surface(path, space, family_surface(family, index, space.dimension))
                 jobs.append((key, str(path), args.family_sessions))
             if wanted is not None:
                 jobs = [job for job in jobs if job[0] in wanted]
@@ -354,19 +361,23 @@ def main(argv: list[str] | None = None) -> int:
                 results = list(pool.map(_surface_targets, jobs))
         surfaces: dict[str, object] = dict(zip((job[0] for job in jobs), results, strict=True))
         report["optimize"] = surfaces
-        family = [v for k, v in surfaces.items() if k.startswith("family_")]
-        if family:
-            report["optimize_family_summary"] = {
-                "family": args.family,
-                "surfaces": len(family),
+        summaries: dict[str, object] = {}
+        for family in families:
+            rows = [v for k, v in surfaces.items() if k.startswith(f"family_{family}_")]
+            if not rows:
+                continue
+            met_20 = sum(bool(v["target_20_met"]) for v in rows)  # type: ignore[index]
+            met_54 = sum(bool(v["target_54_met"]) for v in rows)  # type: ignore[index]
+            summaries[str(family)] = {
+                "surfaces": len(rows),
                 "sessions_per_surface": args.family_sessions,
-                "fraction_target_20_met": round(
-                    sum(bool(v["target_20_met"]) for v in family) / len(family), 3  # type: ignore[index]
-                ),
-                "fraction_target_54_met": round(
-                    sum(bool(v["target_54_met"]) for v in family) / len(family), 3  # type: ignore[index]
-                ),
+                "target_20_met": met_20,
+                "target_54_met": met_54,
+                "fraction_target_20_met": round(met_20 / len(rows), 3),
+                "fraction_target_54_met": round(met_54 / len(rows), 3),
             }
+        if summaries:
+            report["optimize_family_summary"] = summaries
     if args.only in ("all", "threshold"):
         result = simulate_threshold(limen, Observer(0.05, 3.5), args.sessions, seed=1)
         report["threshold"] = {
