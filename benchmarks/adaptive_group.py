@@ -135,15 +135,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--participants", type=int, default=4, help="K participants per group")
     parser.add_argument("--trials", type=int, default=20, help="trials per participant")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument(
+        "--surrogate", choices=("design", "matern", "additive", "average"), default="design",
+        help="the design's surrogate (default) or another, to compare on the same groups",
+    )
     args = parser.parse_args(argv)
     if args.groups < 1 or args.participants < 2 or args.trials < 2:
         parser.error("--groups ≥ 1, --participants ≥ 2 and --trials ≥ 2 are needed")
     spec = load_adaptive(DESIGN, LIMITS)
     assert isinstance(spec, OptimizeSpec)
     spec = spec.model_copy(update={"budget": args.trials})
+    if args.surrogate != "design":
+        options = spec.optimize.model_copy(update={"surrogate": args.surrogate})
+        spec = spec.model_copy(update={"optimize": options})
     started = time.perf_counter()
     result = {
         "design": str(DESIGN.relative_to(ROOT)),
+        "surrogate": spec.optimize.surrogate,
         "groups": args.groups,
         "participants_per_group": args.participants,
         "trials_per_participant": args.trials,
