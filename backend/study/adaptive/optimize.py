@@ -9,7 +9,9 @@ left memory. Thread-safe (nothing is shared).
 
 The procedure (docs/adaptive.md):
 1. ``initial_trials`` stimuli of a scrambled Sobol sequence (``scipy.stats.qmc``, design seed).
-2. Then, for each trial, the GP surrogate (:mod:`.surrogate`) is conditioned on every rating and
+2. Then, for each trial, the GP surrogate (:mod:`.surrogate`; its prior is the design's
+   ``surrogate``: the full Matérn, the additive-plus-interaction kernel, or a model average of
+   GPs) is conditioned on every rating and
    the stimulus maximising the acquisition is chosen among a fixed Sobol candidate set, points
    around the current best posterior mean, the stimuli already presented and that best point's
    projections onto every face, edge and corner of the box: the knowledge gradient (``kg``, the

@@ -2,7 +2,10 @@
 
 rating = m + f(u) + b_p + ε, with
 - m the mean of the ratings so far (the prior mean);
-- f ~ GP(0, s²·Matérn-5/2(‖u − u'‖/ℓ)) over the normalized box u ∈ [0, 1]^d;
+- f ~ GP(0, s²·Matérn-5/2(‖u − u'‖/ℓ)) over the normalized box u ∈ [0, 1]^d, or with
+  ``additive_share`` a > 0, f ~ GP(0, s²·[a·(1/d)·Σ_i Matérn-5/2(|u_i − u'_i|/ℓ) + (1 − a)·
+  Matérn-5/2(‖u − u'‖/ℓ)]): main effects plus interactions (the paper analysed main effects;
+  docs/adaptive.md, "Surrogate");
 - b_p ~ N(0, τ²) a per-participant offset (group mode; one participant gives a constant shift);
 - ε ~ N(0, σ²) the trial noise.
 
@@ -12,6 +15,10 @@ values below beat it). The values come from the paper (docs/adaptive.md): σ = 0
 s = 0.6 from the spread of its cell means (main effects up to ±0.28 per factor, three factors);
 ℓ = 0.5 because its levels, each a just-perceivable step from the reference, lie 0.2–0.4 apart
 in normalized units and the ratings change smoothly over two or three such steps.
+
+:func:`average` forms the Bayesian model average of several such GPs fitted to the same ratings
+(weights ∝ prior × marginal likelihood), :class:`Averaged`, with the same ``predict`` and
+``sample`` as one :class:`Surrogate`.
 """
 
 from __future__ import annotations
