@@ -126,16 +126,6 @@ class OptimizeOptions(_Strict):
             factor-2 SD); empty (the default): ``length_scale`` alone.
     """
 
-    @model_validator(mode="after")
-    def _length_scales(self) -> OptimizeOptions:
-        if any(not 0.02 < v <= 10 for v in self.average_length_scales):
-            raise ValueError(
-                f"average_length_scales {self.average_length_scales}: each must be in (0.02, 10]"
-            )
-        if len(set(self.average_length_scales)) != len(self.average_length_scales):
-            raise ValueError("average_length_scales has repeated values; list each once")
-        return self
-
     initial_trials: int = Field(default=8, ge=1, le=100)
     final_trials: int = Field(default=0, ge=0, le=100)
     acquisition: Literal["ei", "ucb", "kg"] = "kg"
@@ -149,8 +139,15 @@ class OptimizeOptions(_Strict):
     surrogate: Literal["matern", "additive", "average"] = "matern"
     additive_share: float = Field(default=0.7, ge=0, le=1)
     additive_prior: float = Field(default=0.5, gt=0, lt=1)
-    average_length_scales: list[float] = Field(default_factory=list, max_length=5)
+    average_length_scales: list[Annotated[float, Field(gt=0.02, le=10)]] = Field(
+        default_factory=list, max_length=5
+    )
 
+    @model_validator(mode="after")
+    def _length_scales(self) -> OptimizeOptions:
+        if len(set(self.average_length_scales)) != len(self.average_length_scales):
+            raise ValueError("average_length_scales has repeated values; list each once")
+        return self
 
 class OptimizeSpec(_Common):
     """``kind = "optimize"``: find the best-rated stimulus in a continuous box.

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from backend.study.adaptive import knowledge_gradient as kg
 from backend.study.adaptive import optimize
 from backend.study.adaptive.schema import OptimizeSpec
 from backend.study.adaptive.space import ParameterSpace
@@ -44,9 +45,9 @@ def test_kg_gain_is_never_negative_and_positive_where_a_rating_can_move_the_best
     model = optimize.fit_surrogate(state)
     candidates = np.random.default_rng(2).uniform(0, 1, (600, 3))
     mean, sd = model.predict(candidates)
-    score = optimize._knowledge_gradient(model, candidates, mean, sd, -1, 0.3)
+    score = kg.knowledge_gradient(model, candidates, mean, sd, -1, 0.3)
     scored = np.isfinite(score)
-    assert scored.sum() == min(optimize.KG_SHORTLIST, len(candidates))
+    assert scored.sum() == min(kg.KG_SHORTLIST, len(candidates))
     assert np.all(score[scored] >= -1e-9)
     assert score[scored].max() > 1e-3  # after 12 noisy ratings some rating can move the best
 

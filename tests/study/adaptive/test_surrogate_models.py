@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from backend.study.adaptive import knowledge_gradient as kg
 from backend.study.adaptive import optimize, surrogate
 from backend.study.adaptive.schema import OptimizeOptions, OptimizeSpec
 from tests.study.adaptive.test_knowledge_gradient import with_options
@@ -166,16 +167,16 @@ def test_the_averaged_knowledge_gradient_is_the_weighted_gain_of_its_members(
     assert isinstance(model, surrogate.Averaged)
     candidates = np.random.default_rng(2).uniform(0, 1, (500, 3))
     mean, sd = model.predict(candidates)
-    score = optimize._averaged_knowledge_gradient(model, candidates, mean, sd, -1, 0.3)
+    score = kg.averaged_knowledge_gradient(model, candidates, mean, sd, -1, 0.3)
     scored = np.isfinite(score)
-    assert scored.sum() == optimize.KG_SHORTLIST
+    assert scored.sum() == kg.KG_SHORTLIST
     assert np.all(score[scored] >= -1e-9) and score[scored].max() > 1e-3
     # a member given all the weight gives that member's own knowledge gradient there
     alone = surrogate.Averaged(model.members, (0.0, 1.0))
     member = model.members[1]
     m1, s1 = member.predict(candidates)
-    only = optimize._averaged_knowledge_gradient(alone, candidates, mean, sd, -1, 0.3)
-    own = optimize._knowledge_gradient(member, candidates, m1, s1, -1, 0.3)
+    only = kg.averaged_knowledge_gradient(alone, candidates, mean, sd, -1, 0.3)
+    own = kg.knowledge_gradient(member, candidates, m1, s1, -1, 0.3)
     both = np.isfinite(only) & np.isfinite(own)
     assert both.sum() > 50
     assert only[both] == pytest.approx(own[both], abs=1e-12)
@@ -195,3 +196,15 @@ def test_group_mode_with_the_average_keeps_each_participants_offset(
                        optimize.recommend(state))  # fmt: skip
     assert p1.mean - p2.mean > 0.3
     assert p2.mean < grouped.mean < p1.mean
+
+
+def test_average_length_scales_are_checked() -> None:
+    from pydantic import ValidationError
+
+    assert OptimizeOptions(average_length_scales=[0.25, 0.5, 1.0]).average_length_scales == [
+        0.25, 0.5, 1.0
+    ]  # fmt: skip
+    with pytest.raises(ValidationError, match=r"average_length_scales\.0"):
+        OptimizeOptions(average_length_scales=[0.01, 0.5])
+    with pytest.raises(ValidationError, match="repeated values"):
+        OptimizeOptions(average_length_scales=[0.5, 0.5])
