@@ -9,7 +9,9 @@ left memory. Thread-safe (nothing is shared).
 
 The procedure (docs/adaptive.md):
 1. ``initial_trials`` stimuli of a scrambled Sobol sequence (``scipy.stats.qmc``, design seed).
-2. Then, for each trial, the GP surrogate (:mod:`.surrogate`) is conditioned on every rating and
+2. Then, for each trial, the GP surrogate (:mod:`.surrogate`; its prior is the design's
+   ``surrogate``: the full Matérn, the additive-plus-interaction kernel, or a model average of
+   GPs) is conditioned on every rating and
    the stimulus maximising the acquisition is chosen among a fixed Sobol candidate set, points
    around the current best posterior mean, the stimuli already presented and that best point's
    projections onto every face, edge and corner of the box: the knowledge gradient (``kg``, the
@@ -26,15 +28,18 @@ Group mode: answers carry a participant code; all participants share f, each has
 
 from __future__ import annotations
 
+import functools
 import itertools
-from collections.abc import Mapping
+import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from functools import lru_cache
-from typing import Any
+from typing import Any, ParamSpec, TypeVar
 
 import numpy as np
 from scipy.stats import norm, qmc
+from threadpoolctl import ThreadpoolController
 
+from backend.study.adaptive import knowledge_gradient as kg
 from backend.study.adaptive import surrogate
 from backend.study.adaptive.schema import OptimizeSpec
 from backend.study.adaptive.space import FloatArray, ParameterSpace
@@ -50,6 +55,24 @@ RECOMMEND_CANDIDATES = 4096
 #: Joint posterior draws for the stopping probability.
 STOP_DRAWS = 256
 STOP_CANDIDATES = 256
+
+
+P = ParamSpec("P")
+R = TypeVar("R")
+#: The chooser's linear algebra is small (tens of ratings × about a thousand candidates): on a
+#: loaded machine a multi-threaded BLAS spends more time handing work out than doing it
+#: (measured on the lab's two cores under load: a 54 × 1300 triangular solve 28 ms with the
+#: default threads, 5 ms with one). ``next_trial`` and ``recommend`` run with one BLAS thread.
+_BLAS = ThreadpoolController()
+
+
+def _one_blas_thread(function: Callable[P, R]) -> Callable[P, R]:
+    @functools.wraps(function)
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+        with _BLAS.limit(limits=1, user_api="blas"):
+            return function(*args, **kwargs)
+
+    return wrapper
 
 
 @dataclass(frozen=True, slots=True)
@@ -140,7 +163,7 @@ def update(state: OptimizeState, answer: Answer) -> OptimizeState:
     return OptimizeState(state.spec, (*state.history, kept))
 
 
-@lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=64)
 def _sobol(dimension: int, seed: int, count: int) -> FloatArray:
     """The first ``count`` points of a scrambled Sobol sequence (cached; read-only)."""
     sampler = qmc.Sobol(dimension, scramble=True, seed=seed)
@@ -156,24 +179,48 @@ def _participants(state: OptimizeState) -> dict[str, int]:
     return index
 
 
-def _fit(state: OptimizeState, space: ParameterSpace) -> surrogate.Surrogate:
+Model = surrogate.Surrogate | surrogate.Averaged
+
+
+def _fit(state: OptimizeState, space: ParameterSpace) -> Model:
     options = state.spec.optimize
     who = _participants(state)
     u = np.array([space.to_unit(dict(a.stimulus)) for a in state.history])
     ratings = np.array([a.rating for a in state.history])
     participants = np.array([who[a.participant] for a in state.history], dtype=np.int64)
-    return surrogate.fit(
-        u,
-        ratings,
-        participants,
-        signal_sd=options.signal_sd,
-        length_scale=options.length_scale,
-        noise_sd=options.noise_sd,
-        participant_sd=options.participant_sd,
-    )
+
+    def one(share: float, length_scale: float) -> surrogate.Surrogate:
+        return surrogate.fit(
+            u,
+            ratings,
+            participants,
+            signal_sd=options.signal_sd,
+            length_scale=length_scale,
+            noise_sd=options.noise_sd,
+            participant_sd=options.participant_sd,
+            additive_share=share,
+        )
+
+    shares = {
+        "matern": ((0.0, 1.0),),
+        "additive": ((options.additive_share, 1.0),),
+        "average": ((0.0, 1.0 - options.additive_prior),
+                    (options.additive_share, options.additive_prior)),
+    }[options.surrogate]  # fmt: skip
+    if not options.average_length_scales:
+        if len(shares) == 1:
+            return one(shares[0][0], options.length_scale)
+        lengths = [(options.length_scale, 1.0)]
+    else:
+        lengths = [
+            (v, math.exp(-0.5 * (math.log(v / options.length_scale) / math.log(2.0)) ** 2))
+            for v in options.average_length_scales
+        ]
+    members = [(one(a, v), pa * pv) for a, pa in shares for v, pv in lengths]
+    return surrogate.average(tuple(m for m, _ in members), tuple(p for _, p in members))
 
 
-def fit_surrogate(state: OptimizeState) -> surrogate.Surrogate:
+def fit_surrogate(state: OptimizeState) -> Model:
     """The surrogate conditioned on every answer of ``state`` (for the console and analysis);
     its inputs are the box's normalized coordinates (:class:`ParameterSpace`)."""
     return _fit(state, ParameterSpace.of(state.spec))
@@ -196,6 +243,7 @@ def _projections(point: FloatArray) -> FloatArray:
     return np.array(rows, dtype=np.float64)
 
 
+@_one_blas_thread
 def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float]:
     """The stimulus (paper symbol → value) to present next to ``participant``.
 
@@ -227,7 +275,12 @@ def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float
     mean, sd = model.predict(candidates, who)
     options = spec.optimize
     if options.acquisition == "kg":
-        score = _knowledge_gradient(model, candidates, mean, sd, who, options.noise_sd)
+        if isinstance(model, surrogate.Averaged):
+            score = kg.averaged_knowledge_gradient(
+                model, candidates, mean, sd, who, options.noise_sd
+            )
+        else:
+            score = kg.knowledge_gradient(model, candidates, mean, sd, who, options.noise_sd)
     elif options.acquisition == "ucb":
         score = mean + options.ucb_beta * sd
     else:
@@ -238,44 +291,8 @@ def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float
     return space.from_unit(candidates[int(np.argmax(score))])
 
 
-#: Knowledge gradient: the best-mean points it compares against, and its quadrature over Z.
-KG_REFERENCE = 48
-KG_SHORTLIST = 384
-_KG_NODES, _KG_WEIGHTS = np.polynomial.hermite_e.hermegauss(20)
-_KG_WEIGHTS = _KG_WEIGHTS / _KG_WEIGHTS.sum()
-
-
-def _knowledge_gradient(
-    model: surrogate.Surrogate,
-    candidates: FloatArray,
-    mean: FloatArray,
-    sd: FloatArray,
-    who: int,
-    noise_sd: float,
-) -> FloatArray:
-    """KG(x) = E[max over A of the posterior mean after one more rating at x] − max over A of
-    the mean now (Frazier, Powell and Dayanik 2009), A the ``KG_REFERENCE`` candidates of best
-    mean: the expected gain of the recommendation (a posterior-mean argmax) from rating x,
-    which is what the final recommendation needs under noise. The expectation over the
-    rating's standard-normal innovation Z is a 20-point Gauss–Hermite sum; the posterior
-    covariance of f(x) with f(A) comes from the fitted GP's Cholesky factor (cross terms only).
-    Only the ``KG_SHORTLIST`` candidates of highest mean + 2·SD are scored (−∞ elsewhere).
-    """
-    reference = np.argsort(-mean)[:KG_REFERENCE]
-    # KG is evaluated where it can be large: the candidates of highest mean + 2 SD
-    shortlist = np.argsort(-(mean + 2.0 * sd))[:KG_SHORTLIST]
-    cross = model.cross_covariance(candidates[shortlist], candidates[reference], who)
-    slope = cross / np.sqrt(sd[shortlist] ** 2 + noise_sd**2)[:, None]  # (shortlist, A)
-    level = mean[reference]
-    best = level[None, :, None] + slope[:, :, None] * _KG_NODES[None, None, :]
-    expected = np.max(best, axis=1) @ _KG_WEIGHTS
-    score = np.full(len(candidates), -np.inf)
-    score[shortlist] = expected - np.max(level)
-    return score
-
-
 def _recommend_candidates(
-    state: OptimizeState, space: ParameterSpace, model: surrogate.Surrogate, who: int
+    state: OptimizeState, space: ParameterSpace, model: Model, who: int
 ) -> FloatArray:
     base = _sobol(space.dimension, state.spec.seed + 2, RECOMMEND_CANDIDATES)
     presented = _presented(state, space)
@@ -290,7 +307,7 @@ def _recommend_candidates(
 
 def _probability_best(
     state: OptimizeState,
-    model: surrogate.Surrogate,
+    model: Model,
     candidates: FloatArray,
     incumbent: FloatArray,
     who: int,
@@ -305,6 +322,7 @@ def _probability_best(
     return float(np.mean(within))
 
 
+@_one_blas_thread
 def recommend(state: OptimizeState, participant: str | None = None) -> Recommendation:
     """The posterior-mean argmax for ``participant`` (``None``: the group surface f).
 
