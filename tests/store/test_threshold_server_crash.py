@@ -2,14 +2,16 @@
 exactly the two-interval trials (both stimuli and their order) an uncrashed server gives
 (issue 14, items 3 and 4).
 
-As ``test_adaptive_server_crash.py`` for optimize sessions: two servers run the same threshold
-design with the same deterministic observer (:func:`tests.utils.threshold_lab.chosen_by`); one
-undisturbed, one SIGKILLed right after an answer was acknowledged, while a trial runs, and while
-the answer is awaited, each time restarted on the same data folder.
+As ``test_adaptive_server_crash.py`` for optimize sessions: two servers, side by side, run the
+same threshold design with the same deterministic observer
+(:func:`tests.utils.threshold_lab.chosen_by`); one undisturbed, one SIGKILLed right after an
+answer was acknowledged, while a trial runs, and while the answer is awaited, each time
+restarted on the same data folder.
 """
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -72,19 +74,22 @@ def make_server(root: Path) -> LabServer:
     return LabServer(data, 0.3, "--experiments", str(experiments))
 
 
-def test_kill_9_and_restart_give_the_two_interval_trials_of_an_uncrashed_server(
-    tmp_path: Path,
-) -> None:
-    with make_server(tmp_path / "calm") as server:
+Outcome = tuple[list[tuple[Any, Any, bool]], Any]
+
+
+def undisturbed(root: Path) -> Outcome:
+    """The whole session on a server never killed: its answered trials and estimate."""
+    with make_server(root) as server:
         calm = ThresholdLab(server)
         for _ in range(BUDGET):
             calm.one_trial()
         assert calm.session()["phase"] == "complete"
-        calm_answered, calm_estimate = calm.answered(), calm.posterior()["estimate"]
-    assert len(calm_answered) == BUDGET
-    assert {order for _, _, order in calm_answered} == {True, False}
+        return calm.answered(), calm.posterior()["estimate"]
 
-    with make_server(tmp_path / "crashed") as server:
+
+def crashed(root: Path) -> Outcome:
+    """The same session on a server SIGKILLed three times and restarted."""
+    with make_server(root) as server:
         lab = ThresholdLab(server)
         for _ in range(2):
             lab.one_trial()
@@ -112,6 +117,18 @@ def test_kill_9_and_restart_give_the_two_interval_trials_of_an_uncrashed_server(
         lab.rate(lab.session()["current_trial"])
         while lab.session()["phase"] != "complete":
             lab.one_trial()
-        crashed_answered, crashed_estimate = lab.answered(), lab.posterior()["estimate"]
+        return lab.answered(), lab.posterior()["estimate"]
+
+
+def test_kill_9_and_restart_give_the_two_interval_trials_of_an_uncrashed_server(
+    tmp_path: Path,
+) -> None:
+    # The undisturbed server runs beside the crashed one (its own port and data folder).
+    with ThreadPoolExecutor(max_workers=1) as beside:
+        calm_run = beside.submit(undisturbed, tmp_path / "calm")
+        crashed_answered, crashed_estimate = crashed(tmp_path / "crashed")
+        calm_answered, calm_estimate = calm_run.result()
+    assert len(calm_answered) == BUDGET
+    assert {order for _, _, order in calm_answered} == {True, False}
     assert crashed_answered == calm_answered
     assert crashed_estimate == calm_estimate
