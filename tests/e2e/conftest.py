@@ -1,4 +1,4 @@
-"""A real server (subprocess, simulated device, 0.3 s trials) and Chromium for each test."""
+"""A real server (subprocess, simulated device, 0.3 s trials) for each test, and one Chromium."""
 
 from __future__ import annotations
 
@@ -40,9 +40,21 @@ def long_server(tmp_path: Path) -> Iterator[LabServer]:
         yield running
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="package")
 def browser() -> Iterator[Browser]:
+    """One Chromium for all the browser tests (a start costs a second or more); each test opens
+    its own contexts, closed after it (:func:`closed_contexts`), so no state is shared."""
     with sync_playwright() as playwright:
         chromium = launch(playwright)
         yield chromium
         chromium.close()
+
+
+@pytest.fixture(autouse=True)
+def closed_contexts(browser: Browser) -> Iterator[None]:
+    """After each test, close the browser contexts it opened: their pages stop (no page of an
+    earlier test keeps polling its stopped server) and the next test starts with none."""
+    assert browser.contexts == [], "a browser context outlived its test"
+    yield
+    for context in browser.contexts:
+        context.close()
