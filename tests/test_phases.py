@@ -61,10 +61,11 @@ def test_this_runs_collection_was_split_and_its_phase_runs_all_of_its_tests(
 
 
 def test_the_script_runs_each_phase_once_and_pytest_no_other_way() -> None:
+    script = TEST_SH.read_text(encoding="utf-8").replace("\\\n", " ")  # join continued lines
     runs = [
-        shlex.split(line)
-        for line in TEST_SH.read_text(encoding="utf-8").splitlines()
-        if re.search(r"\bpytest\b", line) and not line.lstrip().startswith("#")
+        shlex.split(line.split("||")[0])
+        for line in script.splitlines()
+        if re.search(r"-m pytest\b", line) and not line.lstrip().startswith("#")
     ]
     phases = [run[run.index("--phase") + 1] for run in runs if "--phase" in run]
     assert len(runs) == len(phases) == 2, runs
