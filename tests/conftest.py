@@ -1,4 +1,4 @@
-"""The suite's two phases (``scripts/test.sh``): ``--phase parallel`` runs the tests whose subject
+"""The suite's two phases (``PYTEST_WORKERS=2 scripts/test.sh``): ``--phase parallel`` runs the tests whose subject
 is not real time, spread over pytest-xdist workers; ``--phase serial`` runs the real-time and
 browser tests (marked ``realtime`` or ``e2e``) one at a time, so that no other test starves their
 clocks.

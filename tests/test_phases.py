@@ -1,5 +1,6 @@
 """The suite's two phases (tests/conftest.py, scripts/test.sh) partition it: every collected test
-is in exactly one phase, neither phase is empty, and scripts/test.sh runs each phase once."""
+is in exactly one phase, neither phase is empty, and scripts/test.sh runs each phase once (with
+PYTEST_WORKERS set) or the whole suite in one run (the default)."""
 
 from __future__ import annotations
 
@@ -60,7 +61,7 @@ def test_this_runs_collection_was_split_and_its_phase_runs_all_of_its_tests(
     assert sum(counts.values()) >= selected > 0
 
 
-def test_the_script_runs_each_phase_once_and_pytest_no_other_way() -> None:
+def test_the_script_runs_the_whole_suite_once_or_each_phase_once() -> None:
     script = TEST_SH.read_text(encoding="utf-8").replace("\\\n", " ")  # join continued lines
     runs = [
         shlex.split(line.split("||")[0])
@@ -68,7 +69,7 @@ def test_the_script_runs_each_phase_once_and_pytest_no_other_way() -> None:
         if re.search(r"-m pytest\b", line) and not line.lstrip().startswith("#")
     ]
     phases = [run[run.index("--phase") + 1] for run in runs if "--phase" in run]
-    assert len(runs) == len(phases) == 2, runs
+    assert len(runs) == 3 and len(phases) == 2, runs  # one whole run, or the two phases
     assert sorted(phases) == sorted(PHASES)
     options = [run[run.index("pytest") + 1 :] for run in runs]
     assert all("-m" not in given for given in options), "a -m would drop tests from a phase"
