@@ -1,7 +1,7 @@
-"""The suite's two phases (``PYTEST_WORKERS=2 scripts/test.sh``): ``--phase parallel`` runs the tests whose subject
-is not real time, spread over pytest-xdist workers; ``--phase serial`` runs the real-time and
-browser tests (marked ``realtime`` or ``e2e``) one at a time, so that no other test starves their
-clocks.
+"""The suite's two phases (``PYTEST_WORKERS=2 scripts/test.sh``): ``--phase parallel`` runs the
+tests whose subject is not real time, spread over pytest-xdist workers; ``--phase serial`` runs
+the real-time and browser tests (marked ``realtime`` or ``e2e``) one at a time, so that no other
+test starves their clocks.
 
 Each phase is a predicate on a test's markers, and every run checks on its whole collection that
 each test belongs to exactly one phase (:func:`phase_counts`): together the two phases run the
