@@ -30,8 +30,10 @@ class _In(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
 
 
-#: Not only whitespace (it is stripped): the schema says so, so clients can know.
-_SOME_TEXT = r"\S"
+#: Not only whitespace (it is stripped): the schema says so, so clients can know. Whitespace
+#: as the study layer strips it (Python's ``str.strip``): the regex ``\s`` plus the four
+#: separators U+001C–U+001F, which ``str.strip`` removes and the regex does not count.
+_SOME_TEXT = r"[^\s\x1c-\x1f]"
 
 Reason = Annotated[
     str, StringConstraints(strip_whitespace=True, min_length=1, max_length=500, pattern=_SOME_TEXT)

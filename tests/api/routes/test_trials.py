@@ -69,6 +69,30 @@ def test_interrupt_needs_a_reason_and_requeues_the_trial(client: TestClient) -> 
     assert client.get("/api/device").json()["in_trial"] is False
 
 
+@pytest.mark.parametrize("blank", ["\x1f\x1f", " \x1c\t", "\u3000"])
+def test_a_reason_or_note_of_separators_only_is_refused_by_the_schema_as_by_the_study(
+    client: TestClient, blank: str
+) -> None:
+    """Python's ``str.strip`` (the study layer) also removes U+001C–U+001F, which the regex
+    ``\\s`` does not count as space: the published pattern refuses them too, so a text the
+    schema accepts is never refused later (schemathesis found "\\x1f\\x1f" answered 422)."""
+    sid = create_session(client)["id"]
+    trial_id = client.post(f"/api/sessions/{sid}/trials/start").json()["current_trial"]["id"]
+    kept = client.post(f"/api/sessions/{sid}/trials/interrupt", json={"reason": "\x1fstrap\x1f"})
+    assert kept.status_code == 200, kept.text
+    first = next(t for t in kept.json()["trials"] if t["id"] == trial_id)
+    assert first["reason"] == "strap"  # stripped as the study layer strips
+    for path, body in (  # the body is validated before the session's phase is looked at
+        (f"/api/sessions/{sid}/trials/{trial_id}/notes", {"text": blank}),
+        (f"/api/sessions/{sid}/trials/interrupt", {"reason": blank}),
+    ):
+        refused = client.post(path, json=body)
+        assert refused.status_code == 422, refused.text
+        assert refused.json()["detail"].startswith(f"body.{next(iter(body))}")  # names the field
+    schemas = str(client.get("/openapi.json").json()["components"]["schemas"])
+    assert "x1c-" in schemas  # the published pattern names the separators
+
+
 def test_void_and_notes(client: TestClient) -> None:
     sid = create_session(client)["id"]
     trial_id = client.post(f"/api/sessions/{sid}/trials/start").json()["current_trial"]["id"]
