@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -66,14 +68,29 @@ def test_mirrored_motion_gives_mirrored_torque(params, motion, dt) -> None:
         assert math.isclose(tf, -tb, rel_tol=1e-9, abs_tol=1e-9)
 
 
+#: Kinetic friction of at least 1 % of T_smax: see :func:`test_model_is_passive`.
+dissipating_params = st.builds(
+    lambda inertia, k_r, t_smax, ratio: StickSlipParams(inertia, k_r, ratio * t_smax, t_smax),
+    st.floats(1e-4, 0.1),
+    st.floats(5.0, 500.0),
+    st.floats(0.05, 2.0),
+    st.floats(0.01, 0.95),
+)
+
+
 @settings(max_examples=40, deadline=None)
-@given(params_strategy, motion_strategy)
+@given(dissipating_params, motion_strategy)
 def test_model_is_passive(params, motion) -> None:
     """The hand never gets back more energy than was stored: ∫T·dφ ≥ −E(0) − ½J·φ̇²max.
 
     The work is summed at a fine step so the continuous model, not a sampling artefact, is
     judged. E(0) = 0 (relaxed spring). The object's kinetic energy ½J·φ̇² is borrowed at the onset
-    of each slip, so it bounds the transient.
+    of each slip, so it bounds the transient. The trapezoid misjudges each step in which the
+    torque jumps (a slip or a stick begins inside it) by up to ½·T_smax·|Δφ|, at random; with
+    T_k = 0 nothing is dissipated, and over hundreds of slips that random walk outgrows the
+    stored energy (hypothesis found T_k = 0, J = 1e-4: −1.54e-4 J against −1.51e-4 J), so this
+    test takes T_k ≥ 1 % of T_smax and the lossless model is checked exactly by
+    :func:`test_the_lossless_model_returns_no_more_than_it_stored`.
     """
     dt = 1e-4
     duration = 0.5
@@ -91,6 +108,34 @@ def test_model_is_passive(params, motion) -> None:
         # Allow the trapezoid's own error: one step's worth of the largest torque change.
         slack = 0.5 * params.inertia * v_max**2 + 2 * params.max_static_torque * v_max * dt
         assert work >= -slack - 1e-12
+
+
+@pytest.mark.parametrize("t_smax", [0.2, 0.5072172387375948, 1.5])
+def test_the_lossless_model_returns_no_more_than_it_stored(t_smax: float) -> None:
+    """T_k = 0: nothing dissipates, so the hand's work is W = E(t) − E(0) with the object's
+    energy E = ½·k_r·θ² + ½·J·θ̇², and the model is passive if E never exceeds what the hand
+    can have stored. E follows the same path at 1 ms and at 0.1 ms steps (the model is exact;
+    a time-stepping error would differ) and stays within the spring's energy at T_smax."""
+    params = StickSlipParams(1e-4, 88.0, 0.0, t_smax)
+
+    def energies(dt: float) -> list[float]:
+        state = initial_state(0.0, 1.0)
+        k, j = params.rotary_stiffness, params.inertia
+        out = [0.5 * k * state.theta**2 + 0.5 * j * state.theta_dot**2]
+        per_ms = round(1e-3 / dt)
+        for i in range(1, round(2.0 / dt) + 1):
+            state, _ = step(params, state, i * dt, 1.0, 0.0, dt)
+            if i % per_ms == 0:
+                out.append(0.5 * k * state.theta**2 + 0.5 * j * state.theta_dot**2)
+        return out
+
+    coarse, fine = energies(1e-3), energies(1e-4)
+    given_back = sum(1 for a, b in itertools.pairwise(coarse) if b < a - 1e-9)
+    assert given_back > 50  # the hand really got energy back, again and again
+    assert coarse == pytest.approx(fine, abs=1e-9)
+    # energy created at the transitions would swing the free object beyond what the spring
+    # can hold when it slips (½·T_smax²/k_r, plus ½·J·φ̇² of the object moving with the shaft)
+    assert max(coarse) <= 0.5 * t_smax**2 / params.rotary_stiffness + 0.5 * params.inertia + 1e-12
 
 
 def test_energy_is_dissipated_every_cycle() -> None:
