@@ -374,8 +374,9 @@ def parse_adaptive(text: str, source: str, limits: DeviceLimits) -> OptimizeSpec
         raise DesignError(f"{source}: not valid TOML: {error}") from None
     if raw.get("kind", "grid") == "grid":
         raise DesignError(
-            f"{source}: kind: this is a grid design (kind 'grid' or no kind); load it with "
-            "backend.study.design.load_design; accepted here: 'optimize' or 'threshold'"
+            f"{source}: kind: this is a grid design (kind 'grid' or no kind): it runs in the "
+            "lab as it is (crepitus serve) and needs no simulation; accepted here: "
+            "kind = 'optimize' or 'threshold' (experiments/adaptive/)"
         )
     try:
         spec = _ADAPTER.validate_python(raw)
