@@ -120,16 +120,20 @@ class SimulatedDevice:
     def _now_us(self) -> int:
         return (self.clock.monotonic_ns() - self._t0_ns) // 1000
 
+    def _catch_up(self, now_us: int) -> None:
+        """Beyond ``MAX_CATCH_UP_US`` behind, skip the physics (the core's ticks still run)."""
+        core = self.core
+        if now_us - core.time_us > MAX_CATCH_UP_US:
+            core.jump_to(now_us - MAX_CATCH_UP_US)
+
     def read_sample(self) -> Sample | None:
         with self._lock:
             if not self._open:
                 return None
             now_ns = self.clock.monotonic_ns()
             now_us = (now_ns - self._t0_ns) // 1000
-            core = self.core
-            if now_us - core.time_us > MAX_CATCH_UP_US:
-                core.jump_to(now_us - MAX_CATCH_UP_US)
-            m = core.sample_at(now_us)
+            self._catch_up(now_us)
+            m = self.core.sample_at(now_us)
         count = m.encoder_count
         return Sample(
             m.seq,
@@ -153,7 +157,5 @@ class SimulatedDevice:
             if not self._open:
                 return
             now_us = self._now_us()
-            core = self.core
-            if now_us - core.time_us > MAX_CATCH_UP_US:
-                core.jump_to(now_us - MAX_CATCH_UP_US)
-            core.command_at(command.seq, command.current_setpoint, flags, 0, now_us)
+            self._catch_up(now_us)
+            self.core.command_at(command.seq, command.current_setpoint, flags, 0, now_us)

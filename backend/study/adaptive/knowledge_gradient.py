@@ -20,6 +20,11 @@ _KG_NODES, _KG_WEIGHTS = np.polynomial.hermite_e.hermegauss(20)
 _KG_WEIGHTS = _KG_WEIGHTS / _KG_WEIGHTS.sum()
 
 
+def _shortlist(mean: FloatArray, sd: FloatArray) -> npt.NDArray[np.intp]:
+    """Where KG can be large: the ``KG_SHORTLIST`` candidates of highest mean + 2 SD."""
+    return np.argsort(-(mean + 2.0 * sd))[:KG_SHORTLIST]
+
+
 def knowledge_gradient(
     model: surrogate.Surrogate,
     candidates: FloatArray,
@@ -36,8 +41,7 @@ def knowledge_gradient(
     covariance of f(x) with f(A) comes from the fitted GP's Cholesky factor (cross terms only).
     Only the ``KG_SHORTLIST`` candidates of highest mean + 2·SD are scored (−∞ elsewhere).
     """
-    # KG is evaluated where it can be large: the candidates of highest mean + 2 SD
-    shortlist = np.argsort(-(mean + 2.0 * sd))[:KG_SHORTLIST]
+    shortlist = _shortlist(mean, sd)
     score = np.full(len(candidates), -np.inf)
     score[shortlist] = gain_at(model, candidates, shortlist, mean, sd, who, noise_sd)
     return score
@@ -75,7 +79,7 @@ def averaged_knowledge_gradient(
     given that member were the truth (the weights held fixed), on the shortlist of highest
     mixture mean + 2 SD (−∞ elsewhere). Members of weight below ``KG_MIN_WEIGHT`` are left
     out (their share of the gain is at most that fraction of theirs)."""
-    shortlist = np.argsort(-(mean + 2.0 * sd))[:KG_SHORTLIST]
+    shortlist = _shortlist(mean, sd)
     total = np.zeros(len(shortlist))
     for member, weight in zip(model.members, model.weights, strict=True):
         if weight < KG_MIN_WEIGHT:
