@@ -53,6 +53,7 @@ def test_a_threshold_session_runs_two_interval_trials_and_the_tablet_stays_blind
         401, 403,
     )  # fmt: skip
     answers: list[float] = []
+    rows_in_pauses = 0
     for n in range(BUDGET):
         started = lab.post(f"/api/sessions/{sid}/trials/start")
         assert started.status_code == 200, started.text
@@ -80,13 +81,18 @@ def test_a_threshold_session_runs_two_interval_trials_and_the_tablet_stays_blind
         assert ack.status_code == 200, ack.text
         assert_blind_to_the_order(ack.json())
         answers.append(value)
-        # the trace covers interval, pause, interval
+        # the trace covers interval, pause, interval.  This controller runs on the real clock, so
+        # a host stall can swallow one pause's rows; every row that is there must be torque-free,
+        # and the three pauses together must hold some (tests/control/test_two_interval.py checks
+        # every tick of the pause in virtual time)
         trace = lab.app.state.runtime.service.load_telemetry(trial["id"])  # type: ignore[attr-defined]
         t = np.asarray(trace["t"], dtype=np.float64)
         assert t[-1] - t[0] >= 2 * INTERVAL_S + PAUSE_S - 0.01
         torque = np.asarray(trace["torque"], dtype=np.float64)
         pause = (t - t[0] > INTERVAL_S + 0.002) & (t - t[0] < INTERVAL_S + PAUSE_S - 0.002)
-        assert pause.any() and np.all(torque[pause] == 0.0)
+        assert np.all(torque[pause] == 0.0), torque[pause]
+        rows_in_pauses += int(pause.sum())
+    assert rows_in_pauses > 0
     done = lab.get(f"/api/sessions/{sid}").json()
     assert done["phase"] == "complete"
     info = lab.get(f"/api/sessions/{sid}/adaptive/posterior").json()
