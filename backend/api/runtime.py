@@ -1,12 +1,13 @@
 """The running lab: one controller, one session service, at most one trial at a time.
 
 Starting a trial asks the study engine for the next trial (its parameters) and hands them to
-the controller; a countdown ends it after the trial length, unless the experimenter ends or
-interrupts it first. Controller faults and e-stops arrive on the control thread and are moved to
-the event loop at once (no SQL on the control thread). SQL runs on worker threads, never on
-the event loop. A trial's trace is handed to the same store call that ends it (written and
-fsynced before that commit), so a trial never counts as ended while its trace is only in memory;
-a trace that cannot be saved leaves the trial ``trace_missing``, with the reason audited.
+the controller; a countdown ends it once the loop has run it for the trial length, unless the
+experimenter ends or interrupts it first. Controller faults and e-stops arrive on the control
+thread and are moved to the event loop at once (no SQL on the control thread). SQL runs on
+worker threads, never on the event loop. A trial's trace is handed to the same store call that
+ends it (written and fsynced before that commit), so a trial never counts as ended while its
+trace is only in memory; a trace that cannot be saved leaves the trial ``trace_missing``, with
+the reason audited.
 """
 
 from __future__ import annotations
@@ -27,6 +28,11 @@ from backend.study.errors import InvalidTransition, StudyError
 from backend.study.snapshots import SessionView
 
 log = logging.getLogger(__name__)
+
+
+#: The longest a countdown waits [s], past the trial's length, for the loop to have run it in
+#: full (:meth:`LabRuntime._until_run_in_full`).
+CATCH_UP_S = 1.0
 
 
 class DeviceRefused(Exception):
@@ -222,12 +228,31 @@ class LabRuntime:
 
     async def _countdown(self, active: ActiveTrial) -> None:
         await asyncio.sleep(active.seconds_left())
+        await self._until_run_in_full(active)
         async with self._lock:
             if self._active is active:
                 try:
                     await self._finish(active, "system")
                 except StudyError as error:
                     log.warning("could not end trial %s on time: %s", active.trial_id, error)
+
+    async def _until_run_in_full(self, active: ActiveTrial) -> None:
+        """Wait until the loop has run the trial for its whole length.
+
+        The trial's own rows time it, not the wall clock since the start request: a host stall
+        between the request and the trial's first tick would otherwise cut its end (for a
+        two-interval trial, the second stimulus). At most :data:`CATCH_UP_S` past the deadline.
+        """
+        length = active.deadline - active.started
+        give_up = active.deadline + CATCH_UP_S
+        while True:
+            status = await asyncio.to_thread(self.controller.status)
+            if status.trial_key != active.trial_id:
+                return  # cut, or ended by the experimenter
+            left = min(length - status.trial_recorded_s, give_up - time.monotonic())
+            if left <= 0.0:
+                return
+            await asyncio.sleep(left)
 
     # -- faults from the control thread ------------------------------------------------------
 

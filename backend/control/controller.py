@@ -66,6 +66,8 @@ class ControllerStatus:
     ``end_trial`` (keys of :data:`backend.model.trace.QUALITY_KEYS`), None before one.
     ``renderer`` (``"host"`` or ``"device"``) and ``render_rate_hz`` [Hz] say what renders
     the running trial, else the last one started; None and 0 before the first trial.
+    ``trial_recorded_s`` [s] is how long the running trial has run on the loop, from its first
+    recorded row to its last (0 before its second row and when none runs).
     """
 
     device_kind: str
@@ -86,6 +88,7 @@ class ControllerStatus:
     last_trial_quality: Mapping[str, float] | None = None
     renderer: str | None = None
     render_rate_hz: float = 0.0
+    trial_recorded_s: float = 0.0
 
 
 def _component_columns(model: RenderModel, update: Update) -> tuple[str, ...]:
@@ -397,4 +400,9 @@ class Controller:
             last_trial_quality=self._last_quality,
             renderer=self._last_renderer[0] if self._last_renderer is not None else None,
             render_rate_hz=self._last_renderer[1] if self._last_renderer is not None else 0.0,
+            trial_recorded_s=(
+                trial.recorder.recorded_seconds()
+                if trial is not None and trial.recorder is not None
+                else 0.0
+            ),
         )

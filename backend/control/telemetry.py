@@ -160,6 +160,14 @@ class TrialRecorder:
             "degraded": 1.0 if fraction < self.min_new_sample_fraction else 0.0,
         }
 
+    def recorded_seconds(self) -> float:
+        """Time [s] from the first row to the last so far; any thread may ask."""
+        rows = self.rows  # the loop writes a row before it counts it
+        if rows < 2:
+            return 0.0
+        t = self._columns["t"]
+        return float(t[rows - 1] - t[0])
+
     def recording(self, link_now: LinkCounters | None = None) -> TrialRecording:
         """Copies of the filled rows (call once the loop has stopped writing)."""
         n = self.rows
