@@ -1,6 +1,6 @@
 """Benchmark of the adaptive designs (issue 14). Prints one JSON object; not a timed test.
 
-* ``optimize``: per surface, the median regret of ``experiments/adaptive/adaptive_best.toml``
+* ``optimize``: per surface, the median regret of ``experiments/adaptive_best.toml``
   with 20 and with 54 trials, against the paper's 27 × 2 grid (54 trials, best cell mean) with
   the same simulated rater (noise SD 0.3, rounded to 0.05, clipped to 1–3), measured in the same
   run. Surfaces: the two shipped ones and ``--random`` random smooth surfaces drawn here (bumps,
@@ -228,7 +228,7 @@ def optimize_targets(spec: OptimizeSpec, surface: Surface, sessions: int) -> dic
 def _surface_targets(job: tuple[str, str, int]) -> dict[str, object]:
     """``optimize_targets`` of one (name, SURFACE.csv, sessions), in a worker process."""
     name, path, sessions = job
-    best = load_adaptive(ROOT / "experiments/adaptive/adaptive_best.toml", LIMITS)
+    best = load_adaptive(ROOT / "experiments/adaptive_best.toml", LIMITS)
     assert isinstance(best, OptimizeSpec)
     surface = load_surface(Path(path), tuple(best.parameters))
     out = optimize_targets(best, surface, sessions)
@@ -277,9 +277,9 @@ def store_answer_ms(trials: int, repeats: int) -> float:
     with different chooser seeds, rated by the interior surface plus noise."""
     from backend.store.service import SessionService
 
-    text = (ROOT / "experiments/adaptive/adaptive_best.toml").read_text(encoding="utf-8")
+    text = (ROOT / "experiments/adaptive_best.toml").read_text(encoding="utf-8")
     text = text.replace("budget = 20", f"budget = {trials + 1}")
-    best = load_adaptive(ROOT / "experiments/adaptive/adaptive_best.toml", LIMITS)
+    best = load_adaptive(ROOT / "experiments/adaptive_best.toml", LIMITS)
     assert isinstance(best, OptimizeSpec)
     interior = load_surface(ROOT / "experiments/surfaces/interior.csv", tuple(best.parameters))
     rate = rater(best, NOISE_SD)
@@ -337,8 +337,8 @@ def main(argv: list[str] | None = None) -> int:
         help="comma-separated surfaces (paper, interior, random_N, family_F_N)",
     )
     args = parser.parse_args(argv)
-    best = load_adaptive(ROOT / "experiments/adaptive/adaptive_best.toml", LIMITS)
-    limen = load_adaptive(ROOT / "experiments/adaptive/threshold_t_smax.toml", LIMITS)
+    best = load_adaptive(ROOT / "experiments/adaptive_best.toml", LIMITS)
+    limen = load_adaptive(ROOT / "experiments/threshold_t_smax.toml", LIMITS)
     assert isinstance(best, OptimizeSpec) and isinstance(limen, ThresholdSpec)
     symbols = tuple(best.parameters)
     space = ParameterSpace.of(best)

@@ -1,6 +1,6 @@
 """Compare chooser variants on the same surfaces and sessions (issue 14; a development tool).
 
-Each variant is ``experiments/adaptive/adaptive_best.toml`` with some ``[optimize]`` options
+Each variant is ``experiments/adaptive_best.toml`` with some ``[optimize]`` options
 replaced (``--variant NAME='{"surrogate": "additive"}'``). Every session runs to the largest
 budget in ``--budgets``, and the recommendation is taken after each smaller budget as well:
 with ``final_trials = 0`` and ``stop_probability = 1`` (the shipped design) a session's first
@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--budgets", default="20,54")
     parser.add_argument("--variant", action="append", default=[], help="NAME=JSON options")
     args = parser.parse_args(argv)
-    best = load_adaptive(ROOT / "experiments/adaptive/adaptive_best.toml", LIMITS)
+    best = load_adaptive(ROOT / "experiments/adaptive_best.toml", LIMITS)
     assert isinstance(best, OptimizeSpec)
     space = ParameterSpace.of(best)
     budgets = [int(b) for b in args.budgets.split(",")]

@@ -3,7 +3,7 @@
 K simulated participants per group share one true surface f (a shipped surface) and each has
 an offset b_p ~ N(0, 0.33²) (the paper's between-participant SD); a rating is f + b_p plus noise
 (SD 0.3), rounded to the scale's step and clipped to 1–3, as ``crepitus adaptive simulate``'s
-rater. Each participant gives 20 trials of ``experiments/adaptive/adaptive_best_group.toml``,
+rater. Each participant gives 20 trials of ``experiments/adaptive_best_group.toml``,
 twice, with the same offsets:
 
 * **pooled** (group mode, as the lab runs it): the participants take turns on the dummy, each
@@ -41,7 +41,7 @@ from backend.study.adaptive.simulate import rater
 from backend.study.adaptive.surface import Surface, load_surface
 
 ROOT = Path(__file__).resolve().parents[1]
-DESIGN = ROOT / "experiments" / "adaptive" / "adaptive_best_group.toml"
+DESIGN = ROOT / "experiments" / "adaptive_best_group.toml"
 SURFACES = ("paper.csv", "interior.csv")
 LIMITS = DeviceLimits(torque_limit=2.8, period=0.001, damping=0.3)
 NOISE_SD = 0.3

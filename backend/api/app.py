@@ -55,7 +55,7 @@ from backend.settings import Settings
 from backend.store.public import DB_FILENAME
 from backend.store.service import SessionService
 from backend.store.tokens import TokenStore
-from backend.study.adaptive.lab import ADAPTIVE_FOLDER
+from backend.study.adaptive.lab import adaptive_files
 from backend.study.adaptive.schema import DeviceLimits
 
 log = logging.getLogger(__name__)
@@ -180,7 +180,7 @@ def _lifespan(
         # The adaptive chooser imports scikit-learn (seconds): load it beside the start-up, not
         # in the first adaptive request (which would wait for it).
         warm = None
-        if any((settings.experiments_dir / ADAPTIVE_FOLDER).glob("*.toml")):
+        if adaptive_files(settings.experiments_dir):
             warm = asyncio.create_task(asyncio.to_thread(importlib.import_module, CHOOSER))
         try:
             yield

@@ -74,7 +74,7 @@ class SessionService(AdaptiveService, ThresholdService, TrainingService, FilesSe
             next trial of adaptive sessions whose chooser had not run yet. Only the process
             that runs sessions may do this; a reader beside a live server (``crepitus export``)
             passes False so it does not cut a trial in progress.
-        adaptive_limits: what adaptive designs (``experiments/adaptive/``) are checked against:
+        adaptive_limits: what adaptive designs (``kind`` optimize or threshold) are checked against:
             the device's torque limit, control period and damping (passivity bound).
         plan_in_background: choose an adaptive session's next trial on a worker thread after
             the answer's commit, so the rating is acknowledged without waiting for the chooser

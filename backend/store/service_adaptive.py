@@ -61,6 +61,6 @@ class AdaptiveService(ServiceCore):
         if not isinstance(design, AdaptiveDesign) or row is None:
             raise NotFound(
                 f"session {session_id} runs the grid design {session.experiment!r}, not an "
-                "adaptive one; adaptive designs are in experiments/adaptive/"
+                "adaptive one; adaptive designs are the experiment files of kind 'optimize'"
             )
         return design, row

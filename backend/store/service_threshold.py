@@ -44,7 +44,7 @@ class ThresholdService(ServiceCore):
         if not isinstance(design, ThresholdDesign) or row is None:
             raise NotFound(
                 f"session {session_id} runs {session.experiment!r}, not a threshold design; "
-                "threshold designs are the kind = 'threshold' files of experiments/adaptive/"
+                "threshold designs are the experiment files of kind = 'threshold'"
             )
         return design, row
 

@@ -304,6 +304,11 @@ def _build(spec: ExperimentSpec, source: str, presets_dir: Path = PRESETS_DIR) -
     )
 
 
+#: The ``kind`` of a design file that :func:`load_designs` leaves to the adaptive loader
+#: (:func:`backend.study.adaptive.lab.load_all_designs`).
+ADAPTIVE_KINDS: Final = ("optimize", "threshold")
+
+
 def parse_design(text: str, source: str, presets_dir: Path = PRESETS_DIR) -> ExperimentDesign:
     """Validate TOML text; ``source`` names it in errors; presets are read from ``presets_dir``.
 
@@ -314,6 +319,17 @@ def parse_design(text: str, source: str, presets_dir: Path = PRESETS_DIR) -> Exp
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise DesignError(f"{source}: not valid TOML: {error}") from None
+    kind = raw.pop("kind", "grid")
+    if kind in ADAPTIVE_KINDS:
+        raise DesignError(
+            f"{source}: kind: an {kind!r} design is not a grid design, which is what is read "
+            "here (kind 'grid' or no kind); the lab and crepitus adaptive read adaptive designs"
+        )
+    if kind != "grid":
+        raise DesignError(
+            f"{source}: kind: {kind!r} is not a design kind; accepted: 'grid' (the default), "
+            "'optimize', 'threshold'"
+        )
     try:
         spec = ExperimentSpec.model_validate(raw)
     except ValidationError as error:
@@ -334,14 +350,28 @@ def load_design(path: Path) -> ExperimentDesign:
     return parse_design(text, str(path))
 
 
+def design_kind(path: Path) -> str:
+    """The ``kind`` a design file states (``"grid"`` if none, or if the file cannot be read:
+    the grid loader then reports what is wrong with it)."""
+    try:
+        kind = tomllib.loads(path.read_text(encoding="utf-8")).get("kind", "grid")
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return "grid"
+    return kind if isinstance(kind, str) else "grid"
+
+
 def load_designs(directory: Path) -> tuple[dict[str, ExperimentDesign], dict[str, str]]:
-    """Every ``*.toml`` in ``directory``: valid designs by name, and errors by file.
+    """Every grid design (``kind = "grid"`` or no kind) among ``directory/*.toml``: valid
+    designs by name, and errors by file. Files of an adaptive kind (:data:`ADAPTIVE_KINDS`)
+    are skipped.
 
     A duplicate name is an error for the later file (sorted by file name).
     """
     designs: dict[str, ExperimentDesign] = {}
     errors: dict[str, str] = {}
     for path in sorted(directory.glob("*.toml")):
+        if design_kind(path) in ADAPTIVE_KINDS:
+            continue
         try:
             design = load_design(path)
         except DesignError as error:

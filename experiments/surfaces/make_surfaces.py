@@ -9,7 +9,7 @@ lower rates higher, where the best cell lies). The grand mean makes the paper's 
 extended with the slope of its nearest segment (T_smax linear in N·m, T_k and J in log).
 
 ``interior.csv``: a smooth bump with its optimum inside the box, away from every grid cell:
-1.3 + 1.3·exp(−½‖(u − c)/0.35‖²) in the normalized box of experiments/adaptive/adaptive_best.toml
+1.3 + 1.3·exp(−½‖(u − c)/0.35‖²) in the normalized box of experiments/adaptive_best.toml
 (T_k and J log), c at (T_k, T_smax, J) = (0.13 N·m, 0.72 N·m, 0.006 kg·m²).
 
 Run: ``.venv/bin/python experiments/surfaces/make_surfaces.py``.

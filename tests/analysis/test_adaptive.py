@@ -24,7 +24,7 @@ OFFSETS = {"P01": 0.25, "P02": -0.25}  # rating points: a lenient and a strict r
 
 
 def threshold_records() -> list[AdaptiveRecord]:
-    spec = load_adaptive(ROOT / "experiments/adaptive/threshold_t_smax.toml", LIMITS)
+    spec = load_adaptive(ROOT / "experiments/threshold_t_smax.toml", LIMITS)
     assert isinstance(spec, ThresholdSpec)
     records = []
     for n, (code, alpha) in enumerate(THRESHOLDS.items()):
@@ -41,7 +41,7 @@ def threshold_records() -> list[AdaptiveRecord]:
 
 
 def optimize_records() -> tuple[list[AdaptiveRecord], OptimizeSpec]:
-    spec = load_adaptive(ROOT / "experiments/adaptive/adaptive_best.toml", LIMITS)
+    spec = load_adaptive(ROOT / "experiments/adaptive_best.toml", LIMITS)
     assert isinstance(spec, OptimizeSpec)
     surface = load_surface(ROOT / "experiments/surfaces/interior.csv", tuple(spec.parameters))
     rate = rater(spec, 0.3)

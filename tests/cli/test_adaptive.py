@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-BEST = ROOT / "experiments/adaptive/adaptive_best.toml"
-LIMEN = ROOT / "experiments/adaptive/threshold_t_smax.toml"
+BEST = ROOT / "experiments/adaptive_best.toml"
+LIMEN = ROOT / "experiments/threshold_t_smax.toml"
 PAPER = ROOT / "experiments/surfaces/paper.csv"
 
 

@@ -14,7 +14,7 @@ from tests.utils.server import SECRET, LabServer
 from tests.utils.waiting import wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
-SHIPPED = ROOT / "experiments" / "adaptive" / "adaptive_best.toml"
+SHIPPED = ROOT / "experiments" / "adaptive_best.toml"
 QUICK = "adaptive_quick"
 
 

@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-SHIPPED = ROOT / "experiments" / "adaptive" / "threshold_t_smax.toml"
+SHIPPED = ROOT / "experiments" / "threshold_t_smax.toml"
 THRESHOLD_QUICK = "threshold_quick"
 
 

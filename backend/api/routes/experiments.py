@@ -15,7 +15,7 @@ from backend.api.deps import ExperimenterDep, ServiceDep
 from backend.api.limits import torque_problem
 from backend.api.models import ExperimentOut
 from backend.store.service import SessionService
-from backend.study.adaptive.lab import ADAPTIVE_FOLDER
+from backend.study.adaptive.lab import is_adaptive_file
 
 router = APIRouter(prefix="/api/experiments", tags=["experiments"])
 
@@ -24,9 +24,9 @@ def experiment_list(service: SessionService, torque_limit_nm: float) -> list[Exp
     """Every experiment file, valid or not: grid designs then adaptive ones, each sorted by
     name (runs file I/O: a worker thread)."""
     out = []
-    adaptive: set[str] = set()  # names of the files in experiments/adaptive/
+    adaptive: set[str] = set()  # names of the adaptive design files
     for s in service.list_experiments():
-        if Path(s.source).parent.name == ADAPTIVE_FOLDER:
+        if is_adaptive_file(Path(s.source)):
             adaptive.add(s.name)
         problem = torque_problem(s, torque_limit_nm)
         out.append(
@@ -43,7 +43,7 @@ def experiment_list(service: SessionService, torque_limit_nm: float) -> list[Exp
             )
         )
     for source, message in service.experiment_errors().items():
-        if Path(source).parent.name == ADAPTIVE_FOLDER:
+        if is_adaptive_file(Path(source)):
             adaptive.add(Path(source).stem)
         out.append(
             ExperimentOut(

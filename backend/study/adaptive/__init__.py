@@ -8,6 +8,7 @@
 - :mod:`.threshold`: the QUEST+ chooser of two-interval trials.
 - :mod:`.surface` and :mod:`.simulate`: the offline check, ``crepitus adaptive simulate``.
 
-The grid designs of :mod:`backend.study.design` are untouched; adaptive files live in
-``experiments/adaptive/`` so the grid loader (which reads ``experiments/*.toml``) never sees them.
+Adaptive files sit beside the grid files in ``experiments/*.toml``, told apart by their
+``kind``; the grid loader of :mod:`backend.study.design` skips them and
+:func:`.lab.load_all_designs` reads both (and any file in ``experiments/adaptive/``).
 """

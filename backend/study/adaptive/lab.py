@@ -14,9 +14,10 @@ check of every corner apply unchanged), with
 The chooser's seed is the design's ``seed``: two sessions of one file with the same ratings are
 given the same trials (what the crash test relies on).
 
-Adaptive files live in ``<experiments>/adaptive/``; :func:`load_all_designs` merges them with the
-grid designs of ``<experiments>/*.toml``. A threshold design becomes a
-:class:`~backend.study.adaptive.lab_threshold.ThresholdDesign` (two-interval trials).
+Adaptive files sit beside the grid files in ``<experiments>/*.toml``, told apart by their
+``kind`` (or in ``<experiments>/adaptive/``); :func:`load_all_designs` reads them all. A
+threshold design becomes a :class:`~backend.study.adaptive.lab_threshold.ThresholdDesign`
+(two-interval trials).
 
 Pure and thread-safe (no clock, no I/O except reading the design files). Nothing here imports
 scikit-learn, so the store can import it at start-up cheaply.
@@ -38,11 +39,12 @@ from backend.study.adaptive.schema import (
     load_adaptive,
     spec_from_json,
 )
-from backend.study.design import ExperimentDesign, load_designs
+from backend.study.design import ADAPTIVE_KINDS, ExperimentDesign, design_kind, load_designs
 from backend.study.errors import DesignError
 from backend.study.schema import ExperimentSpec, ProtocolSpec
 
-#: The folder of adaptive designs inside the experiments folder.
+#: A folder of adaptive designs only, inside the experiments folder (they may also sit beside
+#: the grid files).
 ADAPTIVE_FOLDER: Final = "adaptive"
 
 #: Checks used when the caller gives no device limits: the RE35 dummy's 2.8 N·m, a 1 ms period
@@ -141,18 +143,32 @@ def design_from_json(text: str, source: str) -> ExperimentDesign:
     return ExperimentDesign.from_json(text, source)
 
 
+def is_adaptive_file(path: Path) -> bool:
+    """Whether the design file at ``path`` is an adaptive one: in ``adaptive/``, or of an
+    adaptive ``kind``."""
+    return path.parent.name == ADAPTIVE_FOLDER or design_kind(path) in ADAPTIVE_KINDS
+
+
+def adaptive_files(directory: Path) -> list[Path]:
+    """The adaptive design files of the experiments folder ``directory``: those of an adaptive
+    ``kind`` in ``directory/*.toml``, then ``directory/adaptive/*.toml``, each sorted by name."""
+    top = [path for path in directory.glob("*.toml") if design_kind(path) in ADAPTIVE_KINDS]
+    return sorted(top) + sorted((directory / ADAPTIVE_FOLDER).glob("*.toml"))
+
+
 def load_all_designs(
     directory: Path, limits: DeviceLimits = DEFAULT_LIMITS
 ) -> tuple[dict[str, ExperimentDesign], dict[str, str]]:
-    """The grid designs of ``directory/*.toml`` and the adaptive ones of
-    ``directory/adaptive/*.toml``: valid designs by name, and errors by file.
+    """Every design of ``directory/*.toml`` (grid, ``optimize`` and ``threshold`` files, told
+    apart by their ``kind``) and of ``directory/adaptive/*.toml`` (adaptive files only): valid
+    designs by name, and errors by file.
 
     A name used twice is an error for the later file (grid files first, then adaptive files,
     each sorted by file name). An adaptive design is checked against ``limits`` (torque limit,
     passivity bound).
     """
     designs, errors = load_designs(directory)
-    for path in sorted((directory / ADAPTIVE_FOLDER).glob("*.toml")):
+    for path in adaptive_files(directory):
         try:
             spec = load_adaptive(path, limits)
         except DesignError as error:

@@ -1,4 +1,4 @@
-"""The pydantic schema of an adaptive experiment file (``experiments/adaptive/*.toml``).
+"""The pydantic schema of an adaptive experiment file (``kind`` optimize or threshold).
 
 An adaptive design states its ``kind`` (``optimize`` or ``threshold``; ``grid`` files are read by
 :mod:`backend.study.design`), its parameters with continuous bounds (``min``/``max``, optionally
@@ -351,7 +351,9 @@ def _format(source: str, error: ValidationError) -> str:
             message = "unknown field; see docs/adaptive.md for the accepted fields"
         elif item["type"] == "union_tag_invalid":
             location = "kind"
-            message = "must be 'optimize' or 'threshold' (grid designs go in experiments/*.toml)"
+            message = (
+                "must be 'optimize' or 'threshold' (a grid design has no kind, or kind 'grid')"
+            )
         elif item["type"] == "union_tag_not_found":
             location = "kind"
             message = "missing; accepted: 'optimize' or 'threshold'"
@@ -373,7 +375,7 @@ def parse_adaptive(text: str, source: str, limits: DeviceLimits) -> OptimizeSpec
         raise DesignError(
             f"{source}: kind: this is a grid design (kind 'grid' or no kind): it runs in the "
             "lab as it is (crepitus serve) and needs no simulation; accepted here: "
-            "kind = 'optimize' or 'threshold' (experiments/adaptive/)"
+            "kind = 'optimize' or 'threshold'"
         )
     try:
         spec = _ADAPTER.validate_python(raw)

@@ -9,7 +9,7 @@ import pytest
 from backend.study.adaptive.schema import DeviceLimits, OptimizeSpec, ThresholdSpec, load_adaptive
 
 ROOT = Path(__file__).resolve().parents[3]
-DESIGNS = ROOT / "experiments" / "adaptive"
+DESIGNS = ROOT / "experiments"
 SURFACES = ROOT / "experiments" / "surfaces"
 #: RE35 dummy: 1.5 A × 1.87 N·m/A; 1 ms period; the relaxed leg's 0.3 N·m·s/rad.
 LIMITS = DeviceLimits(torque_limit=2.8, period=0.001, damping=0.3)
