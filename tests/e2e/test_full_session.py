@@ -15,6 +15,7 @@ from tests.e2e.pages import (
     open_participant,
     rate,
     require_tickets,
+    soon,
     start_trial,
 )
 from tests.utils.browser import screenshot
@@ -51,10 +52,9 @@ def test_complete_session_through_both_screens(
             screenshot(participant, "participant_saved")
         expected = f"{chosen(i) + 0.05:.2f}"
         saved = participant.locator("#waiting-text")
-        expect(saved).to_contain_text(f"Saved ✓ Your rating {expected}")
-        expect(console.locator("#rating-state")).to_have_text(
-            f"Trial {i + 1}: rated {expected}", timeout=15_000
-        )
+        soon(expect(saved).to_contain_text, f"Saved ✓ Your rating {expected}", timeout=5_000)
+        rated = f"Trial {i + 1}: rated {expected}"
+        soon(expect(console.locator("#rating-state")).to_have_text, rated)
         if i == 26:
             console.click("#reveal")
             expect(console.locator("#params")).to_contain_text("T_smax")

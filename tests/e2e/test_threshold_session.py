@@ -16,7 +16,7 @@ import pytest
 from playwright.sync_api import Browser, Page, expect
 
 from tests.e2e.conftest import DIST
-from tests.e2e.pages import open_console, open_participant, start_trial
+from tests.e2e.pages import open_console, open_participant, soon, start_trial
 from tests.utils.browser import screenshot
 from tests.utils.server import SECRET, LabServer
 from tests.utils.threshold_lab import THRESHOLD_QUICK, threshold_experiments
@@ -58,8 +58,8 @@ def threshold_server(tmp_path: Path) -> Iterator[LabServer]:
 def run_trial(console: Page, tablet: Page, answer: str, offline: bool = False) -> None:
     tablet.evaluate("() => { window.seenSegments = []; }")
     start_trial(console)
-    expect(tablet.locator("#trial")).to_be_visible(timeout=15_000)
-    expect(tablet.locator("#choice")).to_be_visible(timeout=15_000)
+    soon(expect(tablet.locator("#trial")).to_be_visible)
+    soon(expect(tablet.locator("#choice")).to_be_visible)
     assert tablet.evaluate("() => window.seenSegments") == ["first", "pause", "second"]
     expect(tablet.locator("#choice-title")).to_have_text("Which was stronger?")
     if offline:
@@ -69,9 +69,7 @@ def run_trial(console: Page, tablet: Page, answer: str, offline: bool = False) -
     if offline:
         expect(tablet.locator("#choice-state")).to_contain_text("retrying", timeout=15_000)
         tablet.context.set_offline(False)
-    expect(tablet.locator("#waiting-text")).to_contain_text(
-        f"You chose the {answer}", timeout=15_000
-    )
+    soon(expect(tablet.locator("#waiting-text")).to_contain_text, f"You chose the {answer}")
 
 
 def test_a_threshold_session_runs_through_both_screens_to_the_posterior(
@@ -92,14 +90,13 @@ def test_a_threshold_session_runs_through_both_screens_to_the_posterior(
     try:
         for n, answer in enumerate(["second", "first", "second"]):
             run_trial(console, tablet, answer, offline=n == 1)
-            expect(console.locator("#posterior-map")).to_have_attribute(
-                "data-answers", str(n + 1), timeout=15_000
-            )
+            answers = expect(console.locator("#posterior-map")).to_have_attribute
+            soon(answers, "data-answers", str(n + 1))
     except AssertionError:
         screenshot(tablet, "threshold-tablet")
         screenshot(console, "threshold-console")
         raise
-    expect(tablet.locator("#done")).to_be_visible(timeout=15_000)
+    soon(expect(tablet.locator("#done")).to_be_visible)
     sid = server.get("/api/sessions", token=SECRET)[0]["id"]
     posterior = server.get(f"/api/sessions/{sid}/adaptive/posterior", token=SECRET)
     assert [h["chosen"] for h in posterior["history"]] == ["second", "first", "second"]

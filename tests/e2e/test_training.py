@@ -19,7 +19,7 @@ from playwright.sync_api import Browser, Page, Response, WebSocket, expect
 
 from backend.study.design import load_design
 from backend.study.scoring import AGAIN_REASON
-from tests.e2e.pages import create_session, open_console, open_participant, start_trial
+from tests.e2e.pages import create_session, open_console, open_participant, soon, start_trial
 from tests.utils.browser import screenshot
 from tests.utils.server import SECRET, LabServer
 
@@ -42,7 +42,7 @@ def _trials(server: LabServer, session_id: str) -> list[Any]:
 
 def _answer(participant: Page, truth: dict[str, Any], right: bool) -> None:
     """Answer the crepitus question right or wrong; where and direction as the truth says."""
-    expect(participant.locator("#questions")).to_be_visible(timeout=15_000)
+    soon(expect(participant.locator("#questions")).to_be_visible)
     expect(participant.locator("#answers-submit")).to_be_disabled()  # nothing pre-selected
     present = truth["crepitus"] == "present"
     said = "present" if present == right else "absent"
@@ -66,7 +66,7 @@ def test_a_trainee_completes_a_ten_case_practice_session(
     offset = 0  # positions added by the case felt again
     for number in range(1, CREPITUS.trial_count + 1):
         start_trial(console)
-        expect(participant.locator("#questions")).to_be_visible(timeout=15_000)
+        soon(expect(participant.locator("#questions")).to_be_visible)
         expect(participant.locator("#questions-title")).to_have_text(
             f"Case {number + offset} of 10"
         )
@@ -76,7 +76,7 @@ def test_a_trainee_completes_a_ten_case_practice_session(
         if number == 6:  # a reload mid-case resumes at the same case, nothing chosen
             participant.click('[data-question="crepitus"] button[data-option="absent"]')
             participant.reload()
-            expect(participant.locator("#questions")).to_be_visible(timeout=15_000)
+            soon(expect(participant.locator("#questions")).to_be_visible)
             expect(participant.locator("#questions-title")).to_have_text("Case 7 of 10")
             expect(participant.locator("#answers-submit")).to_be_disabled()
         right = number % 4 != 0
@@ -84,21 +84,22 @@ def test_a_trainee_completes_a_ten_case_practice_session(
         # Feedback after each case: the truth and right/wrong per question.
         last = number == CREPITUS.trial_count  # the last case's answer shows on the done screen
         feedback = participant.locator("#done-feedback" if last else "#feedback")
-        expect(feedback).to_be_visible(timeout=15_000)
+        soon(expect(feedback).to_be_visible)
         expect(feedback).to_contain_text(f"Case {number + offset}: the answer")
         verdict = feedback.locator('[data-result="crepitus"]')
         expect(verdict.locator(".truth")).to_have_text(str(case.truth["crepitus"]))
         expect(verdict.locator(".verdict")).to_have_text("✓ right" if right else "✗ wrong")
         if number == 1:
             screenshot(participant, "training_practice_feedback")
-            expect(console.locator("#rating-state")).to_have_text("Trial 1: answered")
+            answered = expect(console.locator("#rating-state")).to_have_text
+            soon(answered, "Trial 1: answered", timeout=5_000)
         if number == 2:  # feel it again: the same case next, its truth shown, counted nowhere
             participant.click("#again")
             expect(participant.locator("#waiting-text")).to_contain_text("comes again next")
             start_trial(console)
             # The trial screen shows the truth too, but only for the test server's 0.3 s trial;
             # the questions screen shows it above the answers it fills in, for as long as needed.
-            expect(participant.locator("#questions")).to_be_visible(timeout=15_000)
+            soon(expect(participant.locator("#questions")).to_be_visible)
             truth_box = participant.locator("#again-answer")
             expect(truth_box).to_be_visible()
             expect(truth_box.locator('[data-truth="crepitus"] .truth')).to_have_text(
@@ -115,7 +116,7 @@ def test_a_trainee_completes_a_ten_case_practice_session(
             expect(again).to_have_text("✓ right")
             expect(participant.locator("#feedback")).not_to_contain_text("✗ wrong")
             offset = 1
-    expect(participant.locator("#done")).to_be_visible(timeout=15_000)
+    soon(expect(participant.locator("#done")).to_be_visible)
     expect(participant.locator("#score")).to_contain_text("choice: ")
     screenshot(participant, "training_practice_done")
 
@@ -195,14 +196,14 @@ def test_an_exam_reveals_no_truth_before_its_end(browser: Browser, server: LabSe
     for number in range(CREPITUS.trial_count):
         status, _ = server.request("POST", f"/api/sessions/{session_id}/trials/start", token=SECRET)
         assert status == 200
-        expect(participant.locator("#questions")).to_be_visible(timeout=15_000)
+        soon(expect(participant.locator("#questions")).to_be_visible)
         case = CREPITUS.spec.cases[_combination(server, _current_trial_id(server, session_id))]
         said = "present" if number % 2 else "absent"
         right += said == case.truth["crepitus"]
         participant.click(f'[data-question="crepitus"] button[data-option="{said}"]')
         participant.click("#answers-submit")
         if number < CREPITUS.trial_count - 1:
-            expect(participant.locator("#waiting-text")).to_contain_text("Saved ✓", timeout=15_000)
+            soon(expect(participant.locator("#waiting-text")).to_contain_text, "Saved ✓")
             expect(participant.locator("#feedback")).to_be_hidden()
             # Everything else the trainee's token reaches, asked directly.
             for path in (
@@ -224,7 +225,7 @@ def test_an_exam_reveals_no_truth_before_its_end(browser: Browser, server: LabSe
         assert "preset" not in text and "crepitus-flexion" not in text, text[:300]
     assert len(payloads) > 40
     # The end: the score per question type, exact.
-    expect(participant.locator("#done")).to_be_visible(timeout=15_000)
+    soon(expect(participant.locator("#done")).to_be_visible)
     expect(participant.locator('#score [data-score="choice"]')).to_have_text(
         f"choice: {right} of 10 ({round(right * 10)} %)"
     )
