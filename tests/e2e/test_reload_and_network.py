@@ -5,7 +5,14 @@ from __future__ import annotations
 import pytest
 from playwright.sync_api import Browser, expect
 
-from tests.e2e.pages import create_session, open_console, open_participant, rate, start_trial
+from tests.e2e.pages import (
+    create_session,
+    open_console,
+    open_participant,
+    rate,
+    soon,
+    start_trial,
+)
 from tests.utils.browser import screenshot
 from tests.utils.server import SECRET, LabServer
 
@@ -20,7 +27,7 @@ def test_reload_in_the_middle_of_a_session(browser: Browser, server: LabServer) 
         rate(participant, value)
         expect(participant.locator("#waiting-text")).to_contain_text("Saved ✓")
     start_trial(console)
-    expect(participant.locator("#rating")).to_be_visible(timeout=15_000)
+    soon(expect(participant.locator("#rating")).to_be_visible)
 
     # Both tablets reload while trial 3 awaits its rating: the state comes from the server.
     participant.reload()
@@ -34,7 +41,7 @@ def test_reload_in_the_middle_of_a_session(browser: Browser, server: LabServer) 
     expect(console.locator("#progress-text")).to_have_text("2 of 54 done")
     screenshot(console, "console_after_reload_portrait")
     rate(participant, 2.0)
-    expect(console.locator("#rating-state")).to_have_text("Trial 3: rated 2.00", timeout=15_000)
+    soon(expect(console.locator("#rating-state")).to_have_text, "Trial 3: rated 2.00")
 
     # Void the trial just rated, with a reason, and note why: the console acts on trial 3.
     expect(console.locator("#acts-on")).to_have_text("Trial 3 (rated)")
@@ -56,7 +63,7 @@ def test_a_rating_survives_a_dropped_network(browser: Browser, server: LabServer
     console = open_console(browser, server)
     participant = open_participant(browser, server, create_session(console, "P12"))
     start_trial(console)
-    expect(participant.locator("#rating")).to_be_visible(timeout=15_000)
+    soon(expect(participant.locator("#rating")).to_be_visible)
     participant.locator("#scale").fill("2.35")
     participant.click("#submit")
     participant.context.set_offline(True)
@@ -73,7 +80,7 @@ def test_a_rating_survives_a_dropped_network(browser: Browser, server: LabServer
     expect(participant.locator("#waiting-text")).to_contain_text(
         "Saved ✓ Your rating 2.35", timeout=20_000
     )
-    expect(console.locator("#rating-state")).to_have_text("Trial 1: rated 2.35", timeout=15_000)
+    soon(expect(console.locator("#rating-state")).to_have_text, "Trial 1: rated 2.35")
     session = server.get("/api/sessions", token=SECRET)[0]
     assert session["done_trials"] == 1
     assert [t["rating"] for t in session["trials"] if t["rating"] is not None] == [2.35]
