@@ -1,5 +1,5 @@
-"""The one polling helper of the suite, for tests whose subject runs on the real clock (a
-server, a pty, a child process). Tests of the control loop step a virtual clock instead."""
+"""The polling helpers of the suite, for tests whose subject runs on the real clock (a server, a
+pty, a child process, a browser). Tests of the control loop step a virtual clock instead."""
 
 from __future__ import annotations
 
@@ -18,3 +18,32 @@ def wait_for(condition: Callable[[], bool], timeout_s: float = 3.0, poll_s: floa
             return True
         time.sleep(poll_s)
     return condition()
+
+
+#: How long one attempt of :func:`soon` lets a Playwright assertion wait [ms]. Playwright's own
+#: waits (``expect``, an action's auto-wait) re-check after 0, 20, 50, 100 and 100 ms and then
+#: only every 500 ms, leaving out the steps longer than a fifth of their timeout; a wait on a
+#: screen's 300 ms poll thus often learns of the change up to half a second late. An attempt of
+#: 250 ms keeps the steps of at most 50 ms.
+SOON_SLICE_MS = 250.0
+
+
+def soon(assertion: Callable[..., None], *args: object, timeout: float = 15_000) -> None:
+    """Run the Playwright assertion ``assertion(*args, timeout=...)`` until it passes, checking
+    about every 50 ms for up to ``timeout`` ms (:data:`SOON_SLICE_MS`); the last attempt's
+    failure is raised as it is, so the message is Playwright's.
+
+    ``soon(expect(page.locator("#rating")).to_be_visible)`` is the same test as
+    ``expect(...).to_be_visible(timeout=15_000)``, only noticing sooner when it comes true.
+    """
+    deadline = time.monotonic() + timeout / 1000.0
+    while True:
+        left_ms = (deadline - time.monotonic()) * 1000.0
+        if left_ms <= SOON_SLICE_MS:
+            assertion(*args, timeout=max(left_ms, 1.0))
+            return
+        try:
+            assertion(*args, timeout=SOON_SLICE_MS)
+            return
+        except AssertionError:
+            continue
