@@ -1,9 +1,10 @@
 // Participant screen: pairing, "Examine the knee" with the time left, then the rating scale of
 // the session's experiment (from the server's state, never built in). All state comes from the
-// server (GET /api/participant/state), so a reload resumes where it was. A confirmed rating is
-// kept in localStorage (participant/pending.ts) and re-sent until the server acknowledges it,
-// across reloads, lost networks and a lost pairing; only then does the screen say "saved".
-// Never sees trial parameters.
+// server (GET /api/participant/state, polled every 0.3 s and once more just after a running
+// trial's next change, participant/next_look.ts), so a reload resumes where it was. A confirmed
+// rating is kept in localStorage (participant/pending.ts) and re-sent until the server
+// acknowledges it, across reloads, lost networks and a lost pairing; only then does the screen
+// say "saved". Never sees trial parameters.
 import "../style.css";
 import { Api, describeError } from "../api";
 import type { ParticipantState, RatingAck, Scale } from "../api";
@@ -11,6 +12,7 @@ import { byId, el, fragmentParam } from "../dom";
 import { anchorsHighFirst, formatRating, label, middle, newIdempotencyKey, nudge, retryDelayS, snap, ticks } from "../rating";
 import { adoptLegacy, afterFailure, forget, keep, pendingFor, pendingOfSession, resendOnceReachable } from "./pending";
 import type { PendingRating } from "./pending";
+import { earlyLookMs, POLL_MS } from "./next_look";
 import { initTraining } from "./training";
 import { answerValue, countdown, liveSegment, savedText, segmentTitle } from "./two_interval";
 import type { Interval, TwoIntervalTiming } from "./two_interval";
@@ -34,6 +36,7 @@ export function initParticipant(store: Storage = localStorage): void {
   let wake: (() => void) | null = null; // ends the retry pause early (paired again, back online)
   let sendError: unknown = null; // why the send now pausing failed
   let savedUntil = 0;
+  let earlyLook: number | null = null; // a one-off poll just after a running trial's next change
   const slider = byId<HTMLInputElement>("scale");
 
   const show = (id: ScreenId): void => {
@@ -302,6 +305,7 @@ export function initParticipant(store: Storage = localStorage): void {
       }
       setNet(true);
       render(state);
+      lookEarly(state);
       training.resend(sessionId);
       if (kept().length && !sending) void sendPending();
       else if (resendOnceReachable(sendError)) wake?.(); // e.g. the server restarted: send now
@@ -309,6 +313,17 @@ export function initParticipant(store: Storage = localStorage): void {
       if (afterFailure(error) === "pair") unpaired();
       else setNet(false);
     }
+  }
+
+  /** Asks again just after the running trial's next change (a segment's or the trial's end)
+   *  when that comes before the next regular poll: the screen then changes on time. */
+  function lookEarly(s: ParticipantState): void {
+    const delay = earlyLookMs(s.phase, s.seconds_left, s.two_interval ?? null);
+    if (delay === null || earlyLook !== null) return;
+    earlyLook = window.setTimeout(() => {
+      earlyLook = null;
+      void poll();
+    }, delay);
   }
 
   async function boot(): Promise<void> {
@@ -322,7 +337,7 @@ export function initParticipant(store: Storage = localStorage): void {
       await poll();
     }
     window.addEventListener("online", () => wake?.());
-    window.setInterval(() => void poll(), 300);
+    window.setInterval(() => void poll(), POLL_MS);
   }
   void boot();
 }
