@@ -6,6 +6,7 @@ import pytest
 from playwright.sync_api import Browser, Page, expect
 
 from tests.utils.server import SECRET, LabServer
+from tests.utils.waiting import soon as soon  # with the page helpers, for the browser tests
 
 TABLET_LANDSCAPE = {"width": 1180, "height": 820}
 TABLET_PORTRAIT = {"width": 820, "height": 1180}
@@ -51,14 +52,14 @@ def open_participant(browser: Browser, server: LabServer, code: str) -> Page:
 
 def start_trial(console: Page) -> None:
     start = console.locator("#start")
-    expect(start).to_be_enabled(timeout=15_000)
+    soon(expect(start).to_be_enabled)
     start.click()
 
 
 def await_rating_screen(participant: Page, console: Page, server: LabServer) -> None:
     """Wait for the rating screen; on failure say what the console and the server report."""
     try:
-        expect(participant.locator("#rating")).to_be_visible(timeout=15_000)
+        soon(expect(participant.locator("#rating")).to_be_visible)
     except AssertionError:
         message = console.locator("#message").text_content()
         faults = server.get("/api/device", token=SECRET)["faults"]
@@ -71,7 +72,7 @@ def await_rating_screen(participant: Page, console: Page, server: LabServer) -> 
 
 def rate(participant: Page, value: float, nudges: int = 0) -> None:
     """Move the slider to ``value``, press + ``nudges`` times, submit and confirm."""
-    expect(participant.locator("#rating")).to_be_visible(timeout=15_000)
+    soon(expect(participant.locator("#rating")).to_be_visible)
     expect(participant.locator("#submit")).to_be_disabled()  # nothing pre-selected
     expect(participant.locator("#value")).to_have_text("?")
     participant.locator("#scale").fill(f"{value:.2f}")
