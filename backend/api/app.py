@@ -79,6 +79,13 @@ ERROR_RESPONSES: dict[int | str, dict[str, object]] = {
 PAGES = {"/": "index.html", "/participant": "participant.html", "/observe": "observer.html"}
 #: The adaptive chooser's module, imported at start-up when adaptive designs exist.
 CHOOSER = "backend.study.adaptive.optimize"
+#: The Trainees page's statistics (scipy, pandas), imported at start-up in the background.
+TRAINEES = "analysis.training.trainees"
+
+
+def _import_all(modules: list[str]) -> None:
+    for name in modules:
+        importlib.import_module(name)
 
 
 def create_app(
@@ -177,16 +184,15 @@ def _lifespan(
         app.state.hub = hub
         await runtime.start()
         hub.start(asyncio.get_running_loop())
-        # The adaptive chooser imports scikit-learn (seconds): load it beside the start-up, not
-        # in the first adaptive request (which would wait for it).
-        warm = None
-        if adaptive_files(settings.experiments_dir):
-            warm = asyncio.create_task(asyncio.to_thread(importlib.import_module, CHOOSER))
+        # The adaptive chooser (scikit-learn) and the Trainees page's statistics (scipy, pandas)
+        # take seconds to import: load them beside the start-up, not in the first request that
+        # needs them (which would wait for them), and not before the server answers.
+        heavy = [TRAINEES] + ([CHOOSER] if adaptive_files(settings.experiments_dir) else [])
+        warm = asyncio.create_task(asyncio.to_thread(_import_all, heavy))
         try:
             yield
         finally:
-            if warm is not None:
-                await warm
+            await warm
             await runtime.stop()
             hub.stop()
             if owns_controller:

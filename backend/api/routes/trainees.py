@@ -8,7 +8,6 @@ import asyncio
 
 from fastapi import APIRouter
 
-from analysis.training.trainees import class_view
 from backend.api.deps import ExperimenterDep, RuntimeDep
 from backend.api.training_models import TraineesOut
 
@@ -18,6 +17,10 @@ router = APIRouter(prefix="/api/trainees", tags=["training"])
 @router.get("", response_model=TraineesOut)
 async def trainees(runtime: RuntimeDep, _: ExperimenterDep) -> TraineesOut:
     """Every trainee's practice and exam answers in the data folder, analysed."""
+    # imported here: scipy and pandas take a second, which the server's start-up should not
+    # wait for (the app imports it in the background as it starts)
+    from analysis.training.trainees import class_view
+
     view = await asyncio.to_thread(class_view, runtime.service.db_path)
     return TraineesOut.model_validate(
         {"n_answers": view.n_answers, "trainees": view.trainees, "cases": view.cases}
