@@ -14,6 +14,8 @@ through :class:`~backend.control.requests.LoopRequests`. Time comes from one
 
 from __future__ import annotations
 
+import math
+
 from backend.clock import NS_PER_S, Clock
 from backend.control.live import LiveDecimator, LiveSample
 from backend.control.requests import LoopRequests, Trial
@@ -36,6 +38,14 @@ _SATURATED = int(ControlFlag.SATURATED)
 _ESTOPPED = int(ControlFlag.ESTOPPED)
 _FAULTED = int(ControlFlag.FAULTED)
 _TORQUE_ENABLED = int(ControlFlag.TORQUE_ENABLED)
+
+_INF = float("inf")
+_new_tuple = tuple.__new__
+
+
+def _finite_or_nan(limit: float) -> float:
+    return limit if math.isfinite(limit) else math.nan
+
 
 #: Ticks the clear flag is repeated, so one lost frame cannot swallow a clear.
 CLEAR_TICKS = 5
@@ -88,6 +98,18 @@ class ControlLoop:
         #: True while the last command written asked for torque.
         self.torque_enabled = False
         self.last_sample: Sample | None = None
+        # The supervisor's limits as the loop's first tests (each implies the check passes;
+        # anything else is left to the supervisor's check, which gives the reason).
+        self._stale_s = (
+            supervisor.stale_limit(False) + 1e-9,
+            supervisor.stale_limit(True) + 1e-9,
+        )
+        # (A limit that is not finite would let an infinite value pass: then NaN, which no
+        # value passes, leaves every test to the supervisor.)
+        self._joint_min = _finite_or_nan(supervisor.joint_min)
+        self._joint_max = _finite_or_nan(supervisor.joint_max)
+        self._velocity_limit = _finite_or_nan(supervisor.velocity_limit)
+        self._current_max = _finite_or_nan(supervisor.current_limit * (1.0 + 1e-9))
 
     def start(self) -> None:
         """Put deadline 0 one period from now."""
@@ -95,10 +117,9 @@ class ControlLoop:
 
     def tick(self) -> None:
         """Sleep to the next deadline and run one period: read → update → write."""
-        tick = self.scheduler.wait()
-        now = tick.now
-        period = self.timing.record(now, tick.lateness, tick.skipped)
-        flags = _OVERRUN if tick.skipped > 0 else _NONE
+        now, lateness, skipped = self.scheduler.next()
+        period = self.timing.record(now, lateness, skipped)
+        flags = _OVERRUN if skipped > 0 else _NONE
         try:
             measured, flags = self.read(now, flags)
             output, enable, flags = self.update(measured, period, flags)
@@ -131,45 +152,40 @@ class ControlLoop:
         trial = requests.trial
         # While the device renders, its render watchdog, not the host's 15 ms, bounds a gap.
         device_rendering = trial is not None and trial.update.renderer == "device"
-        stale = self.supervisor.check_sample(sample, now, device_rendering)
-        if stale is not None:
-            flags |= _STALE
-            # During a trial a stale link zeroes the command and latches a fault. Between
-            # trials the command is zero anyway: the gap shows as `connected: False` and a
-            # STALE flag, but a host hiccup between trials does not leave the lab faulted.
-            if trial is not None:
-                requests.latch(stale)
+        # check_sample's own test, made here first: only a stale or missing sample costs the call
+        if sample is None or now - sample.host_time > self._stale_s[device_rendering]:
+            stale = self.supervisor.check_sample(sample, now, device_rendering)
+            if stale is not None:
+                flags |= _STALE
+                # During a trial a stale link zeroes the command and latches a fault. Between
+                # trials the command is zero anyway: the gap shows as `connected: False` and a
+                # STALE flag, but a host hiccup between trials does not leave the lab faulted.
+                if trial is not None:
+                    requests.latch(stale)
         previous = self.measured
         if sample is None:
             self.measured = previous._replace(now=now, new_sample=False, sample=None)
             return self.measured, flags
         self.last_sample = sample
-        if sample.faults:
+        seq, device_us, _, angle, _, _, faults, _, host_time = sample[:9]
+        if faults:
             flags = self._device_faults(sample, flags)
-        if sample.seq == self.last_sample_seq:
+        if seq == self.last_sample_seq:
             self.measured = previous._replace(now=now, new_sample=False, sample=sample)
             return self.measured, flags
         flags |= _NEW_SAMPLE
-        dt_device = (
-            (sample.device_time_us - self.last_device_us) * 1e-6
-            if self.last_device_us >= 0
-            else 0.0
-        )
-        self.last_sample_seq = sample.seq
-        self.last_device_us = sample.device_time_us
+        last_us = self.last_device_us
+        dt_device = (device_us - last_us) * 1e-6 if last_us >= 0 else 0.0
+        self.last_sample_seq = seq
+        self.last_device_us = device_us
         if self.phase_lock is not None:
-            self.scheduler.shift(self.phase_lock.correction(now - sample.host_time))
-        estimate = self.estimator.update(sample.joint_angle, dt_device)
-        self.measured = Measured(
-            now,
-            sample.device_time_us * 1e-6,
-            sample.joint_angle,
-            estimate.velocity,
-            estimate.acceleration,
-            True,
-            sample,
+            self.scheduler.shift(self.phase_lock.correction(now - host_time))
+        velocity, acceleration = self.estimator.update(angle, dt_device)
+        # Measured(now, t, phi, phi_dot, phi_ddot, new_sample, sample), built as the tuple it is
+        self.measured = measured = _new_tuple(
+            Measured, (now, device_us * 1e-6, angle, velocity, acceleration, True, sample)
         )
-        return self.measured, flags
+        return measured, flags
 
     def _device_faults(self, sample: Sample, flags: int) -> int:
         """A sample reporting faults (``sample.faults`` not 0): flag, latch, note an e-stop."""
@@ -193,9 +209,16 @@ class ControlLoop:
     def update(self, measured: Measured, period: float, flags: int) -> tuple[Output, bool, int]:
         """Check the motion, follow the trial slot and run the trial's update if allowed."""
         requests = self.requests
-        fault = self.supervisor.check_motion(measured.phi, measured.phi_dot, measured.phi_ddot)
-        if fault is not None:
-            requests.latch(fault)
+        _, _, phi, phi_dot, phi_ddot, _, _ = measured
+        # check_motion's limits tested here first: only a motion outside them costs the call
+        if not (
+            self._joint_min <= phi <= self._joint_max
+            and -self._velocity_limit <= phi_dot <= self._velocity_limit
+            and -_INF < phi_ddot < _INF
+        ):
+            fault = self.supervisor.check_motion(phi, phi_dot, phi_ddot)
+            if fault is not None:
+                requests.latch(fault)
         trial = requests.trial
         if trial is not self.trial:
             if self.trial is not None:
@@ -209,14 +232,14 @@ class ControlLoop:
                 self.stop_trial(trial, "e-stop" if requests.estopped else requests.faults[0])
             else:
                 output = trial.update.update(measured, period)
-                command_fault = self.supervisor.check_command(output.torque, output.current)
-                if command_fault is not None:
-                    requests.latch(command_fault)
-                    self.stop_trial(trial, command_fault)
-                    output = output._replace(current=0.0, torque_commanded=0.0)
+                current, torque = output[0], output[1]
+                if -self._current_max <= current <= self._current_max and -_INF < torque < _INF:
+                    enable = True  # check_command's limits, tested here first
                 else:
-                    enable = True
-        if output.saturated:
+                    enable = self._command_checked(trial, torque, current)
+                    if not enable:
+                        output = output._replace(current=0.0, torque_commanded=0.0)
+        if output[5]:  # saturated
             flags |= _SATURATED
         if requests.estopped:
             flags |= _ESTOPPED
@@ -225,6 +248,15 @@ class ControlLoop:
         if enable:
             flags |= _TORQUE_ENABLED
         return output, enable, flags
+
+    def _command_checked(self, trial: Trial, torque: float, current: float) -> bool:
+        """The supervisor's command check; a fault latches and cuts ``trial`` (False)."""
+        command_fault = self.supervisor.check_command(torque, current)
+        if command_fault is None:
+            return True
+        self.requests.latch(command_fault)
+        self.stop_trial(trial, command_fault)
+        return False
 
     def open_trial(self, trial: Trial) -> None:
         """The first tick of a trial: note the link counters, start a device renderer."""
@@ -256,19 +288,16 @@ class ControlLoop:
     def send(self, current: float, *, enable: bool, sample_seq: int) -> bool:
         """Send one command; False (and a latched fault) if the device refused it."""
         requests = self.requests
-        self.seq += 1
+        self.seq = seq = self.seq + 1
         clearing = self.clear_ticks > 0
         if clearing:
             self.clear_ticks -= 1
-        # seq, current_setpoint, enable, estop, clear_faults, sample_seq (positional: 1 kHz)
-        command = Command(
-            self.seq,
-            current if enable else 0.0,
-            enable,
-            requests.estopped,
-            clearing and not requests.estopped,
-            sample_seq,
-        )
+        estopped = requests.estopped
+        # Command(seq, current_setpoint, enable, estop, clear_faults, sample_seq), built as the
+        # tuple it is (the NamedTuple's constructor costs a microsecond a tick)
+        setpoint = current if enable else 0.0
+        clear = clearing and not estopped
+        command = _new_tuple(Command, (seq, setpoint, enable, estopped, clear, sample_seq))
         try:
             self.device.write_command(command)
         except (OSError, RuntimeError) as error:
@@ -280,44 +309,35 @@ class ControlLoop:
 
     def write(self, measured: Measured, output: Output, enable: bool, flags: int) -> None:
         """Command, record the row, feed the live stream."""
-        sample = measured.sample
-        sample_seq = sample.seq if sample is not None else 0
-        if not self.send(output.current, enable=enable, sample_seq=sample_seq):
+        now, t, phi, phi_dot, _, new_sample, sample = measured
+        current, torque, commanded, theta, phase, saturated, torques = output
+        if not self.send(current, enable=enable, sample_seq=sample[0] if sample is not None else 0):
             enable = False
             trial = self.trial
             if trial is not None and self.requests.trial is trial:
                 faults = self.requests.faults
                 self.stop_trial(trial, faults[-1] if faults else "device_write")
-        current = output.current if enable else 0.0
-        commanded = output.torque_commanded if enable else 0.0
-        t = measured.t if sample is not None else 0.0
+        if not enable:
+            current = commanded = 0.0
+        if sample is None:
+            t = 0.0
         trial = self.trial
         if trial is not None and trial.recorder is not None:
             recorder = trial.recorder
-            recorder.count(measured.now, measured.new_sample, output.saturated)
-            recorder.append(
-                t,
-                measured.phi,
-                measured.phi_dot,
-                output.theta,
-                output.torque,
-                commanded,
-                current,
-                output.phase,
-                flags,
-                output.torques,
-            )
+            recorder.count(now, new_sample, saturated)
+            # t, phi, phi_dot, theta, torque, torque_commanded, command, phase, flags
+            row = (t, phi, phi_dot, theta, torque, commanded, current, phase, flags)
+            recorder.row(row, torques)
         live = self.live
         # Decimated on the device's time (which follows the loop's clock for the simulated
         # device), so browsers see samples evenly spaced in the time they were measured.
         if live is not None and sample is not None and live.due(t):
             # No trial, no crepitus: nothing is sticking (the model's idle state is a relaxed
             # stick, which a live view would otherwise shade).
-            phase = output.phase if trial is not None else 0
+            if trial is None:
+                phase = 0
             wall = self.clock.wall_time()
-            live.offer(
-                LiveSample(t, measured.phi, measured.phi_dot, output.torque, current, phase, wall)
-            )
+            live.offer(LiveSample(t, phi, phi_dot, torque, current, phase, wall))
 
     def connected(self) -> bool:
         """A fresh sample arrived within the stale limit the loop applies now: the render

@@ -50,22 +50,28 @@ class DeadlineScheduler:
 
     def wait(self) -> Tick:
         """Sleep until the next deadline and return how late the wake-up was."""
+        return Tick(*self.next())
+
+    def next(self) -> tuple[float, float, int]:
+        """:meth:`wait` as a plain tuple (now [s], lateness [s], skipped): the loop's call."""
         clock = self.clock
         deadline = self._next_ns
-        if deadline - self.spin_ns > clock.monotonic_ns():
-            clock.sleep_until(deadline - self.spin_ns)
-        if self.spin_ns:
+        spin_ns = self.spin_ns
+        if deadline - spin_ns > clock.monotonic_ns():
+            clock.sleep_until(deadline - spin_ns)
+        if spin_ns:
             while clock.monotonic_ns() < deadline:
                 pass
         now = clock.monotonic_ns()
         late = now - deadline
+        period_ns = self.period_ns
         skipped = 0
-        if late >= self.period_ns:
-            skipped = late // self.period_ns
-            self._next_ns = deadline + (skipped + 1) * self.period_ns
+        if late >= period_ns:
+            skipped = int(late // period_ns)
+            self._next_ns = deadline + (skipped + 1) * period_ns
         else:
-            self._next_ns = deadline + self.period_ns
-        return Tick(now / 1e9, late / 1e9, int(skipped))
+            self._next_ns = deadline + period_ns
+        return now / 1e9, late / 1e9, skipped
 
 
 class SamplePhaseLock:

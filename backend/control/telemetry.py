@@ -1,7 +1,8 @@
 """The full-rate trial recording and its link-quality summary.
 
 :class:`TrialRecorder` preallocates one numpy column per trace column (``backend/model/trace.py``)
-for ``max_trial_s`` at the loop rate; the loop writes one row per tick; past capacity it stops
+for ``max_trial_s`` at the loop rate; the loop hands it one row per tick, which it gathers in a
+list and writes into the columns every :data:`FLUSH_ROWS` rows; past capacity it stops
 and marks the recording truncated. Beside the rows it counts what the trial's quality needs:
 ticks with a new sample, the longest gap between new samples, saturated ticks, and the link's
 bad frames and CRC errors over the trial. A trial that renders a model on the host also records
@@ -18,6 +19,9 @@ import numpy.typing as npt
 
 from backend.hardware.device import LinkCounters
 from backend.model.trace import TRACE_DTYPES
+
+#: Rows a recorder gathers in a list before it writes them into its columns in one go.
+FLUSH_ROWS = 500
 
 
 @dataclass(frozen=True)
@@ -90,6 +94,11 @@ class TrialRecorder:
         }
         self._components = tuple(np.zeros(capacity, np.float64) for _ in component_columns)
         self.component_columns = component_columns
+        self._all_columns = (*self._columns.values(), *self._components)
+        self._no_torques = (0.0,) * len(component_columns)
+        #: Rows appended, not yet in the columns (at most FLUSH_ROWS).
+        self._pending: list[tuple[float | int, ...]] = []
+        self._flushed = 0
         self.rows = 0
         self.truncated = False
         self.ticks = 0
@@ -126,24 +135,41 @@ class TrialRecorder:
     ) -> None:
         """One row: the trace columns in schema order, then the component torques [N·m] (a
         row without them, e.g. a tick whose update did not run, records 0 for each)."""
+        self.row((t, phi, phi_dot, theta, torque, torque_commanded, command, phase, flags), torques)
+
+    def row(self, values: tuple[float | int, ...], torques: tuple[float, ...] = ()) -> None:
+        """:meth:`append` with the trace columns as one tuple, in schema order (the loop's
+        call: rows wait in a list and go into the columns :data:`FLUSH_ROWS` at a time)."""
         i = self.rows
         if i >= self.capacity:
             self.truncated = True
             return
-        c = self._columns
-        c["t"][i] = t
-        c["phi"][i] = phi
-        c["phi_dot"][i] = phi_dot
-        c["theta"][i] = theta
-        c["torque"][i] = torque
-        c["torque_commanded"][i] = torque_commanded
-        c["command"][i] = command
-        c["phase"][i] = phase
-        c["flags"][i] = flags
         if torques:
-            for column, value in zip(self._components, torques, strict=True):
-                column[i] = value
+            if len(torques) != len(self._components):
+                raise ValueError(
+                    f"{len(torques)} component torques for {len(self._components)} columns"
+                )
+            values += torques
+        elif self._components:
+            values += self._no_torques
+        pending = self._pending
+        pending.append(values)
         self.rows = i + 1
+        if len(pending) >= FLUSH_ROWS:
+            self._flush()
+
+    def _flush(self) -> None:
+        """Move the waiting rows into the columns (float64 holds each value exactly, the
+        phase's and the flags' integers too, so the cast to the column's type is exact)."""
+        pending = self._pending
+        if not pending:
+            return
+        block = np.array(pending, dtype=np.float64)
+        end = self._flushed + len(pending)
+        for j, column in enumerate(self._all_columns):
+            column[self._flushed : end] = block[:, j]
+        self._flushed = end
+        pending.clear()
 
     def quality(self, link_now: LinkCounters | None = None) -> dict[str, float]:
         """The quality summary so far (``link_now`` stands in for a missing end count)."""
@@ -162,6 +188,7 @@ class TrialRecorder:
 
     def recording(self, link_now: LinkCounters | None = None) -> TrialRecording:
         """Copies of the filled rows (call once the loop has stopped writing)."""
+        self._flush()
         n = self.rows
         columns = {name: column[:n].copy() for name, column in self._columns.items()}
         for name, column in zip(self.component_columns, self._components, strict=True):

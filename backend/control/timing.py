@@ -1,14 +1,16 @@
 """Live timing statistics of a fixed-rate loop: period histogram, lateness percentiles,
 overruns and the achieved rate.
 
-The loop thread calls :meth:`LoopTiming.record` (a few array stores, no locks, no allocation);
-any thread calls :meth:`LoopTiming.snapshot`, which copies the ring and computes the numbers
-off the hot path. A torn read during a snapshot can at worst mix one old and one new value.
+The loop thread calls :meth:`LoopTiming.record` (two list stores and a counter, no locks, no
+search for a period on time); any thread calls :meth:`LoopTiming.snapshot`, which copies the
+ring and computes the numbers off the hot path. A torn read during a snapshot can at worst mix
+one old and one new value.
 """
 
 from __future__ import annotations
 
 import bisect
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -43,32 +45,43 @@ class LoopTiming:
         self.window = window
         self._edges = [factor * period_s for factor in PERIOD_BIN_FACTORS]
         self._counts = [0] * len(self._edges)
-        self._lateness = np.zeros(window)
-        self._times = np.zeros(window)
+        # The bin a period on time falls in, tested by two comparisons before any search.
+        self._nominal = bisect.bisect_left(self._edges, period_s)
+        self._nominal_low = self._edges[self._nominal - 1] if self._nominal else -math.inf
+        self._nominal_high = self._edges[self._nominal]
+        self._lateness = [0.0] * window
+        self._times = [0.0] * window
+        self._index = 0
         self._ticks = 0
         self.overruns = 0
         self._previous: float | None = None
 
     def record(self, now: float, lateness: float, skipped: int) -> float:
         """Record one tick at ``now`` [s]; returns the measured period [s] (nominal first)."""
-        index = self._ticks % self.window
+        index = self._index
         self._lateness[index] = lateness
         self._times[index] = now
+        index += 1
+        self._index = 0 if index == self.window else index
         self._ticks += 1
-        self.overruns += skipped
+        if skipped:
+            self.overruns += skipped
         previous = self._previous
         self._previous = now
         if previous is None:
             return self.period_s
         period = now - previous
-        self._counts[bisect.bisect_left(self._edges, period)] += 1
+        if self._nominal_low < period <= self._nominal_high:
+            self._counts[self._nominal] += 1
+        else:
+            self._counts[bisect.bisect_left(self._edges, period)] += 1
         return period
 
     def snapshot(self) -> TimingSnapshot:
         ticks = self._ticks
         n = min(ticks, self.window)
-        lateness = self._lateness[:n].copy() if ticks <= self.window else self._lateness.copy()
-        times = self._times[:n].copy() if ticks <= self.window else self._times.copy()
+        lateness = np.array(self._lateness[:n])
+        times = np.array(self._times[:n])
         histogram = tuple(
             (round(edge * 1e3, 4), count)
             for edge, count in zip(self._edges, list(self._counts), strict=True)

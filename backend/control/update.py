@@ -62,6 +62,9 @@ class Output(NamedTuple):
     torques: tuple[float, ...] = ()
 
 
+_new_tuple = tuple.__new__
+_STICK = stick_slip.Phase.STICK
+
 #: Nothing commanded, nothing presented.
 ZERO_OUTPUT = Output()
 
@@ -111,6 +114,10 @@ class HostRender:
         self.actuator = actuator
         self.motor_sign = motor_sign
         self.limit = actuator.saturation.limit
+        compensation = actuator.compensation
+        self._friction = compensation.gain * compensation.friction_torque
+        self._smoothing = compensation.smoothing_velocity
+        self._per_amp = actuator.conversion.joint_torque_per_amp
         #: The paper's parameters when the model is its crepitus-only model: then the update
         #: steps :func:`stick_slip.step` itself (the same torque, without the model's wrapping).
         self.paper: StickSlipParams | None = render.paper_params(model)
@@ -130,7 +137,7 @@ class HostRender:
                 )
             plain, torque = stick_slip.step(paper, plain, phi, phi_dot, measured.phi_ddot, period)
             self.paper_state = plain
-            theta, phase = plain.theta, int(plain.phase)
+            theta, phase = plain.theta, 1 if plain.phase is _STICK else 0
         else:
             model = self.model
             state = self.state
@@ -144,14 +151,23 @@ class HostRender:
             self.state = state
             theta, phase = self._theta_phase(model, state)
             torques = state.torques
-        actuator = self.actuator
-        compensation = actuator.compensation.torque(phi_dot)
-        joint = actuator.saturation.apply(-torque + compensation)
-        current = self.motor_sign * actuator.conversion.current(joint)
-        # current, torque, torque_commanded, theta, phase, saturated, torques (positional: the
-        # keyword form costs a microsecond a tick)
-        return Output(
-            current, torque, compensation - joint, theta, phase, abs(joint) >= self.limit, torques
+        # The actuator chain written out (ActuatorChain.joint_torque, then the conversion):
+        # −T + gain·friction·tanh(φ̇/v_s) → ±limit (NaN → 0) → ÷ N·k_t·η, the same operations.
+        compensation = self._friction * math.tanh(phi_dot / self._smoothing)
+        joint = -torque + compensation
+        limit = self.limit
+        if joint != joint:  # NaN
+            joint = 0.0
+        elif joint > limit:
+            joint = limit
+        elif joint < -limit:
+            joint = -limit
+        current = self.motor_sign * (joint / self._per_amp)
+        # current, torque, torque_commanded, theta, phase, saturated, torques, built as the
+        # tuple it is (the NamedTuple's constructor costs a microsecond a tick)
+        return _new_tuple(
+            Output,
+            (current, torque, compensation - joint, theta, phase, abs(joint) >= limit, torques),
         )
 
 

@@ -14,6 +14,7 @@ resets and the output comes up off, with ``RESET`` latched.
 
 from __future__ import annotations
 
+import struct
 from typing import Final, Protocol
 
 from backend.hardware.firmware_core import (
@@ -24,7 +25,7 @@ from backend.hardware.firmware_core import (
     decode_stream,
     make_config,
 )
-from backend.hardware.native_knee import NativeKnee
+from backend.hardware.native_knee import NativeKnee, SimExchange
 from backend.hardware.protocol import (
     DELIMITER,
     CommandMessage,
@@ -91,6 +92,7 @@ class FirmwareBoard:
     ) -> None:
         self.plant = plant
         self.current_limit = current_limit
+        self._exchange: SimExchange | None = None
         self.core = HostCore(
             make_config(
                 device_id=device_id,
@@ -115,6 +117,18 @@ class FirmwareBoard:
         self._pending_reports: list[FaultReport] = []
         self._outgoing = bytearray()
         self._sample_seq = 0
+
+    @property
+    def core(self) -> HostCore:
+        """The C core (replaceable, e.g. by a core configured otherwise, before first use)."""
+        return self._core
+
+    @core.setter
+    def core(self, core: HostCore) -> None:
+        self._core = core
+        plant = self.plant
+        #: The one-argument calls of the in-process read and command, with the plant in C.
+        self._exchange = plant.exchange(core) if isinstance(plant, NativeKnee) else None
 
     # -- time -----------------------------------------------------------------------------------
 
@@ -272,41 +286,63 @@ class FirmwareBoard:
         self, seq: int, current_setpoint: float, flags: int, sample_seq: int, now_us: int
     ) -> None:
         """:meth:`handle_command` with the fields: the ticks up to ``now_us``, then the COMMAND
-        frame (encoded and polled in C). What the core sends stays queued until a read drains
-        it (:meth:`sample_at`) or fault reports are taken; in-process the samples are read
-        with :meth:`sample`, so the sent stream is dropped, not kept for :meth:`transmit`."""
-        if now_us - self.time_us >= self.tick_us:
+        frame (encoded and polled in C; with the plant in C, both in one library call). What
+        the core sends stays queued until a read drains it (:meth:`read_at`) or fault reports
+        are taken; in-process the samples are read with :meth:`read_at`, so the sent stream
+        is dropped, not kept for :meth:`transmit`."""
+        ticks = (now_us - self.time_us) // self.tick_us
+        exchange = self._exchange
+        if exchange is not None and ticks <= _COLLECT_TICKS:
+            command = (seq, current_setpoint, flags, sample_seq)
+            try:
+                current, pending = exchange.command(
+                    max(ticks, 0), self._current, self.estop_input, command
+                )
+            except (OverflowError, struct.error):
+                pass  # a set-point or number beyond the C field: converted as the C cast does
+            else:
+                self._current = current
+                self.time_us += max(ticks, 0) * self.tick_us
+                if pending > _DRAIN_BYTES:
+                    self._collect()
+                    self._outgoing.clear()
+                return
+        if ticks > 0:
             self.advance(now_us)
         self._current = self.core.command(seq, current_setpoint, flags, sample_seq)
         self._outgoing.clear()
 
     def sample_at(self, now_us: int) -> SampleMessage:
-        """The ticks up to ``now_us``, then :meth:`sample`: with the plant in C, one library
-        call (the simulated device's read, 1000 times a second)."""
-        plant = self.plant
-        if not isinstance(plant, NativeKnee):
+        """The ticks up to ``now_us``, then :meth:`sample` (:meth:`read_at`'s fields)."""
+        if self._exchange is None:
             self.advance(now_us)
             return self.sample()
-        ticks = (now_us - self.time_us) // self.tick_us
+        return SampleMessage(*self.read_at(now_us))
+
+    def read_at(self, now_us: int) -> tuple[int, int, int, float, int, int, int]:
+        """The ticks up to ``now_us``, then the fields of :meth:`sample` as a plain tuple
+        (``SampleMessage``'s order). With the plant in C one library call (the simulated
+        device's read, 1000 times a second); a long catch-up is drained between runs."""
+        exchange = self._exchange
+        if exchange is None:
+            self.advance(now_us)
+            return tuple(self.sample())  # type: ignore[return-value]
+        tick_us = self.tick_us
+        ticks = (now_us - self.time_us) // tick_us
         if ticks > _COLLECT_TICKS:  # a long catch-up: drained between runs
-            self._advance_native(plant, now_us - self.tick_us)
-            ticks = (now_us - self.time_us) // self.tick_us
-        reading = plant.read(self.core, ticks, self._current, self.estop_input)
-        self._current = reading.applied
-        self.time_us += ticks * self.tick_us
-        if reading.tx_pending > _DRAIN_BYTES:
+            self._advance_native(self.plant, now_us - tick_us)  # type: ignore[arg-type]
+            ticks = (now_us - self.time_us) // tick_us
+        ticks = max(ticks, 0)
+        current, status, faults, count, last_command, pending, measured = exchange.read(
+            ticks, self._current, self.estop_input
+        )
+        self._current = current
+        self.time_us = time_us = self.time_us + ticks * tick_us
+        if pending > _DRAIN_BYTES:
             self._collect()
             self._outgoing.clear()
         self._sample_seq = seq = (self._sample_seq + 1) & 0xFFFFFFFF
-        return SampleMessage(
-            seq,
-            self.time_us,
-            reading.encoder_count,
-            reading.measured,
-            reading.status,
-            reading.faults,
-            reading.last_command_seq,
-        )
+        return seq, time_us, count, measured, status, faults, last_command
 
     def take_fault_reports(self) -> list[FaultReport]:
         """Fault reports the core sent since the last call."""

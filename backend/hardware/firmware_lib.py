@@ -229,6 +229,30 @@ class KneeReading(ctypes.Structure):
     ]
 
 
+class SimIo(ctypes.Structure):
+    """``cr_sim_io`` (``ports/host/host_port.c``): the simulated device's exchange block, whose
+    address is the only argument of :func:`cr_sim_read` and :func:`cr_sim_command`."""
+
+    _fields_ = [
+        ("host", ctypes.c_void_p),
+        ("knee", ctypes.c_void_p),
+        ("ticks", ctypes.c_uint32),
+        ("current", ctypes.c_float),
+        ("estop", ctypes.c_uint8),
+        ("flags", ctypes.c_uint8),
+        ("pad", ctypes.c_uint16),
+        ("seq", ctypes.c_uint32),
+        ("setpoint", ctypes.c_float),
+        ("sample_seq", ctypes.c_uint32),
+        ("status", ctypes.c_uint16),
+        ("faults", ctypes.c_uint16),
+        ("encoder_count", ctypes.c_int32),
+        ("last_command_seq", ctypes.c_uint32),
+        ("tx_pending", ctypes.c_uint32),
+        ("measured", ctypes.c_double),
+    ]
+
+
 def _declare_knee(lib: ctypes.CDLL) -> None:
     """The host knee (``ports/host/host_knee.c``) and the board loop that steps it."""
     knee = ctypes.POINTER(Knee)
@@ -246,6 +270,10 @@ def _declare_knee(lib: ctypes.CDLL) -> None:
         ctypes.c_void_p, knee, ctypes.c_uint32, ctypes.c_float, ctypes.c_bool,
         ctypes.POINTER(KneeReading),
     ]  # fmt: skip
+    lib.cr_sim_io_size.restype = ctypes.c_size_t
+    # No argtypes: the one argument is a byref() of a SimIo, passed as it is (no conversion).
+    lib.cr_sim_read.restype = None
+    lib.cr_sim_command.restype = None
 
 
 def _declare_model(lib: ctypes.CDLL) -> None:

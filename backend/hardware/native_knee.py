@@ -17,14 +17,31 @@ Any other plant (cuff compliance, a prescribed trajectory, another reference) st
 from __future__ import annotations
 
 import ctypes
+import struct
+from typing import Final
 
 from backend.hardware.firmware_core import HostCore
-from backend.hardware.firmware_lib import Knee, KneeReading, library
+from backend.hardware.firmware_lib import (
+    FirmwareLibraryError,
+    Knee,
+    KneeReading,
+    SimIo,
+    library,
+)
 from backend.hardware.profile import DeviceProfile
 from backend.model.drive import ConstantVelocity, Sinusoid, VirtualHand
 from backend.model.knee import KneePlant
 
 _NO_HAND, _SINUSOID, _CONSTANT_VELOCITY = 0, 1, 2
+
+# The exchange block's fields as packed runs (little-endian, no implicit padding), checked
+# against the ctypes layout of SimIo when an exchange is made.
+#: ticks, current, estop: a read's inputs.
+_READ_IN: Final = struct.Struct("<IfB")
+#: ticks, current, estop, flags, seq, setpoint, sample_seq: a command's inputs.
+_COMMAND_IN: Final = struct.Struct("<IfBBxxIfI")
+#: current, status, faults, encoder_count, last_command_seq, tx_pending, measured: the outputs.
+_OUT: Final = struct.Struct("<f16xHHiIId")
 
 
 def supports(plant: KneePlant) -> bool:
@@ -140,6 +157,15 @@ class NativeKnee:
         self._read(core.handle, self._ref, ticks, current, estop, self._reading_ref)
         return self._reading
 
+    def exchange(self, core: HostCore) -> SimExchange:
+        """The one-argument calls of the simulated device's read and command on ``core``."""
+        return SimExchange(core, self)
+
+    @property
+    def address(self) -> int:
+        """The C struct's address (for :class:`SimExchange`)."""
+        return ctypes.addressof(self._knee)
+
     # -- what tests and the emulator's status read -------------------------------------------
 
     @property
@@ -161,3 +187,73 @@ class NativeKnee:
     def hand_torque(self) -> float:
         """The virtual hand's torque on the leg [N·m]."""
         return float(self._knee.hand_torque)
+
+
+class SimExchange:
+    """The simulated device's two calls per tick, :meth:`read` and :meth:`command`, through one
+    exchange block (``cr_sim_io``): the inputs are packed into it and the outputs unpacked from
+    it in one ``struct`` call each, and the library call converts one argument. The same ticks
+    and the same frame as :meth:`NativeKnee.read` and :meth:`HostCore.command`.
+
+    Args:
+        core: the board's core. knee: its plant (both outlive the exchange).
+
+    Raises:
+        FirmwareLibraryError: the loaded library's block is not the layout of :class:`SimIo`
+            (a stale build).
+    """
+
+    def __init__(self, core: HostCore, knee: NativeKnee) -> None:
+        lib = library()
+        io = SimIo()
+        layout = (
+            _READ_IN.size <= SimIo.status.offset - SimIo.ticks.offset
+            and _COMMAND_IN.size == SimIo.status.offset - SimIo.ticks.offset
+            and _OUT.size == ctypes.sizeof(SimIo) - SimIo.current.offset
+            and SimIo.measured.offset + 8 == ctypes.sizeof(SimIo)
+        )
+        if not layout or int(lib.cr_sim_io_size()) != ctypes.sizeof(SimIo):
+            raise FirmwareLibraryError(
+                "the host library's cr_sim_io does not match SimIo; rebuild it with "
+                "make -C firmware host"
+            )
+        io.host = core.handle.value
+        io.knee = knee.address
+        self._io = io
+        self._keep = (core, knee)  # the block points into both
+        self._ref = ctypes.byref(io)
+        self._read = lib.cr_sim_read
+        self._command = lib.cr_sim_command
+        self._in = SimIo.ticks.offset
+        self._out = SimIo.current.offset
+
+    def read(
+        self, ticks: int, current: float, estop: bool
+    ) -> tuple[float, int, int, int, int, int, float]:
+        """``ticks`` board periods from the applied ``current`` [A], then the reading: the
+        applied current [A], status, faults, encoder count, last command, UART bytes pending
+        and the measured current [A]."""
+        io = self._io
+        _READ_IN.pack_into(io, self._in, ticks, current, estop)
+        self._read(self._ref)
+        return _OUT.unpack_from(io, self._out)
+
+    def command(
+        self,
+        ticks: int,
+        current: float,
+        estop: bool,
+        command: tuple[int, float, int, int],
+    ) -> tuple[float, int]:
+        """``ticks`` board periods, then the COMMAND ``(seq, setpoint [A], flags,
+        sample_seq)``; returns the applied current [A] and the UART bytes pending.
+
+        Raises:
+            OverflowError: the set-point does not fit a float32 (the caller sends it by
+                :meth:`HostCore.command`, whose conversion gives ±inf as the C cast does).
+        """
+        io = self._io
+        seq, setpoint, flags, sample_seq = command
+        _COMMAND_IN.pack_into(io, self._in, ticks, current, estop, flags, seq, setpoint, sample_seq)
+        self._command(self._ref)
+        return io.current, io.tx_pending

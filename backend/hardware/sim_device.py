@@ -28,6 +28,9 @@ MAX_CATCH_UP_US: Final = 20_000
 _ENABLE: Final = int(CommandFlag.ENABLE)
 _ESTOP: Final = int(CommandFlag.ESTOP)
 _CLEAR_FAULTS: Final = int(CommandFlag.CLEAR_FAULTS)
+#: The defaults of the Sample fields after ``host_time`` (the device-rendering ones).
+_SAMPLE_DEFAULTS: Final = tuple(Sample._field_defaults[name] for name in Sample._fields[9:])
+_new_tuple: Final = tuple.__new__
 
 
 class SimulatedDevice:
@@ -133,29 +136,24 @@ class SimulatedDevice:
             now_ns = self.clock.monotonic_ns()
             now_us = (now_ns - self._t0_ns) // 1000
             self._catch_up(now_us)
-            m = self.core.sample_at(now_us)
-        count = m.encoder_count
-        return Sample(
-            m.seq,
-            m.time_us,
-            count,
-            self.profile.counts_to_angle(count),
-            m.current,
-            m.status,
-            m.faults,
-            m.last_command_seq,
-            now_ns / 1e9,
-        )
+            seq, time_us, count, current, status, faults, last_command = self.core.read_at(now_us)
+        angle = self.profile.counts_to_angle(count)
+        # Sample(seq, device_time_us, encoder_count, joint_angle, current, status, faults,
+        # last_command_seq, host_time) and the rendering fields' defaults, built as the tuple
+        # it is (the NamedTuple's keyword-taking constructor costs a microsecond a read).
+        fields = (seq, time_us, count, angle, current, status, faults, last_command, now_ns / 1e9)
+        return _new_tuple(Sample, fields + _SAMPLE_DEFAULTS)
 
     def write_command(self, command: Command) -> None:
+        seq, current_setpoint, enable, estop, clear_faults, _ = command
         flags = (
-            (_ENABLE if command.enable else 0)
-            | (_ESTOP if command.estop else 0)
-            | (_CLEAR_FAULTS if command.clear_faults else 0)
+            (_ENABLE if enable else 0)
+            | (_ESTOP if estop else 0)
+            | (_CLEAR_FAULTS if clear_faults else 0)
         )
         with self._lock:
             if not self._open:
                 return
             now_us = self._now_us()
             self._catch_up(now_us)
-            self.core.command_at(command.seq, command.current_setpoint, flags, 0, now_us)
+            self.core.command_at(seq, current_setpoint, flags, 0, now_us)

@@ -240,6 +240,54 @@ CR_EXPORT void cr_knee_read(cr_host *h, cr_knee *k, uint32_t ticks, float curren
     r->faults = h->fw.faults;
 }
 
+/* The in-process simulated device's exchange block (backend/hardware/native_knee.py,
+ * SimExchange): the caller writes the inputs in place and calls cr_sim_read or cr_sim_command
+ * with the block's address as the only argument, then reads the outputs in place, so a call
+ * converts one argument instead of six. */
+typedef struct {
+    cr_host *host;
+    cr_knee *knee;
+    uint32_t ticks;            /* in: board ticks to run first (plant, then poll and tick) */
+    float current;             /* in: the applied current [A] the ticks start with; out: after */
+    uint8_t estop;             /* in: the e-stop input */
+    uint8_t flags;             /* in (command): the COMMAND flags */
+    uint16_t pad;
+    uint32_t seq;              /* in (command): the command's sequence number */
+    float setpoint;            /* in (command): the current set-point [A] */
+    uint32_t sample_seq;       /* in (command) */
+    uint16_t status;           /* out (read): the core's status word */
+    uint16_t faults;           /* out (read): latched faults */
+    int32_t encoder_count;     /* out (read): the plant's encoder count */
+    uint32_t last_command_seq; /* out (read) */
+    uint32_t tx_pending;       /* out: bytes queued on the UART, not yet collected */
+    double measured;           /* out (read): the plant's measured motor current [A] */
+} cr_sim_io;
+
+CR_EXPORT size_t cr_sim_io_size(void) { return sizeof(cr_sim_io); }
+
+/* cr_knee_read through the exchange block. */
+CR_EXPORT void cr_sim_read(cr_sim_io *io)
+{
+    cr_knee_reading r;
+    cr_knee_read(io->host, io->knee, io->ticks, io->current, io->estop != 0, &r);
+    io->current = r.applied;
+    io->status = r.status;
+    io->faults = r.faults;
+    io->encoder_count = r.encoder_count;
+    io->last_command_seq = r.last_command_seq;
+    io->tx_pending = r.tx_pending;
+    io->measured = r.measured;
+}
+
+/* The ticks up to the command's time (cr_knee_run), then the COMMAND (cr_host_command). */
+CR_EXPORT void cr_sim_command(cr_sim_io *io)
+{
+    float current = cr_knee_run(io->host, io->knee, io->ticks, io->current, io->estop != 0);
+    (void)current; /* the command's poll sets the applied current anew */
+    io->current = cr_host_command(io->host, io->seq, io->setpoint, io->flags, io->sample_seq);
+    io->tx_pending = (uint32_t)io->host->board.tx_len;
+}
+
 /* -- HAL ---------------------------------------------------------------------------------- */
 
 int32_t hal_encoder_count(cr_board *b) { return b->encoder; }
