@@ -57,9 +57,11 @@ class DeadlineScheduler:
         clock = self.clock
         deadline = self._next_ns
         spin_ns = self.spin_ns
-        if deadline - spin_ns > clock.monotonic_ns():
-            clock.sleep_until(deadline - spin_ns)
-        if spin_ns:
+        if not spin_ns:
+            clock.sleep_until(deadline)  # at once if the deadline has passed
+        else:
+            if deadline - spin_ns > clock.monotonic_ns():
+                clock.sleep_until(deadline - spin_ns)
             while clock.monotonic_ns() < deadline:
                 pass
         now = clock.monotonic_ns()

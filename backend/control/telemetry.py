@@ -2,7 +2,7 @@
 
 :class:`TrialRecorder` preallocates one numpy column per trace column (``backend/model/trace.py``)
 for ``max_trial_s`` at the loop rate; the loop hands it one row per tick, which it gathers in a
-list and writes into the columns every :data:`FLUSH_ROWS` rows; past capacity it stops
+flat list and writes into the columns every :data:`FLUSH_ROWS` rows; past capacity it stops
 and marks the recording truncated. Beside the rows it counts what the trial's quality needs:
 ticks with a new sample, the longest gap between new samples, saturated ticks, and the link's
 bad frames and CRC errors over the trial. A trial that renders a model on the host also records
@@ -96,8 +96,8 @@ class TrialRecorder:
         self.component_columns = component_columns
         self._all_columns = (*self._columns.values(), *self._components)
         self._no_torques = (0.0,) * len(component_columns)
-        #: Rows appended, not yet in the columns (at most FLUSH_ROWS).
-        self._pending: list[tuple[float | int, ...]] = []
+        #: The values of the rows appended, not yet in the columns (at most FLUSH_ROWS rows).
+        self._pending: list[float | int] = []
         self._flushed = 0
         self.rows = 0
         self.truncated = False
@@ -139,23 +139,24 @@ class TrialRecorder:
 
     def row(self, values: tuple[float | int, ...], torques: tuple[float, ...] = ()) -> None:
         """:meth:`append` with the trace columns as one tuple, in schema order (the loop's
-        call: rows wait in a list and go into the columns :data:`FLUSH_ROWS` at a time)."""
+        call: the values wait in a flat list and go into the columns :data:`FLUSH_ROWS` rows
+        at a time)."""
         i = self.rows
         if i >= self.capacity:
             self.truncated = True
             return
-        if torques:
-            if len(torques) != len(self._components):
-                raise ValueError(
-                    f"{len(torques)} component torques for {len(self._components)} columns"
-                )
-            values += torques
-        elif self._components:
-            values += self._no_torques
+        if torques and len(torques) != len(self._components):
+            raise ValueError(
+                f"{len(torques)} component torques for {len(self._components)} columns"
+            )
         pending = self._pending
-        pending.append(values)
+        pending.extend(values)
+        if torques:
+            pending.extend(torques)
+        elif self._components:
+            pending.extend(self._no_torques)
         self.rows = i + 1
-        if len(pending) >= FLUSH_ROWS:
+        if i + 1 - self._flushed >= FLUSH_ROWS:
             self._flush()
 
     def _flush(self) -> None:
@@ -164,9 +165,10 @@ class TrialRecorder:
         pending = self._pending
         if not pending:
             return
-        block = np.array(pending, dtype=np.float64)
-        end = self._flushed + len(pending)
-        for j, column in enumerate(self._all_columns):
+        columns = self._all_columns
+        block = np.array(pending, dtype=np.float64).reshape(-1, len(columns))
+        end = self._flushed + len(block)
+        for j, column in enumerate(columns):
             column[self._flushed : end] = block[:, j]
         self._flushed = end
         pending.clear()

@@ -14,6 +14,7 @@ resets and the output comes up off, with ``RESET`` latched.
 
 from __future__ import annotations
 
+import ctypes
 import struct
 from typing import Final, Protocol
 
@@ -22,9 +23,9 @@ from backend.hardware.firmware_core import (
     DEFAULT_TICK_HZ,
     HostCore,
     HostStatus,
-    decode_stream,
     make_config,
 )
+from backend.hardware.firmware_lib import library
 from backend.hardware.native_knee import NativeKnee, SimExchange
 from backend.hardware.protocol import (
     DELIMITER,
@@ -48,6 +49,25 @@ _COLLECT_TICKS: Final = 100
 _DRAIN_BYTES: Final = 4096
 #: Bytes sent before they are searched for fault reports (about 2 s of samples).
 _SCAN_BYTES: Final = 1 << 16
+
+
+def _payloads_of(data: bytes, message_type: int) -> list[bytes]:
+    """The valid payloads (CRC included) of one message type in a byte stream, in order (the C
+    decoder over every frame; :func:`~backend.hardware.firmware_core.decode_stream` keeps
+    all types)."""
+    max_frames = len(data) // 5 + 1
+    out = ctypes.create_string_buffer(max(1, len(data)))
+    lengths = (ctypes.c_uint32 * max_frames)()
+    count = library().cr_wire_decode_stream_of(
+        data, len(data), out, len(out), lengths, max_frames, None, message_type
+    )
+    raw = ctypes.string_at(out, sum(lengths[:count]))  # not .raw: a copy of the whole buffer
+    payloads = []
+    position = 0
+    for length in lengths[:count]:
+        payloads.append(raw[position : position + length])
+        position += length
+    return payloads
 
 
 class Plant(Protocol):
@@ -237,19 +257,17 @@ class FirmwareBoard:
 
     def _keep_fault_reports(self) -> None:
         """Keep the FAULT reports among the frames the core sent since the last scan (the last
-        64). Scanned in batches (and when they are taken): the C decoder checks every frame,
-        and only a FAULT payload is parsed here, not the sample per millisecond (a Python CRC
-        each, once the simulated device's largest cost)."""
+        64). Scanned in batches (and when they are taken): the C decoder checks every frame
+        and hands back only the FAULT payloads, so Python parses those, not the sample per
+        millisecond (a Python CRC each, once the simulated device's largest cost)."""
         stream = self._unscanned
         end = stream.rfind(DELIMITER) + 1
         if end == 0:
             del stream[:-256]  # no frame ended: not the core's output; keep a frame's worth
             return
-        payloads, _ = decode_stream(bytes(stream[:end]), max_frames=end // 5 + 1)
+        payloads = _payloads_of(bytes(stream[:end]), MessageType.FAULT)
         del stream[:end]  # what is left is a frame still being sent
         for payload in payloads:
-            if payload[1] != MessageType.FAULT:
-                continue
             try:
                 message = parse_payload(payload)
             except ProtocolError:
@@ -294,15 +312,15 @@ class FirmwareBoard:
         exchange = self._exchange
         if exchange is not None and ticks <= _COLLECT_TICKS:
             command = (seq, current_setpoint, flags, sample_seq)
+            if ticks < 0:
+                ticks = 0
             try:
-                current, pending = exchange.command(
-                    max(ticks, 0), self._current, self.estop_input, command
-                )
+                current, pending = exchange.command(ticks, self._current, self.estop_input, command)
             except (OverflowError, struct.error):
                 pass  # a set-point or number beyond the C field: converted as the C cast does
             else:
                 self._current = current
-                self.time_us += max(ticks, 0) * self.tick_us
+                self.time_us += ticks * self.tick_us
                 if pending > _DRAIN_BYTES:
                     self._collect()
                     self._outgoing.clear()
@@ -332,12 +350,42 @@ class FirmwareBoard:
         if ticks > _COLLECT_TICKS:  # a long catch-up: drained between runs
             self._advance_native(self.plant, now_us - tick_us)  # type: ignore[arg-type]
             ticks = (now_us - self.time_us) // tick_us
-        ticks = max(ticks, 0)
-        current, status, faults, count, last_command, pending, measured = exchange.read(
-            ticks, self._current, self.estop_input
-        )
+        if ticks < 0:
+            ticks = 0
+        return self._reading(ticks, exchange.read(ticks, self._current, self.estop_input))
+
+    def command_read_at(
+        self, command: tuple[int, float, int, int], command_us: int, now_us: int
+    ) -> tuple[int, int, int, float, int, int, int] | None:
+        """:meth:`command_at` of ``command`` (seq, set-point [A], flags, sample_seq) at
+        ``command_us``, then :meth:`read_at` at ``now_us``, in one library call; None (and
+        nothing done) where the two calls are needed: the plant in Python, a long catch-up
+        or a number beyond the C fields."""
+        exchange = self._exchange
+        if exchange is None:
+            return None
+        tick_us = self.tick_us
+        ticks = (command_us - self.time_us) // tick_us
+        if ticks < 0:
+            ticks = 0
+        read_ticks = (now_us - self.time_us) // tick_us - ticks
+        if ticks > _COLLECT_TICKS or read_ticks > _COLLECT_TICKS:
+            return None
+        try:
+            reading = exchange.command_read(
+                ticks, self._current, self.estop_input, command, read_ticks
+            )
+        except (OverflowError, struct.error):
+            return None
+        return self._reading(ticks + read_ticks, reading)
+
+    def _reading(
+        self, ticks: int, reading: tuple[float, int, int, int, int, int, float]
+    ) -> tuple[int, int, int, float, int, int, int]:
+        """After ``ticks`` board periods and a read: the clock, the UART drain, the sample."""
+        current, status, faults, count, last_command, pending, measured = reading
         self._current = current
-        self.time_us = time_us = self.time_us + ticks * tick_us
+        self.time_us = time_us = self.time_us + ticks * self.tick_us
         if pending > _DRAIN_BYTES:
             self._collect()
             self._outgoing.clear()

@@ -231,7 +231,8 @@ class KneeReading(ctypes.Structure):
 
 class SimIo(ctypes.Structure):
     """``cr_sim_io`` (``ports/host/host_port.c``): the simulated device's exchange block, whose
-    address is the only argument of :func:`cr_sim_read` and :func:`cr_sim_command`."""
+    address is the only argument of :func:`cr_sim_read`, :func:`cr_sim_command` and
+    :func:`cr_sim_command_read`."""
 
     _fields_ = [
         ("host", ctypes.c_void_p),
@@ -244,11 +245,13 @@ class SimIo(ctypes.Structure):
         ("seq", ctypes.c_uint32),
         ("setpoint", ctypes.c_float),
         ("sample_seq", ctypes.c_uint32),
+        ("read_ticks", ctypes.c_uint32),
         ("status", ctypes.c_uint16),
         ("faults", ctypes.c_uint16),
         ("encoder_count", ctypes.c_int32),
         ("last_command_seq", ctypes.c_uint32),
         ("tx_pending", ctypes.c_uint32),
+        ("pad2", ctypes.c_uint32),
         ("measured", ctypes.c_double),
     ]
 
@@ -274,6 +277,7 @@ def _declare_knee(lib: ctypes.CDLL) -> None:
     # No argtypes: the one argument is a byref() of a SimIo, passed as it is (no conversion).
     lib.cr_sim_read.restype = None
     lib.cr_sim_command.restype = None
+    lib.cr_sim_command_read.restype = None
 
 
 def _declare_model(lib: ctypes.CDLL) -> None:
@@ -316,3 +320,5 @@ def _declare_wire(lib: ctypes.CDLL) -> None:
         ctypes.POINTER(DecoderStats),
     ]
     lib.cr_wire_decode_stream.restype = size_t
+    lib.cr_wire_decode_stream_of.argtypes = [*lib.cr_wire_decode_stream.argtypes, ctypes.c_int]
+    lib.cr_wire_decode_stream_of.restype = size_t

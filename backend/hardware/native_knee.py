@@ -38,10 +38,11 @@ _NO_HAND, _SINUSOID, _CONSTANT_VELOCITY = 0, 1, 2
 # against the ctypes layout of SimIo when an exchange is made.
 #: ticks, current, estop: a read's inputs.
 _READ_IN: Final = struct.Struct("<IfB")
-#: ticks, current, estop, flags, seq, setpoint, sample_seq: a command's inputs.
-_COMMAND_IN: Final = struct.Struct("<IfBBxxIfI")
+#: ticks, current, estop, flags, seq, setpoint, sample_seq, read_ticks: a command's inputs
+#: (read_ticks only for a command and a read in one call).
+_COMMAND_IN: Final = struct.Struct("<IfBBxxIfII")
 #: current, status, faults, encoder_count, last_command_seq, tx_pending, measured: the outputs.
-_OUT: Final = struct.Struct("<f16xHHiIId")
+_OUT: Final = struct.Struct("<f20xHHiII4xd")
 
 
 def supports(plant: KneePlant) -> bool:
@@ -207,8 +208,7 @@ class SimExchange:
         lib = library()
         io = SimIo()
         layout = (
-            _READ_IN.size <= SimIo.status.offset - SimIo.ticks.offset
-            and _COMMAND_IN.size == SimIo.status.offset - SimIo.ticks.offset
+            _COMMAND_IN.size == SimIo.status.offset - SimIo.ticks.offset
             and _OUT.size == ctypes.sizeof(SimIo) - SimIo.current.offset
             and SimIo.measured.offset + 8 == ctypes.sizeof(SimIo)
         )
@@ -224,6 +224,7 @@ class SimExchange:
         self._ref = ctypes.byref(io)
         self._read = lib.cr_sim_read
         self._command = lib.cr_sim_command
+        self._command_read = lib.cr_sim_command_read
         self._in = SimIo.ticks.offset
         self._out = SimIo.current.offset
 
@@ -254,6 +255,24 @@ class SimExchange:
         """
         io = self._io
         seq, setpoint, flags, sample_seq = command
-        _COMMAND_IN.pack_into(io, self._in, ticks, current, estop, flags, seq, setpoint, sample_seq)
+        pack = _COMMAND_IN.pack_into
+        pack(io, self._in, ticks, current, estop, flags, seq, setpoint, sample_seq, 0)
         self._command(self._ref)
         return io.current, io.tx_pending
+
+    def command_read(
+        self,
+        ticks: int,
+        current: float,
+        estop: bool,
+        command: tuple[int, float, int, int],
+        read_ticks: int,
+    ) -> tuple[float, int, int, int, int, int, float]:
+        """:meth:`command`, then :meth:`read` after ``read_ticks`` more board periods, in one
+        library call; returns what :meth:`read` does (the same errors as :meth:`command`)."""
+        io = self._io
+        seq, setpoint, flags, sample_seq = command
+        pack = _COMMAND_IN.pack_into
+        pack(io, self._in, ticks, current, estop, flags, seq, setpoint, sample_seq, read_ticks)
+        self._command_read(self._ref)
+        return _OUT.unpack_from(io, self._out)

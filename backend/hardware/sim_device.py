@@ -12,6 +12,7 @@ latch and the fault latch.
 from __future__ import annotations
 
 import threading
+from collections import deque
 from typing import Final
 
 from backend.clock import REAL_CLOCK, Clock
@@ -28,9 +29,15 @@ MAX_CATCH_UP_US: Final = 20_000
 _ENABLE: Final = int(CommandFlag.ENABLE)
 _ESTOP: Final = int(CommandFlag.ESTOP)
 _CLEAR_FAULTS: Final = int(CommandFlag.CLEAR_FAULTS)
-#: The defaults of the Sample fields after ``host_time`` (the device-rendering ones).
-_SAMPLE_DEFAULTS: Final = tuple(Sample._field_defaults[name] for name in Sample._fields[9:])
 _new_tuple: Final = tuple.__new__
+# read_sample builds a Sample as the tuple it is, with the defaults of the fields after
+# host_time (the device-rendering ones) written out: a field added to Sample goes there too.
+if Sample._fields[9:] != ("torque", "phase", "slip_events", "theta") or tuple(
+    Sample._field_defaults.values()
+) != (None, None, 0, None):
+    raise RuntimeError("Sample's fields changed: update SimulatedDevice.read_sample")
+#: Commands queued without a read before they are applied at once.
+_MAX_PENDING: Final = 64
 
 
 class SimulatedDevice:
@@ -56,10 +63,22 @@ class SimulatedDevice:
         self.profile = profile if profile is not None else load_profile()
         self._drive = drive
         self._truth = truth
-        self.core: FirmwareBoard = build_firmware(self.profile, drive, truth)
+        self._board: FirmwareBoard = build_firmware(self.profile, drive, truth)
+        #: Commands written, not yet applied to the board: ((seq, set-point [A], flags,
+        #: sample_seq), device time [µs] when written). The next read applies them first,
+        #: each with the ticks up to its own time, as if applied when written (one command
+        #: and the read in one library call); any other use of the board applies them first.
+        self._pending: deque[tuple[tuple[int, float, int, int], int]] = deque()
         self._lock = threading.Lock()
         self._t0_ns = 0
         self._open = False
+
+    @property
+    def core(self) -> FirmwareBoard:
+        """The C firmware on its board, with every command written so far applied."""
+        with self._lock:
+            self._apply_pending()
+            return self._board
 
     @property
     def kind(self) -> str:
@@ -100,10 +119,11 @@ class SimulatedDevice:
 
     def open(self) -> DeviceInfo:
         with self._lock:
-            self.core = build_firmware(self.profile, self._drive, self._truth)
+            self._board = build_firmware(self.profile, self._drive, self._truth)
+            self._pending.clear()
             self._t0_ns = self.clock.monotonic_ns()
             self._open = True
-            hello = self.core.handle_hello_request(HelloRequest(0, self.profile.watchdog_ms), 0)
+            hello = self._board.handle_hello_request(HelloRequest(0, self.profile.watchdog_ms), 0)
         return DeviceInfo(
             device_id=hello.device_id,
             firmware_version=".".join(str(part) for part in hello.firmware_version),
@@ -117,17 +137,28 @@ class SimulatedDevice:
     def close(self) -> None:
         with self._lock:
             if self._open:
-                self.core.handle_command(CommandMessage(0, 0.0, 0, 0), self._now_us())
+                self._apply_pending()
+                self._board.handle_command(CommandMessage(0, 0.0, 0, 0), self._now_us())
             self._open = False
+            self._pending.clear()
 
     def _now_us(self) -> int:
         return (self.clock.monotonic_ns() - self._t0_ns) // 1000
 
     def _catch_up(self, now_us: int) -> None:
         """Beyond ``MAX_CATCH_UP_US`` behind, skip the physics (the core's ticks still run)."""
-        core = self.core
-        if now_us - core.time_us > MAX_CATCH_UP_US:
-            core.jump_to(now_us - MAX_CATCH_UP_US)
+        board = self._board
+        if now_us - board.time_us > MAX_CATCH_UP_US:
+            board.jump_to(now_us - MAX_CATCH_UP_US)
+
+    def _apply_pending(self) -> None:
+        """Apply the commands written so far, each at its own time (the lock held)."""
+        pending = self._pending
+        while pending:
+            (seq, setpoint, flags, sample_seq), at_us = pending.popleft()
+            if self._open:  # a command written as the device closed is dropped
+                self._catch_up(at_us)
+                self._board.command_at(seq, setpoint, flags, sample_seq, at_us)
 
     def read_sample(self) -> Sample | None:
         with self._lock:
@@ -135,25 +166,44 @@ class SimulatedDevice:
                 return None
             now_ns = self.clock.monotonic_ns()
             now_us = (now_ns - self._t0_ns) // 1000
-            self._catch_up(now_us)
-            seq, time_us, count, current, status, faults, last_command = self.core.read_at(now_us)
+            board = self._board
+            pending = self._pending
+            fields = None
+            # The loop's case: one command since the last read, neither needing a catch-up.
+            if len(pending) == 1 and now_us - board.time_us <= MAX_CATCH_UP_US:
+                command, at_us = pending[0]
+                fields = board.command_read_at(command, at_us, now_us)
+                if fields is not None:
+                    pending.popleft()
+            if fields is None:
+                self._apply_pending()
+                self._catch_up(now_us)
+                fields = board.read_at(now_us)
+        seq, time_us, count, current, status, faults, last_command = fields
         angle = self.profile.counts_to_angle(count)
         # Sample(seq, device_time_us, encoder_count, joint_angle, current, status, faults,
-        # last_command_seq, host_time) and the rendering fields' defaults, built as the tuple
-        # it is (the NamedTuple's keyword-taking constructor costs a microsecond a read).
-        fields = (seq, time_us, count, angle, current, status, faults, last_command, now_ns / 1e9)
-        return _new_tuple(Sample, fields + _SAMPLE_DEFAULTS)
+        # last_command_seq, host_time, torque, phase, slip_events, theta), built as the tuple it
+        # is (the NamedTuple's keyword-taking constructor costs a microsecond a read).
+        return _new_tuple(
+            Sample,
+            (seq, time_us, count, angle, current, status, faults, last_command, now_ns / 1e9,
+             None, None, 0, None),
+        )  # fmt: skip
 
     def write_command(self, command: Command) -> None:
+        """Queue the command at the device time now; the next read (or any use of the board)
+        applies it there, before anything later."""
         seq, current_setpoint, enable, estop, clear_faults, _ = command
         flags = (
             (_ENABLE if enable else 0)
             | (_ESTOP if estop else 0)
             | (_CLEAR_FAULTS if clear_faults else 0)
         )
-        with self._lock:
-            if not self._open:
-                return
-            now_us = self._now_us()
-            self._catch_up(now_us)
-            self.core.command_at(seq, current_setpoint, flags, 0, now_us)
+        if not self._open:
+            return
+        pending = self._pending
+        now_us = (self.clock.monotonic_ns() - self._t0_ns) // 1000  # self._now_us(), inlined
+        pending.append(((seq, current_setpoint, flags, 0), now_us))
+        if len(pending) > _MAX_PENDING:  # written without reads: applied now, in order
+            with self._lock:
+                self._apply_pending()

@@ -1,9 +1,11 @@
 """The trial recorder (columns of the one trace schema, truncation, quality)."""
 
+import math
+
 import numpy as np
 import pytest
 
-from backend.control.telemetry import TrialRecorder
+from backend.control.telemetry import FLUSH_ROWS, TrialRecorder
 from backend.hardware.device import LinkCounters
 from backend.model.trace import QUALITY_KEYS, TRACE_DTYPES
 
@@ -44,3 +46,37 @@ def test_a_clean_trial_is_not_degraded() -> None:
     quality = recorder.recording().quality
     assert quality["degraded"] == 0.0 and quality["new_sample_fraction"] == 1.0
     assert quality["longest_gap_ms"] == pytest.approx(1.0)
+
+
+def test_rows_gathered_in_a_list_reach_the_columns_bit_for_bit() -> None:
+    """Across several flushes and the partial last one, with component torques on some rows
+    only (0 on the others), and values a float64 detour could spoil: −0.0, NaN, ±inf, the
+    largest flags word and both phases."""
+    n = 2 * FLUSH_ROWS + 17
+    recorder = TrialRecorder("k", capacity=n + 5, component_columns=("torque_a", "torque_b"))
+    rng = np.random.default_rng(3)
+    specials = [-0.0, math.nan, math.inf, -math.inf, 5e-324, 1.7976931348623157e308]
+    expected: list[tuple[float | int, ...]] = []
+    for i in range(n):
+        values = rng.standard_normal(7).tolist()
+        values[i % 7] = specials[i % len(specials)]
+        row = (*values, i % 2, (1 << 32) - 1 if i % 5 == 0 else i)
+        torques = (float(i), -float(i)) if i % 3 else ()
+        if i % 2:
+            recorder.row(row, torques)
+        else:
+            recorder.append(*row, torques=torques)  # type: ignore[arg-type]
+        expected.append(row + (torques or (0.0, 0.0)))
+    recording = recorder.recording()
+    assert len(recording) == n and not recording.truncated
+    names = (*TRACE_DTYPES, "torque_a", "torque_b")
+    for j, name in enumerate(names):
+        dtype = TRACE_DTYPES.get(name, np.float64)
+        want = np.array([row[j] for row in expected], dtype=dtype)
+        assert recording.columns[name].tobytes() == want.tobytes(), name
+
+
+def test_a_row_with_the_wrong_number_of_component_torques_is_refused() -> None:
+    recorder = TrialRecorder("k", capacity=10, component_columns=("torque_a",))
+    with pytest.raises(ValueError, match="2 component torques for 1 columns"):
+        recorder.row((0.0,) * 7 + (0, 0), (1.0, 2.0))

@@ -1,3 +1,5 @@
+import math
+
 import pytest
 
 from backend.control.timing import LoopTiming
@@ -32,3 +34,17 @@ def test_window_keeps_only_recent_ticks() -> None:
 def test_empty_snapshot_is_zero() -> None:
     snap = LoopTiming(0.001).snapshot()
     assert snap.loop_rate_hz == 0.0 and snap.ticks == 0
+
+
+def test_a_period_on_a_bin_edge_falls_in_the_bin_it_closes() -> None:
+    """The on-time bin is tested before any search: a period equal to an edge still counts in
+    the bin that edge closes (as a search of the edges puts it), either side of on time."""
+    period = 0.001
+    for factor, closes, after in ((0.95, 0.95, 1.05), (1.05, 1.05, 1.1), (1.1, 1.1, 1.2)):
+        edge = factor * period
+        for measured, bin_edge in ((edge, closes), (math.nextafter(edge, 1.0), after)):
+            timing = LoopTiming(period)
+            timing.record(0.0, 0.0, 0)
+            timing.record(measured, 0.0, 0)  # one period: exactly ``measured``
+            histogram = dict(timing.snapshot().period_histogram)
+            assert histogram[bin_edge] == 1 and sum(histogram.values()) == 1, (factor, measured)

@@ -1,12 +1,16 @@
 """The in-process simulated device on a virtual clock: its physics follows the clock it is
 given, and its firmware's watchdog trips at the profile's real 20 ms."""
 
+import math
+
 import pytest
 
 from backend.clock import VirtualClock
 from backend.hardware.device import Command, DeviceError, DeviceFault, LinkCounters
 from backend.hardware.native_knee import NativeKnee
 from backend.hardware.profile import load_profile
+from backend.hardware.profiled_knee import build_firmware
+from backend.hardware.protocol import HelloRequest
 from backend.hardware.sim_device import MAX_CATCH_UP_US, SimulatedDevice
 
 
@@ -98,3 +102,55 @@ def test_the_sim_names_what_the_controller_needs_and_renders_on_the_host() -> No
 
 def test_sim_read_before_open_returns_nothing() -> None:
     assert SimulatedDevice().read_sample() is None
+
+
+def test_queued_commands_give_the_samples_of_commands_applied_when_written() -> None:
+    """write_command queues the command at its device time; the next read applies it there and
+    reads, in one library call (the loop's case), or command by command when several wait or a
+    catch-up is due. The samples equal those of the same firmware and knee (its plant in
+    Python) given each command as it was written: across 1–7 ms periods, a stall past the
+    catch-up cap, reads without a command, two commands between reads, an e-stop and its
+    clear, and a set-point beyond a float32 (sent by the conversion of the slow path)."""
+    clock = VirtualClock()
+    device = SimulatedDevice(clock=clock)
+    device.open()
+    reference = build_firmware(device.profile, native=False)
+    reference.handle_hello_request(HelloRequest(0, device.profile.watchdog_ms), 0)
+    start_ns = clock.monotonic_ns()
+
+    def now_us() -> int:
+        return (clock.monotonic_ns() - start_ns) // 1000
+
+    def caught_up() -> int:
+        us = now_us()
+        if us - reference.time_us > MAX_CATCH_UP_US:
+            reference.jump_to(us - MAX_CATCH_UP_US)
+        return us
+
+    def write(seq: int, current: float, flags: int) -> None:
+        enable, estop, clear = (bool(flags & f) for f in (1, 2, 4))
+        device.write_command(Command(seq, current, enable, estop, clear))
+        reference.command_at(seq, current, flags, 0, caught_up())
+
+    seen: list[tuple[object, ...]] = []
+    for seq in range(1, 3000):
+        clock.advance(0.007 if seq % 89 == 0 else 0.06 if seq == 1500 else 0.001)
+        sample = device.read_sample()
+        expected = reference.sample_at(caught_up())
+        assert sample is not None
+        got = (sample.seq, sample.device_time_us, sample.encoder_count, sample.current,
+               sample.status, sample.faults, sample.last_command_seq)  # fmt: skip
+        assert got == tuple(expected), seq
+        seen.append(got)
+        if seq % 53 == 0:
+            continue  # a read without a command
+        flags = 1 if 100 < seq < 2500 else 0
+        flags |= 2 if 1800 <= seq < 1810 else 4 if 1810 <= seq < 1815 else 0
+        current = 1e39 if seq == 700 else 0.9 * math.sin(seq / 40.0)
+        write(seq, current, flags)
+        if seq % 31 == 0:
+            write(seq, -current, flags)  # a second command before the next read
+    device.close()
+    assert len({s[2] for s in seen}) > 100  # the knee moved
+    assert any(s[5] & DeviceFault.ESTOP for s in seen)  # the e-stop latched
+    assert not seen[-1][5] & DeviceFault.ESTOP  # and was cleared

@@ -255,11 +255,13 @@ typedef struct {
     uint32_t seq;              /* in (command): the command's sequence number */
     float setpoint;            /* in (command): the current set-point [A] */
     uint32_t sample_seq;       /* in (command) */
+    uint32_t read_ticks;       /* in (command, then read): ticks between the two */
     uint16_t status;           /* out (read): the core's status word */
     uint16_t faults;           /* out (read): latched faults */
     int32_t encoder_count;     /* out (read): the plant's encoder count */
     uint32_t last_command_seq; /* out (read) */
     uint32_t tx_pending;       /* out: bytes queued on the UART, not yet collected */
+    uint32_t pad2;
     double measured;           /* out (read): the plant's measured motor current [A] */
 } cr_sim_io;
 
@@ -286,6 +288,15 @@ CR_EXPORT void cr_sim_command(cr_sim_io *io)
     (void)current; /* the command's poll sets the applied current anew */
     io->current = cr_host_command(io->host, io->seq, io->setpoint, io->flags, io->sample_seq);
     io->tx_pending = (uint32_t)io->host->board.tx_len;
+}
+
+/* cr_sim_command, then read_ticks more ticks and the reading (cr_sim_read): a command and the
+ * next read in one call, as the two calls one after the other. */
+CR_EXPORT void cr_sim_command_read(cr_sim_io *io)
+{
+    cr_sim_command(io);
+    io->ticks = io->read_ticks;
+    cr_sim_read(io);
 }
 
 /* -- HAL ---------------------------------------------------------------------------------- */
@@ -377,10 +388,12 @@ CR_EXPORT float cr_actuator_current_export(const cr_actuator *a, float presented
 
 CR_EXPORT uint16_t cr_wire_crc16(const uint8_t *data, size_t n) { return cr_crc16(data, n); }
 
-/* Decode a byte stream into payloads laid end to end in out; lengths[i] per payload. */
-CR_EXPORT size_t cr_wire_decode_stream(const uint8_t *data, size_t n, uint8_t *out, size_t cap,
-                                       uint32_t *lengths, size_t max_frames,
-                                       cr_decoder_stats *stats)
+/* Decode a byte stream into payloads laid end to end in out; lengths[i] per payload. Only
+ * the payloads of message type `type` (the payload's second byte) are kept, or all when it is
+ * negative; the counters cover every frame. */
+CR_EXPORT size_t cr_wire_decode_stream_of(const uint8_t *data, size_t n, uint8_t *out,
+                                          size_t cap, uint32_t *lengths, size_t max_frames,
+                                          cr_decoder_stats *stats, int type)
 {
     cr_decoder d;
     cr_decoder_init(&d);
@@ -390,7 +403,8 @@ CR_EXPORT size_t cr_wire_decode_stream(const uint8_t *data, size_t n, uint8_t *o
     size_t used = 0;
     for (size_t i = 0; i < n; i++) {
         size_t len = cr_decoder_feed(&d, data[i], payload);
-        if (len > 0 && frames < max_frames && len <= cap - used) {
+        bool wanted = type < 0 || (len > 1 && payload[1] == (uint8_t)type);
+        if (len > 0 && wanted && frames < max_frames && len <= cap - used) {
             memcpy(out + used, payload, len);
             lengths[frames++] = (uint32_t)len;
             used += len;
@@ -400,6 +414,14 @@ CR_EXPORT size_t cr_wire_decode_stream(const uint8_t *data, size_t n, uint8_t *o
         *stats = d.stats;
     }
     return frames;
+}
+
+/* Decode a byte stream into payloads laid end to end in out; lengths[i] per payload. */
+CR_EXPORT size_t cr_wire_decode_stream(const uint8_t *data, size_t n, uint8_t *out, size_t cap,
+                                       uint32_t *lengths, size_t max_frames,
+                                       cr_decoder_stats *stats)
+{
+    return cr_wire_decode_stream_of(data, n, out, cap, lengths, max_frames, stats, -1);
 }
 
 CR_EXPORT size_t cr_wire_encode_hello(const cr_msg_hello *m, uint8_t *out, size_t cap)
