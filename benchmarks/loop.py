@@ -33,12 +33,20 @@ median wall seconds of each (and the trial's CPU seconds, which the machine's lo
 least) and the trial's ratio to the reference (JSON).
 
     .venv/bin/python benchmarks/loop.py --virtual-trial 60
+
+With ``--baseline CHECKOUT`` (another checkout of the lab, e.g. the previous version, with its
+host library built) each repeat runs this checkout's trial and the baseline's, each in a fresh
+process of its own benchmark, alternately; prints both medians (CPU and wall), their ratio and
+each run's reference (target: a median of at most 0.5 s of CPU for the 60 s trial).
+
+    .venv/bin/python benchmarks/loop.py --virtual-trial 60 --repeat 5 --baseline /path/to/main
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -434,6 +442,48 @@ def virtual_trial(seconds: float, repeat: int) -> dict[str, object]:
     }
 
 
+def _trial_in_process(tree: Path, seconds: float) -> dict[str, object]:
+    """One repeat of ``--virtual-trial`` by the benchmark of checkout ``tree``, in a fresh
+    process (its own code and host library: ``tree`` may be the previous version)."""
+    command = [sys.executable, str(tree / "benchmarks" / "loop.py")]
+    command += ["--virtual-trial", str(seconds), "--repeat", "1"]
+    env = {**os.environ, "PYTHONPATH": str(tree), "PYTHONDONTWRITEBYTECODE": "1"}
+    done = subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True, check=True)
+    result: dict[str, object] = json.loads(done.stdout)
+    return result
+
+
+def virtual_trial_against(seconds: float, repeat: int, baseline: Path) -> dict[str, object]:
+    """The virtual-time trial of this checkout and of ``baseline`` (the previous version),
+    each repeat a fresh process of each, alternately, so the machine's drifting load hits
+    both; medians of the trial's CPU and wall seconds and of each run's Python reference."""
+    runs: dict[str, list[dict[str, object]]] = {"this": [], "baseline": []}
+    for _ in range(repeat):
+        runs["this"].append(_trial_in_process(ROOT, seconds))
+        runs["baseline"].append(_trial_in_process(baseline, seconds))
+
+    def med(name: str, key: str) -> float:
+        return _median([float(r[key]) for r in runs[name]])  # type: ignore[arg-type]
+
+    cpu, base_cpu = med("this", "trial_cpu_s_median"), med("baseline", "trial_cpu_s_median")
+    return {
+        "virtual_seconds": seconds,
+        "repeat": repeat,
+        "baseline": str(baseline),
+        "target_cpu_s": 0.5,
+        "trial_cpu_s_median": cpu,
+        "trial_wall_s_median": med("this", "trial_wall_s_median"),
+        "baseline_trial_cpu_s_median": base_cpu,
+        "baseline_trial_wall_s_median": med("baseline", "trial_wall_s_median"),
+        "ratio_cpu_to_baseline": round(cpu / base_cpu, 3),
+        "reference_wall_s_median": med("this", "reference_wall_s_median"),
+        "baseline_reference_wall_s_median": med("baseline", "reference_wall_s_median"),
+        "ratio_cpu_to_reference": round(cpu / med("this", "reference_wall_s_median"), 2),
+        "trial_cpu_s_each": [r["trial_cpu_s_median"] for r in runs["this"]],
+        "baseline_trial_cpu_s_each": [r["trial_cpu_s_median"] for r in runs["baseline"]],
+    }
+
+
 def _median(values: list[float]) -> float:
     return round(float(np.median(values)), 4)
 
@@ -488,9 +538,20 @@ def main() -> None:
         metavar="SECONDS",
         help="time a trial of SECONDS in virtual time instead (see the docstring)",
     )
+    parser.add_argument(
+        "--baseline",
+        type=Path,
+        default=None,
+        metavar="CHECKOUT",
+        help="with --virtual-trial: time the trial of this other checkout too, alternately",
+    )
     args = parser.parse_args()
     if args.virtual_trial is not None:
-        print(json.dumps(virtual_trial(args.virtual_trial, args.repeat), indent=2))
+        if args.baseline is not None:
+            result = virtual_trial_against(args.virtual_trial, args.repeat, args.baseline)
+        else:
+            result = virtual_trial(args.virtual_trial, args.repeat)
+        print(json.dumps(result, indent=2))
         return
     if args.cut_trials is not None:
         print(json.dumps(cut_trials(args.cut_trials), indent=2))

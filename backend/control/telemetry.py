@@ -1,16 +1,18 @@
 """The full-rate trial recording and its link-quality summary.
 
-:class:`TrialRecorder` preallocates one numpy column per trace column (``backend/model/trace.py``)
-for ``max_trial_s`` at the loop rate; the loop hands it one row per tick, which it gathers in a
-flat list and writes into the columns every :data:`FLUSH_ROWS` rows; past capacity it stops
-and marks the recording truncated. Beside the rows it counts what the trial's quality needs:
-ticks with a new sample, the longest gap between new samples, saturated ticks, and the link's
-bad frames and CRC errors over the trial. A trial that renders a model on the host also records
-each component's torque, one column per component named after it (``torque_<name>``, N·m).
+:class:`TrialRecorder` preallocates a buffer of rows for ``max_trial_s`` at the loop rate, each
+row the trace columns (``backend/model/trace.py``) packed in schema order; the loop writes one
+row per tick (one ``struct`` call), the recording reads the buffer back as one numpy column per
+trace column, and past capacity the recorder stops and marks the recording truncated. Beside the
+rows it counts what the trial's quality needs: ticks with a new sample, the longest gap between
+new samples, saturated ticks, and the link's bad frames and CRC errors over the trial. A trial
+that renders a model on the host also records each component's torque, one column per component
+named after it (``torque_<name>``, N·m).
 """
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -19,9 +21,6 @@ import numpy.typing as npt
 
 from backend.hardware.device import LinkCounters
 from backend.model.trace import TRACE_DTYPES
-
-#: Rows a recorder gathers in a list before it writes them into its columns in one go.
-FLUSH_ROWS = 500
 
 
 @dataclass(frozen=True)
@@ -89,16 +88,18 @@ class TrialRecorder:
                 f"component torque columns must be unique and not trace columns, got "
                 f"{', '.join(component_columns)}"
             )
-        self._columns = {
-            name: np.zeros(capacity, dtype=dtype) for name, dtype in TRACE_DTYPES.items()
-        }
-        self._components = tuple(np.zeros(capacity, np.float64) for _ in component_columns)
         self.component_columns = component_columns
-        self._all_columns = (*self._columns.values(), *self._components)
+        # One packed row per tick (little-endian, no padding): the trace columns' types in
+        # schema order, then a float64 per component; the same layout as a numpy record.
+        types = [np.dtype(t) for t in TRACE_DTYPES.values()]
+        types += [np.dtype(np.float64)] * len(component_columns)
+        names = [*TRACE_DTYPES, *component_columns]
+        self._row = struct.Struct("<" + "".join(t.char for t in types))
+        self._dtype = np.dtype(
+            [(n, t.newbyteorder("<")) for n, t in zip(names, types, strict=True)]
+        )
+        self._buffer = bytearray(self._row.size * capacity)
         self._no_torques = (0.0,) * len(component_columns)
-        #: The values of the rows appended, not yet in the columns (at most FLUSH_ROWS rows).
-        self._pending: list[float | int] = []
-        self._flushed = 0
         self.rows = 0
         self.truncated = False
         self.ticks = 0
@@ -139,39 +140,21 @@ class TrialRecorder:
 
     def row(self, values: tuple[float | int, ...], torques: tuple[float, ...] = ()) -> None:
         """:meth:`append` with the trace columns as one tuple, in schema order (the loop's
-        call: the values wait in a flat list and go into the columns :data:`FLUSH_ROWS` rows
-        at a time)."""
+        call: the row is packed into the preallocated buffer in one call)."""
         i = self.rows
         if i >= self.capacity:
             self.truncated = True
             return
-        if torques and len(torques) != len(self._components):
-            raise ValueError(
-                f"{len(torques)} component torques for {len(self._components)} columns"
-            )
-        pending = self._pending
-        pending.extend(values)
+        row = self._row
         if torques:
-            pending.extend(torques)
-        elif self._components:
-            pending.extend(self._no_torques)
+            if len(torques) != len(self.component_columns):
+                raise ValueError(
+                    f"{len(torques)} component torques for {len(self.component_columns)} columns"
+                )
+            row.pack_into(self._buffer, i * row.size, *values, *torques)
+        else:
+            row.pack_into(self._buffer, i * row.size, *values, *self._no_torques)
         self.rows = i + 1
-        if i + 1 - self._flushed >= FLUSH_ROWS:
-            self._flush()
-
-    def _flush(self) -> None:
-        """Move the waiting rows into the columns (float64 holds each value exactly, the
-        phase's and the flags' integers too, so the cast to the column's type is exact)."""
-        pending = self._pending
-        if not pending:
-            return
-        columns = self._all_columns
-        block = np.array(pending, dtype=np.float64).reshape(-1, len(columns))
-        end = self._flushed + len(block)
-        for j, column in enumerate(columns):
-            column[self._flushed : end] = block[:, j]
-        self._flushed = end
-        pending.clear()
 
     def quality(self, link_now: LinkCounters | None = None) -> dict[str, float]:
         """The quality summary so far (``link_now`` stands in for a missing end count)."""
@@ -190,11 +173,11 @@ class TrialRecorder:
 
     def recording(self, link_now: LinkCounters | None = None) -> TrialRecording:
         """Copies of the filled rows (call once the loop has stopped writing)."""
-        self._flush()
-        n = self.rows
-        columns = {name: column[:n].copy() for name, column in self._columns.items()}
-        for name, column in zip(self.component_columns, self._components, strict=True):
-            columns[name] = column[:n].copy()
+        rows = np.frombuffer(self._buffer, self._dtype, count=self.rows)
+        columns = {
+            name: rows[name].astype(rows.dtype[name].newbyteorder("="))
+            for name in rows.dtype.names or ()
+        }
         return TrialRecording(
             self.trial_key,
             columns,

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from backend.control.telemetry import FLUSH_ROWS, TrialRecorder
+from backend.control.telemetry import TrialRecorder
 from backend.hardware.device import LinkCounters
 from backend.model.trace import QUALITY_KEYS, TRACE_DTYPES
 
@@ -48,11 +48,11 @@ def test_a_clean_trial_is_not_degraded() -> None:
     assert quality["longest_gap_ms"] == pytest.approx(1.0)
 
 
-def test_rows_gathered_in_a_list_reach_the_columns_bit_for_bit() -> None:
-    """Across several flushes and the partial last one, with component torques on some rows
-    only (0 on the others), and values a float64 detour could spoil: −0.0, NaN, ±inf, the
-    largest flags word and both phases."""
-    n = 2 * FLUSH_ROWS + 17
+def test_packed_rows_reach_the_columns_bit_for_bit() -> None:
+    """Rows packed one by one come back as the columns, bit for bit: component torques on some
+    rows only (0 on the others), −0.0, NaN, ±inf, the extremes of a float64, the largest flags
+    word and both phases; through append and through row."""
+    n = 1217
     recorder = TrialRecorder("k", capacity=n + 5, component_columns=("torque_a", "torque_b"))
     rng = np.random.default_rng(3)
     specials = [-0.0, math.nan, math.inf, -math.inf, 5e-324, 1.7976931348623157e308]
