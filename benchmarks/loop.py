@@ -476,6 +476,8 @@ def virtual_trial_against(seconds: float, repeat: int, baseline: Path) -> dict[s
         "baseline_trial_cpu_s_median": base_cpu,
         "baseline_trial_wall_s_median": med("baseline", "trial_wall_s_median"),
         "ratio_cpu_to_baseline": round(cpu / base_cpu, 3),
+        "device_alone_wall_s_median": med("this", "device_alone_wall_s_median"),
+        "baseline_device_alone_wall_s_median": med("baseline", "device_alone_wall_s_median"),
         "reference_wall_s_median": med("this", "reference_wall_s_median"),
         "baseline_reference_wall_s_median": med("baseline", "reference_wall_s_median"),
         "ratio_cpu_to_reference": round(cpu / med("this", "reference_wall_s_median"), 2),

@@ -14,10 +14,10 @@ resets and the output comes up off, with ``RESET`` latched.
 
 from __future__ import annotations
 
-import ctypes
 import struct
 from typing import Final, Protocol
 
+from backend.hardware.fault_reports import FaultReportScanner
 from backend.hardware.firmware_core import (
     DEFAULT_IWDG_US,
     DEFAULT_TICK_HZ,
@@ -25,20 +25,15 @@ from backend.hardware.firmware_core import (
     HostStatus,
     make_config,
 )
-from backend.hardware.firmware_lib import library
 from backend.hardware.native_knee import NativeKnee, SimExchange
 from backend.hardware.protocol import (
-    DELIMITER,
     CommandMessage,
     FaultReport,
     FrameDecoder,
     Hello,
     HelloRequest,
-    MessageType,
-    ProtocolError,
     SampleMessage,
     encode,
-    parse_payload,
 )
 
 DEFAULT_WATCHDOG_MS: Final = 20
@@ -47,27 +42,6 @@ _COLLECT_TICKS: Final = 100
 #: Bytes queued on the core's UART before an in-process read drains them (a run of at most
 #: ``_COLLECT_TICKS`` ticks adds far less than the rest of the 16 KiB buffer).
 _DRAIN_BYTES: Final = 4096
-#: Bytes sent before they are searched for fault reports (about 2 s of samples).
-_SCAN_BYTES: Final = 1 << 16
-
-
-def _payloads_of(data: bytes, message_type: int) -> list[bytes]:
-    """The valid payloads (CRC included) of one message type in a byte stream, in order (the C
-    decoder over every frame; :func:`~backend.hardware.firmware_core.decode_stream` keeps
-    all types)."""
-    max_frames = len(data) // 5 + 1
-    out = ctypes.create_string_buffer(max(1, len(data)))
-    lengths = (ctypes.c_uint32 * max_frames)()
-    count = library().cr_wire_decode_stream_of(
-        data, len(data), out, len(out), lengths, max_frames, None, message_type
-    )
-    raw = ctypes.string_at(out, sum(lengths[:count]))  # not .raw: a copy of the whole buffer
-    payloads = []
-    position = 0
-    for length in lengths[:count]:
-        payloads.append(raw[position : position + length])
-        position += length
-    return payloads
 
 
 class Plant(Protocol):
@@ -133,8 +107,7 @@ class FirmwareBoard:
         self.estop_input = False
         self._current = 0.0
         self.resets = 0
-        self._unscanned = bytearray()  # sent, not yet searched for fault reports
-        self._pending_reports: list[FaultReport] = []
+        self._reports = FaultReportScanner()
         self._outgoing = bytearray()
         self._sample_seq = 0
 
@@ -251,30 +224,7 @@ class FirmwareBoard:
         self._outgoing += data
         if len(self._outgoing) > 1 << 20:  # nobody reads: keep the last frames only
             del self._outgoing[: len(self._outgoing) - (1 << 16)]
-        self._unscanned += data
-        if len(self._unscanned) > _SCAN_BYTES:
-            self._keep_fault_reports()
-
-    def _keep_fault_reports(self) -> None:
-        """Keep the FAULT reports among the frames the core sent since the last scan (the last
-        64). Scanned in batches (and when they are taken): the C decoder checks every frame
-        and hands back only the FAULT payloads, so Python parses those, not the sample per
-        millisecond (a Python CRC each, once the simulated device's largest cost)."""
-        stream = self._unscanned
-        end = stream.rfind(DELIMITER) + 1
-        if end == 0:
-            del stream[:-256]  # no frame ended: not the core's output; keep a frame's worth
-            return
-        payloads = _payloads_of(bytes(stream[:end]), MessageType.FAULT)
-        del stream[:end]  # what is left is a frame still being sent
-        for payload in payloads:
-            try:
-                message = parse_payload(payload)
-            except ProtocolError:
-                continue  # as the stream decoder: a frame that does not parse is dropped
-            if isinstance(message, FaultReport):
-                self._pending_reports.append(message)
-        del self._pending_reports[:-64]
+        self._reports.feed(data)
 
     # -- the in-process view (the simulated device) ---------------------------------------------
 
@@ -289,7 +239,7 @@ class FirmwareBoard:
             if isinstance(message, Hello):
                 hello = message
             elif isinstance(message, FaultReport):
-                self._pending_reports.append(message)
+                self._reports.add(message)
         if hello is None:
             raise RuntimeError("the firmware core did not answer the handshake")
         return hello
@@ -402,9 +352,7 @@ class FirmwareBoard:
     def take_fault_reports(self) -> list[FaultReport]:
         """Fault reports the core sent since the last call."""
         self._collect()
-        self._keep_fault_reports()
-        reports, self._pending_reports = self._pending_reports, []
-        return reports
+        return self._reports.take()
 
     def status(self) -> HostStatus:
         """The core's state now."""

@@ -7,6 +7,12 @@ physics runs at a fine internal step (250 µs) and is advanced to the device's
 (real or virtual) time, not a copy of itself. The same C firmware as the emulator's
 (:class:`~backend.hardware.firmware_board.FirmwareBoard`) provides the watchdog, the e-stop
 latch and the fault latch.
+
+A written command is queued with its device time and applied there by the next read, in the
+same library call as the read (``cr_sim_command_read``): one call per control period instead
+of two. Anything else that uses the board (``core``, ``close``) applies the queue first, so what
+anyone sees is what applying each command when written would give, to the bit
+(``tests/hardware/test_sim_device.py``).
 """
 
 from __future__ import annotations
