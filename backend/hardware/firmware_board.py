@@ -326,15 +326,7 @@ class FirmwareBoard:
             reading = exchange.command_read(ticks, self._current, estop, command, read_ticks)
         except (OverflowError, struct.error):
             return None
-        current, status, faults, count, last_command, pending, measured = reading
-        # self._reading, written out (the simulated device's read, 1000 times a second)
-        self._current = current
-        self.time_us = time_us = self.time_us + (ticks + read_ticks) * tick_us
-        if pending > _DRAIN_BYTES:
-            self._collect()
-            self._outgoing.clear()
-        self._sample_seq = seq = (self._sample_seq + 1) & 0xFFFFFFFF
-        return seq, time_us, count, measured, status, faults, last_command
+        return self._reading(ticks + read_ticks, reading)
 
     def _reading(
         self, ticks: int, reading: tuple[float, int, int, int, int, int, float]
