@@ -1,15 +1,18 @@
 """The full-rate trial recording and its link-quality summary.
 
-:class:`TrialRecorder` preallocates one numpy column per trace column (``backend/model/trace.py``)
-for ``max_trial_s`` at the loop rate; the loop writes one row per tick; past capacity it stops
-and marks the recording truncated. Beside the rows it counts what the trial's quality needs:
-ticks with a new sample, the longest gap between new samples, saturated ticks, and the link's
-bad frames and CRC errors over the trial. A trial that renders a model on the host also records
-each component's torque, one column per component named after it (``torque_<name>``, N·m).
+:class:`TrialRecorder` preallocates a buffer of rows for ``max_trial_s`` at the loop rate, each
+row the trace columns (``backend/model/trace.py``) packed in schema order; the loop writes one
+row per tick (one ``struct`` call), the recording reads the buffer back as one numpy column per
+trace column, and past capacity the recorder stops and marks the recording truncated. Beside the
+rows it counts what the trial's quality needs: ticks with a new sample, the longest gap between
+new samples, saturated ticks, and the link's bad frames and CRC errors over the trial. A trial
+that renders a model on the host also records each component's torque, one column per component
+named after it (``torque_<name>``, N·m).
 """
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -85,11 +88,18 @@ class TrialRecorder:
                 f"component torque columns must be unique and not trace columns, got "
                 f"{', '.join(component_columns)}"
             )
-        self._columns = {
-            name: np.zeros(capacity, dtype=dtype) for name, dtype in TRACE_DTYPES.items()
-        }
-        self._components = tuple(np.zeros(capacity, np.float64) for _ in component_columns)
         self.component_columns = component_columns
+        # One packed row per tick (little-endian, no padding): the trace columns' types in
+        # schema order, then a float64 per component; the same layout as a numpy record.
+        types = [np.dtype(t) for t in TRACE_DTYPES.values()]
+        types += [np.dtype(np.float64)] * len(component_columns)
+        names = [*TRACE_DTYPES, *component_columns]
+        self._row = struct.Struct("<" + "".join(t.char for t in types))
+        self._dtype = np.dtype(
+            [(n, t.newbyteorder("<")) for n, t in zip(names, types, strict=True)]
+        )
+        self._buffer = bytearray(self._row.size * capacity)
+        self._no_torques = (0.0,) * len(component_columns)
         self.rows = 0
         self.truncated = False
         self.ticks = 0
@@ -126,23 +136,24 @@ class TrialRecorder:
     ) -> None:
         """One row: the trace columns in schema order, then the component torques [N·m] (a
         row without them, e.g. a tick whose update did not run, records 0 for each)."""
+        self.row((t, phi, phi_dot, theta, torque, torque_commanded, command, phase, flags), torques)
+
+    def row(self, values: tuple[float | int, ...], torques: tuple[float, ...] = ()) -> None:
+        """:meth:`append` with the trace columns as one tuple, in schema order (the loop's
+        call: the row is packed into the preallocated buffer in one call)."""
         i = self.rows
         if i >= self.capacity:
             self.truncated = True
             return
-        c = self._columns
-        c["t"][i] = t
-        c["phi"][i] = phi
-        c["phi_dot"][i] = phi_dot
-        c["theta"][i] = theta
-        c["torque"][i] = torque
-        c["torque_commanded"][i] = torque_commanded
-        c["command"][i] = command
-        c["phase"][i] = phase
-        c["flags"][i] = flags
+        row = self._row
         if torques:
-            for column, value in zip(self._components, torques, strict=True):
-                column[i] = value
+            if len(torques) != len(self.component_columns):
+                raise ValueError(
+                    f"{len(torques)} component torques for {len(self.component_columns)} columns"
+                )
+            row.pack_into(self._buffer, i * row.size, *values, *torques)
+        else:
+            row.pack_into(self._buffer, i * row.size, *values, *self._no_torques)
         self.rows = i + 1
 
     def quality(self, link_now: LinkCounters | None = None) -> dict[str, float]:
@@ -170,10 +181,11 @@ class TrialRecorder:
 
     def recording(self, link_now: LinkCounters | None = None) -> TrialRecording:
         """Copies of the filled rows (call once the loop has stopped writing)."""
-        n = self.rows
-        columns = {name: column[:n].copy() for name, column in self._columns.items()}
-        for name, column in zip(self.component_columns, self._components, strict=True):
-            columns[name] = column[:n].copy()
+        rows = np.frombuffer(self._buffer, self._dtype, count=self.rows)
+        columns = {
+            name: rows[name].astype(rows.dtype[name].newbyteorder("="))
+            for name in rows.dtype.names or ()
+        }
         return TrialRecording(
             self.trial_key,
             columns,

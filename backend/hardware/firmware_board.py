@@ -14,29 +14,26 @@ resets and the output comes up off, with ``RESET`` latched.
 
 from __future__ import annotations
 
+import struct
 from typing import Final, Protocol
 
+from backend.hardware.fault_reports import FaultReportScanner
 from backend.hardware.firmware_core import (
     DEFAULT_IWDG_US,
     DEFAULT_TICK_HZ,
     HostCore,
     HostStatus,
-    decode_stream,
     make_config,
 )
-from backend.hardware.native_knee import NativeKnee
+from backend.hardware.native_knee import NativeKnee, SimExchange
 from backend.hardware.protocol import (
-    DELIMITER,
     CommandMessage,
     FaultReport,
     FrameDecoder,
     Hello,
     HelloRequest,
-    MessageType,
-    ProtocolError,
     SampleMessage,
     encode,
-    parse_payload,
 )
 
 DEFAULT_WATCHDOG_MS: Final = 20
@@ -45,8 +42,6 @@ _COLLECT_TICKS: Final = 100
 #: Bytes queued on the core's UART before an in-process read drains them (a run of at most
 #: ``_COLLECT_TICKS`` ticks adds far less than the rest of the 16 KiB buffer).
 _DRAIN_BYTES: Final = 4096
-#: Bytes sent before they are searched for fault reports (about 2 s of samples).
-_SCAN_BYTES: Final = 1 << 16
 
 
 class Plant(Protocol):
@@ -91,6 +86,7 @@ class FirmwareBoard:
     ) -> None:
         self.plant = plant
         self.current_limit = current_limit
+        self._exchange: SimExchange | None = None
         self.core = HostCore(
             make_config(
                 device_id=device_id,
@@ -111,10 +107,21 @@ class FirmwareBoard:
         self.estop_input = False
         self._current = 0.0
         self.resets = 0
-        self._unscanned = bytearray()  # sent, not yet searched for fault reports
-        self._pending_reports: list[FaultReport] = []
+        self._reports = FaultReportScanner()
         self._outgoing = bytearray()
         self._sample_seq = 0
+
+    @property
+    def core(self) -> HostCore:
+        """The C core (replaceable, e.g. by a core configured otherwise, before first use)."""
+        return self._core
+
+    @core.setter
+    def core(self, core: HostCore) -> None:
+        self._core = core
+        plant = self.plant
+        #: The one-argument calls of the in-process read and command, with the plant in C.
+        self._exchange = plant.exchange(core) if isinstance(plant, NativeKnee) else None
 
     # -- time -----------------------------------------------------------------------------------
 
@@ -217,32 +224,7 @@ class FirmwareBoard:
         self._outgoing += data
         if len(self._outgoing) > 1 << 20:  # nobody reads: keep the last frames only
             del self._outgoing[: len(self._outgoing) - (1 << 16)]
-        self._unscanned += data
-        if len(self._unscanned) > _SCAN_BYTES:
-            self._keep_fault_reports()
-
-    def _keep_fault_reports(self) -> None:
-        """Keep the FAULT reports among the frames the core sent since the last scan (the last
-        64). Scanned in batches (and when they are taken): the C decoder checks every frame,
-        and only a FAULT payload is parsed here, not the sample per millisecond (a Python CRC
-        each, once the simulated device's largest cost)."""
-        stream = self._unscanned
-        end = stream.rfind(DELIMITER) + 1
-        if end == 0:
-            del stream[:-256]  # no frame ended: not the core's output; keep a frame's worth
-            return
-        payloads, _ = decode_stream(bytes(stream[:end]), max_frames=end // 5 + 1)
-        del stream[:end]  # what is left is a frame still being sent
-        for payload in payloads:
-            if payload[1] != MessageType.FAULT:
-                continue
-            try:
-                message = parse_payload(payload)
-            except ProtocolError:
-                continue  # as the stream decoder: a frame that does not parse is dropped
-            if isinstance(message, FaultReport):
-                self._pending_reports.append(message)
-        del self._pending_reports[:-64]
+        self._reports.feed(data)
 
     # -- the in-process view (the simulated device) ---------------------------------------------
 
@@ -257,7 +239,7 @@ class FirmwareBoard:
             if isinstance(message, Hello):
                 hello = message
             elif isinstance(message, FaultReport):
-                self._pending_reports.append(message)
+                self._reports.add(message)
         if hello is None:
             raise RuntimeError("the firmware core did not answer the handshake")
         return hello
@@ -272,48 +254,97 @@ class FirmwareBoard:
         self, seq: int, current_setpoint: float, flags: int, sample_seq: int, now_us: int
     ) -> None:
         """:meth:`handle_command` with the fields: the ticks up to ``now_us``, then the COMMAND
-        frame (encoded and polled in C). What the core sends stays queued until a read drains
-        it (:meth:`sample_at`) or fault reports are taken; in-process the samples are read
-        with :meth:`sample`, so the sent stream is dropped, not kept for :meth:`transmit`."""
-        if now_us - self.time_us >= self.tick_us:
+        frame (encoded and polled in C; with the plant in C, both in one library call). What
+        the core sends stays queued until a read drains it (:meth:`read_at`) or fault reports
+        are taken; in-process the samples are read with :meth:`read_at`, so the sent stream
+        is dropped, not kept for :meth:`transmit`."""
+        ticks = (now_us - self.time_us) // self.tick_us
+        exchange = self._exchange
+        if exchange is not None and ticks <= _COLLECT_TICKS:
+            command = (seq, current_setpoint, flags, sample_seq)
+            if ticks < 0:
+                ticks = 0
+            try:
+                current, pending = exchange.command(ticks, self._current, self.estop_input, command)
+            except (OverflowError, struct.error):
+                pass  # a set-point or number beyond the C field: converted as the C cast does
+            else:
+                self._current = current
+                self.time_us += ticks * self.tick_us
+                if pending > _DRAIN_BYTES:
+                    self._collect()
+                    self._outgoing.clear()
+                return
+        if ticks > 0:
             self.advance(now_us)
         self._current = self.core.command(seq, current_setpoint, flags, sample_seq)
         self._outgoing.clear()
 
     def sample_at(self, now_us: int) -> SampleMessage:
-        """The ticks up to ``now_us``, then :meth:`sample`: with the plant in C, one library
-        call (the simulated device's read, 1000 times a second)."""
-        plant = self.plant
-        if not isinstance(plant, NativeKnee):
+        """The ticks up to ``now_us``, then :meth:`sample` (:meth:`read_at`'s fields)."""
+        if self._exchange is None:
             self.advance(now_us)
             return self.sample()
-        ticks = (now_us - self.time_us) // self.tick_us
+        return SampleMessage(*self.read_at(now_us))
+
+    def read_at(self, now_us: int) -> tuple[int, int, int, float, int, int, int]:
+        """The ticks up to ``now_us``, then the fields of :meth:`sample` as a plain tuple
+        (``SampleMessage``'s order). With the plant in C one library call (the simulated
+        device's read, 1000 times a second); a long catch-up is drained between runs."""
+        exchange = self._exchange
+        if exchange is None:
+            self.advance(now_us)
+            return tuple(self.sample())  # type: ignore[return-value]
+        tick_us = self.tick_us
+        ticks = (now_us - self.time_us) // tick_us
         if ticks > _COLLECT_TICKS:  # a long catch-up: drained between runs
-            self._advance_native(plant, now_us - self.tick_us)
-            ticks = (now_us - self.time_us) // self.tick_us
-        reading = plant.read(self.core, ticks, self._current, self.estop_input)
-        self._current = reading.applied
-        self.time_us += ticks * self.tick_us
-        if reading.tx_pending > _DRAIN_BYTES:
+            self._advance_native(self.plant, now_us - tick_us)  # type: ignore[arg-type]
+            ticks = (now_us - self.time_us) // tick_us
+        if ticks < 0:
+            ticks = 0
+        return self._reading(ticks, exchange.read(ticks, self._current, self.estop_input))
+
+    def command_read_at(
+        self, command: tuple[int, float, int, int], command_us: int, now_us: int
+    ) -> tuple[int, int, int, float, int, int, int] | None:
+        """:meth:`command_at` of ``command`` (seq, set-point [A], flags, sample_seq) at
+        ``command_us``, then :meth:`read_at` at ``now_us``, in one library call; None (and
+        nothing done) where the two calls are needed: the plant in Python, a long catch-up
+        or a number beyond the C fields."""
+        exchange = self._exchange
+        if exchange is None:
+            return None
+        tick_us = self.tick_us
+        ticks = (command_us - self.time_us) // tick_us
+        if ticks < 0:
+            ticks = 0
+        read_ticks = (now_us - self.time_us) // tick_us - ticks
+        if ticks > _COLLECT_TICKS or read_ticks > _COLLECT_TICKS:
+            return None
+        estop = self.estop_input
+        try:
+            reading = exchange.command_read(ticks, self._current, estop, command, read_ticks)
+        except (OverflowError, struct.error):
+            return None
+        return self._reading(ticks + read_ticks, reading)
+
+    def _reading(
+        self, ticks: int, reading: tuple[float, int, int, int, int, int, float]
+    ) -> tuple[int, int, int, float, int, int, int]:
+        """After ``ticks`` board periods and a read: the clock, the UART drain, the sample."""
+        current, status, faults, count, last_command, pending, measured = reading
+        self._current = current
+        self.time_us = time_us = self.time_us + ticks * self.tick_us
+        if pending > _DRAIN_BYTES:
             self._collect()
             self._outgoing.clear()
         self._sample_seq = seq = (self._sample_seq + 1) & 0xFFFFFFFF
-        return SampleMessage(
-            seq,
-            self.time_us,
-            reading.encoder_count,
-            reading.measured,
-            reading.status,
-            reading.faults,
-            reading.last_command_seq,
-        )
+        return seq, time_us, count, measured, status, faults, last_command
 
     def take_fault_reports(self) -> list[FaultReport]:
         """Fault reports the core sent since the last call."""
         self._collect()
-        self._keep_fault_reports()
-        reports, self._pending_reports = self._pending_reports, []
-        return reports
+        return self._reports.take()
 
     def status(self) -> HostStatus:
         """The core's state now."""
