@@ -176,7 +176,7 @@ class TrialRecorder:
         rows = self.rows  # the loop writes a row before it counts it
         if rows < 2:
             return 0.0
-        t = self._columns["t"]
+        t = np.frombuffer(self._buffer, self._dtype, count=rows)["t"]
         return float(t[rows - 1] - t[0])
 
     def recording(self, link_now: LinkCounters | None = None) -> TrialRecording:

@@ -154,18 +154,37 @@ def build_library() -> Path:
     return LIBRARY_PATH
 
 
+def _out_of_date() -> bool:
+    """Whether the library is missing or older than a source it is built from (the core, the
+    host port, the HAL header, the Makefile): a checkout that changed the C since the last
+    build must not load the old library."""
+    if not LIBRARY_PATH.exists():
+        return True
+    built = LIBRARY_PATH.stat().st_mtime
+    sources = [FIRMWARE_DIR / "Makefile", FIRMWARE_DIR / "hal.h"]
+    for folder in (FIRMWARE_DIR / "core", FIRMWARE_DIR / "ports" / "host"):
+        sources += [*folder.glob("*.c"), *folder.glob("*.h")]
+    return any(path.stat().st_mtime > built for path in sources if path.exists())
+
+
 def library() -> ctypes.CDLL:
-    """The loaded host library, built first if it is missing."""
+    """The loaded host library, built first if it is missing or out of date."""
     global _lib
     if _lib is not None:
         return _lib
-    if not LIBRARY_PATH.exists():
+    if _out_of_date():
         build_library()
     lib = ctypes.CDLL(str(LIBRARY_PATH))
-    _declare_board(lib)
-    _declare_model(lib)
-    _declare_wire(lib)
-    _declare_knee(lib)
+    try:
+        _declare_board(lib)
+        _declare_model(lib)
+        _declare_wire(lib)
+        _declare_knee(lib)
+    except AttributeError as error:  # a function this version needs is missing
+        raise FirmwareLibraryError(
+            f"{LIBRARY_PATH} is not the library of this checkout ({error}); rebuild it with "
+            "make -C firmware host"
+        ) from None
     _lib = lib
     return lib
 
