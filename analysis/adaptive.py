@@ -432,10 +432,8 @@ def write_adaptive_report(paths: Sequence[Path], out_dir: Path) -> dict[str, Any
             parts.append(f'<p><img alt="{html.escape(figure_name)}" src="{data_uri(png)}"></p>')
     summary = {"adaptive": _summary(results)}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
-    style = (
-        "body{font-family:system-ui,sans-serif;margin:2em}td,th{padding:2px 8px}"
+    style = "body{font-family:system-ui,sans-serif;margin:2em}td,th{padding:2px 8px}" \
         "table{border-collapse:collapse}tr:nth-child(even){background:#f3f3f3}img{max-width:100%}"
-    )
     page = (f"<!doctype html><html lang=en><meta charset=utf-8><title>Adaptive sessions</title>"
             f"<style>{style}</style><body>{''.join(parts)}</body></html>")  # fmt: skip
     (out_dir / "report.html").write_text(page, encoding="utf-8")

@@ -107,7 +107,7 @@ def bootstrap_best(
         top = means.max(axis=1, keepdims=True)
         is_top = means == top
         wins += (is_top / is_top.sum(axis=1, keepdims=True)).sum(axis=0)
-        best_means[done : done + size] = means[:, best_combination]
+        best_means[done:done + size] = means[:, best_combination]
         done += size
     finite = best_means[np.isfinite(best_means)]
     if finite.size:

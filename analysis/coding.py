@@ -46,9 +46,7 @@ def observation_codes(
     values: Sequence[np.ndarray], levels: Sequence[Sequence[float]]
 ) -> np.ndarray:
     """Level codes (observations × factors) of raw factor values."""
-    return np.column_stack(
-        [
-            np.searchsorted(np.asarray(lv), np.asarray(v, dtype=np.float64))
-            for v, lv in zip(values, levels, strict=True)
-        ]
-    ).astype(np.int64)
+    return np.column_stack([
+        np.searchsorted(np.asarray(lv), np.asarray(v, dtype=np.float64))
+        for v, lv in zip(values, levels, strict=True)
+    ]).astype(np.int64)

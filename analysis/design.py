@@ -49,9 +49,8 @@ class Layout:
 
     def combination_codes(self) -> np.ndarray:
         """Integer level codes (combinations × factors)."""
-        return np.array(
-            list(itertools.product(*(range(n) for n in self.n_levels))), dtype=np.int64
-        ).reshape(-1, len(self.factors))
+        return np.array(list(itertools.product(*(range(n) for n in self.n_levels))),
+                        dtype=np.int64).reshape(-1, len(self.factors))
 
     def params(self, combination: int) -> dict[str, float]:
         """The factor values of combination number ``combination``."""

@@ -63,18 +63,12 @@ def ratings_map(layout: Layout, ranking: Sequence[RankedCombination]) -> bytes:
     for panel, levels in enumerate(panel_levels):
         ax = axes[panel]
         values = grid[:, :, panel]
-        image = ax.imshow(values, origin="lower", cmap="viridis", vmin=1.0, vmax=3.0, aspect="auto")
+        image = ax.imshow(values, origin="lower", cmap="viridis", vmin=1.0, vmax=3.0,
+                          aspect="auto")
         for r, c in itertools.product(range(rows_n), range(cols_n)):
             if np.isfinite(values[r, c]):
-                ax.text(
-                    c,
-                    r,
-                    f"{values[r, c]:.2f}",
-                    ha="center",
-                    va="center",
-                    color="white" if values[r, c] < 2.2 else "black",
-                    fontsize=9,
-                )
+                ax.text(c, r, f"{values[r, c]:.2f}", ha="center", va="center",
+                        color="white" if values[r, c] < 2.2 else "black", fontsize=9)
             combination = (r * cols_n + c) * len(panel_levels) + panel
             if combination == best:
                 ax.add_patch(_rectangle(c, r))
@@ -96,15 +90,8 @@ def ratings_map(layout: Layout, ranking: Sequence[RankedCombination]) -> bytes:
 def _rectangle(column: int, row: int):  # type: ignore[no-untyped-def]
     from matplotlib.patches import Rectangle
 
-    return Rectangle(
-        (column - 0.5, row - 0.5),
-        1.0,
-        1.0,
-        fill=False,
-        edgecolor="red",
-        linewidth=3.0,
-        label="best",
-    )
+    return Rectangle((column - 0.5, row - 0.5), 1.0, 1.0, fill=False, edgecolor="red",
+                     linewidth=3.0, label="best")
 
 
 def main_effect_intervals(layout: Layout, factor: int) -> list[tuple[float, float, float]]:
@@ -113,16 +100,13 @@ def main_effect_intervals(layout: Layout, factor: int) -> list[tuple[float, floa
     result = []
     for level in range(layout.n_levels[factor]):
         cells = layout.cell_means[:, codes == level]
-        per_participant = np.array(
-            [np.mean(row[~np.isnan(row)]) for row in cells if (~np.isnan(row)).any()]
-        )
+        per_participant = np.array([
+            np.mean(row[~np.isnan(row)]) for row in cells if (~np.isnan(row)).any()
+        ])
         mean = float(per_participant.mean())
         if len(per_participant) > 1:
-            half = float(
-                stats.t.ppf(0.975, len(per_participant) - 1)
-                * per_participant.std(ddof=1)
-                / np.sqrt(len(per_participant))
-            )
+            half = float(stats.t.ppf(0.975, len(per_participant) - 1)
+                         * per_participant.std(ddof=1) / np.sqrt(len(per_participant)))
         else:
             half = float("nan")
         result.append((mean, mean - half, mean + half))
@@ -191,17 +175,8 @@ def trace_figure(trace: Trace) -> bytes:
     torque_ax.set_ylabel("torque T (N·m)")
     torque_ax.set_xlabel("time t (s)")
     for ax in (velocity_ax, torque_ax):
-        ax.fill_between(
-            trace.t,
-            0,
-            1,
-            where=trace.stick,
-            step="mid",
-            alpha=0.2,
-            color="gray",
-            transform=ax.get_xaxis_transform(),
-            label="sticking",
-        )
+        ax.fill_between(trace.t, 0, 1, where=trace.stick, step="mid", alpha=0.2,
+                        color="gray", transform=ax.get_xaxis_transform(), label="sticking")
         ax.grid(alpha=0.3)
     parts = f"; components: {', '.join(trace.components)}" if trace.components else ""
     velocity_ax.set_title(f"{trace.label} (shaded: sticking{parts})")

@@ -49,27 +49,11 @@ class MixedModel:
 def mixed_model(frame: pd.DataFrame, layout: Layout) -> MixedModel:
     n_groups = frame["participant"].nunique()
     if n_groups < 2:
-        return MixedModel(
-            (),
-            float("nan"),
-            float("nan"),
-            len(frame),
-            n_groups,
-            False,
-            (),
-            "needs at least two participants",
-        )
+        return MixedModel((), float("nan"), float("nan"), len(frame), n_groups, False, (),
+                          "needs at least two participants")
     if float(np.ptp(frame["rating"].to_numpy(dtype=np.float64))) == 0.0:
-        return MixedModel(
-            (),
-            float("nan"),
-            float("nan"),
-            len(frame),
-            n_groups,
-            False,
-            (),
-            "every rating is the same value, so there is no variance to model",
-        )
+        return MixedModel((), float("nan"), float("nan"), len(frame), n_groups, False, (),
+                          "every rating is the same value, so there is no variance to model")
     codes = observation_codes([frame[f].to_numpy() for f in layout.factors], layout.levels)
     terms = all_terms(len(layout.factors))
     design, slices = effect_design(codes, layout.n_levels, terms)
@@ -84,11 +68,8 @@ def mixed_model(frame: pd.DataFrame, layout: Layout) -> MixedModel:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            model = MixedLM(
-                frame["rating"].to_numpy(dtype=np.float64),
-                exog,
-                groups=frame["participant"].to_numpy(),
-            )
+            model = MixedLM(frame["rating"].to_numpy(dtype=np.float64), exog,
+                            groups=frame["participant"].to_numpy())
             result = model.fit(reml=True)
             coef = np.asarray(result.fe_params)
             cov = np.asarray(result.cov_params())[: exog.shape[1], : exog.shape[1]]
@@ -97,22 +78,11 @@ def mixed_model(frame: pd.DataFrame, layout: Layout) -> MixedModel:
                 shifted = slice(columns.start + 1, columns.stop + 1)
                 chi2 = wald_chi2(coef[shifted], cov[shifted, shifted])
                 df = columns.stop - columns.start
-                rows.append(
-                    WaldRow(
-                        term_name(term, layout.factors), chi2, df, float(stats.chi2.sf(chi2, df))
-                    )
-                )
+                rows.append(WaldRow(term_name(term, layout.factors), chi2, df,
+                                    float(stats.chi2.sf(chi2, df))))
         except (ValueError, np.linalg.LinAlgError) as error:
-            return MixedModel(
-                (),
-                float("nan"),
-                float("nan"),
-                len(frame),
-                n_groups,
-                False,
-                (),
-                f"the mixed model could not be fitted ({error})",
-            )
+            return MixedModel((), float("nan"), float("nan"), len(frame), n_groups, False, (),
+                              f"the mixed model could not be fitted ({error})")
     messages = tuple(dict.fromkeys(str(w.message).splitlines()[0].rstrip(".") for w in caught))
     return MixedModel(
         tuple(rows),

@@ -40,9 +40,8 @@ def ordinal_model(frame: pd.DataFrame, layout: Layout) -> OrdinalModel:
     grouped = np.round(frame["rating"].to_numpy(dtype=np.float64) * 2.0) / 2.0
     categories = tuple(float(c) for c in np.unique(grouped))
     if len(categories) < 2:
-        return OrdinalModel(
-            (), {}, categories, len(frame), False, (), "all ratings fall in one category"
-        )
+        return OrdinalModel((), {}, categories, len(frame), False, (),
+                            "all ratings fall in one category")
     codes = observation_codes([frame[f].to_numpy() for f in layout.factors], layout.levels)
     terms = [(i,) for i in range(len(layout.factors))]
     design, slices = effect_design(codes, layout.n_levels, terms)
@@ -59,36 +58,21 @@ def ordinal_model(frame: pd.DataFrame, layout: Layout) -> OrdinalModel:
         except (ValueError, np.linalg.LinAlgError) as error:
             # A singular information matrix: typically a factor level whose ratings all fall
             # in one category (separation), so some shifts are unbounded.
-            return OrdinalModel(
-                (),
-                {},
-                categories,
-                len(frame),
-                False,
-                (),
-                f"the ordinal model could not be fitted ({error}); this "
-                "usually means some level's ratings all fall in one category",
-            )
+            return OrdinalModel((), {}, categories, len(frame), False, (),
+                                f"the ordinal model could not be fitted ({error}); this "
+                                "usually means some level's ratings all fall in one category")
     if not np.all(np.isfinite(cov)):
-        return OrdinalModel(
-            (),
-            {},
-            categories,
-            len(frame),
-            False,
-            (),
-            "the ordinal model's covariance is not finite (separation: some "
-            "level's ratings all fall in one category)",
-        )
+        return OrdinalModel((), {}, categories, len(frame), False, (),
+                            "the ordinal model's covariance is not finite (separation: some "
+                            "level's ratings all fall in one category)")
     rows = []
     shifts: dict[str, list[float]] = {}
     for term, columns in zip(terms, slices, strict=True):
         beta = coef[columns]
         chi2 = wald_chi2(beta, cov[columns, columns])
         df = columns.stop - columns.start
-        rows.append(
-            WaldRow(term_name(term, layout.factors), chi2, df, float(stats.chi2.sf(chi2, df)))
-        )
+        rows.append(WaldRow(term_name(term, layout.factors), chi2, df,
+                            float(stats.chi2.sf(chi2, df))))
         shifts[layout.factors[term[0]]] = [*beta.tolist(), float(-beta.sum())]
     converged = bool(result.mle_retvals.get("converged", False))
     messages = tuple(dict.fromkeys(str(w.message).splitlines()[0].rstrip(".") for w in caught))

@@ -76,9 +76,8 @@ def load_ratings(path: Path, exclude_degraded: bool = False) -> Ratings:
         AnalysisInputError: the path does not exist, is empty, or its rows break the contract.
     """
     if not path.exists():
-        raise AnalysisInputError(
-            f"{path}: no such file or folder (expected a ratings CSV, a data folder or a database)"
-        )
+        raise AnalysisInputError(f"{path}: no such file or folder (expected a ratings CSV, "
+                                 "a data folder or a database)")
     if is_store(path):
         return _load_store(path, exclude_degraded)
     return _load_csv(path, exclude_degraded)
@@ -93,10 +92,8 @@ def _load_csv(path: Path, exclude_degraded: bool) -> Ratings:
     try:
         frame = pd.read_csv(path, dtype={"participant": str, "status": str}, skipinitialspace=True)
     except pd.errors.EmptyDataError:
-        raise AnalysisInputError(
-            f"{path}: the file is empty (expected a ratings CSV with a "
-            f"header row: {', '.join(REQUIRED_COLUMNS)})"
-        ) from None
+        raise AnalysisInputError(f"{path}: the file is empty (expected a ratings CSV with a "
+                                 f"header row: {', '.join(REQUIRED_COLUMNS)})") from None
     except (pd.errors.ParserError, UnicodeDecodeError) as error:
         first_line = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise AnalysisInputError(f"{path}: not a readable CSV file ({first_line})") from None
@@ -107,10 +104,8 @@ def _load_store(path: Path, exclude_degraded: bool) -> Ratings:
     try:
         from backend.store.public import read_ratings
     except ImportError:
-        raise AnalysisInputError(
-            f"{path}: reading a data folder or database needs "
-            "backend.store.public, which is not available"
-        ) from None
+        raise AnalysisInputError(f"{path}: reading a data folder or database needs "
+                                 "backend.store.public, which is not available") from None
     try:
         rows = read_ratings(path)
     except (OSError, ValueError, LookupError) as error:
@@ -259,12 +254,14 @@ def combine(ratings: Sequence[Ratings], source: str) -> Ratings:
         for reason, count in r.excluded.items():
             excluded[reason] = excluded.get(reason, 0) + count
     rated = set(frame["participant"].tolist())
-    without = tuple(
-        dict.fromkeys(p for r in ratings for p in r.participants_without_ratings if p not in rated)
-    )
+    without = tuple(dict.fromkeys(
+        p for r in ratings for p in r.participants_without_ratings if p not in rated
+    ))
     counts = [r.degraded_excluded for r in ratings if r.degraded_excluded is not None]
     degraded = sum(counts) if counts else None
-    return Ratings(frame, source, sum(r.n_rows_read for r in ratings), excluded, without, degraded)
+    return Ratings(
+        frame, source, sum(r.n_rows_read for r in ratings), excluded, without, degraded
+    )
 
 
 def _row_numbers(mask: pd.Series, limit: int = 5) -> str:

@@ -55,9 +55,8 @@ def repeated_measures(layout: Layout) -> RepeatedMeasures:
     excluded = tuple(p for p, ok in zip(layout.participants, complete, strict=True) if not ok)
     n = int(complete.sum())
     if n < 2:
-        return RepeatedMeasures(
-            (), n, excluded, "needs at least two participants who rated every combination"
-        )
+        return RepeatedMeasures((), n, excluded,
+                                "needs at least two participants who rated every combination")
     cells = layout.cell_means[complete]
     subjects = [p for p, ok in zip(layout.participants, complete, strict=True) if ok]
     if n <= ANOVARM_MAX_SUBJECTS:
@@ -72,11 +71,8 @@ def repeated_measures(layout: Layout) -> RepeatedMeasures:
         f_value, df1, df2, p = tests[name]
         scores = cells @ _effect_contrasts(layout.n_levels, term)
         epsilon, w, w_p = _sphericity(scores)
-        p_gg = (
-            float(stats.f.sf(f_value, epsilon * df1, epsilon * df2))
-            if np.isfinite(f_value) and np.isfinite(epsilon)
-            else float("nan")
-        )
+        p_gg = float(stats.f.sf(f_value, epsilon * df1, epsilon * df2)) \
+            if np.isfinite(f_value) and np.isfinite(epsilon) else float("nan")
         rows.append(RmRow(name, f_value, df1, df2, p, epsilon, p_gg, w, w_p))
     return RepeatedMeasures(tuple(rows), n, excluded, method)
 
@@ -102,12 +98,8 @@ def anovarm_tests(cells: np.ndarray, subjects: list[str], layout: Layout) -> Tes
         table = AnovaRM(frame, "rating", "participant", within=list(layout.factors)).fit()
     anova = table.anova_table
     return {
-        str(name): (
-            float(row["F Value"]),
-            float(row["Num DF"]),
-            float(row["Den DF"]),
-            float(row["Pr > F"]),
-        )
+        str(name): (float(row["F Value"]), float(row["Num DF"]), float(row["Den DF"]),
+                    float(row["Pr > F"]))
         for name, row in anova.iterrows()
     }
 

@@ -49,9 +49,8 @@ def write_report(
     (out_dir / "tables").mkdir(exist_ok=True)
     (out_dir / "figures").mkdir(exist_ok=True)
     data = summary(analysis)
-    (out_dir / "summary.json").write_text(
-        json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8"
-    )
+    (out_dir / "summary.json").write_text(json.dumps(data, indent=2, allow_nan=False) + "\n",
+                                          encoding="utf-8")
     for name, table in tables(analysis).items():
         table.to_csv(out_dir / "tables" / f"{name}.csv", index=False)
     pngs = {
@@ -66,40 +65,33 @@ def write_report(
         trace_names.append(name)
     for name, png in pngs.items():
         (out_dir / "figures" / f"{name}.png").write_bytes(png)
-    empty = [
-        _params(analysis.layout.params(c))
-        for c in range(len(analysis.layout.combinations))
-        if c not in {item.combination for item in analysis.ranking}
-    ]
+    empty = [_params(analysis.layout.params(c)) for c in range(len(analysis.layout.combinations))
+             if c not in {item.combination for item in analysis.ranking}]
     template = (resources.files("analysis") / TEMPLATE_FILE).read_text(encoding="utf-8")
-    html = (
-        Environment(autoescape=True)
-        .from_string(template)
-        .render(
-            title=title or f"Crepitus rating analysis: {Path(analysis.ratings.source).name}",
-            s=data,
-            incomplete=data["incomplete_cells"],
-            empty_combos=empty,
-            n_sets=analysis.n_sets,
-            max_listed=MAX_LISTED,
-            ss_reason=readings.SS_REASON,
-            sentences=[paper_sentence(r, analysis.anova.df_resid) for r in analysis.anova.rows],
-            bootstrap_reading=readings.bootstrap_reading(analysis),
-            rm_reading=readings.repeated_reading(analysis),
-            sphericity=readings.sphericity_note(analysis),
-            mixed_reading=readings.mixed_reading(analysis),
-            ordinal_reading=readings.ordinal_reading(analysis),
-            retest_reading=readings.retest_reading(analysis),
-            agreement_reading=readings.agreement_reading(analysis),
-            images={name: figures.data_uri(png) for name, png in pngs.items()},
-            captions=CAPTIONS,
-            trace_names=trace_names,
-            num=_num,
-            fmt_f=lambda v: format_f(float("nan") if v is None else v),
-            fmt_p=lambda v: format_p(float("nan") if v is None else v),
-            params=_params,
-            significance=significance,
-        )
+    html = Environment(autoescape=True).from_string(template).render(
+        title=title or f"Crepitus rating analysis: {Path(analysis.ratings.source).name}",
+        s=data,
+        incomplete=data["incomplete_cells"],
+        empty_combos=empty,
+        n_sets=analysis.n_sets,
+        max_listed=MAX_LISTED,
+        ss_reason=readings.SS_REASON,
+        sentences=[paper_sentence(r, analysis.anova.df_resid) for r in analysis.anova.rows],
+        bootstrap_reading=readings.bootstrap_reading(analysis),
+        rm_reading=readings.repeated_reading(analysis),
+        sphericity=readings.sphericity_note(analysis),
+        mixed_reading=readings.mixed_reading(analysis),
+        ordinal_reading=readings.ordinal_reading(analysis),
+        retest_reading=readings.retest_reading(analysis),
+        agreement_reading=readings.agreement_reading(analysis),
+        images={name: figures.data_uri(png) for name, png in pngs.items()},
+        captions=CAPTIONS,
+        trace_names=trace_names,
+        num=_num,
+        fmt_f=lambda v: format_f(float("nan") if v is None else v),
+        fmt_p=lambda v: format_p(float("nan") if v is None else v),
+        params=_params,
+        significance=significance,
     )
     (out_dir / "report.html").write_text(html, encoding="utf-8")
     return data

@@ -45,40 +45,24 @@ def summary(analysis: Analysis) -> dict[str, Any]:
         "ss_type": anova.ss_type,
         "n_cells": anova.n_obs,
         "anova": [
-            {
-                "term": r.term,
-                "df": r.df,
-                "df_resid": anova.df_resid,
-                "F": r.F,
-                "p": r.p,
-                "partial_eta_sq": r.partial_eta_sq,
-                "sum_sq": r.sum_sq,
-                "mean_sq": r.mean_sq,
-            }
+            {"term": r.term, "df": r.df, "df_resid": anova.df_resid, "F": r.F, "p": r.p,
+             "partial_eta_sq": r.partial_eta_sq, "sum_sq": r.sum_sq, "mean_sq": r.mean_sq}
             for r in anova.rows
         ],
         "anova_residual": {"sum_sq": anova.residual_sum_sq, "df": anova.df_resid},
         "best": {
-            "params": best.params,
-            "mean": best.mean,
-            "sd": best.sd,
+            "params": best.params, "mean": best.mean, "sd": best.sd,
             "participant_means": best.participant_means,
             "participant_tops": best.participant_tops,
         },
         "ranking": [
-            {
-                "params": item.params,
-                "mean": item.mean,
-                "sd": item.sd,
-                "n_participants": item.n_participants,
-                "participant_tops": item.participant_tops,
-                "p_best": float(boot.p_best[item.combination]),
-            }
+            {"params": item.params, "mean": item.mean, "sd": item.sd,
+             "n_participants": item.n_participants, "participant_tops": item.participant_tops,
+             "p_best": float(boot.p_best[item.combination])}
             for item in analysis.ranking
         ],
         "bootstrap": {
-            "seed": boot.seed,
-            "n_resamples": boot.n_resamples,
+            "seed": boot.seed, "n_resamples": boot.n_resamples,
             "resampled": "participants, with replacement",
             "best_mean_ci95": list(boot.best_mean_ci95),
             "best_p_best": float(boot.p_best[best.combination]),
@@ -107,39 +91,20 @@ def tables(analysis: Analysis) -> dict[str, pd.DataFrame]:
     """Name → table, written as ``tables/<name>.csv``."""
     anova = analysis.anova
     anova_rows = [
-        {
-            "term": r.term,
-            "sum_sq": r.sum_sq,
-            "df": r.df,
-            "mean_sq": r.mean_sq,
-            "F": r.F,
-            "p": r.p,
-            "partial_eta_sq": r.partial_eta_sq,
-        }
+        {"term": r.term, "sum_sq": r.sum_sq, "df": r.df, "mean_sq": r.mean_sq, "F": r.F,
+         "p": r.p, "partial_eta_sq": r.partial_eta_sq}
         for r in anova.rows
     ]
-    anova_rows.append(
-        {
-            "term": "Residual",
-            "sum_sq": anova.residual_sum_sq,
-            "df": anova.df_resid,
-            "mean_sq": anova.residual_sum_sq / anova.df_resid if anova.df_resid else float("nan"),
-        }
-    )
-    ranking = pd.DataFrame(
-        [
-            {
-                "rank": i + 1,
-                **item.params,
-                "mean": item.mean,
-                "sd": item.sd,
-                "n_participants": item.n_participants,
-                "participant_tops": item.participant_tops,
-                "p_best": float(analysis.bootstrap.p_best[item.combination]),
-            }
-            for i, item in enumerate(analysis.ranking)
-        ]
-    )
+    anova_rows.append({"term": "Residual", "sum_sq": anova.residual_sum_sq,
+                       "df": anova.df_resid,
+                       "mean_sq": anova.residual_sum_sq / anova.df_resid
+                       if anova.df_resid else float("nan")})
+    ranking = pd.DataFrame([
+        {"rank": i + 1, **item.params, "mean": item.mean, "sd": item.sd,
+         "n_participants": item.n_participants, "participant_tops": item.participant_tops,
+         "p_best": float(analysis.bootstrap.p_best[item.combination])}
+        for i, item in enumerate(analysis.ranking)
+    ])
     cells = analysis.layout.cell_frame()
     return {
         "anova": pd.DataFrame(anova_rows),
@@ -150,15 +115,8 @@ def tables(analysis: Analysis) -> dict[str, pd.DataFrame]:
         "ordinal_model": pd.DataFrame([asdict(r) for r in analysis.ordinal.rows]),
         "test_retest": pd.DataFrame([asdict(r) for r in analysis.retest]),
         "incomplete_cells": pd.DataFrame(
-            [
-                {
-                    "participant": c.participant,
-                    **c.params,
-                    "n_ratings": c.n_ratings,
-                    "expected": c.expected,
-                }
-                for c in analysis.incomplete_cells
-            ],
+            [{"participant": c.participant, **c.params, "n_ratings": c.n_ratings,
+              "expected": c.expected} for c in analysis.incomplete_cells],
             columns=["participant", *analysis.layout.factors, "n_ratings", "expected"],
         ),
     }

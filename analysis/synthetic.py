@@ -65,9 +65,10 @@ def generate(study: SyntheticStudy | None = None) -> pd.DataFrame:
     n_combos = len(combos)
     n_trials = study.n_participants * study.n_sets * n_combos
     offsets = rng.normal(0.0, study.participant_sd, study.n_participants)
-    orders = np.array(
-        [rng.permutation(n_combos) for _ in range(study.n_participants * study.n_sets)]
-    )  # PsychoPy "random": each set a fresh shuffle
+    orders = np.array([
+        rng.permutation(n_combos)
+        for _ in range(study.n_participants * study.n_sets)
+    ])  # PsychoPy "random": each set a fresh shuffle
     combo_index = orders.reshape(-1)
     codes = np.array(combos)[combo_index]
     participant_index = np.repeat(np.arange(study.n_participants), study.n_sets * n_combos)
@@ -83,26 +84,21 @@ def generate(study: SyntheticStudy | None = None) -> pd.DataFrame:
     rating = np.clip(np.round(raw / study.rating_step) * study.rating_step, 1.0, 3.0)
     width = max(1, len(str(study.n_participants)))
     participant = np.array([f"P{i + 1:0{width}d}" for i in range(study.n_participants)])
-    frame = pd.DataFrame(
-        {
-            "participant": participant[participant_index],
-            "session_id": [f"S{i + 1:0{width}d}" for i in participant_index],
-            "experiment": "paper_27x2",
-            "experiment_version": 1,
-            "seed": study.seed,
-            "set": set_number,
-            "index_in_set": np.tile(
-                np.arange(1, n_combos + 1), study.n_participants * study.n_sets
-            ),
-            "overall_index": np.tile(
-                np.arange(1, study.n_sets * n_combos + 1), study.n_participants
-            ),
-            "T_k": np.asarray(PAPER_LEVELS["T_k"])[codes[:, 0]],
-            "T_smax": np.asarray(PAPER_LEVELS["T_smax"])[codes[:, 1]],
-            "J": np.asarray(PAPER_LEVELS["J"])[codes[:, 2]],
-            "k_r": PAPER_ROTARY_STIFFNESS,
-            "rating": rating,
-            "status": "rated",
-        }
-    )
+    frame = pd.DataFrame({
+        "participant": participant[participant_index],
+        "session_id": [f"S{i + 1:0{width}d}" for i in participant_index],
+        "experiment": "paper_27x2",
+        "experiment_version": 1,
+        "seed": study.seed,
+        "set": set_number,
+        "index_in_set": np.tile(np.arange(1, n_combos + 1), study.n_participants * study.n_sets),
+        "overall_index": np.tile(np.arange(1, study.n_sets * n_combos + 1),
+                                 study.n_participants),
+        "T_k": np.asarray(PAPER_LEVELS["T_k"])[codes[:, 0]],
+        "T_smax": np.asarray(PAPER_LEVELS["T_smax"])[codes[:, 1]],
+        "J": np.asarray(PAPER_LEVELS["J"])[codes[:, 2]],
+        "k_r": PAPER_ROTARY_STIFFNESS,
+        "rating": rating,
+        "status": "rated",
+    })
     return frame

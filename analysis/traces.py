@@ -27,8 +27,7 @@ NOT_COMPONENTS: Final = ("torque_commanded",)
 def component_columns(names: Iterable[str]) -> list[str]:
     """The per-component torque columns among ``names`` (``torque_<component>``), in order."""
     return [
-        name
-        for name in names
+        name for name in names
         if isinstance(name, str) and name.startswith("torque_") and name not in NOT_COMPONENTS
     ]
 
@@ -118,8 +117,7 @@ def load_stored_traces(
         if best_params is None:
             return []
         stored = [
-            s
-            for s in stored
+            s for s in stored
             if s.status == "rated"
             and all(
                 key in s.params and abs(s.params[key] - value) <= 1e-9 * max(1.0, abs(value))

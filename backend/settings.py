@@ -95,9 +95,8 @@ class Settings(BaseSettings):
         "trial when it runs out.",
     )
     experimenter_secret: str | None = Field(
-        None,
-        description="Experimenter login (≥ 16 characters, not guessable); generated at "
-        "start if not given.",
+        None, description="Experimenter login (≥ 16 characters, not guessable); generated at "
+        "start if not given."
     )
     require_auth: bool | None = Field(
         None, description="Force login on or off; default: on unless bound to loopback."
@@ -149,14 +148,12 @@ class Settings(BaseSettings):
 
     # -- web security (docs/api.md "Security") ------------------------------------------------
     allowed_hosts: tuple[str, ...] = Field(
-        (),
-        description="Extra Host names the server answers to, beside the bind address, "
-        "localhost and the public URL's host (DNS rebinding guard).",
+        (), description="Extra Host names the server answers to, beside the bind address, "
+        "localhost and the public URL's host (DNS rebinding guard)."
     )
     trusted_proxy: str | None = Field(
-        None,
-        description="Address(es) of a reverse proxy whose X-Forwarded-For is believed; "
-        "without it the peer address is the client (rate limits key on it).",
+        None, description="Address(es) of a reverse proxy whose X-Forwarded-For is believed; "
+        "without it the peer address is the client (rate limits key on it)."
     )
     max_body_bytes: Annotated[int, Field(ge=1024, le=16 * 1024 * 1024)] = Field(
         64 * 1024, description="Largest request body in bytes (larger: 413, never read in full)."

@@ -316,8 +316,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--random", type=int, default=6, help="random surfaces")
     parser.add_argument("--random-sessions", type=int, default=60, help="sessions per random one")
     parser.add_argument(
-        "--family",
-        default=",".join(map(str, FAMILY_HELD_OUT)),
+        "--family", default=",".join(map(str, FAMILY_HELD_OUT)),
         help=f"seeded surface families, comma-separated (held out: {FAMILY_HELD_OUT}; "
         f"tuning: {FAMILY_TUNING})",
     )
@@ -326,14 +325,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (surfaces)")
     parser.add_argument("--speed-repeats", type=int, default=7)
     parser.add_argument(
-        "--only",
-        choices=("all", "optimize", "threshold", "speed"),
-        default="all",
+        "--only", choices=("all", "optimize", "threshold", "speed"), default="all",
         help="one part only (speed: the chooser timings, a minute instead of an hour)",
     )
     parser.add_argument(
-        "--surfaces",
-        default=None,
+        "--surfaces", default=None,
         help="comma-separated surfaces (paper, interior, random_N, family_F_N)",
     )
     args = parser.parse_args(argv)

@@ -54,7 +54,9 @@ def _box(spec: OptimizeSpec) -> dict[str, tuple[float, ...]]:
     return {s: (p.lower, p.upper) for s, p in spec.parameters.items()}
 
 
-def run_group(spec: OptimizeSpec, surface: Surface, participants: int, seed: int) -> dict[str, Any]:
+def run_group(
+    spec: OptimizeSpec, surface: Surface, participants: int, seed: int
+) -> dict[str, Any]:
     """One group, pooled and unpooled: the recommendations' true means of f."""
     rng = np.random.default_rng([seed, 0])
     offsets = rng.normal(0.0, PARTICIPANT_SD, participants)
@@ -134,9 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--trials", type=int, default=20, help="trials per participant")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument(
-        "--surrogate",
-        choices=("design", "matern", "additive", "average"),
-        default="design",
+        "--surrogate", choices=("design", "matern", "additive", "average"), default="design",
         help="the design's surrogate (default) or another, to compare on the same groups",
     )
     args = parser.parse_args(argv)

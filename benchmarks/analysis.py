@@ -29,7 +29,6 @@ import numpy as np
 _HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
-
 def _import_time_s(module: str) -> float:
     code = f"import time; t = time.perf_counter(); import {module}; print(time.perf_counter() - t)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -71,13 +70,10 @@ def _training(repeats: int) -> dict[str, object]:
         answers = validate_answers(frame, "class")
         marks = {"validate_s": time.perf_counter()}
         parts = []
-        for name, stage in (
-            ("accuracy_s", accuracy),
-            ("confusion_s", confusions),
-            ("weighted_kappa_s", weighted_kappas),
-            ("clinician_consistency_s", consistencies),
-            ("learning_with_mixed_model_s", learning),
-        ):
+        for name, stage in (("accuracy_s", accuracy), ("confusion_s", confusions),
+                            ("weighted_kappa_s", weighted_kappas),
+                            ("clinician_consistency_s", consistencies),
+                            ("learning_with_mixed_model_s", learning)):
             parts.append(stage(answers))
             marks[name] = time.perf_counter()
         totals.append(time.perf_counter() - start)
@@ -91,14 +87,9 @@ def _training(repeats: int) -> dict[str, object]:
         report = _times(partial(write_training_report, result, Path(folder)), 1)
     return {
         "n_answers": len(frame),
-        "n_trainees": 200,
-        "n_sessions": 20,
-        "n_cases": 10,
-        "analysis": {
-            "median_s": statistics.median(totals),
-            "min_s": min(totals),
-            "repeats": repeats,
-        },
+        "n_trainees": 200, "n_sessions": 20, "n_cases": 10,
+        "analysis": {"median_s": statistics.median(totals), "min_s": min(totals),
+                     "repeats": repeats},
         "stages_median_s": {name: statistics.median(v) for name, v in stages.items()},
         "report_writing_s": report["median_s"],
         "mixed_model": result.learning.model.method,
@@ -111,12 +102,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=5, help="repeats of the 5-participant case")
     parser.add_argument("--large-repeats", type=int, default=3, help="repeats of the large case")
-    parser.add_argument(
-        "--training-repeats",
-        type=int,
-        default=3,
-        help="repeats of the training class (200 × 20 × 10)",
-    )
+    parser.add_argument("--training-repeats", type=int, default=3,
+                        help="repeats of the training class (200 × 20 × 10)")
     args = parser.parse_args()
 
     import_s = {m: _import_time_s(m) for m in ("statsmodels.api", "matplotlib", "pandas")}
@@ -131,10 +118,8 @@ def main() -> int:
     from analysis.synthetic import SyntheticStudy, generate
 
     results: dict[str, object] = {"import_s": import_s}
-    for label, participants, repeats in (
-        ("participants_5", 5, args.repeats),
-        ("participants_1000", 1000, args.large_repeats),
-    ):
+    for label, participants, repeats in (("participants_5", 5, args.repeats),
+                                         ("participants_1000", 1000, args.large_repeats)):
         ratings = validate_frame(generate(SyntheticStudy(n_participants=participants)), label)
         cells = analyze(ratings, n_resamples=10).layout.cell_frame()
 
@@ -145,7 +130,6 @@ def main() -> int:
                 return sm.stats.anova_lm(model, typ=2)
 
         with tempfile.TemporaryDirectory() as folder:
-
             def report(ratings: object = ratings, folder: str = folder) -> object:
                 return write_report(analyze(ratings), Path(folder))  # type: ignore[arg-type]
 
@@ -167,8 +151,7 @@ def main() -> int:
     results["training_200x20x10"] = _training(args.training_repeats)
     ratings_s = results["participants_1000"]["report"]["median_s"]  # type: ignore[index]
     results["training_200x20x10"]["ratio_to_ratings_1000_report"] = (  # type: ignore[index]
-        results["training_200x20x10"]["analysis"]["median_s"] / ratings_s
-    )  # type: ignore[index]
+        results["training_200x20x10"]["analysis"]["median_s"] / ratings_s)  # type: ignore[index]
     print(json.dumps(results, indent=2))
     return 0
 

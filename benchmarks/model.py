@@ -115,7 +115,9 @@ def exact_onsets(params: StickSlipParams, v: float, dt: float, duration: float) 
     state = stick_slip.initial_state(0.0, v)
     onsets = []
     for i in range(round(duration / dt)):
-        state, _, events = stick_slip.step_with_events(params, state, v * (i + 1) * dt, v, 0.0, dt)
+        state, _, events = stick_slip.step_with_events(
+            params, state, v * (i + 1) * dt, v, 0.0, dt
+        )
         onsets.extend(i * dt + e.offset for e in events if e.phase is stick_slip.Phase.SLIP)
     return onsets
 
@@ -141,19 +143,14 @@ def period_error(params: StickSlipParams, v: float = 1.0, dt: float = 1e-3) -> d
 def _motion(n: int, dt: float = 1e-3) -> list[tuple[float, float, float]]:
     w = 2 * math.pi * 0.5
     return [
-        (
-            0.9 + 0.8 * math.sin(w * i * dt),
-            0.8 * w * math.cos(w * i * dt),
-            -0.8 * w * w * math.sin(w * i * dt),
-        )
+        (0.9 + 0.8 * math.sin(w * i * dt), 0.8 * w * math.cos(w * i * dt),
+         -0.8 * w * w * math.sin(w * i * dt))
         for i in range(1, n + 1)
     ]
 
 
 def _time_steps(
-    step: Callable[..., tuple[Any, float]],
-    params: Any,
-    state: Any,
+    step: Callable[..., tuple[Any, float]], params: Any, state: Any,
     motion: list[tuple[float, float, float]],
 ) -> float:
     """Median ns per step over REPEATS passes of the motion."""
@@ -190,15 +187,11 @@ def symptoms(n: int = 20_000) -> dict[str, Any]:
                 continue
             spec = component.spec
             cost = _time_steps(
-                spec.step,
-                component.params,
-                spec.initial_state(component.params, phi0, 0.0),
+                spec.step, component.params, spec.initial_state(component.params, phi0, 0.0),
                 motion,
             )
             components[component.kind] = {
-                "preset": name,
-                "ns": cost,
-                "ratio": cost / baseline,
+                "preset": name, "ns": cost, "ratio": cost / baseline,
             }
     presets: dict[str, dict[str, float]] = {}
     for name, model in models.items():

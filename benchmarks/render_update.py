@@ -44,11 +44,8 @@ def motion() -> list[Measured]:
     for i in range(TICKS):
         t = i * DT
         phi = 0.6 + 0.5 * math.sin(w * t)
-        rows.append(
-            Measured(
-                t, t, phi, 0.5 * w * math.cos(w * t), -0.5 * w * w * math.sin(w * t), True, None
-            )
-        )
+        rows.append(Measured(t, t, phi, 0.5 * w * math.cos(w * t), -0.5 * w * w * math.sin(w * t),
+                             True, None))
     return rows
 
 
@@ -62,9 +59,8 @@ class Baseline:
         state = self.state
         if state is None:
             state = stick_slip.initial_state(m.phi, m.phi_dot)
-        self.state, torque = stick_slip.step(
-            PAPER_BEST, state, m.phi, m.phi_dot, m.phi_ddot, period
-        )
+        self.state, torque = stick_slip.step(PAPER_BEST, state, m.phi, m.phi_dot, m.phi_ddot,
+                                             period)
         compensation = ACTUATOR.compensation.torque(m.phi_dot)
         joint = ACTUATOR.saturation.apply(-torque + compensation)
         current = ACTUATOR.conversion.current(joint)
@@ -88,34 +84,25 @@ def host(model: RenderModel) -> Callable[[], HostRender]:
 
 def main() -> None:
     rows = motion()
-    composed = from_dict(
-        {
-            "component": [
-                load_preset(name).as_dict()["component"][0]
-                for name in ("crepitus-flexion-mid-range", "rigidity-lead-pipe")
-            ]
-        }
-    )
+    composed = from_dict({"component": [
+        load_preset(name).as_dict()["component"][0]
+        for name in ("crepitus-flexion-mid-range", "rigidity-lead-pipe")
+    ]})
     baseline = cost_ns(Baseline, rows)
     paper = cost_ns(host(render.from_stick_slip(PAPER_BEST)), rows)
     mixed = cost_ns(host(composed), rows)
     presets = {name: cost_ns(host(load_preset(name)), rows) for name in preset_names()}
     largest = max(presets, key=lambda name: presets[name])
-    print(
-        json.dumps(
-            {
-                "baseline_ns": baseline,
-                "paper_ns": paper,
-                "paper_ratio": paper / baseline,
-                "composed_ns": mixed,
-                "composed_ratio": mixed / baseline,
-                "largest_preset": largest,
-                "largest_ns": presets[largest],
-                "largest_ratio": presets[largest] / baseline,
-            },
-            indent=2,
-        )
-    )
+    print(json.dumps({
+        "baseline_ns": baseline,
+        "paper_ns": paper,
+        "paper_ratio": paper / baseline,
+        "composed_ns": mixed,
+        "composed_ratio": mixed / baseline,
+        "largest_preset": largest,
+        "largest_ns": presets[largest],
+        "largest_ratio": presets[largest] / baseline,
+    }, indent=2))
 
 
 if __name__ == "__main__":

@@ -170,9 +170,7 @@ def main() -> int:
     use_browser = not args.no_browser and Path("/usr/bin/chromium").exists()
     with tempfile.TemporaryDirectory() as tmp, LabServer(Path(tmp), 600.0) as server:
         status, session = server.request(
-            "POST",
-            "/api/sessions",
-            {"experiment": "crepitus_rating", "participant": "BENCH"},
+            "POST", "/api/sessions", {"experiment": "crepitus_rating", "participant": "BENCH"},
             token=SECRET,
         )
         assert status == 201, session

@@ -72,33 +72,22 @@ def main() -> None:
         trace, _ = results[stiffness]
         t = trace.columns["t"]
         window = (t >= 3.3) & (t < 3.7)
-        left.plot(
-            t[window],
-            ripple(trace.columns["phi_dot"])[window],
-            color=style,
-            label=f"hand {stiffness:g} N·m/rad",
-        )
-    left.set(
-        xlabel="t [s]",
-        ylabel="φ̇ ripple (minus 0.1 s mean) [rad/s]",
-        title="Paper's best crepitus: stick-slip ripple of the knee",
-    )
+        left.plot(t[window], ripple(trace.columns["phi_dot"])[window], color=style,
+                  label=f"hand {stiffness:g} N·m/rad")
+    left.set(xlabel="t [s]", ylabel="φ̇ ripple (minus 0.1 s mean) [rad/s]",
+             title="Paper's best crepitus: stick-slip ripple of the knee")
     left.legend(loc="lower left", fontsize=8)
     ks = np.array(STIFFNESSES)
-    right.plot(ks, [rows[k][0] for k in STIFFNESSES], "o-", color="C0", label="stick-slip ripple")
-    right.plot(ks, [rows[k][1] for k in STIFFNESSES], "^-", color="C2", label="tracking deviation")
-    right.set(
-        xscale="log",
-        xticks=ks,
-        xticklabels=[f"{k:g}" for k in STIFFNESSES],
-        xlabel="hand stiffness [N·m/rad] (damping 0.1 s × stiffness)",
-        yscale="log",
-        ylabel="RMS / RMS(φ̇_ref)",
-        title="Sensitivity to the hand's impedance",
-    )
-    right.axvspan(
-        100 * 0.3**2, 300 * 0.4**2, color="C0", alpha=0.12, label="100–300 N/m at 0.3–0.4 m"
-    )
+    right.plot(ks, [rows[k][0] for k in STIFFNESSES], "o-", color="C0",
+               label="stick-slip ripple")
+    right.plot(ks, [rows[k][1] for k in STIFFNESSES], "^-", color="C2",
+               label="tracking deviation")
+    right.set(xscale="log", xticks=ks, xticklabels=[f"{k:g}" for k in STIFFNESSES],
+              xlabel="hand stiffness [N·m/rad] (damping 0.1 s × stiffness)",
+              yscale="log", ylabel="RMS / RMS(φ̇_ref)",
+              title="Sensitivity to the hand's impedance")
+    right.axvspan(100 * 0.3**2, 300 * 0.4**2, color="C0", alpha=0.12,
+                  label="100–300 N/m at 0.3–0.4 m")
     right.axvline(HAND_STIFFNESS, color="C0", ls="--", label="default 12 N·m/rad")
     right.axvline(30.0, color="0.6", ls=":", label="previous 30 N·m/rad")
     twin = right.twinx()
@@ -111,10 +100,8 @@ def main() -> None:
     figure.savefig(OUT, dpi=110)
     for k in STIFFNESSES:
         ripple_ratio, deviation, sticks = rows[k]
-        print(
-            f"{k:5g} N·m/rad: ripple {ripple_ratio:.4f}, deviation {deviation:.3f}, "
-            f"{sticks:.1f} sticks/s"
-        )
+        print(f"{k:5g} N·m/rad: ripple {ripple_ratio:.4f}, deviation {deviation:.3f}, "
+              f"{sticks:.1f} sticks/s")
     print(f"wrote {OUT}")
 
 

@@ -38,7 +38,11 @@ def unmarked_sleeps(source: str, where: str) -> list[str]:
             _is_realtime_mark(decorator) for decorator in top.decorator_list
         )
         for node in ast.walk(top):
-            if isinstance(node, ast.Call) and ast.unparse(node.func) == "time.sleep" and not marked:
+            if (
+                isinstance(node, ast.Call)
+                and ast.unparse(node.func) == "time.sleep"
+                and not marked
+            ):
                 found.append(f"{where}:{node.lineno}")
     return found
 

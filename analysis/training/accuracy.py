@@ -65,18 +65,16 @@ def _of(rows: pd.DataFrame) -> Proportion:
 def accuracy(answers: Answers) -> Accuracy:
     scored = answers.scored
     per_question = tuple(
-        QuestionAccuracy(q.question, q.question_type, _of(scored[scored["question"] == q.question]))
-        for q in answers.questions.values()
-        if q.question_type != "text"
+        QuestionAccuracy(q.question, q.question_type,
+                         _of(scored[scored["question"] == q.question]))
+        for q in answers.questions.values() if q.question_type != "text"
     )
     per_truth = []
     for question in answers.questions.values():
         rows = scored[scored["question"] == question.question]
         truths = [t for t in question.levels if t in set(rows["truth"])] or sorted(
-            set(rows["truth"])
-        )
+            set(rows["truth"]))
         for truth in truths:
-            per_truth.append(
-                TruthAccuracy(question.question, truth, _of(rows[rows["truth"] == truth]))
-            )
+            per_truth.append(TruthAccuracy(question.question, truth,
+                                           _of(rows[rows["truth"] == truth])))
     return Accuracy(_of(scored), per_question, tuple(per_truth))

@@ -21,18 +21,8 @@ import pandas as pd
 from analysis.errors import AnalysisInputError
 from analysis.ratings import _examples, _row_numbers
 
-REQUIRED_COLUMNS: Final = (
-    "participant",
-    "session_id",
-    "mode",
-    "case",
-    "question",
-    "question_type",
-    "truth",
-    "answer",
-    "correct",
-    "answer_time",
-)
+REQUIRED_COLUMNS: Final = ("participant", "session_id", "mode", "case", "question",
+                           "question_type", "truth", "answer", "correct", "answer_time")
 MODES: Final = ("practice", "exam", "grading")
 TRAINEE_MODES: Final = ("practice", "exam")
 QUESTION_TYPES: Final = ("choice", "ordinal_grade", "range", "direction", "rating", "text")
@@ -46,19 +36,8 @@ _TRUE: Final = frozenset({"1", "1.0", "true", "yes"})
 _FALSE: Final = frozenset({"0", "0.0", "false", "no"})
 #: First characters the export neutralises with a quote (backend.store.files.FORMULA_STARTS).
 _FORMULA: Final = ("=", "+", "-", "@", "\t", "\r")
-_TEXT_COLUMNS: Final = (
-    "participant",
-    "session_id",
-    "mode",
-    "case",
-    "question",
-    "question_type",
-    "truth",
-    "answer",
-    "correct",
-    "answer_time",
-    "levels",
-)
+_TEXT_COLUMNS: Final = ("participant", "session_id", "mode", "case", "question",
+                        "question_type", "truth", "answer", "correct", "answer_time", "levels")
 
 
 @dataclass(frozen=True)
@@ -122,17 +101,11 @@ def load_answers(path: Path) -> Answers:
     if not path.is_file():
         raise AnalysisInputError(f"{path}: no such file (expected an answers CSV)")
     try:
-        frame = pd.read_csv(
-            path,
-            dtype={c: str for c in _TEXT_COLUMNS},
-            keep_default_na=False,
-            skipinitialspace=True,
-        )
+        frame = pd.read_csv(path, dtype={c: str for c in _TEXT_COLUMNS}, keep_default_na=False,
+                            skipinitialspace=True)
     except pd.errors.EmptyDataError:
-        raise AnalysisInputError(
-            f"{path}: the file is empty (expected an answers CSV with a "
-            f"header row: {', '.join(REQUIRED_COLUMNS)})"
-        ) from None
+        raise AnalysisInputError(f"{path}: the file is empty (expected an answers CSV with a "
+                                 f"header row: {', '.join(REQUIRED_COLUMNS)})") from None
     except (pd.errors.ParserError, UnicodeDecodeError) as error:
         first_line = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise AnalysisInputError(f"{path}: not a readable CSV file ({first_line})") from None
@@ -147,21 +120,12 @@ def load_many(paths: Sequence[Path]) -> Answers:
     frames = []
     for path in paths:
         load_answers(path)
-        frames.append(
-            unquoted(
-                pd.read_csv(
-                    path,
-                    dtype={c: str for c in _TEXT_COLUMNS},
-                    keep_default_na=False,
-                    skipinitialspace=True,
-                )
-            )
-        )
+        frames.append(unquoted(pd.read_csv(path, dtype={c: str for c in _TEXT_COLUMNS},
+                                           keep_default_na=False, skipinitialspace=True)))
     if len(frames) == 1:
         return load_answers(paths[0])
-    return validate_answers(
-        pd.concat(frames, ignore_index=True), source=f"{len(frames)} answers files combined"
-    )
+    return validate_answers(pd.concat(frames, ignore_index=True),
+                            source=f"{len(frames)} answers files combined")
 
 
 def unquoted(frame: pd.DataFrame) -> pd.DataFrame:
@@ -236,10 +200,8 @@ def _text(column: pd.Series) -> pd.Series:
 def _require_filled(frame: pd.DataFrame, name: str, source: str) -> None:
     blank = frame[name] == ""
     if bool(blank.any()):
-        raise AnalysisInputError(
-            f"{source}: column {name} is empty in row(s) "
-            f"{_row_numbers(blank)}; every answer needs a {name}"
-        )
+        raise AnalysisInputError(f"{source}: column {name} is empty in row(s) "
+                                 f"{_row_numbers(blank)}; every answer needs a {name}")
 
 
 def _require_member(frame: pd.DataFrame, name: str, accepted: Sequence[str], source: str) -> None:
@@ -325,11 +287,8 @@ def _check_options(frame: pd.DataFrame, questions: Mapping[str, Question], sourc
 
 def _correct(frame: pd.DataFrame, raw: pd.Series, source: str) -> pd.Series:
     text = _text(raw).str.lower()
-    value = pd.Series(
-        np.select([text.isin(_TRUE), text.isin(_FALSE)], [1.0, 0.0], np.nan),
-        index=frame.index,
-        dtype=np.float64,
-    )
+    value = pd.Series(np.select([text.isin(_TRUE), text.isin(_FALSE)], [1.0, 0.0], np.nan),
+                      index=frame.index, dtype=np.float64)
     bad = (text != "") & value.isna()
     if bool(bad.any()):
         raise AnalysisInputError(

@@ -36,23 +36,13 @@ def confusion(answers: Answers, question: str) -> Confusion:
     answered = rows[rows["answer"] != ""]
     index = {label: i for i, label in enumerate(declared.levels)}
     counts = np.zeros((len(index), len(index)), dtype=np.int64)
-    np.add.at(
-        counts,
-        (
-            answered["truth"].map(index).to_numpy(dtype=np.int64),
-            answered["answer"].map(index).to_numpy(dtype=np.int64),
-        ),
-        1,
-    )
-    return Confusion(
-        question, declared.question_type, declared.levels, counts, len(rows) - len(answered)
-    )
+    np.add.at(counts, (answered["truth"].map(index).to_numpy(dtype=np.int64),
+                       answered["answer"].map(index).to_numpy(dtype=np.int64)), 1)
+    return Confusion(question, declared.question_type, declared.levels, counts,
+                     len(rows) - len(answered))
 
 
 def confusions(answers: Answers) -> tuple[Confusion, ...]:
     """One matrix per choice, ordinal_grade and direction question."""
-    return tuple(
-        confusion(answers, q.question)
-        for q in answers.questions.values()
-        if q.question_type in CATEGORICAL_TYPES
-    )
+    return tuple(confusion(answers, q.question) for q in answers.questions.values()
+                 if q.question_type in CATEGORICAL_TYPES)

@@ -49,22 +49,13 @@ def _scores(question: Question, answers: pd.Series) -> np.ndarray:
 
 def consistency(answers: Answers, question: Question) -> Consistency:
     frame = answers.frame
-    rows = frame[
-        (frame["mode"] == "grading")
-        & (frame["question"] == question.question)
-        & (frame["answer"] != "")
-    ]
+    rows = frame[(frame["mode"] == "grading") & (frame["question"] == question.question)
+                 & (frame["answer"] != "")]
     rows = rows.sort_values("answer_time", kind="stable").drop_duplicates(["case", "participant"])
     scores = pd.Series(_scores(question, rows["answer"]), index=rows.index)
     rows = rows[np.isfinite(scores)]
-    table = pd.pivot_table(
-        rows.assign(score=scores[rows.index]),
-        index="case",
-        columns="participant",
-        values="score",
-        aggfunc="first",
-        sort=False,
-    )
+    table = pd.pivot_table(rows.assign(score=scores[rows.index]), index="case",
+                           columns="participant", values="score", aggfunc="first", sort=False)
     complete = table.dropna()
     n_cases, n_raters = complete.shape
     incomplete = len(table) - n_cases
@@ -76,26 +67,12 @@ def consistency(answers: Answers, question: Question) -> Consistency:
     elif n_cases < 2:
         reason = "needs at least two cases that every clinician graded"
     if reason:
-        return Consistency(
-            question.question,
-            question.question_type,
-            n_cases,
-            n_raters,
-            incomplete,
-            nan,
-            nan if ordered else None,
-            reason,
-        )
+        return Consistency(question.question, question.question_type, n_cases, n_raters,
+                           incomplete, nan, nan if ordered else None, reason)
     values = complete.to_numpy(dtype=np.float64)
-    return Consistency(
-        question.question,
-        question.question_type,
-        n_cases,
-        n_raters,
-        incomplete,
-        _fleiss(values, len(question.levels)),
-        intraclass(values).icc2_1 if ordered else None,
-    )
+    return Consistency(question.question, question.question_type, n_cases, n_raters, incomplete,
+                       _fleiss(values, len(question.levels)),
+                       intraclass(values).icc2_1 if ordered else None)
 
 
 def _fleiss(values: np.ndarray, n_levels: int) -> float:
@@ -112,8 +89,5 @@ def _fleiss(values: np.ndarray, n_levels: int) -> float:
 def consistencies(answers: Answers) -> tuple[Consistency, ...]:
     """One entry per question asked in grading mode (empty without a grading study)."""
     asked = set(answers.frame.loc[answers.frame["mode"] == "grading", "question"])
-    return tuple(
-        consistency(answers, q)
-        for q in answers.questions.values()
-        if q.question in asked and q.question_type in GRADED_TYPES
-    )
+    return tuple(consistency(answers, q) for q in answers.questions.values()
+                 if q.question in asked and q.question_type in GRADED_TYPES)

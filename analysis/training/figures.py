@@ -28,22 +28,11 @@ def confusion_figure(matrix: Confusion):  # type: ignore[no-untyped-def]
     image = ax.imshow(counts, cmap="Blues", vmin=0, vmax=max(int(counts.max()), 1))
     top = counts.max() if counts.size else 0
     for r, c in itertools.product(range(counts.shape[0]), range(counts.shape[1])):
-        ax.text(
-            c,
-            r,
-            str(int(counts[r, c])),
-            ha="center",
-            va="center",
-            fontsize=8,
-            color="white" if counts[r, c] > top / 2 else "black",
-        )
+        ax.text(c, r, str(int(counts[r, c])), ha="center", va="center", fontsize=8,
+                color="white" if counts[r, c] > top / 2 else "black")
     ticks = range(len(matrix.levels))
-    ax.set_xticks(
-        ticks,
-        list(matrix.levels),
-        rotation=45 if len(matrix.levels) > 4 else 0,
-        ha="right" if len(matrix.levels) > 4 else "center",
-    )
+    ax.set_xticks(ticks, list(matrix.levels), rotation=45 if len(matrix.levels) > 4 else 0,
+                  ha="right" if len(matrix.levels) > 4 else "center")
     ax.set_yticks(ticks, list(matrix.levels))
     ax.set_xlabel("answer")
     ax.set_ylabel("truth")
@@ -60,10 +49,8 @@ def class_curve(learning: Learning) -> tuple[np.ndarray, np.ndarray]:
     for point in learning.curve:
         correct[point.session_index] += point.correct
         total[point.session_index] += point.n
-    return (
-        np.asarray(sessions, dtype=np.float64),
-        np.asarray([correct[s] / total[s] for s in sessions], dtype=np.float64),
-    )
+    return (np.asarray(sessions, dtype=np.float64),
+            np.asarray([correct[s] / total[s] for s in sessions], dtype=np.float64))
 
 
 def learning_figure(learning: Learning):  # type: ignore[no-untyped-def]
@@ -74,28 +61,17 @@ def learning_figure(learning: Learning):  # type: ignore[no-untyped-def]
     trainees = list(dict.fromkeys(p.participant for p in learning.curve))
     for trainee in trainees[:MAX_TRAINEE_LINES]:
         points = [p for p in learning.curve if p.participant == trainee]
-        ax.plot(
-            [p.session_index for p in points],
-            [p.rate for p in points],
-            marker=".",
-            alpha=0.45,
-            linewidth=0.9,
-            label=trainee,
-        )
+        ax.plot([p.session_index for p in points], [p.rate for p in points], marker=".",
+                alpha=0.45, linewidth=0.9, label=trainee)
     if learning.curve:
         x, y = class_curve(learning)
         ax.plot(x, y, color="black", linewidth=2.5, marker="o", label="class")
         model = learning.model
         if model.skipped_reason is None:
             grid = np.linspace(x.min(), x.max(), 50)
-            ax.plot(
-                grid,
-                expit(model.intercept + model.slope_per_session * (grid - 1.0)),
-                color="tab:red",
-                linestyle="--",
-                linewidth=2.0,
-                label="mixed model, average trainee",
-            )
+            ax.plot(grid, expit(model.intercept + model.slope_per_session * (grid - 1.0)),
+                    color="tab:red", linestyle="--", linewidth=2.0,
+                    label="mixed model, average trainee")
     from matplotlib.ticker import MaxNLocator
 
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
@@ -106,8 +82,7 @@ def learning_figure(learning: Learning):  # type: ignore[no-untyped-def]
     if len(trainees) <= 12:
         ax.legend(fontsize=7, ncols=2)
     else:
-        handles = [
-            h for h in ax.get_lines() if h.get_label() in ("class", "mixed model, average trainee")
-        ]
+        handles = [h for h in ax.get_lines() if h.get_label() in
+                   ("class", "mixed model, average trainee")]
         ax.legend(handles=handles, fontsize=7)
     return figure

@@ -40,33 +40,18 @@ def weighted_kappa(answers: Answers, question: str) -> WeightedKappa:
     table = matrix.counts.astype(np.float64)
     nan = float("nan")
     if matrix.n < 2:
-        return WeightedKappa(
-            question, matrix.levels, matrix.n, nan, nan, "needs at least two answers with a truth"
-        )
+        return WeightedKappa(question, matrix.levels, matrix.n, nan, nan,
+                             "needs at least two answers with a truth")
     rows, cols = table.sum(axis=1), table.sum(axis=0)
     if np.count_nonzero(rows) == 1 and np.array_equal(np.flatnonzero(rows), np.flatnonzero(cols)):
-        return WeightedKappa(
-            question,
-            matrix.levels,
-            matrix.n,
-            nan,
-            nan,
-            "every truth and every answer is the same grade, so the "
-            "agreement expected by chance is total and kappa is undefined",
-        )
-    return WeightedKappa(
-        question,
-        matrix.levels,
-        matrix.n,
-        weighted_kappa_of(table, "linear"),
-        weighted_kappa_of(table, "quadratic"),
-    )
+        return WeightedKappa(question, matrix.levels, matrix.n, nan, nan,
+                             "every truth and every answer is the same grade, so the "
+                             "agreement expected by chance is total and kappa is undefined")
+    return WeightedKappa(question, matrix.levels, matrix.n,
+                         weighted_kappa_of(table, "linear"), weighted_kappa_of(table, "quadratic"))
 
 
 def weighted_kappas(answers: Answers) -> tuple[WeightedKappa, ...]:
     """One entry per ordinal_grade question."""
-    return tuple(
-        weighted_kappa(answers, q.question)
-        for q in answers.questions.values()
-        if q.question_type == "ordinal_grade"
-    )
+    return tuple(weighted_kappa(answers, q.question) for q in answers.questions.values()
+                 if q.question_type == "ordinal_grade")

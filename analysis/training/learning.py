@@ -23,10 +23,8 @@ from scipy import sparse, stats
 
 from analysis.training.answers import TRAINEE_MODES, Answers
 
-METHOD = (
-    "statsmodels BinomialBayesMixedGLM (logit link, random intercept per trainee), "
-    "variational Bayes fit_vb"
-)
+METHOD = ("statsmodels BinomialBayesMixedGLM (logit link, random intercept per trainee), "
+          "variational Bayes fit_vb")
 
 
 @dataclass(frozen=True)
@@ -71,13 +69,11 @@ def trainee_answers(answers: Answers) -> pd.DataFrame:
 
 def learning_curve(rows: pd.DataFrame) -> tuple[CurvePoint, ...]:
     grouped = rows.groupby(["participant", "session_index"], sort=True)["correct"].agg(
-        ["size", "sum"]
-    )
+        ["size", "sum"])
     return tuple(
         CurvePoint(str(participant), int(session), int(n), int(correct), int(correct) / int(n))
         for (participant, session), n, correct in zip(
-            grouped.index, grouped["size"], grouped["sum"], strict=True
-        )
+            grouped.index, grouped["size"], grouped["sum"], strict=True)
     )
 
 
@@ -100,26 +96,20 @@ def learning_model(rows: pd.DataFrame) -> LearningModel:
     from statsmodels.genmod.bayes_mixed_glm import BinomialBayesMixedGLM
 
     codes, _ = pd.factorize(rows["participant"])
-    exog_vc = sparse.csr_matrix(
-        (np.ones(n_obs), (np.arange(n_obs), codes)), shape=(n_obs, trainees)
-    )
+    exog_vc = sparse.csr_matrix((np.ones(n_obs), (np.arange(n_obs), codes)),
+                                shape=(n_obs, trainees))
     exog = np.column_stack([np.ones(n_obs), rows["session_index"].to_numpy(np.float64) - 1.0])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            model = BinomialBayesMixedGLM(
-                rows["correct"].to_numpy(np.float64),
-                exog,
-                exog_vc,
-                np.zeros(trainees, dtype=np.int64),
-                fep_names=["intercept", "session"],
-                vcp_names=["trainee"],
-            )
+            model = BinomialBayesMixedGLM(rows["correct"].to_numpy(np.float64), exog, exog_vc,
+                                          np.zeros(trainees, dtype=np.int64),
+                                          fep_names=["intercept", "session"],
+                                          vcp_names=["trainee"])
             result = model.fit_vb()
         except (ValueError, np.linalg.LinAlgError) as error:
-            return _skipped(
-                n_obs, trainees, sessions, f"the mixed model could not be fitted ({error})"
-            )
+            return _skipped(n_obs, trainees, sessions,
+                            f"the mixed model could not be fitted ({error})")
     mean = np.asarray(result.fe_mean, dtype=np.float64)
     sd = np.asarray(result.fe_sd, dtype=np.float64)
     if not (np.isfinite(mean).all() and np.isfinite(sd).all()):
@@ -127,26 +117,16 @@ def learning_model(rows: pd.DataFrame) -> LearningModel:
     slope, slope_sd = float(mean[1]), float(sd[1])
     messages = tuple(dict.fromkeys(str(w.message).splitlines()[0].rstrip(".") for w in caught))
     return LearningModel(
-        METHOD,
-        n_obs,
-        trainees,
-        sessions,
-        float(mean[0]),
-        float(sd[0]),
-        slope,
-        slope_sd,
-        math.exp(slope),
-        float(stats.norm.cdf(slope / slope_sd)) if slope_sd > 0 else math.nan,
-        float(np.exp(np.asarray(result.vcp_mean, dtype=np.float64)[0])),
-        messages,
+        METHOD, n_obs, trainees, sessions, float(mean[0]), float(sd[0]), slope, slope_sd,
+        math.exp(slope), float(stats.norm.cdf(slope / slope_sd)) if slope_sd > 0 else math.nan,
+        float(np.exp(np.asarray(result.vcp_mean, dtype=np.float64)[0])), messages,
     )
 
 
 def _skipped(n_obs: int, trainees: int, sessions: int, reason: str) -> LearningModel:
     nan = float("nan")
-    return LearningModel(
-        METHOD, n_obs, trainees, sessions, nan, nan, nan, nan, nan, nan, nan, (), reason
-    )
+    return LearningModel(METHOD, n_obs, trainees, sessions, nan, nan, nan, nan, nan, nan, nan,
+                         (), reason)
 
 
 def learning(answers: Answers) -> Learning:

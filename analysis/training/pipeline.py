@@ -31,23 +31,13 @@ class TrainingAnalysis:
 
 
 def analyze_answers(answers: Answers) -> TrainingAnalysis:
-    return TrainingAnalysis(
-        answers,
-        accuracy(answers),
-        confusions(answers),
-        weighted_kappas(answers),
-        consistencies(answers),
-        learning(answers),
-    )
+    return TrainingAnalysis(answers, accuracy(answers), confusions(answers),
+                            weighted_kappas(answers), consistencies(answers), learning(answers))
 
 
 def _proportion(value: Proportion) -> dict[str, Any]:
-    return {
-        "n": value.n,
-        "correct": value.correct,
-        "rate": value.rate,
-        "ci95": [value.ci95_low, value.ci95_high],
-    }
+    return {"n": value.n, "correct": value.correct, "rate": value.rate,
+            "ci95": [value.ci95_low, value.ci95_high]}
 
 
 def training_summary(analysis: TrainingAnalysis) -> dict[str, Any]:
@@ -56,30 +46,15 @@ def training_summary(analysis: TrainingAnalysis) -> dict[str, Any]:
         "accuracy": {
             "interval": "95 % Wilson score interval",
             "overall": _proportion(acc.overall),
-            "per_question": [
-                {
-                    "question": q.question,
-                    "question_type": q.question_type,
-                    **_proportion(q.proportion),
-                }
-                for q in acc.per_question
-            ],
-            "per_truth": [
-                {"question": t.question, "truth": t.truth, **_proportion(t.proportion)}
-                for t in acc.per_truth
-            ],
+            "per_question": [{"question": q.question, "question_type": q.question_type,
+                              **_proportion(q.proportion)} for q in acc.per_question],
+            "per_truth": [{"question": t.question, "truth": t.truth,
+                           **_proportion(t.proportion)} for t in acc.per_truth],
         },
         "confusion": [
-            {
-                "question": c.question,
-                "question_type": c.question_type,
-                "levels": list(c.levels),
-                "rows": "truth",
-                "columns": "answer",
-                "matrix": c.counts.tolist(),
-                "n": c.n,
-                "unanswered": c.unanswered,
-            }
+            {"question": c.question, "question_type": c.question_type, "levels": list(c.levels),
+             "rows": "truth", "columns": "answer", "matrix": c.counts.tolist(), "n": c.n,
+             "unanswered": c.unanswered}
             for c in analysis.confusion
         ],
         "weighted_kappa": [asdict(k) for k in analysis.weighted_kappa],
@@ -116,28 +91,21 @@ def tables(analysis: TrainingAnalysis) -> dict[str, pd.DataFrame]:
     flat = [{"question": "(all)", "question_type": "", **acc["overall"]}, *acc["per_question"]]
     result = {
         "accuracy": _split_ci(pd.DataFrame(flat)),
-        "accuracy_per_truth": _split_ci(
-            pd.DataFrame(
-                acc["per_truth"], columns=["question", "truth", "n", "correct", "rate", "ci95"]
-            )
-        ),
-        "weighted_kappa": pd.DataFrame(
-            [asdict(k) for k in analysis.weighted_kappa],
-            columns=list(WeightedKappa.__dataclass_fields__),
-        ),
+        "accuracy_per_truth": _split_ci(pd.DataFrame(acc["per_truth"],
+                                                     columns=["question", "truth", "n",
+                                                              "correct", "rate", "ci95"])),
+        "weighted_kappa": pd.DataFrame([asdict(k) for k in analysis.weighted_kappa],
+                                       columns=list(WeightedKappa.__dataclass_fields__)),
         "clinician_consistency": pd.DataFrame(
             [asdict(c) for c in analysis.clinician_consistency],
-            columns=list(Consistency.__dataclass_fields__),
-        ),
-        "learning_curve": pd.DataFrame(
-            [asdict(p) for p in analysis.learning.curve],
-            columns=["participant", "session_index", "n", "correct", "rate"],
-        ),
+            columns=list(Consistency.__dataclass_fields__)),
+        "learning_curve": pd.DataFrame([asdict(p) for p in analysis.learning.curve],
+                                       columns=["participant", "session_index", "n", "correct",
+                                                "rate"]),
     }
     for matrix in analysis.confusion:
-        table = pd.DataFrame(
-            matrix.counts, index=pd.Index(matrix.levels, name="truth"), columns=list(matrix.levels)
-        )
+        table = pd.DataFrame(matrix.counts, index=pd.Index(matrix.levels, name="truth"),
+                             columns=list(matrix.levels))
         result[f"confusion_{matrix.question}"] = table.reset_index()
     return result
 

@@ -32,9 +32,8 @@ def _num(value: Any, digits: int) -> str:
     return f"{float(value):.{digits}f}"
 
 
-def write_training_report(
-    analysis: TrainingAnalysis, out_dir: Path, title: str | None = None
-) -> dict[str, Any]:
+def write_training_report(analysis: TrainingAnalysis, out_dir: Path,
+                          title: str | None = None) -> dict[str, Any]:
     """Write the report folder and return the summary that went into ``summary.json``."""
     from jinja2 import Environment
 
@@ -42,33 +41,27 @@ def write_training_report(
     (out_dir / "tables").mkdir(exist_ok=True)
     (out_dir / "figures").mkdir(exist_ok=True)
     data = summary(analysis)
-    (out_dir / "summary.json").write_text(
-        json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8"
-    )
+    (out_dir / "summary.json").write_text(json.dumps(data, indent=2, allow_nan=False) + "\n",
+                                          encoding="utf-8")
     for name, table in tables(analysis).items():
         table.to_csv(out_dir / "tables" / f"{file_name(name)}.csv", index=False)
     pngs: dict[str, bytes] = {}
     for matrix in analysis.confusion:
         pngs[f"confusion_{file_name(matrix.question)}"] = png_bytes(
-            figures.confusion_figure(matrix)
-        )
+            figures.confusion_figure(matrix))
     if analysis.learning.curve:
         pngs["learning_curves"] = png_bytes(figures.learning_figure(analysis.learning))
     for name, png in pngs.items():
         (out_dir / "figures" / f"{name}.png").write_bytes(png)
     template = (resources.files("analysis.training") / TEMPLATE_FILE).read_text(encoding="utf-8")
-    html = (
-        Environment(autoescape=True)
-        .from_string(template)
-        .render(
-            title=title or f"Crepitus training analysis: {Path(analysis.answers.source).name}",
-            s=data,
-            t=data["training"],
-            images={name: data_uri(png) for name, png in pngs.items()},
-            file_name=file_name,
-            max_listed=MAX_LISTED,
-            num=_num,
-        )
+    html = Environment(autoescape=True).from_string(template).render(
+        title=title or f"Crepitus training analysis: {Path(analysis.answers.source).name}",
+        s=data,
+        t=data["training"],
+        images={name: data_uri(png) for name, png in pngs.items()},
+        file_name=file_name,
+        max_listed=MAX_LISTED,
+        num=_num,
     )
     (out_dir / "report.html").write_text(html, encoding="utf-8")
     return data

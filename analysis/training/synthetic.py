@@ -18,14 +18,8 @@ import numpy as np
 import pandas as pd
 from scipy.special import expit, logit
 
-SYMPTOMS: Final = (
-    "crepitus",
-    "spasticity",
-    "lead-pipe rigidity",
-    "cogwheel rigidity",
-    "contracture",
-    "normal",
-)
+SYMPTOMS: Final = ("crepitus", "spasticity", "lead-pipe rigidity", "cogwheel rigidity",
+                   "contracture", "normal")
 MAS_LEVELS: Final = ("0", "1", "1+", "2", "3", "4")
 START: Final = pd.Timestamp("2026-12-01T09:00:00Z")
 
@@ -89,73 +83,42 @@ def generate_answers(study: TrainingStudy | None = None) -> Generated:
     width = len(str(max(study.n_trainees, study.n_graders, 1)))
     rows: list[dict[str, object]] = []
     correct: list[float] = []
-    sessions = [
-        (f"T{t + 1:0{width}d}", t, s)
-        for t in range(study.n_trainees)
-        for s in range(study.n_sessions)
-    ]
+    sessions = [(f"T{t + 1:0{width}d}", t, s) for t in range(study.n_trainees)
+                for s in range(study.n_sessions)]
     sessions += [(f"C{g + 1:0{width}d}", -1, 0) for g in range(study.n_graders)]
-    questions = (
-        ("symptom", "choice", SYMPTOMS, symptoms),
-        ("mas", "ordinal_grade", MAS_LEVELS, grades),
-    )
+    questions = (("symptom", "choice", SYMPTOMS, symptoms),
+                 ("mas", "ordinal_grade", MAS_LEVELS, grades))
     for number, (participant, trainee, session) in enumerate(sessions):
         grading = trainee < 0
         if grading:
             p = np.full(study.n_cases, study.grader_accuracy)
         else:
             p = expit(logit(study.p_first) + study.gain * session + offsets[trainee]) * np.ones(
-                study.n_cases
-            )
+                study.n_cases)
         for position, case in enumerate(rng.permutation(study.n_cases)):
-            time = START + pd.Timedelta(
-                days=number if grading else session, minutes=5 * position + 600 * (trainee + 1)
-            )
-            base = {
-                "participant": participant,
-                "session_id": f"{participant}-S{session + 1}",
-                "session_index": session + 1,
-                "mode": "grading"
-                if grading
-                else ("exam" if session == study.n_sessions - 1 else "practice"),
-                "case": f"case{case + 1:02d}",
-                "T_k": 0.1 + 0.05 * (case % 3),
-                "T_smax": 0.5 + 0.15 * (case % 2),
-                "J": 0.01,
-                "k_r": 100.0,
-                "experiment": "training_mixed",
-                "experiment_version": 1,
-                "seed": study.seed,
-            }
+            time = START + pd.Timedelta(days=number if grading else session,
+                                        minutes=5 * position + 600 * (trainee + 1))
+            base = {"participant": participant, "session_id": f"{participant}-S{session + 1}",
+                    "session_index": session + 1, "mode": "grading" if grading else
+                    ("exam" if session == study.n_sessions - 1 else "practice"),
+                    "case": f"case{case + 1:02d}",
+                    "T_k": 0.1 + 0.05 * (case % 3), "T_smax": 0.5 + 0.15 * (case % 2),
+                    "J": 0.01, "k_r": 100.0, "experiment": "training_mixed",
+                    "experiment_version": 1, "seed": study.seed}
             for offset, (question, kind, levels, truths) in enumerate(questions):
                 truth = levels.index(truths[case])
                 right = bool(rng.random() < p[position])
                 answer = truth if right else _wrong(rng, levels, truth, kind == "ordinal_grade")
-                rows.append(
-                    {
-                        **base,
-                        "question": question,
-                        "question_type": kind,
-                        "levels": "|".join(levels),
-                        "truth": levels[truth],
-                        "answer": levels[answer],
-                        "correct": int(right),
-                        "answer_time": (time + pd.Timedelta(seconds=20 * offset + 30)).isoformat(),
-                    }
-                )
+                rows.append({**base, "question": question, "question_type": kind,
+                             "levels": "|".join(levels), "truth": levels[truth],
+                             "answer": levels[answer], "correct": int(right),
+                             "answer_time": (time + pd.Timedelta(seconds=20 * offset + 30))
+                             .isoformat()})
                 correct.append(float(right))
             if study.with_notes:
-                rows.append(
-                    {
-                        **base,
-                        "question": "note",
-                        "question_type": "text",
-                        "levels": "",
-                        "truth": "",
-                        "answer": "felt a click" if rng.random() < 0.3 else "",
-                        "correct": "",
-                        "answer_time": (time + pd.Timedelta(seconds=90)).isoformat(),
-                    }
-                )
+                rows.append({**base, "question": "note", "question_type": "text", "levels": "",
+                             "truth": "", "answer": "felt a click" if rng.random() < 0.3 else "",
+                             "correct": "", "answer_time": (time + pd.Timedelta(seconds=90))
+                             .isoformat()})
                 correct.append(float("nan"))
     return Generated(pd.DataFrame(rows), np.asarray(correct, dtype=np.float64))

@@ -59,8 +59,7 @@ def _trainee(answers: Answers, participant: str) -> dict[str, Any]:
     result = accuracy(mine)
     seconds = pd.to_numeric(
         mine.frame.drop_duplicates("trial_id")["answer_seconds"]
-        if "trial_id" in mine.frame.columns
-        else pd.Series([], dtype=float),
+        if "trial_id" in mine.frame.columns else pd.Series([], dtype=float),
         errors="coerce",
     ).dropna()
     return {
@@ -76,13 +75,8 @@ def _trainee(answers: Answers, participant: str) -> dict[str, Any]:
             for c in confusions(mine)
         ],
         "weighted_kappa": [
-            {
-                "question": k.question,
-                "n": k.n,
-                "linear": _number(k.linear),
-                "quadratic": _number(k.quadratic),
-                "skipped_reason": k.skipped_reason,
-            }
+            {"question": k.question, "n": k.n, "linear": _number(k.linear),
+             "quadratic": _number(k.quadratic), "skipped_reason": k.skipped_reason}
             for k in weighted_kappas(mine)
         ],
         "seconds_per_case": float(seconds.median()) if len(seconds) else None,
@@ -99,17 +93,15 @@ def _cases(answers: Answers) -> tuple[dict[str, Any], ...]:
     for (case, question), rows in scored.groupby(["case", "question"], sort=True):
         wrong = rows[rows["correct"] == 0.0]
         given = wrong.loc[wrong["answer"] != "", "answer"].value_counts()
-        ranked.append(
-            {
-                "case": str(case),
-                "question": str(question),
-                "truth": str(rows["truth"].iloc[0]),
-                "n": len(rows),
-                "wrong": len(wrong),
-                "wrong_rate": len(wrong) / len(rows),
-                "most_given_wrong": None if given.empty else str(given.index[0]),
-            }
-        )
+        ranked.append({
+            "case": str(case),
+            "question": str(question),
+            "truth": str(rows["truth"].iloc[0]),
+            "n": len(rows),
+            "wrong": len(wrong),
+            "wrong_rate": len(wrong) / len(rows),
+            "most_given_wrong": None if given.empty else str(given.index[0]),
+        })
     ranked.sort(key=lambda c: (-c["wrong_rate"], -c["n"], c["case"], c["question"]))
     return tuple(ranked)
 

@@ -124,20 +124,8 @@ def create_app(
     )
     errors.install(app)
     routers = (
-        meta,
-        device,
-        experiments,
-        sessions,
-        trials,
-        pairing,
-        participant,
-        answers,
-        trainees,
-        report,
-        tickets,
-        live,
-        adaptive,
-        threshold,
+        meta, device, experiments, sessions, trials, pairing, participant, answers, trainees,
+        report, tickets, live, adaptive, threshold,
     )
     for module in routers:
         app.include_router(module.router)

@@ -54,7 +54,9 @@ def resolve_caller(connection: HTTPConnection, allow_ticket: bool = False) -> Pr
                 "for a link or WebSocket get a single-use ?ticket= from POST /api/tickets"
             ) from None
         if token is None and ticket:
-            raise AuthError(f"{error}; a ?ticket= opens only GET downloads and /api/live") from None
+            raise AuthError(
+                f"{error}; a ?ticket= opens only GET downloads and /api/live"
+            ) from None
         raise
 
 

@@ -115,7 +115,8 @@ def _validation(request: Request, error: Exception) -> JSONResponse:
         return error_response(
             400,
             "invalid_json",
-            f"the body is not valid JSON: {ctx.get('error', 'decode error')} at character {where}",
+            f"the body is not valid JSON: {ctx.get('error', 'decode error')} at character "
+            f"{where}",
             "a UTF-8 JSON object as the route's schema in /openapi.json describes",
         )
     for item in error.errors():
@@ -165,17 +166,8 @@ def _unexpected(request: Request, error: Exception) -> JSONResponse:
 
 
 def install(app: FastAPI) -> None:
-    for kind in (
-        StudyError,
-        DeviceRefused,
-        ControllerError,
-        AuthError,
-        PairingRejected,
-        Forbidden,
-        RateLimited,
-        ReportFailed,
-        TicketRefused,
-    ):
+    for kind in (StudyError, DeviceRefused, ControllerError, AuthError, PairingRejected,
+                 Forbidden, RateLimited, ReportFailed, TicketRefused):
         app.add_exception_handler(kind, _known)
     app.add_exception_handler(RequestValidationError, _validation)
     app.add_exception_handler(StarletteHTTPException, _http)

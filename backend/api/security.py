@@ -293,7 +293,9 @@ _SECRET_IN_TEXT = re.compile(
 
 def redact(text: str) -> str:
     """``text`` with the values of ``token=``, ``ticket=``, ``key=`` and bearer tokens blanked."""
-    return _SECRET_IN_TEXT.sub(lambda m: (m.group(1) or m.group(2)) + "[redacted]", text)
+    return _SECRET_IN_TEXT.sub(
+        lambda m: (m.group(1) or m.group(2)) + "[redacted]", text
+    )
 
 
 class RedactSecrets(logging.Filter):

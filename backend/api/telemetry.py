@@ -95,6 +95,7 @@ class Batch:
         return f'{self._encoded_head}"dropped":{int(dropped)}}}'
 
 
+
 @dataclass(eq=False)
 class ClientQueue:
     """One WebSocket client's backlog; ``dropped`` counts batches it lost by lagging."""

@@ -39,12 +39,8 @@ def question_out(question: QuestionSpec) -> QuestionOut:
 
 def _result(result: QuestionResult) -> ResultOut:
     return ResultOut(
-        question_id=result.question_id,
-        type=result.type,
-        prompt=result.prompt,
-        answer=result.answer,
-        truth=result.truth,
-        correct=result.correct,
+        question_id=result.question_id, type=result.type, prompt=result.prompt,
+        answer=result.answer, truth=result.truth, correct=result.correct,
     )
 
 
@@ -96,12 +92,9 @@ def participant_training(
     return ParticipantTraining(
         mode=mode,
         can_feel_again=bool(
-            feedback_allowed(mode)
-            and last is not None
-            and view.state is SessionState.READY
-            and not any(
-                t.repeat_of == last[0] and t.status is TrialStatus.PENDING for t in view.trials
-            )
+            feedback_allowed(mode) and last is not None and view.state is SessionState.READY
+            and not any(t.repeat_of == last[0] and t.status is TrialStatus.PENDING
+                        for t in view.trials)
         ),
         again_truth=again_truth,
         questions=[question_out(q) for q in design.spec.questions],

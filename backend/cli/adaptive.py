@@ -38,25 +38,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     sim.add_argument("--experiment", type=Path, required=True, help="adaptive design TOML")
     sim.add_argument("--surface", type=Path, help="SURFACE.csv (optimize designs)")
-    sim.add_argument("--observer", help="threshold=ALPHA,slope=BETA[,lapse=L] (threshold designs)")
+    sim.add_argument(
+        "--observer", help="threshold=ALPHA,slope=BETA[,lapse=L] (threshold designs)"
+    )
     sim.add_argument("--noise-sd", type=float, default=0.3, help="rating noise SD (optimize)")
     sim.add_argument("--sessions", type=int, default=200, help="simulated sessions")
     sim.add_argument("--seed", type=int, default=1, help="seed of the simulation")
     sim.add_argument("--trials", type=int, help="override the design's budget")
     sim.add_argument("--out", type=Path, required=True, help="result.json to write")
-    sim.add_argument(
-        "--profile",
-        type=Path,
-        default=DEFAULT_PROFILE_PATH,
-        help="device profile for the torque limit",
-    )
+    sim.add_argument("--profile", type=Path, default=DEFAULT_PROFILE_PATH,
+                     help="device profile for the torque limit")
     sim.add_argument("--period", type=float, default=0.001, help="control period T [s]")
-    sim.add_argument(
-        "--damping",
-        type=float,
-        default=KneeConfig().leg_damping,
-        help="physical damping b [N·m·s/rad] for the passivity bound",
-    )
+    sim.add_argument("--damping", type=float, default=KneeConfig().leg_damping,
+                     help="physical damping b [N·m·s/rad] for the passivity bound")
     export = actions.add_parser(
         "export", help="write the adaptive sessions of a data folder as NAME.adaptive.json"
     )
@@ -67,7 +61,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def parse_observer(text: str) -> Observer:
     """``threshold=0.05,slope=3.5[,lapse=0.0]``; raises CliError with one line."""
     from backend.study.adaptive.simulate import Observer
-
     values: dict[str, float] = {}
     for item in filter(None, (part.strip() for part in text.split(","))):
         key, sep, raw = item.partition("=")

@@ -26,61 +26,26 @@ HELP = "Analyse ratings (ANOVA, best parameters, mixed/ordinal models) and write
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "inputs",
-        nargs="+",
-        type=Path,
-        metavar="INPUT",
-        help="ratings CSV, data folder, database or answers CSV (several allowed)",
-    )
-    parser.add_argument(
-        "--out",
-        type=Path,
-        required=True,
-        metavar="DIR",
-        help="report folder (report.html, summary.json, tables/, figures/)",
-    )
-    parser.add_argument(
-        "--factors",
-        default=None,
-        metavar="T_k,T_smax,J",
-        help="comma-separated factor columns (default: parameters that vary)",
-    )
-    parser.add_argument(
-        "--trace",
-        type=Path,
-        action="append",
-        default=[],
-        metavar="FILE.csv",
-        help="trace CSV (t, phi_dot, torque, phase) to plot; repeatable",
-    )
-    parser.add_argument(
-        "--trial",
-        action="append",
-        default=[],
-        metavar="TRIAL_ID",
-        help="plot this trial's stored telemetry (data folder or database "
-        "inputs); repeatable. Default: up to two rated trials of the best "
-        "combination, when telemetry is stored",
-    )
-    parser.add_argument(
-        "--exclude-degraded",
-        action="store_true",
-        help="leave out trials flagged for a degraded device link (the "
-        "export's 'degraded' column); the report says how many",
-    )
-    parser.add_argument(
-        "--seed",
-        type=int,
-        default=None,
-        help="bootstrap seed (default: a fixed seed, printed in the report)",
-    )
-    parser.add_argument(
-        "--resamples",
-        type=int,
-        default=None,
-        help="bootstrap resamples over participants (default 2000)",
-    )
+    parser.add_argument("inputs", nargs="+", type=Path, metavar="INPUT",
+                        help="ratings CSV, data folder, database or answers CSV "
+                        "(several allowed)")
+    parser.add_argument("--out", type=Path, required=True, metavar="DIR",
+                        help="report folder (report.html, summary.json, tables/, figures/)")
+    parser.add_argument("--factors", default=None, metavar="T_k,T_smax,J",
+                        help="comma-separated factor columns (default: parameters that vary)")
+    parser.add_argument("--trace", type=Path, action="append", default=[], metavar="FILE.csv",
+                        help="trace CSV (t, phi_dot, torque, phase) to plot; repeatable")
+    parser.add_argument("--trial", action="append", default=[], metavar="TRIAL_ID",
+                        help="plot this trial's stored telemetry (data folder or database "
+                        "inputs); repeatable. Default: up to two rated trials of the best "
+                        "combination, when telemetry is stored")
+    parser.add_argument("--exclude-degraded", action="store_true",
+                        help="leave out trials flagged for a degraded device link (the "
+                        "export's 'degraded' column); the report says how many")
+    parser.add_argument("--seed", type=int, default=None,
+                        help="bootstrap seed (default: a fixed seed, printed in the report)")
+    parser.add_argument("--resamples", type=int, default=None,
+                        help="bootstrap resamples over participants (default 2000)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -123,10 +88,8 @@ def run(args: argparse.Namespace) -> int:
         traces = [load_trace(path) for path in args.trace]
         stores = [path for path in inputs if is_store(path)]
         if args.trial and not stores:
-            raise CliError(
-                "--trial reads stored telemetry: give a data folder or database "
-                "as INPUT (or plot a trace CSV with --trace)"
-            )
+            raise CliError("--trial reads stored telemetry: give a data folder or database "
+                           "as INPUT (or plot a trace CSV with --trace)")
         jobs = _jobs(loaded, inputs, out)
         progress = tqdm(jobs, desc="analyze", unit="report", disable=len(jobs) < 2)
         for ratings, folder, title, path in progress:
@@ -223,10 +186,8 @@ def _run_adaptive(args: argparse.Namespace, out: Path) -> int:
     if not all(is_adaptive_input(path) for path in args.inputs):
         raise CliError("give either .adaptive.json exports or ratings inputs, not both")
     if args.trace or args.trial or args.factors or args.exclude_degraded:
-        raise CliError(
-            "--factors, --trace, --trial and --exclude-degraded apply to ratings, "
-            "not to adaptive exports"
-        )
+        raise CliError("--factors, --trace, --trial and --exclude-degraded apply to ratings, "
+                       "not to adaptive exports")
     try:
         write_adaptive_report(args.inputs, out)
     except AnalysisInputError as error:

@@ -22,21 +22,16 @@ HELP = "Run the lab server: experimenter console, participant rating screen, liv
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--device",
-        default=None,
-        help="sim (default), emulator, or serial:PORT (e.g. serial:/dev/ttyACM0)",
+        "--device", default=None, help="sim (default), emulator, or serial:PORT (e.g. "
+        "serial:/dev/ttyACM0)"
     )
     parser.add_argument("--profile", type=Path, default=None, help="device profile TOML")
     parser.add_argument(
-        "--controller",
-        choices=("thread", "process"),
-        default=None,
+        "--controller", choices=("thread", "process"), default=None,
         help="run the 1 kHz loop in its own process (default) or in a server thread",
     )
     parser.add_argument(
-        "--renderer",
-        choices=("auto", "host"),
-        default=None,
+        "--renderer", choices=("auto", "host"), default=None,
         help="auto (default): render the model on the device whenever its firmware offers it "
         "(immune to host stalls); host: always render in the 1 kHz loop (the reference)",
     )
@@ -55,16 +50,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--public-url", default=None, help="base URL for pairing links and QR")
     parser.add_argument(
-        "--allowed-host",
-        action="append",
-        default=None,
-        metavar="NAME",
+        "--allowed-host", action="append", default=None, metavar="NAME",
         help="another Host name the server answers to (repeatable; DNS rebinding guard)",
     )
     parser.add_argument(
-        "--trusted-proxy",
-        default=None,
-        metavar="ADDRS",
+        "--trusted-proxy", default=None, metavar="ADDRS",
         help="reverse proxy address(es) whose X-Forwarded-For/-Proto are believed (default: "
         "none, the peer address is the client)",
     )

@@ -285,11 +285,7 @@ def _declare_knee(lib: ctypes.CDLL) -> None:
     lib.cr_knee_measured.argtypes = [knee]
     lib.cr_knee_measured.restype = ctypes.c_double
     lib.cr_knee_run.argtypes = [
-        ctypes.c_void_p,
-        knee,
-        ctypes.c_uint32,
-        ctypes.c_float,
-        ctypes.c_bool,
+        ctypes.c_void_p, knee, ctypes.c_uint32, ctypes.c_float, ctypes.c_bool
     ]
     lib.cr_knee_run.restype = ctypes.c_float
     lib.cr_knee_read.argtypes = [

@@ -116,11 +116,9 @@ class KneeConfig:
                 raise ValueError(f"KneeConfig.{name} must be a number ({rule}), got {value!r}")
             if not (math.isfinite(value) and ok):
                 raise ValueError(f"KneeConfig.{name} must be {rule}, got {value!r}")
-        if (
-            isinstance(self.encoder_counts_per_rev, bool)
-            or not isinstance(self.encoder_counts_per_rev, int)
-            or self.encoder_counts_per_rev < 1
-        ):
+        if isinstance(self.encoder_counts_per_rev, bool) or not isinstance(
+            self.encoder_counts_per_rev, int
+        ) or self.encoder_counts_per_rev < 1:
             raise ValueError(
                 "KneeConfig.encoder_counts_per_rev must be an integer ≥ 1, "
                 f"got {self.encoder_counts_per_rev!r}"
@@ -321,7 +319,9 @@ class KneePlant:
         th = math.tanh(link_v / v_s)
         slope = f0 * (1.0 - th * th) / v_s
         force = cuff + motor - f0 * th + slope * link_v
-        link_v_new = (link_v + h * force / cfg.link_inertia) / (1.0 + h * slope / cfg.link_inertia)
+        link_v_new = (link_v + h * force / cfg.link_inertia) / (
+            1.0 + h * slope / cfg.link_inertia
+        )
         self.link_acceleration = (link_v_new - link_v) / h
         self.leg_velocity = leg_v_new
         self.link_velocity = link_v_new

@@ -51,7 +51,8 @@ class StickSlipParams:
             value = getattr(self, attribute)
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise ValueError(
-                    f"{symbol} ({attribute}) must be a number in {UNITS[symbol]}, got {value!r}"
+                    f"{symbol} ({attribute}) must be a number in {UNITS[symbol]}, "
+                    f"got {value!r}"
                 )
             if not math.isfinite(value):
                 raise ValueError(f"{symbol} ({attribute}) must be finite, got {value!r}")

@@ -242,7 +242,8 @@ def from_dict(data: Mapping[str, Any]) -> RenderModel:
     tables = data.get("component")
     if not isinstance(tables, Sequence) or isinstance(tables, str) or not tables:
         raise RenderModelError(
-            f"render model: needs at least one [[component]] table with a kind ({', '.join(KINDS)})"
+            "render model: needs at least one [[component]] table with a kind "
+            f"({', '.join(KINDS)})"
         )
     components: list[Component] = []
     counts: dict[str, int] = {}
@@ -253,7 +254,9 @@ def from_dict(data: Mapping[str, Any]) -> RenderModel:
             raise RenderModelError(f"{where}: must be a table with a kind, got {table!r}")
         kind = table.get("kind")
         if not isinstance(kind, str) or kind not in KINDS:
-            raise RenderModelError(f"{where}: kind must be one of {', '.join(KINDS)}, got {kind!r}")
+            raise RenderModelError(
+                f"{where}: kind must be one of {', '.join(KINDS)}, got {kind!r}"
+            )
         name = table.get("name")
         if name is None:
             counts[kind] = counts.get(kind, 0) + 1

@@ -252,4 +252,6 @@ def _record(
     command: float,
     hand: float,
 ) -> None:
-    _record_values(out, i, t, phi, velocity, state.theta, torque, int(state.phase), command, hand)
+    _record_values(
+        out, i, t, phi, velocity, state.theta, torque, int(state.phase), command, hand
+    )

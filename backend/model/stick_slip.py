@@ -239,9 +239,7 @@ def _slip_end(
     chunk = (math.pi / 4.0) / omega
     if span <= chunk:  # the common case at 1 kHz: does the slip go on through this step?
         g_span = direction * (
-            v_shaft0
-            + shaft_accel * span
-            + x0 * omega * math.sin(omega * span)
+            v_shaft0 + shaft_accel * span + x0 * omega * math.sin(omega * span)
             - v_obj0 * math.cos(omega * span)
         )
         if g_span - (g0 if onset else 0.0) > 0.0:
@@ -249,9 +247,7 @@ def _slip_end(
 
     def raw(t: float) -> float:
         return direction * (
-            v_shaft0
-            + shaft_accel * t
-            + x0 * omega * math.sin(omega * t)
+            v_shaft0 + shaft_accel * t + x0 * omega * math.sin(omega * t)
             - v_obj0 * math.cos(omega * t)
         )
 
@@ -274,7 +270,9 @@ def _slip_end(
     return None
 
 
-def _illinois(f: Callable[[float], float], lo: float, hi: float, f_lo: float, f_hi: float) -> float:
+def _illinois(
+    f: Callable[[float], float], lo: float, hi: float, f_lo: float, f_hi: float
+) -> float:
     """Root of f in [lo, hi] with f(lo) > 0 ≥ f(hi): regula falsi, Illinois variant."""
     if f_hi == 0.0:
         return hi
@@ -299,3 +297,4 @@ def _illinois(f: Callable[[float], float], lo: float, hi: float, f_lo: float, f_
         if hi - lo <= 1e-15 + 1e-13 * hi:
             break
     return hi
+

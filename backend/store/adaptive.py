@@ -322,10 +322,8 @@ def apply(act: Act, choice: Choice | threshold.ThresholdChoice) -> str | None:
     session = act.session
     row = needs_plan(act.connection, session)
     based_on = choice.based_on if isinstance(choice, Choice) else None  # a pooled state
-    if (
-        row is None
-        or row.answers != choice.answers
-        or (based_on is not None and row.state != based_on)
+    if row is None or row.answers != choice.answers or (
+        based_on is not None and row.state != based_on
     ):
         return None  # planned meanwhile (another caller), or the answers changed: plan again
     if isinstance(choice, threshold.ThresholdChoice):
@@ -377,4 +375,6 @@ def all_states(connection: sqlite3.Connection) -> list[tuple[str, str, str, dict
         "SELECT a.session_id, s.participant, s.experiment, a.state_json FROM adaptive_state a"
         " JOIN sessions s ON s.session_id = a.session_id ORDER BY s.created_at, s.session_id"
     ).fetchall()
-    return [(str(r[0]), str(r[1]), str(r[2]), own_state(json.loads(r[3]), str(r[0]))) for r in rows]
+    return [
+        (str(r[0]), str(r[1]), str(r[2]), own_state(json.loads(r[3]), str(r[0]))) for r in rows
+    ]

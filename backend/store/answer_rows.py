@@ -90,32 +90,30 @@ def answer_rows(
             value = None if answer is None else answer.value
             truth = None if case is None else case.truth.get(question.id)
             correct = is_correct(question, truth, value)
-            rows.append(
-                {
-                    "participant": session.participant,
-                    "session_id": session_id,
-                    "session_index": index,
-                    "mode": design.spec.session_mode,
-                    "case": None if case is None else case.id,
-                    "question": question.id,
-                    "question_type": question.type,
-                    "levels": "|".join(question.levels) or None,
-                    "truth": truth_label(truth) or None,
-                    "answer": truth_label(value) or None,
-                    "correct": None if correct is None else int(correct),
-                    "answer_time": None if answer is None else answer.recorded_at,
-                    "answer_seconds": None if answer is None else answer.answer_seconds,
-                    "preset": None if case is None else case.preset,
-                    **{s: record.params.get(s) for s in ("T_k", "T_smax", "J", "k_r")},
-                    "experiment": session.experiment,
-                    "experiment_version": session.experiment_version,
-                    "seed": session.seed,
-                    "set": trial.set_number,
-                    "index_in_set": record.index_in_set,
-                    "overall_index": record.overall_index,
-                    "trial_id": trial.trial_id,
-                }
-            )
+            rows.append({
+                "participant": session.participant,
+                "session_id": session_id,
+                "session_index": index,
+                "mode": design.spec.session_mode,
+                "case": None if case is None else case.id,
+                "question": question.id,
+                "question_type": question.type,
+                "levels": "|".join(question.levels) or None,
+                "truth": truth_label(truth) or None,
+                "answer": truth_label(value) or None,
+                "correct": None if correct is None else int(correct),
+                "answer_time": None if answer is None else answer.recorded_at,
+                "answer_seconds": None if answer is None else answer.answer_seconds,
+                "preset": None if case is None else case.preset,
+                **{s: record.params.get(s) for s in ("T_k", "T_smax", "J", "k_r")},
+                "experiment": session.experiment,
+                "experiment_version": session.experiment_version,
+                "seed": session.seed,
+                "set": trial.set_number,
+                "index_in_set": record.index_in_set,
+                "overall_index": record.overall_index,
+                "trial_id": trial.trial_id,
+            })
     return rows
 
 
@@ -128,7 +126,9 @@ def all_answer_rows(connection: sqlite3.Connection) -> list[dict[str, object]]:
     return rows
 
 
-def export_answers(connection: sqlite3.Connection, session_id: str, out_dir: Path) -> Path | None:
+def export_answers(
+    connection: sqlite3.Connection, session_id: str, out_dir: Path
+) -> Path | None:
     """Write ``<participant>_<experiment>_<date>_answers.csv``; None for a session whose
     experiment asks no questions (its ratings CSV is the export)."""
     session = repository.session(connection, session_id)

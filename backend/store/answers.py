@@ -83,7 +83,9 @@ def of_session(connection: sqlite3.Connection, session_id: str) -> list[AnswerRo
     return [_row(row) for row in rows]
 
 
-def by_trial(connection: sqlite3.Connection, session_id: str) -> dict[str, dict[str, AnswerRow]]:
+def by_trial(
+    connection: sqlite3.Connection, session_id: str
+) -> dict[str, dict[str, AnswerRow]]:
     """The session's answers by trial id, then question id."""
     found: dict[str, dict[str, AnswerRow]] = {}
     for answer in of_session(connection, session_id):
@@ -134,16 +136,8 @@ def submit(act: Act, trial_id: str, given: Mapping[str, object], key: str) -> An
         "INSERT INTO answers (session_id, trial_id, question_id, value_json, idempotency_key,"
         " actor, recorded_at, answer_seconds) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
         [
-            (
-                session_id,
-                trial_id,
-                q.id,
-                json.dumps(answers.get(q.id)),
-                key,
-                act.actor,
-                now,
-                seconds,
-            )
+            (session_id, trial_id, q.id, json.dumps(answers.get(q.id)), key, act.actor, now,
+             seconds)
             for q in questions
         ],
     )
@@ -167,12 +161,7 @@ def _replay(
             "the trial and the answers exactly)"
         )
     return AnswersReceipt(
-        first.session_id,
-        trial_id,
-        stored,
-        first.idempotency_key,
-        first.recorded_at,
-        True,
+        first.session_id, trial_id, stored, first.idempotency_key, first.recorded_at, True,
         act.session.state,
     )
 

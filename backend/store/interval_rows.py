@@ -76,7 +76,9 @@ def all_interval_rows(connection: sqlite3.Connection) -> list[dict[str, object]]
     return rows
 
 
-def export_intervals(connection: sqlite3.Connection, session_id: str, out_dir: Path) -> Path | None:
+def export_intervals(
+    connection: sqlite3.Connection, session_id: str, out_dir: Path
+) -> Path | None:
     """Write the session's intervals CSV in ``out_dir``; None for a session without
     two-interval trials."""
     rows = interval_rows(connection, session_id)

@@ -175,7 +175,9 @@ def state_of(
     }
 
 
-def trial_row(session_id: str, seq: float, answers: int, trial: TwoIntervalTrial) -> TrialRow:
+def trial_row(
+    session_id: str, seq: float, answers: int, trial: TwoIntervalTrial
+) -> TrialRow:
     """A pending trial row of ``trial``; its ``params_json`` is the comparison."""
     comparison = trial.first if trial.comparison_first else trial.second
     return TrialRow(

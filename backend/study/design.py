@@ -266,7 +266,9 @@ def _model_for(
     return model
 
 
-def _build(spec: ExperimentSpec, source: str, presets_dir: Path = PRESETS_DIR) -> ExperimentDesign:
+def _build(
+    spec: ExperimentSpec, source: str, presets_dir: Path = PRESETS_DIR
+) -> ExperimentDesign:
     if spec.cases:
         cases, case_set = case_models(spec.cases, source)
         spec = spec.model_copy(update={"cases": list(cases)})

@@ -49,7 +49,9 @@ def load_preset(name: str, directory: Path = PRESETS_DIR) -> RenderModel:
     """The preset called ``name``; an unknown name lists the available ones."""
     names = preset_names(directory)
     if name not in names:
-        raise RenderModelError(f"unknown preset {name!r} (available: {', '.join(names) or 'none'})")
+        raise RenderModelError(
+            f"unknown preset {name!r} (available: {', '.join(names) or 'none'})"
+        )
     return load_model(directory / f"{name}.toml")
 
 

@@ -83,9 +83,8 @@ class QuestionSpec(BaseModel):
                 raise ValueError(f"a {self.type} question needs at least two options")
             stripped = [o.strip() for o in self.options]
             if any(not o or "|" in o or len(o) > 80 for o in stripped):
-                raise ValueError(
-                    "options must be non-empty labels of at most 80 characters without '|'"
-                )
+                raise ValueError("options must be non-empty labels of at most 80 characters "
+                                 "without '|'")
             if stripped != list(self.options):
                 raise ValueError("options must not start or end with spaces")
             if len(set(self.options)) != len(self.options):

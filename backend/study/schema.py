@@ -134,6 +134,7 @@ class ScaleSpec(_Strict):
                 )
         return self
 
+
     def as_scale(self) -> RatingScale:
         """The scale as the study engine uses it (anchors lowest first)."""
         return RatingScale(
@@ -194,7 +195,8 @@ class ModelSpec(_Strict):
     def _something(self) -> ModelSpec:
         if not self.presets and not self.component:
             raise ValueError(
-                "a [model] needs a preset (a name or a list of names) or [[model.component]] tables"
+                "a [model] needs a preset (a name or a list of names) or [[model.component]] "
+                "tables"
             )
         if len(set(self.presets)) != len(self.presets):
             raise ValueError(f"preset lists a preset twice: {list(self.presets)}")
@@ -293,7 +295,7 @@ class ExperimentSpec(_Strict):
         for name, value in fixed.items():
             if name == PRESET_FACTOR:
                 raise ValueError(
-                    'fixed preset: name the model\'s preset in [model] (preset = "…") instead'
+                    "fixed preset: name the model's preset in [model] (preset = \"…\") instead"
                 )
             _check_name("fixed", name)
             fixed[name] = _check_value("fixed", name, value)
@@ -311,10 +313,8 @@ class ExperimentSpec(_Strict):
             if self.factors or self.fixed:
                 raise ValueError("a case set lists cases, not factors or fixed; choose one")
             if self.mode == "rating":
-                raise ValueError(
-                    "mode rating is for factorial experiments; a case set is "
-                    "practice, exam or grading"
-                )
+                raise ValueError("mode rating is for factorial experiments; a case set is "
+                                 "practice, exam or grading")
             check_cases(self.cases, self.questions, self.scale.as_scale())
         elif self.mode not in (None, "rating"):
             raise ValueError(f"mode {self.mode} needs [[cases]] with their truth")

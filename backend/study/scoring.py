@@ -65,11 +65,7 @@ def results(
         answer = answers.get(question.id)
         found.append(
             QuestionResult(
-                question.id,
-                question.type,
-                question.prompt,
-                answer,
-                truth,
+                question.id, question.type, question.prompt, answer, truth,
                 is_correct(question, truth, answer),
             )
         )
@@ -119,3 +115,4 @@ def with_mode(design: ExperimentDesign, mode: str | None) -> ExperimentDesign:
         )
     spec = design.spec.model_copy(update={"mode": mode})
     return replace(design, spec=spec)
+

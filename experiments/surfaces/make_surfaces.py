@@ -79,7 +79,9 @@ def write(path: Path, axes: dict[str, list[float]], mean: object) -> None:
 
 
 def main() -> None:
-    paper_axes = {s: sorted({BOX[s][0], *PAPER[s][0], BOX[s][1]}) for s in ("T_k", "T_smax", "J")}
+    paper_axes = {
+        s: sorted({BOX[s][0], *PAPER[s][0], BOX[s][1]}) for s in ("T_k", "T_smax", "J")
+    }
     write(HERE / "paper.csv", paper_axes, paper_mean)
     write(HERE / "interior.csv", {s: _axis(s, 13) for s in BOX}, interior_mean)
 

@@ -72,9 +72,8 @@ def test_threshold_fits_recover_each_participants_threshold(tmp_path: Path) -> N
         assert fit["threshold"] == pytest.approx(alpha, rel=0.35)
         assert fit["threshold_lower"] < fit["threshold"] < fit["threshold_upper"]
         assert fit["trials"] == 40 and len(fit["history"]) == 40
-        assert (
-            tmp_path / "report/figures" / f"threshold_t_smax_psychometric_{code}.png"
-        ).stat().st_size > 5000
+        assert (tmp_path / "report/figures" / f"threshold_t_smax_psychometric_{code}.png").stat(
+        ).st_size > 5000
     ordered = [fits[c]["threshold"] for c in THRESHOLDS]
     assert ordered == sorted(ordered)  # the finer observer has the smaller threshold
     page = (tmp_path / "report/report.html").read_text(encoding="utf-8")

@@ -65,17 +65,8 @@ def test_bootstrap_of_one_dominant_combination_is_certain() -> None:
     for p in ("A", "B", "C"):
         for s in (1, 2):
             for level in (0.1, 0.2, 0.3):
-                rows.append(
-                    {
-                        "participant": p,
-                        "set": s,
-                        "T_k": level,
-                        "T_smax": 0.8,
-                        "J": 0.01,
-                        "k_r": 100.0,
-                        "rating": 3.0 if level == 0.2 else 1.0,
-                    }
-                )
+                rows.append({"participant": p, "set": s, "T_k": level, "T_smax": 0.8,
+                             "J": 0.01, "k_r": 100.0, "rating": 3.0 if level == 0.2 else 1.0})
     layout = build_layout(pd.DataFrame(rows), ("T_k",))
     ranking = rank_combinations(layout)
     assert ranking[0].params == {"T_k": 0.2}
@@ -92,17 +83,8 @@ def test_papers_best_combination_statistics() -> None:
         for level in (0.0025, 0.01, 0.03):
             rating = best if level == 0.0025 else 1.5
             for set_number in (1, 2):  # both sets equal, so the set mean is the value itself
-                rows.append(
-                    {
-                        "participant": participant,
-                        "set": set_number,
-                        "T_k": 0.1,
-                        "T_smax": 0.8,
-                        "J": level,
-                        "k_r": 100.0,
-                        "rating": rating,
-                    }
-                )
+                rows.append({"participant": participant, "set": set_number, "T_k": 0.1,
+                             "T_smax": 0.8, "J": level, "k_r": 100.0, "rating": rating})
     best = rank_combinations(build_layout(pd.DataFrame(rows), ("J",)))[0]
     assert best.params == {"J": 0.0025}
     assert best.mean == pytest.approx(2.54)

@@ -17,17 +17,9 @@ LEVELS = {"T_k": [0.1, 0.15, 0.25], "T_smax": [0.5, 0.65, 0.8], "J": [0.0025, 0.
 
 def _write(tmp_path: Path, n: int, rate: Callable[[int, float, float], float]) -> Path:
     rows = [
-        {
-            "participant": f"P{p}",
-            "set": s,
-            "T_k": tk,
-            "T_smax": ts,
-            "J": j,
-            "k_r": 100,
-            "rating": rate(p, ts, j),
-        }
-        for p in range(n)
-        for s in (1, 2)
+        {"participant": f"P{p}", "set": s, "T_k": tk, "T_smax": ts, "J": j, "k_r": 100,
+         "rating": rate(p, ts, j)}
+        for p in range(n) for s in (1, 2)
         for tk, ts, j in itertools.product(*LEVELS.values())
     ]
     path = tmp_path / "ratings.csv"
@@ -44,10 +36,7 @@ def _write(tmp_path: Path, n: int, rate: Callable[[int, float, float], float]) -
     ],
 )
 def test_degenerate_ratings_still_report(
-    tmp_path: Path,
-    name: str,
-    n: int,
-    rate: Callable[[int, float, float], float],
+    tmp_path: Path, name: str, n: int, rate: Callable[[int, float, float], float],
     expected_text: str,
 ) -> None:
     csv = _write(tmp_path, n, rate)

@@ -31,14 +31,12 @@ def data_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
     service = SessionService(folder / DB_FILENAME, EXPERIMENTS)
     try:
         for number, participant in enumerate(("D1", "D2", "D3")):
-            sid = service.create_session(
-                "crepitus_rating", participant, "experimenter", seed=number
-            ).session_id
+            sid = service.create_session("crepitus_rating", participant, "experimenter",
+                                         seed=number).session_id
             for index in range(54):
                 trial = service.start_trial(sid, "experimenter")
-                service.end_trial(
-                    sid, "system", trace=make_columns(5), quality=_quality(index % 9 == 0)
-                )
+                service.end_trial(sid, "system", trace=make_columns(5),
+                                  quality=_quality(index % 9 == 0))
                 value = 1.0 + ((index * 7 + number) % 41) * 0.05
                 service.submit_rating(sid, trial.trial_id, value, f"{sid}-{index}", "participant")
     finally:
@@ -69,20 +67,8 @@ def test_the_exported_csv_gives_the_same_exclusion(data_folder: Path, tmp_path: 
 
 def test_the_report_says_how_many_were_excluded(data_folder: Path, tmp_path: Path) -> None:
     out = tmp_path / "report"
-    assert (
-        main(
-            [
-                "analyze",
-                str(data_folder),
-                "--out",
-                str(out),
-                "--resamples",
-                "20",
-                "--exclude-degraded",
-            ]
-        )
-        == 0
-    )
+    assert main(["analyze", str(data_folder), "--out", str(out), "--resamples", "20",
+                 "--exclude-degraded"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["degraded_trials_excluded"] == 18
     assert summary["n_ratings"] == 162 - 18

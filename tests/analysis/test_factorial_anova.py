@@ -47,13 +47,7 @@ def test_paper_model_has_108_residual_df_and_matches_statsmodels(paper_like: Rat
     assert len(cells) == 135
     assert table.df_resid == 108
     assert [r.term for r in table.rows] == [
-        "T_k",
-        "T_smax",
-        "J",
-        "T_k:T_smax",
-        "T_k:J",
-        "T_smax:J",
-        "T_k:T_smax:J",
+        "T_k", "T_smax", "J", "T_k:T_smax", "T_k:J", "T_smax:J", "T_k:T_smax:J"
     ]
     _assert_matches(table, _statsmodels_table(cells, typ=2))
     _assert_matches(table, _statsmodels_table(cells, typ=1))  # balanced: types coincide
@@ -89,15 +83,12 @@ def test_textbook_battery_experiment_reproduces_published_anova() -> None:
     """Montgomery (2013), Example 5.1 / Table 5.5: F = 7.91, 28.97, 3.56 on (2, 4; 27) df."""
     data = pd.read_csv(DATA / "montgomery_battery_life.csv", comment="#")
     levels = [sorted(data[c].unique().tolist()) for c in ("material", "temperature")]
-    codes = observation_codes([data["material"].to_numpy(), data["temperature"].to_numpy()], levels)
-    table = factorial_anova(
-        data["life"].to_numpy(dtype=float), codes, [3, 3], ["material", "temperature"]
-    )
-    published = {
-        "material": (10683.72, 2, 7.91),
-        "temperature": (39118.72, 2, 28.97),
-        "material:temperature": (9613.78, 4, 3.56),
-    }
+    codes = observation_codes([data["material"].to_numpy(), data["temperature"].to_numpy()],
+                              levels)
+    table = factorial_anova(data["life"].to_numpy(dtype=float), codes, [3, 3],
+                            ["material", "temperature"])
+    published = {"material": (10683.72, 2, 7.91), "temperature": (39118.72, 2, 28.97),
+                 "material:temperature": (9613.78, 4, 3.56)}
     for term, (ss, df, f_value) in published.items():
         row = table.row(term)
         assert row.sum_sq == pytest.approx(ss, abs=0.006)

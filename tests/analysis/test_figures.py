@@ -20,12 +20,8 @@ def test_figures_are_png(paper_like: Ratings) -> None:
     ranking = rank_combinations(layout)
     t = np.linspace(0, 1, 200)
     trace = Trace("demo", t, np.sin(t), np.cos(t), t < 0.5)
-    for png in (
-        figures.ratings_map(layout, ranking),
-        figures.main_effects(layout),
-        figures.participant_profiles(layout, ranking),
-        figures.trace_figure(trace),
-    ):
+    for png in (figures.ratings_map(layout, ranking), figures.main_effects(layout),
+                figures.participant_profiles(layout, ranking), figures.trace_figure(trace)):
         assert png.startswith(PNG)
         assert len(png) > 5_000
     assert figures.data_uri(PNG).startswith("data:image/png;base64,")

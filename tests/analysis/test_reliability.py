@@ -13,17 +13,9 @@ from .conftest import FACTORS
 
 # Shrout & Fleiss (1979), Table 2: 6 targets rated by 4 judges; published (Table 4)
 # ICC(2,1) = .29, ICC(3,1) = .71, ICC(2,4) = .62.
-SHROUT_FLEISS = np.array(
-    [
-        [9, 2, 5, 8],
-        [6, 1, 3, 2],
-        [8, 4, 6, 8],
-        [7, 1, 2, 6],
-        [10, 5, 6, 9],
-        [6, 2, 4, 7],
-    ],
-    dtype=float,
-)
+SHROUT_FLEISS = np.array([
+    [9, 2, 5, 8], [6, 1, 3, 2], [8, 4, 6, 8], [7, 1, 2, 6], [10, 5, 6, 9], [6, 2, 4, 7],
+], dtype=float)
 
 
 def test_icc_reproduces_shrout_fleiss() -> None:
@@ -56,9 +48,8 @@ def test_test_retest_per_participant(paper_like: Ratings) -> None:
     results = reliability.test_retest(layout, set_cell_means(paper_like.frame, layout))
     assert [r.participant for r in results] == list(layout.participants)
     frame = paper_like.frame
-    p1 = frame[frame["participant"] == "P1"].pivot_table(
-        index=list(FACTORS), columns="set", values="rating"
-    )
+    p1 = frame[frame["participant"] == "P1"].pivot_table(index=list(FACTORS), columns="set",
+                                                         values="rating")
     assert results[0].pearson_r == pytest.approx(stats.pearsonr(p1[1], p1[2])[0], rel=1e-10)
     assert results[0].n_combinations == 27
 

@@ -35,14 +35,8 @@ def test_report_folder(tmp_path: Path, paper_like: Ratings) -> None:
     assert len(re.findall(r'src="data:image/png;base64,', html)) == 3
     assert "http://" not in html and "https://" not in html  # self-contained
     assert "had a significant impact on the ratings (F(2, 108) = " in html
-    for section in (
-        "Repeated-measures",
-        "mixed model",
-        "Ordinal",
-        "Test–retest",
-        "Inter-rater",
-        "Sphericity",
-    ):
+    for section in ("Repeated-measures", "mixed model", "Ordinal", "Test–retest", "Inter-rater",
+                    "Sphericity"):
         assert section in html
     anova = pd.read_csv(tmp_path / "tables" / "anova.csv")
     assert anova["term"].tolist()[-1] == "Residual"

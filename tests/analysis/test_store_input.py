@@ -33,9 +33,8 @@ def _run(service: SessionService, participant: str, offset: float, trials: int |
         value = _rating(trial.params.max_static_torque, trial.params.inertia, offset)
         if done == 0:
             service.save_telemetry(trial.trial_id, _telemetry())
-        service.submit_rating(
-            view.session_id, trial.trial_id, value, f"{participant}-{done}", "participant"
-        )
+        service.submit_rating(view.session_id, trial.trial_id, value, f"{participant}-{done}",
+                              "participant")
         view = service.get_session(view.session_id)
         done += 1
 
@@ -44,15 +43,10 @@ def _telemetry() -> dict[str, np.ndarray]:
     t = np.arange(200) * 0.001  # s
     stick = (np.arange(200) // 20) % 2 == 0
     return {
-        "t": t,
-        "phi": 0.5 * t,
-        "phi_dot": np.full(200, 0.5),
-        "theta": np.zeros(200),
-        "torque": np.where(stick, 0.6, 0.1),
-        "command": np.zeros(200),
+        "t": t, "phi": 0.5 * t, "phi_dot": np.full(200, 0.5), "theta": np.zeros(200),
+        "torque": np.where(stick, 0.6, 0.1), "command": np.zeros(200),
         "torque_commanded": np.where(stick, 0.6, 0.1),
-        "phase": stick.astype(np.int8),
-        "flags": np.zeros(200, dtype=np.uint32),
+        "phase": stick.astype(np.int8), "flags": np.zeros(200, dtype=np.uint32),
     }
 
 
@@ -81,10 +75,8 @@ def test_store_folder_is_analysed(data_folder: Path) -> None:
 
 def test_cli_reads_the_database_file(data_folder: Path, tmp_path: Path) -> None:
     out = tmp_path / "report"
-    assert (
-        main(["analyze", str(data_folder / DB_FILENAME), "--out", str(out), "--resamples", "50"])
-        == 0
-    )
+    assert main(["analyze", str(data_folder / DB_FILENAME), "--out", str(out),
+                 "--resamples", "50"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n_participants"] == 3
     assert summary["n_ratings"] == 138
@@ -96,20 +88,7 @@ def test_stored_telemetry_exported_then_plotted(data_folder: Path, tmp_path: Pat
     trace_files = sorted(p for p in traces.rglob("*.csv") if "_trial" in p.name)
     assert len(trace_files) == 3  # the first trial of each participant carries telemetry
     out = tmp_path / "report"
-    assert (
-        main(
-            [
-                "analyze",
-                str(data_folder),
-                "--out",
-                str(out),
-                "--resamples",
-                "20",
-                "--trace",
-                str(trace_files[0]),
-            ]
-        )
-        == 0
-    )
+    assert main(["analyze", str(data_folder), "--out", str(out), "--resamples", "20",
+                 "--trace", str(trace_files[0])]) == 0
     figures = sorted(p.name for p in (out / "figures").glob("trace_*.png"))
     assert f"trace_{trace_files[0].stem}.png" in figures

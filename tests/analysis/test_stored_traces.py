@@ -20,15 +20,10 @@ def _telemetry(speed: float) -> dict[str, np.ndarray]:
     t = np.arange(n) * 0.001  # s
     stick = (np.arange(n) // 15) % 2 == 0
     return {
-        "t": t,
-        "phi": speed * t,
-        "phi_dot": np.full(n, speed),
-        "theta": np.zeros(n),
-        "torque": np.where(stick, 0.7, 0.1),
-        "command": np.zeros(n),
+        "t": t, "phi": speed * t, "phi_dot": np.full(n, speed), "theta": np.zeros(n),
+        "torque": np.where(stick, 0.7, 0.1), "command": np.zeros(n),
         "torque_commanded": np.where(stick, 0.7, 0.1),
-        "phase": stick.astype(np.int8),
-        "flags": np.zeros(n, dtype=np.uint32),
+        "phase": stick.astype(np.int8), "flags": np.zeros(n, dtype=np.uint32),
     }
 
 
@@ -52,9 +47,8 @@ def data_folder(tmp_path: Path) -> tuple[Path, list[str]]:
                 if participant == "T1":
                     service.save_telemetry(trial.trial_id, _telemetry(0.5 + 0.01 * n))
                     trial_ids.append(trial.trial_id)
-                service.submit_rating(
-                    view.session_id, trial.trial_id, value, f"{participant}-{n}", "participant"
-                )
+                service.submit_rating(view.session_id, trial.trial_id, value,
+                                      f"{participant}-{n}", "participant")
                 view = service.get_session(view.session_id)
                 n += 1
     finally:
@@ -80,23 +74,8 @@ def test_chosen_trials_are_plotted(data_folder: tuple[Path, list[str]], tmp_path
     folder, trial_ids = data_folder
     out = tmp_path / "report"
     chosen = [trial_ids[3], trial_ids[40]]
-    assert (
-        main(
-            [
-                "analyze",
-                str(folder / DB_FILENAME),
-                "--out",
-                str(out),
-                "--resamples",
-                "20",
-                "--trial",
-                chosen[0],
-                "--trial",
-                chosen[1],
-            ]
-        )
-        == 0
-    )
+    assert main(["analyze", str(folder / DB_FILENAME), "--out", str(out), "--resamples", "20",
+                 "--trial", chosen[0], "--trial", chosen[1]]) == 0
     names = sorted(f.name for f in (out / "figures").glob("trace_*.png"))
     assert len(names) == 2
     assert all(any(trial_id in name for name in names) for trial_id in chosen)

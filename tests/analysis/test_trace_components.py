@@ -42,9 +42,7 @@ def test_the_trace_figure_draws_the_sum_and_each_component(
     figures.trace_figure(Trace("p", t, np.cos(t), np.sin(t), t < 0.5))
     composed, paper = (figure.axes[1] for figure in drawn)
     assert [line.get_label() for line in composed.get_lines()] == [
-        "T (sum)",
-        "crepitus",
-        "rigidity",
+        "T (sum)", "crepitus", "rigidity"
     ]
     np.testing.assert_array_equal(composed.get_lines()[2].get_ydata(), parts["rigidity"])
     assert composed.get_legend() is not None

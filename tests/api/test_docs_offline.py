@@ -47,11 +47,8 @@ def test_the_pages_and_docs_run_in_chromium_without_a_csp_violation(tmp_path: Pa
             external: list[str] = []
             page.on(
                 "request",
-                lambda r: (
-                    None
-                    if r.url.startswith((server.url, "data:", "ws://"))
-                    else external.append(r.url)
-                ),
+                lambda r: None if r.url.startswith((server.url, "data:", "ws://"))
+                else external.append(r.url),
             )
             for path in ("/", "/participant", "/observe"):
                 page.goto(server.url + path)

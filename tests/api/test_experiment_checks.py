@@ -29,10 +29,9 @@ def test_a_torque_beyond_the_device_is_refused_naming_the_field(
     tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
     experiments = _experiments(tmp_path / "experiments")
-    with (
-        caplog.at_level(logging.WARNING),
-        lab_client(tmp_path, experiments_dir=experiments) as client,
-    ):
+    with caplog.at_level(logging.WARNING), lab_client(
+        tmp_path, experiments_dir=experiments
+    ) as client:
         body = {"experiment": "too_strong", "participant": "P1"}
         refused = client.post("/api/sessions", json=body)
         assert refused.status_code == 422, refused.text

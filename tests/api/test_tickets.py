@@ -37,16 +37,14 @@ def test_the_secret_in_the_query_string_is_refused_everywhere(auth_client: TestC
         response = auth_client.request(method, f"{path}?token={secret}")
         assert response.status_code == 401, (path, response.text)
         assert "POST /api/tickets" in response.json()["detail"]
-    with (
-        pytest.raises(WebSocketDisconnect) as closed,
-        auth_client.websocket_connect(f"/api/live?token={secret}") as ws,
-    ):
+    with pytest.raises(WebSocketDisconnect) as closed, auth_client.websocket_connect(
+        f"/api/live?token={secret}"
+    ) as ws:
         ws.receive_json()
     assert closed.value.code == 4401
-    assert (
-        auth_client.get("/api/device", headers=experimenter_headers(auth_client)).json()["estopped"]
-        is False
-    )
+    assert auth_client.get("/api/device", headers=experimenter_headers(auth_client)).json()[
+        "estopped"
+    ] is False
 
 
 def test_a_ticket_opens_its_download_once(auth_client: TestClient) -> None:
@@ -94,10 +92,9 @@ def test_the_live_websocket_takes_a_ticket_and_an_observer_ticket_dies_with_its_
     assert [o["id"] for o in listed] and observer["token"] not in str(listed)
     revoked = auth_client.delete(f"/api/observers/{listed[0]['id']}", headers=headers)
     assert revoked.status_code == 204
-    with (
-        pytest.raises(WebSocketDisconnect) as closed,
-        auth_client.websocket_connect(f"/api/live?ticket={pending}") as ws,
-    ):
+    with pytest.raises(WebSocketDisconnect) as closed, auth_client.websocket_connect(
+        f"/api/live?ticket={pending}"
+    ) as ws:
         ws.receive_json()
     assert closed.value.code == 4401
 

@@ -21,9 +21,8 @@ def test_session_out_shows_quality_and_trace_missing(tmp_path: Path) -> None:
         sid = service.create_session("crepitus_rating", "P01", "experimenter", seed=1).session_id
         service.start_trial(sid, "experimenter")
         service.end_trial(sid, "system", trace=make_columns(10), quality=QUALITY)
-        service.submit_rating(
-            sid, service.get_session(sid).trials[0].trial_id, 2.0, "k1", "participant"
-        )
+        service.submit_rating(sid, service.get_session(sid).trials[0].trial_id, 2.0, "k1",
+                              "participant")
         service.start_trial(sid, "experimenter")
         view = service.end_trial(sid, "system")  # no trace handed over
     finally:

@@ -18,42 +18,20 @@ PAPER = ROOT / "experiments/surfaces/paper.csv"
 def crepitus(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "backend.cli", "adaptive", *args],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        cwd=ROOT,
+        capture_output=True, text=True, timeout=300, cwd=ROOT,
     )
 
 
 def test_optimize_simulation_writes_the_specified_keys(tmp_path: Path) -> None:
     out = tmp_path / "result.json"
     result = crepitus(
-        "simulate",
-        "--experiment",
-        str(BEST),
-        "--surface",
-        str(PAPER),
-        "--noise-sd",
-        "0.3",
-        "--sessions",
-        "2",
-        "--seed",
-        "1",
-        "--trials",
-        "10",
-        "--out",
-        str(out),
+        "simulate", "--experiment", str(BEST), "--surface", str(PAPER), "--noise-sd", "0.3",
+        "--sessions", "2", "--seed", "1", "--trials", "10", "--out", str(out),
     )
     assert result.returncode == 0, result.stderr
     data = json.loads(out.read_text())
-    assert {
-        "sessions",
-        "trials_per_session",
-        "recovered",
-        "median_regret",
-        "baseline_grid_median_regret",
-        "per_session",
-    } <= set(data)
+    assert {"sessions", "trials_per_session", "recovered", "median_regret",
+            "baseline_grid_median_regret", "per_session"} <= set(data)
     assert data["sessions"] == 2 and data["trials_per_session"] == 10
     assert len(data["per_session"]) == 2
     for session in data["per_session"]:
@@ -67,29 +45,13 @@ def test_optimize_simulation_writes_the_specified_keys(tmp_path: Path) -> None:
 def test_threshold_simulation_writes_the_specified_keys(tmp_path: Path) -> None:
     out = tmp_path / "result.json"
     result = crepitus(
-        "simulate",
-        "--experiment",
-        str(LIMEN),
-        "--observer",
-        "threshold=0.05,slope=3.5",
-        "--sessions",
-        "2",
-        "--seed",
-        "1",
-        "--trials",
-        "12",
-        "--out",
-        str(out),
+        "simulate", "--experiment", str(LIMEN), "--observer", "threshold=0.05,slope=3.5",
+        "--sessions", "2", "--seed", "1", "--trials", "12", "--out", str(out),
     )
     assert result.returncode == 0, result.stderr
     data = json.loads(out.read_text())
-    assert {
-        "sessions",
-        "trials_per_session",
-        "recovered",
-        "median_threshold_error",
-        "per_session",
-    } <= set(data)
+    assert {"sessions", "trials_per_session", "recovered", "median_threshold_error",
+            "per_session"} <= set(data)
     assert data["trials_per_session"] == 12
     assert all(s["true_threshold"] == 0.05 for s in data["per_session"])
 
@@ -97,32 +59,17 @@ def test_threshold_simulation_writes_the_specified_keys(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (
-            ["--experiment", str(BEST), "--observer", "threshold=0.05,slope=3.5"],
-            "is an optimize design: give --surface",
-        ),
-        (
-            ["--experiment", str(LIMEN), "--observer", "threshold=0.05"],
-            "--observer needs threshold=… and slope=…",
-        ),
+        (["--experiment", str(BEST), "--observer", "threshold=0.05,slope=3.5"],
+         "is an optimize design: give --surface"),
+        (["--experiment", str(LIMEN), "--observer", "threshold=0.05"],
+         "--observer needs threshold=… and slope=…"),
         (["--experiment", str(LIMEN), "--observer", "alpha=1"], "'alpha=1' is not threshold="),
-        (
-            ["--experiment", str(BEST), "--surface", str(PAPER), "--trials", "3"],
-            "initial_trials (8) must not exceed budget (3)",
-        ),
-        (
-            ["--experiment", str(BEST), "--surface", str(PAPER), "--damping", "0.01"],
-            "k_r up to 100 N·m/rad is not passive",
-        ),
-        (
-            [
-                "--experiment",
-                str(ROOT / "experiments/crepitus_rating.toml"),
-                "--surface",
-                str(PAPER),
-            ],
-            "kind: this is a grid design",
-        ),
+        (["--experiment", str(BEST), "--surface", str(PAPER), "--trials", "3"],
+         "initial_trials (8) must not exceed budget (3)"),
+        (["--experiment", str(BEST), "--surface", str(PAPER), "--damping", "0.01"],
+         "k_r up to 100 N·m/rad is not passive"),
+        (["--experiment", str(ROOT / "experiments/crepitus_rating.toml"), "--surface",
+          str(PAPER)], "kind: this is a grid design"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(tmp_path: Path, args: list[str], message: str) -> None:

@@ -12,29 +12,16 @@ REPO = Path(__file__).resolve().parents[2]
 
 def _serve(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "backend.cli",
-            "serve",
-            "--port",
-            "0",
-            "--data",
-            str(tmp_path / "data"),
-            *args,
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
+        [sys.executable, "-m", "backend.cli", "serve", "--port", "0", "--data",
+         str(tmp_path / "data"), *args],
+        capture_output=True, text=True, timeout=120,
     )
 
 
 def test_profile_mismatch_with_the_firmware_names_the_field(tmp_path: Path) -> None:
     with subprocess.Popen(
         [sys.executable, "-m", "backend.cli", "emulate"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
     ) as emulator:
         try:
             assert emulator.stdout is not None

@@ -20,21 +20,9 @@ def test_constant_drive_writes_trace_and_plot(tmp_path: Path) -> None:
     out = tmp_path / "trace.csv"
     plot = tmp_path / "trace.png"
     result = crepitus(
-        "simulate",
-        "--params",
-        "T_k=0.1,T_smax=0.8,J=0.0025,k_r=100",
-        "--drive",
-        "constant",
-        "--velocity",
-        "1.0",
-        "--duration",
-        "0.5",
-        "--dt",
-        "0.001",
-        "--out",
-        str(out),
-        "--plot",
-        str(plot),
+        "simulate", "--params", "T_k=0.1,T_smax=0.8,J=0.0025,k_r=100", "--drive", "constant",
+        "--velocity", "1.0", "--duration", "0.5", "--dt", "0.001", "--out", str(out),
+        "--plot", str(plot),
     )
     assert result.returncode == 0, result.stderr
     with out.open() as handle:
@@ -102,20 +90,8 @@ def test_model_file_writes_one_torque_column_per_component(tmp_path: Path) -> No
     )
     out = tmp_path / "trace.csv"
     result = crepitus(
-        "simulate",
-        "--model",
-        str(model),
-        "--drive",
-        "sine",
-        "--center",
-        "0.7",
-        "--amplitude",
-        "0.5",
-        "--duration",
-        "2",
-        "--out",
-        str(out),
-        "--plot",
+        "simulate", "--model", str(model), "--drive", "sine", "--center", "0.7",
+        "--amplitude", "0.5", "--duration", "2", "--out", str(out), "--plot",
         str(tmp_path / "p.png"),
     )
     assert result.returncode == 0, result.stderr
@@ -140,16 +116,8 @@ def test_presets_run_on_the_hand(tmp_path: Path, preset: str) -> None:
     assert result.returncode == 0, result.stderr
     with out.open() as handle:
         header = next(csv.reader(handle))
-    assert header[:8] == [
-        "t",
-        "phi",
-        "phi_dot",
-        "theta",
-        "torque",
-        "phase",
-        "command",
-        "hand_torque",
-    ]
+    assert header[:8] == ["t", "phi", "phi_dot", "theta", "torque", "phase", "command",
+                          "hand_torque"]
     assert all(name.startswith("torque_") for name in header[8:]) and header[8:]
 
 
@@ -181,15 +149,8 @@ def test_bad_model_file_names_component_and_field(tmp_path: Path) -> None:
 def test_model_too_stiff_for_the_period_is_refused(tmp_path: Path) -> None:
     model = tmp_path / "stiff.toml"
     model.write_text('[[component]]\nkind = "rigidity"\npresliding_stiffness = 2000\n')
-    args = [
-        "simulate",
-        "--model",
-        str(model),
-        "--duration",
-        "0.1",
-        "--out",
-        str(tmp_path / "x.csv"),
-    ]
+    args = ["simulate", "--model", str(model), "--duration", "0.1", "--out",
+            str(tmp_path / "x.csv")]
     refused = crepitus(*args, "--dt", "0.001")
     assert refused.returncode == 2
     assert "presliding_stiffness is too stiff for dt = 0.001 s" in refused.stderr

@@ -88,9 +88,8 @@ def test_a_host_stall_on_a_link_without_gravity_stays_under_the_velocity_limit()
 
 def test_a_link_without_gravity_cannot_give_a_zero() -> None:
     truth = KneeTruth(gear_friction=0.2, link_free=True, link_gravity=0.0)
-    with (
-        _simulated(truth) as (profile, device),
-        pytest.raises(CalibrationError, match="joint zero cannot be found"),
+    with _simulated(truth) as (profile, device), pytest.raises(
+        CalibrationError, match="joint zero cannot be found"
     ):
         calibrate(device, profile, PLAN, device.clock)
 

@@ -36,9 +36,8 @@ def test_process_controller_runs_trials_streams_and_estops() -> None:
         controller.start_trial(load_preset("rigidity-lead-pipe"), "r1")  # a render model
         time.sleep(0.2)
         rigid = controller.end_trial()
-        assert len(rigid) > 50 and np.array_equal(
-            rigid.columns["torque_rigidity"], rigid.columns["torque"]
-        )
+        assert len(rigid) > 50 and np.array_equal(rigid.columns["torque_rigidity"],
+                                                  rigid.columns["torque"])
         controller.start_trial(PAPER_BEST, "p2")
         controller.estop()
         assert wait_for(lambda: reasons == ["e-stop"])

@@ -29,7 +29,9 @@ def chosen(i: int) -> float:
     return round(1.0 + (i * 7 % 40) * 0.05, 2)
 
 
-def test_complete_session_through_both_screens(browser: Browser, quick_server: LabServer) -> None:
+def test_complete_session_through_both_screens(
+    browser: Browser, quick_server: LabServer
+) -> None:
     server = quick_server
     console = open_console(browser, server)
     code = create_session(console, "P07")

@@ -21,7 +21,9 @@ PROBE = """async ([method, path]) => {
 }"""
 
 
-def test_participant_cannot_use_experimenter_endpoints(browser: Browser, server: LabServer) -> None:
+def test_participant_cannot_use_experimenter_endpoints(
+    browser: Browser, server: LabServer
+) -> None:
     console = open_console(browser, server)
     participant = open_participant(browser, server, create_session(console, "P31"))
     sid = server.get("/api/sessions", token=SECRET)[0]["id"]

@@ -69,20 +69,16 @@ def test_a_rating_in_flight_when_the_server_is_killed_is_resent_and_stored_once(
     sent: list[dict[str, Any]] = []
     participant.on(
         "request",
-        lambda r: (
-            sent.append(json.loads(r.post_data or "{}"))
-            if r.method == "POST" and r.url.endswith("/api/participant/ratings")
-            else None
-        ),
+        lambda r: sent.append(json.loads(r.post_data or "{}"))
+        if r.method == "POST" and r.url.endswith("/api/participant/ratings")
+        else None,
     )
     answers: list[dict[str, Any]] = []
     participant.on(
         "response",
-        lambda r: (
-            answers.append({"status": r.status, **r.json()})
-            if r.request.method == "POST" and r.url.endswith("/api/participant/ratings")
-            else None
-        ),
+        lambda r: answers.append({"status": r.status, **r.json()})
+        if r.request.method == "POST" and r.url.endswith("/api/participant/ratings")
+        else None,
     )
     committed: list[int] = []
     dying = False  # from the commit to the kill: the server is as good as dead

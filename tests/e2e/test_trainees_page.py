@@ -31,8 +31,7 @@ def seeded(tmp_path: Path) -> Iterator[tuple[LabServer, Seeded]]:
 
 def _matrix(history: Seeded, trainee: str, question: str, levels: list[str]) -> list[list[int]]:
     counts = Counter(
-        (g.truth, g.answer)
-        for g in history.answers
+        (g.truth, g.answer) for g in history.answers
         if g.trainee == trainee and g.question == question
     )
     return [[counts[(truth, answer)] for answer in levels] for truth in levels]

@@ -29,8 +29,7 @@ DRIVES = {
         None,
     ),
     "stiff fast hand": (
-        VirtualHand(reference=Sinusoid(1.0, 2.0, 0.5), stiffness=40.0, damping=0.0),
-        None,
+        VirtualHand(reference=Sinusoid(1.0, 2.0, 0.5), stiffness=40.0, damping=0.0), None,
     ),
     "free link under gravity": (None, KneeTruth(link_free=True, link_gravity=0.9)),
     "off-profile truth": (None, KneeTruth(gear_friction=0.35, joint_zero=0.1)),
@@ -46,7 +45,9 @@ def _setpoints(n: int, seed: int) -> list[float]:
 
 @pytest.mark.parametrize("name", list(DRIVES))
 @pytest.mark.parametrize("signs", [(1, 1), (-1, -1), (1, -1)])
-def test_the_c_knee_steps_as_the_python_plant_to_the_bit(name: str, signs: tuple[int, int]) -> None:
+def test_the_c_knee_steps_as_the_python_plant_to_the_bit(
+    name: str, signs: tuple[int, int]
+) -> None:
     drive, truth = DRIVES[name]
     profile = PROFILE.with_updates(encoder_sign=signs[0], motor_sign=signs[1])
     python = build_plant(profile, drive, truth, TICK_S, native=False)

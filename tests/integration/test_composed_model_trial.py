@@ -113,11 +113,8 @@ def test_a_composed_model_trial_runs_is_stored_exported_and_plotted(
     assert stored.has_telemetry and not stored.trace_missing
 
     # the ratings export carries the model; the paper's columns stay, empty
-    row = next(
-        r
-        for r in read_csv(store.export_session_csv(sid, tmp_path / "out"))
-        if r["trial_id"] == trial_id
-    )
+    row = next(r for r in read_csv(store.export_session_csv(sid, tmp_path / "out"))
+               if r["trial_id"] == trial_id)
     assert (row["T_k"], row["rating"], row["status"]) == ("", "2.5", "rated")
     exported = render.from_dict(json.loads(row["model"]))
     assert exported == stored.model
@@ -181,14 +178,6 @@ def test_a_preset_factor_study_presents_each_spasticity_grade_in_random_order(
     assert sorted(shown[:5]) == sorted(shown[5:]) == grades  # each set shows all five once
     assert shown[:5] != grades or shown[5:] != grades  # not in file order twice
     # the rendered resistance rises with the grade on the simulated knee
-    ladder = [
-        peaks[g]
-        for g in (
-            "spasticity-mas0",
-            "spasticity-mas1",
-            "spasticity-mas1plus",
-            "spasticity-mas2",
-            "spasticity-mas3",
-        )
-    ]
+    ladder = [peaks[g] for g in ("spasticity-mas0", "spasticity-mas1", "spasticity-mas1plus",
+                                 "spasticity-mas2", "spasticity-mas3")]
     assert ladder == sorted(ladder) and ladder[-1] > ladder[0]

@@ -28,9 +28,8 @@ def test_sinusoid_derivatives_are_consistent() -> None:
 
 
 def test_hand_pulls_toward_reference_and_saturates() -> None:
-    hand = VirtualHand(
-        reference=ConstantVelocity(0.0, 1.0), stiffness=10.0, damping=1.0, max_torque=4.0
-    )
+    hand = VirtualHand(reference=ConstantVelocity(0.0, 1.0), stiffness=10.0, damping=1.0,
+                       max_torque=4.0)
     assert hand.torque(0.0, 0.9, 0.0) == pytest.approx(1.0)
     assert hand.torque(0.0, 1.0, 0.5) == pytest.approx(-0.5)
     assert hand.torque(0.0, -5.0, 0.0) == 4.0
@@ -38,13 +37,9 @@ def test_hand_pulls_toward_reference_and_saturates() -> None:
 
 @pytest.mark.parametrize(
     "make",
-    [
-        lambda: Sinusoid(frequency=0.0),
-        lambda: Sinusoid(amplitude=-1.0),
-        lambda: ConstantVelocity(velocity=math.nan),
-        lambda: VirtualHand(stiffness=0.0),
-        lambda: VirtualHand(max_torque=-1.0),
-    ],
+    [lambda: Sinusoid(frequency=0.0), lambda: Sinusoid(amplitude=-1.0),
+     lambda: ConstantVelocity(velocity=math.nan), lambda: VirtualHand(stiffness=0.0),
+     lambda: VirtualHand(max_torque=-1.0)],
 )
 def test_bad_drive_settings_are_refused(make) -> None:
     with pytest.raises(ValueError, match="must be"):

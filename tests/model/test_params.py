@@ -34,10 +34,7 @@ def test_valid_parameters_are_kept_as_floats() -> None:
 )
 def test_invalid_values_name_the_field_and_rule(kwargs: dict[str, object], message: str) -> None:
     values: dict[str, object] = {
-        "inertia": 0.01,
-        "rotary_stiffness": 100.0,
-        "kinetic_torque": 0.1,
-        "max_static_torque": 0.8,
+        "inertia": 0.01, "rotary_stiffness": 100.0, "kinetic_torque": 0.1, "max_static_torque": 0.8
     }
     values.update(kwargs)
     with pytest.raises(ValueError, match=message):

@@ -58,17 +58,14 @@ def test_hand_drives_a_composed_render_model(dt: float) -> None:
     from backend.model.render import from_dict
     from backend.study.presets import load_preset
 
-    parts = [
-        load_preset(name).as_dict()["component"][0]
-        for name in ("crepitus-flexion-mid-range", "rigidity-lead-pipe")
-    ]
+    parts = [load_preset(name).as_dict()["component"][0]
+             for name in ("crepitus-flexion-mid-range", "rigidity-lead-pipe")]
     model = from_dict({"component": parts})
     trace = simulate(model, VirtualHand(), duration=4.0, dt=dt)
     columns = trace.columns
     assert trace.component_columns == ("torque_crepitus", "torque_rigidity")
-    assert np.allclose(
-        columns["torque"], columns["torque_crepitus"] + columns["torque_rigidity"], atol=1e-12
-    )
+    assert np.allclose(columns["torque"], columns["torque_crepitus"] + columns["torque_rigidity"],
+                       atol=1e-12)
     assert np.all(columns["torque_crepitus"][columns["phi_dot"] < 0] == 0.0)  # flexion only
     outside = (columns["phi"] <= 0.5) | (columns["phi"] >= 1.3)
     assert np.all(columns["torque_crepitus"][outside] == 0.0)

@@ -17,12 +17,10 @@ from backend.model.stick_slip import (
     step_with_events,
 )
 
-BEST = StickSlipParams(
-    inertia=0.0025, rotary_stiffness=100.0, kinetic_torque=0.1, max_static_torque=0.8
-)
-REFERENCE = StickSlipParams(
-    inertia=0.01, rotary_stiffness=100.0, kinetic_torque=0.15, max_static_torque=0.65
-)
+BEST = StickSlipParams(inertia=0.0025, rotary_stiffness=100.0, kinetic_torque=0.1,
+                       max_static_torque=0.8)
+REFERENCE = StickSlipParams(inertia=0.01, rotary_stiffness=100.0, kinetic_torque=0.15,
+                            max_static_torque=0.65)
 
 
 def closed_form(params: StickSlipParams, v: float) -> dict[str, float]:
@@ -114,8 +112,7 @@ def test_slip_velocity_follows_eq_7() -> None:
     omega = math.sqrt(params.rotary_stiffness / params.inertia)
     amplitude = math.sqrt(
         (params.max_static_torque - params.kinetic_torque) ** 2
-        / (params.inertia * params.rotary_stiffness)
-        + v * v
+        / (params.inertia * params.rotary_stiffness) + v * v
     )
     checked = 0
     for i in range(5000):
@@ -125,9 +122,11 @@ def test_slip_velocity_follows_eq_7() -> None:
                 onset = i * dt + event.offset
         if onset is not None and state.phase is Phase.SLIP:
             t = (i + 1) * dt - onset
-            eq7 = -(params.max_static_torque - params.kinetic_torque) / math.sqrt(
-                params.inertia * params.rotary_stiffness
-            ) * math.sin(omega * t) + v * math.cos(omega * t)
+            eq7 = (
+                -(params.max_static_torque - params.kinetic_torque)
+                / math.sqrt(params.inertia * params.rotary_stiffness) * math.sin(omega * t)
+                + v * math.cos(omega * t)
+            )
             eq7_phase_form = amplitude * math.cos(omega * t + math.acos(v / amplitude))
             assert state.theta_dot == pytest.approx(eq7, abs=1e-9)
             assert eq7 == pytest.approx(eq7_phase_form, abs=1e-9)

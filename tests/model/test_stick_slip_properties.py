@@ -21,10 +21,8 @@ params_strategy = st.builds(
 )
 # A shaft motion: a sum of two sinusoids plus a drift, sampled at a random period.
 motion_strategy = st.tuples(
-    st.floats(0.0, 1.0),
-    st.floats(0.1, 5.0),
-    st.floats(0.0, 0.5),
-    st.floats(0.1, 20.0),
+    st.floats(0.0, 1.0), st.floats(0.1, 5.0),
+    st.floats(0.0, 0.5), st.floats(0.1, 20.0),
     st.floats(-1.0, 1.0),
 )
 period_strategy = st.floats(5e-5, 5e-2)

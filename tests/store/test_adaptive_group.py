@@ -117,7 +117,9 @@ def test_a_voided_rating_leaves_the_pool_and_the_budget_stays_per_session(
     assert row.state["pool"]["own"] == BUDGET and row.answers == 2 * BUDGET - 1
 
 
-def test_analysis_pools_each_answer_once_as_the_lab_does(tmp_path: Path, experiments: Path) -> None:
+def test_analysis_pools_each_answer_once_as_the_lab_does(
+    tmp_path: Path, experiments: Path
+) -> None:
     from analysis.adaptive import analyze_optimize
 
     service = open_service(tmp_path, experiments)

@@ -67,7 +67,9 @@ def test_a_session_grows_one_trial_per_answer_and_completes_at_the_budget(
         after = service.get_session(view.session_id)
         _, row = service.adaptive_state(view.session_id)
         assert row.answers == n + 1  # persisted with the answer
-        assert [a["rating"] for a in row.state["history"]] == [rating_of(p) for p in presented]
+        assert [a["rating"] for a in row.state["history"]] == [
+            rating_of(p) for p in presented
+        ]
         if n + 1 < BUDGET:
             assert after.state is SessionState.READY
             assert len(after.trials) == n + 2  # exactly one more trial, pending

@@ -42,15 +42,10 @@ def test_default_data_dir_is_per_user() -> None:
 def _trace(n: int, speed: float) -> dict[str, np.ndarray]:
     t = np.arange(n) * 0.001  # s
     return {
-        "t": t,
-        "phi": speed * t,
-        "phi_dot": np.full(n, speed),
-        "theta": np.zeros(n),
-        "torque": np.linspace(-0.5, 0.5, n),
-        "command": np.zeros(n),
+        "t": t, "phi": speed * t, "phi_dot": np.full(n, speed), "theta": np.zeros(n),
+        "torque": np.linspace(-0.5, 0.5, n), "command": np.zeros(n),
         "torque_commanded": np.linspace(-0.5, 0.5, n),
-        "phase": (np.arange(n) % 2).astype(np.int8),
-        "flags": np.zeros(n, dtype=np.uint32),
+        "phase": (np.arange(n) % 2).astype(np.int8), "flags": np.zeros(n, dtype=np.uint32),
     }
 
 

@@ -169,13 +169,10 @@ def test_the_exports_and_the_analysis_carry_both_stimuli_and_the_answers(
     answered = [answer_next(service, sid, f"key-{n}") for n in range(BUDGET)]
     stored = list(service.session_intervals(sid).values())
     path = service.export_session_intervals_csv(sid, tmp_path / "out")
-    assert (
-        service.export_session_intervals_csv(
-            service.create_session("crepitus_rating", "P02", "experimenter").session_id,
-            tmp_path / "out",
-        )
-        is None
-    )  # a grid session has no intervals CSV
+    assert service.export_session_intervals_csv(
+        service.create_session("crepitus_rating", "P02", "experimenter").session_id,
+        tmp_path / "out",
+    ) is None  # a grid session has no intervals CSV
     service.close()
     assert path is not None and path.name.endswith("_intervals.csv")
     with path.open(encoding="utf-8", newline="") as handle:

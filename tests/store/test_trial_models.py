@@ -29,24 +29,17 @@ method = "random"
 trial_seconds = 10
 """
 
-SPASTICITY = (
-    "spasticity-mas0",
-    "spasticity-mas1",
-    "spasticity-mas1plus",
-    "spasticity-mas2",
-    "spasticity-mas3",
-)
+SPASTICITY = ("spasticity-mas0", "spasticity-mas1", "spasticity-mas1plus", "spasticity-mas2",
+              "spasticity-mas3")
 
 FILES = {
-    "composed": HEAD
-    + """
+    "composed": HEAD + """
 [model]
 preset = ["crepitus-flexion-mid-range", "rigidity-lead-pipe"]
 [factors]
 "rigidity.torque" = [0.3, 0.6]
 """,
-    "mas": HEAD
-    + """
+    "mas": HEAD + """
 [factors]
 preset = ["spasticity-mas0", "spasticity-mas1", "spasticity-mas1plus", "spasticity-mas2",
           "spasticity-mas3"]

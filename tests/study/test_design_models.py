@@ -26,9 +26,7 @@ method = "random"
 trial_seconds = 10
 """
 
-COMPOSED = (
-    HEAD
-    + """
+COMPOSED = HEAD + """
 [model]
 preset = ["crepitus-flexion-mid-range", "rigidity-lead-pipe"]
 [factors]
@@ -37,20 +35,14 @@ preset = ["crepitus-flexion-mid-range", "rigidity-lead-pipe"]
 [fixed]
 "crepitus.J" = 0.01
 """
-)
 
-MAS = (
-    HEAD
-    + """
+MAS = HEAD + """
 [factors]
 preset = ["spasticity-mas0", "spasticity-mas1", "spasticity-mas1plus", "spasticity-mas2",
           "spasticity-mas3"]
 """
-)
 
-INLINE = (
-    HEAD
-    + """
+INLINE = HEAD + """
 [model]
 [[model.component]]
 kind = "crepitus"
@@ -63,15 +55,9 @@ kind = "roughness"
 "crepitus.window" = [[0.4, 1.2], [0.2, 0.8]]
 "roughness.seed" = [1, 2]
 """
-)
 
-SPASTICITY = (
-    "spasticity-mas0",
-    "spasticity-mas1",
-    "spasticity-mas1plus",
-    "spasticity-mas2",
-    "spasticity-mas3",
-)
+SPASTICITY = ("spasticity-mas0", "spasticity-mas1", "spasticity-mas1plus", "spasticity-mas2",
+              "spasticity-mas3")
 
 
 def test_component_parameters_are_factors_of_a_composed_preset_model() -> None:
@@ -103,16 +89,13 @@ def test_words_lists_and_integers_are_levels_too() -> None:
 
 
 def test_a_nested_parameter_is_a_factor() -> None:
-    text = (
-        HEAD
-        + """
+    text = HEAD + """
 [model]
 [[model.component]]
 kind = "crepitus"
 [factors]
 "crepitus.extension.T_smax" = [0.5, 0.9]
 """
-    )
     design = parse_design(text, "nested.toml")
     params = [m.components[0].params for m in design.models]
     assert all(isinstance(p, CrepitusParams) for p in params)
@@ -136,15 +119,12 @@ def test_a_preset_factor_over_the_five_spasticity_grades_loads_and_plans_trials(
 
 
 def test_a_crepitus_only_model_keeps_its_paper_parameters_for_the_anova() -> None:
-    text = (
-        HEAD
-        + """
+    text = HEAD + """
 [model]
 preset = "crepitus-paper-best"
 [factors]
 "crepitus.T_smax" = [0.5, 0.8]
 """
-    )
     design = parse_design(text, "paper.toml")
     assert [p.max_static_torque for p in design.combinations if p is not None] == [0.5, 0.8]
     assert [render.paper_params(m) for m in design.models] == list(design.combinations)
@@ -165,9 +145,7 @@ def test_the_snapshot_keeps_the_presets_so_later_edits_do_not_change_a_session(
 
 
 def test_a_file_may_define_its_own_preset() -> None:
-    text = (
-        HEAD
-        + """
+    text = HEAD + """
 [presets.soft-stop]
 [[presets.soft-stop.component]]
 kind = "contracture"
@@ -176,7 +154,6 @@ end_feel = "soft"
 [factors]
 preset = ["soft-stop", "contracture-hard"]
 """
-    )
     design = parse_design(text, "own.toml")
     assert [m.name for m in design.models] == ["soft-stop", "contracture-hard"]
     assert design.models[0].components[0].kind == "contracture"
@@ -240,7 +217,9 @@ preset = ["soft-stop", "contracture-hard"]
         ),
     ],
 )
-def test_model_files_with_errors_name_file_field_and_rule(old: str, new: str, words: str) -> None:
+def test_model_files_with_errors_name_file_field_and_rule(
+    old: str, new: str, words: str
+) -> None:
     assert old in COMPOSED
     with pytest.raises(DesignError) as error:
         parse_design(COMPOSED.replace(old, new, 1), "composed.toml")

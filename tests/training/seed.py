@@ -35,10 +35,7 @@ class Seeded:
 
 
 def seed_class(
-    db: Path,
-    experiment: str = "training_crepitus",
-    trainees: int = 3,
-    sessions: int = 4,
+    db: Path, experiment: str = "training_crepitus", trainees: int = 3, sessions: int = 4,
     seed: int = 5,
 ) -> Seeded:
     """Run every session to the end (the last one an exam)."""
@@ -69,17 +66,10 @@ def seed_class(
                         if isinstance(truth, list):
                             value = truth if right else [truth[0], truth[0]]
                             answers[question.id] = value
-                            seeded.answers.append(
-                                Given(
-                                    code,
-                                    number,
-                                    case.id,
-                                    question.id,
-                                    truth_label(truth),
-                                    truth_label(value),
-                                    right,
-                                )
-                            )
+                            seeded.answers.append(Given(
+                                code, number, case.id, question.id, truth_label(truth),
+                                truth_label(value), right,
+                            ))
                             continue
                         wrong = [o for o in question.levels if o != truth]
                         given = truth if right else str(rng.choice(wrong))

@@ -218,9 +218,8 @@ def test_practice_can_feel_a_case_again_with_its_truth_and_an_exam_cannot(
     exam_who = pair_participant(client, exam)
     trial = _run_trial(client, exam)
     assert _post(client, exam_who, trial["id"], {"crepitus": "absent"}).status_code == 200
-    refused = client.post(
-        "/api/participant/again", json={"trial_id": trial["id"]}, headers=exam_who
-    )
+    refused = client.post("/api/participant/again", json={"trial_id": trial["id"]},
+                          headers=exam_who)
     assert refused.status_code == 409 and "only in practice" in refused.json()["detail"]
     exam_state = client.get("/api/participant/state", headers=exam_who).json()["training"]
     assert exam_state["can_feel_again"] is False and exam_state["again_truth"] is None

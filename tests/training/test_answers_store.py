@@ -97,10 +97,7 @@ def test_grading_answers_are_scored_against_the_intended_grade(tmp_path: Path) -
         for number in range(MAS.trial_count):
             trial_id = run_to_rating(service, sid)
             service.submit_answers(
-                sid,
-                trial_id,
-                {"mas": grades[(number + shift) % 6]},
-                f"k{clinician}{number:07d}",
+                sid, trial_id, {"mas": grades[(number + shift) % 6]}, f"k{clinician}{number:07d}",
                 "participant",
             )
     service.close()
@@ -113,9 +110,8 @@ def test_grading_answers_are_scored_against_the_intended_grade(tmp_path: Path) -
     out = tmp_path / "export"
     assert main(["export", "--data", str(data), "--out", str(out)]) == 0
     report = tmp_path / "report"
-    assert (
-        main(["analyze", *map(str, sorted(out.glob("*_answers*.csv"))), "--out", str(report)]) == 0
-    )
+    assert main(["analyze", *map(str, sorted(out.glob("*_answers*.csv"))), "--out",
+                 str(report)]) == 0
     training = json.loads((report / "summary.json").read_text())["training"]
     (kappa,) = training["weighted_kappa"]
     assert kappa["question"] == "mas" and kappa["n"] == len(rows)

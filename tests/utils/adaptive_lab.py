@@ -19,12 +19,8 @@ QUICK = "adaptive_quick"
 
 
 def adaptive_experiments(
-    folder: Path,
-    budget: int = 9,
-    initial_trials: int = 4,
-    name: str = QUICK,
-    extra: str = "",
-    group: bool = False,
+    folder: Path, budget: int = 9, initial_trials: int = 4, name: str = QUICK,
+    extra: str = "", group: bool = False,
 ) -> Path:
     """An experiments folder holding the paper's grid design and, in ``adaptive/``, the shipped
     ``adaptive_best.toml`` renamed ``name`` with a smaller budget and Sobol start (in group
@@ -146,4 +142,6 @@ class Lab:
         return [t["params"] for t in self.session()["trials"] if t["status"] == "rated"]
 
     def recommendation(self) -> Any:
-        return self.server.get(f"/api/sessions/{self.sid}/adaptive", token=SECRET)["recommendation"]
+        return self.server.get(f"/api/sessions/{self.sid}/adaptive", token=SECRET)[
+            "recommendation"
+        ]

@@ -95,7 +95,9 @@ def pair_participant(
     return {"Authorization": f"Bearer {paired.json()['token']}"}
 
 
-def wait_for_phase(client: TestClient, session_id: str, phase: str, timeout_s: float = 10.0) -> Any:
+def wait_for_phase(
+    client: TestClient, session_id: str, phase: str, timeout_s: float = 10.0
+) -> Any:
     """Poll the session until it reaches ``phase`` (e.g. after the countdown ran out)."""
     seen: list[Any] = []
 

@@ -97,9 +97,8 @@ class LabServer:
                 raise RuntimeError("server never became healthy:\n" + "".join(self.output))
             time.sleep(0.05)
 
-    def request(
-        self, method: str, path: str, body: object | None = None, token: str | None = None
-    ) -> tuple[int, Any]:
+    def request(self, method: str, path: str, body: object | None = None,
+                token: str | None = None) -> tuple[int, Any]:
         data = None if body is None else json.dumps(body).encode()
         request = urllib.request.Request(self.url + path, data=data, method=method)
         request.add_header("Content-Type", "application/json")

@@ -38,7 +38,9 @@ def _lower_priority() -> None:  # runs in the child before exec
 
 
 @router.post("", response_model=ReportOut, status_code=201)
-async def make_report(runtime: RuntimeDep, settings: SettingsDep, _: ExperimenterDep) -> ReportOut:
+async def make_report(
+    runtime: RuntimeDep, settings: SettingsDep, _: ExperimenterDep
+) -> ReportOut:
     """Analyse every rated trial in the data folder and write the HTML report."""
     if runtime.active is not None:
         raise InvalidTransition("a trial is running; make the report between trials or after")
@@ -60,7 +62,9 @@ async def make_report(runtime: RuntimeDep, settings: SettingsDep, _: Experimente
         lines = stderr.decode(errors="replace").strip().splitlines()
         message = lines[-1] if lines else f"crepitus analyze exited with {process.returncode}"
         raise ReportFailed(f"no report: {message.removeprefix('crepitus analyze: error: ')}")
-    return ReportOut(url="/api/report/report.html", seconds=round(time.monotonic() - started, 2))
+    return ReportOut(
+        url="/api/report/report.html", seconds=round(time.monotonic() - started, 2)
+    )
 
 
 @router.get("/{path:path}", response_class=FileResponse, include_in_schema=False)

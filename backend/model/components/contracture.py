@@ -73,11 +73,10 @@ class ContractureParams:
     def __post_init__(self) -> None:
         choice(KIND, "side", self.side, SIDES)
         choice(KIND, "end_feel", self.end_feel, tuple(END_FEELS))
-        defaults = dict(zip(("stiffness", "toe", "damping"), END_FEELS[self.end_feel], strict=True))
+        defaults = dict(zip(("stiffness", "toe", "damping"), END_FEELS[self.end_feel],
+                            strict=True))
         for name, unit, rule in (
-            ("stiffness", "N·m/rad", "> 0"),
-            ("toe", "rad", "> 0"),
-            ("damping", "N·m·s/rad", "≥ 0"),
+            ("stiffness", "N·m/rad", "> 0"), ("toe", "rad", "> 0"), ("damping", "N·m·s/rad", "≥ 0")
         ):
             value = getattr(self, name)
             value = defaults[name] if value is None else value
@@ -184,3 +183,4 @@ KIND_SPEC = ComponentKind(
     peak_torque=lambda p: p.max_torque,
     check_limits=check_limits,
 )
+

@@ -46,9 +46,9 @@ DIRECTIONS = ("both", "flexion", "extension")
 _SIGN = {"both": 0, "flexion": 1, "extension": -1}
 
 
-def stick_slip_from_table(
-    kind: str, table: Mapping[str, Any], base: StickSlipParams
-) -> StickSlipParams:
+def stick_slip_from_table(kind: str, table: Mapping[str, Any], base: StickSlipParams) -> (
+    StickSlipParams
+):
     """StickSlipParams from the symbols J, k_r, T_k, T_smax in ``table`` (missing: ``base``)."""
     values = base.as_symbols()
     for symbol in SYMBOLS:
@@ -79,21 +79,17 @@ class CrepitusParams:
     direction: str = "both"
     direction_velocity: float = 0.05
     extension: StickSlipParams | None = None
-    channels: tuple[tuple[StickSlipParams, int], ...] = field(init=False, repr=False, compare=False)
+    channels: tuple[tuple[StickSlipParams, int], ...] = field(
+        init=False, repr=False, compare=False
+    )
     plain: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.model, StickSlipParams):
             raise ComponentError(f"{KIND}: model must be StickSlipParams, got {self.model!r}")
         choice(KIND, "direction", self.direction, DIRECTIONS)
-        number(
-            KIND,
-            "direction_velocity",
-            self.direction_velocity,
-            "rad/s",
-            "> 0",
-            self.direction_velocity > 0,
-        )
+        number(KIND, "direction_velocity", self.direction_velocity, "rad/s", "> 0",
+               self.direction_velocity > 0)
         taper = number(KIND, "taper", self.taper, "rad", "> 0", self.taper > 0)
         object.__setattr__(self, "taper", taper)
         if self.window is not None:
@@ -102,9 +98,8 @@ class CrepitusParams:
                     f"{KIND}: window must be [φ_lo, φ_hi] in rad, got {self.window!r}"
                 )
             lo = number(KIND, "window[0] (φ_lo)", self.window[0], "rad", "finite")
-            hi = number(
-                KIND, "window[1] (φ_hi)", self.window[1], "rad", "> φ_lo", self.window[1] > lo
-            )
+            hi = number(KIND, "window[1] (φ_hi)", self.window[1], "rad", "> φ_lo",
+                        self.window[1] > lo)
             if 2 * taper > hi - lo:
                 raise ComponentError(
                     f"{KIND}: taper [rad] must be ≤ half the window ({(hi - lo) / 2:g} rad), "
@@ -120,8 +115,7 @@ class CrepitusParams:
                     f"got direction = {self.direction!r}"
                 )
             channels: tuple[tuple[StickSlipParams, int], ...] = (
-                (self.model, 1),
-                (self.extension, -1),
+                (self.model, 1), (self.extension, -1)
             )
         else:
             channels = ((self.model, _SIGN[self.direction]),)
@@ -163,7 +157,9 @@ def initial_state(
     state is the paper model's own :class:`StickSlipState`."""
     if params.plain:
         return stick_slip.initial_state(phi, 0.0)
-    return CrepitusState(phi, tuple(stick_slip.initial_state(phi, 0.0) for _ in params.channels))
+    return CrepitusState(
+        phi, tuple(stick_slip.initial_state(phi, 0.0) for _ in params.channels)
+    )
 
 
 def step(
@@ -195,9 +191,8 @@ def step(
 def from_table(table: Mapping[str, Any]) -> CrepitusParams:
     """From TOML: J, k_r, T_k, T_smax (default: the paper's best), window = [lo, hi], taper,
     direction, direction_velocity, and an ``extension`` table of symbols."""
-    check_keys(
-        KIND, table, (*SYMBOLS, "window", "taper", "direction", "direction_velocity", "extension")
-    )
+    check_keys(KIND, table, (*SYMBOLS, "window", "taper", "direction", "direction_velocity",
+                             "extension"))
     model = stick_slip_from_table(KIND, table, PAPER_BEST)
     extension = None
     if "extension" in table:

@@ -113,14 +113,8 @@ def step(
     return RigidityState(value, phi, t), value
 
 
-_FIELDS = (
-    "torque",
-    "presliding_stiffness",
-    "cogwheel",
-    "modulation",
-    "tremor_frequency",
-    "detent_pitch",
-)
+_FIELDS = ("torque", "presliding_stiffness", "cogwheel", "modulation", "tremor_frequency",
+           "detent_pitch")
 
 
 def from_table(table: Mapping[str, Any]) -> RigidityParams:

@@ -72,17 +72,11 @@ class RoughnessParams:
     def __post_init__(self) -> None:
         if not isinstance(self.model, StickSlipParams):
             raise ComponentError(f"{KIND}: model must be StickSlipParams, got {self.model!r}")
-        grains = number(
-            KIND,
-            "grains_per_radian",
-            self.grains_per_radian,
-            "cycles/rad",
-            f"in (0, {MAX_GRAINS_PER_RADIAN:g}]",
-            0 < self.grains_per_radian <= MAX_GRAINS_PER_RADIAN,
-        )
-        depth = number(
-            KIND, "depth", self.depth, "1 (fraction of T_smax)", "in [0, 1)", 0 <= self.depth < 1
-        )
+        grains = number(KIND, "grains_per_radian", self.grains_per_radian, "cycles/rad",
+                        f"in (0, {MAX_GRAINS_PER_RADIAN:g}]",
+                        0 < self.grains_per_radian <= MAX_GRAINS_PER_RADIAN)
+        depth = number(KIND, "depth", self.depth, "1 (fraction of T_smax)", "in [0, 1)",
+                       0 <= self.depth < 1)
         if not self.modulate_kinetic:
             bound = 1.0 - self.model.kinetic_torque / self.model.max_static_torque
             if depth >= bound:
@@ -97,14 +91,8 @@ class RoughnessParams:
                 f"{KIND}: modulate_kinetic must be true or false, got {self.modulate_kinetic!r}"
             )
         lo = number(KIND, "profile_range[0]", self.profile_range[0], "rad", "finite")
-        hi = number(
-            KIND,
-            "profile_range[1]",
-            self.profile_range[1],
-            "rad",
-            "> profile_range[0]",
-            self.profile_range[1] > lo and self.profile_range[1] - lo <= 10.0,
-        )
+        hi = number(KIND, "profile_range[1]", self.profile_range[1], "rad", "> profile_range[0]",
+                    self.profile_range[1] > lo and self.profile_range[1] - lo <= 10.0)
         object.__setattr__(self, "grains_per_radian", grains)
         object.__setattr__(self, "depth", depth)
         object.__setattr__(self, "profile_range", (lo, hi))
@@ -163,11 +151,8 @@ def step(
 def from_table(table: Mapping[str, Any]) -> RoughnessParams:
     """From TOML: J, k_r, T_k, T_smax, grains_per_radian, depth, seed, modulate_kinetic,
     profile_range = [start, end]."""
-    check_keys(
-        KIND,
-        table,
-        (*SYMBOLS, "grains_per_radian", "depth", "seed", "modulate_kinetic", "profile_range"),
-    )
+    check_keys(KIND, table, (*SYMBOLS, "grains_per_radian", "depth", "seed",
+                             "modulate_kinetic", "profile_range"))
     span = table.get("profile_range", (-0.6, 2.6))
     if not isinstance(span, list | tuple) or len(span) != 2:
         raise ComponentError(f"{KIND}: profile_range must be [start, end] in rad, got {span!r}")

@@ -135,10 +135,8 @@ def step_following(
     age = state.age + dt
     if age >= DECAY_SPAN * params.decay:
         return SlipTransientState(trigger, slipping, math.inf, 0.0), 0.0
-    torque = (
-        state.peak
-        * math.exp(-age / params.decay)
-        * math.sin(2.0 * math.pi * params.frequency * age)
+    torque = state.peak * math.exp(-age / params.decay) * math.sin(
+        2.0 * math.pi * params.frequency * age
     )
     return SlipTransientState(trigger, slipping, age, state.peak), torque
 

@@ -84,9 +84,8 @@ class SpasticityParams:
     def __post_init__(self) -> None:
         choice(KIND, "stretch_direction", self.stretch_direction, STRETCH)
         if not isinstance(self.clasp_knife, bool):
-            raise ComponentError(
-                f"{KIND}: clasp_knife must be true or false, got {self.clasp_knife!r}"
-            )
+            raise ComponentError(f"{KIND}: clasp_knife must be true or false, got "
+                                 f"{self.clasp_knife!r}")
         for name, unit, rule, ok in (
             ("rest_angle", "rad", "finite", True),
             ("passive_stiffness", "N·m/rad", "≥ 0", self.passive_stiffness >= 0),
@@ -167,19 +166,9 @@ def peak_torque(params: SpasticityParams) -> float:
 
 
 _FIELDS = (
-    "stretch_direction",
-    "rest_angle",
-    "passive_stiffness",
-    "passive_damping",
-    "threshold",
-    "velocity_sensitivity",
-    "reflex_stiffness",
-    "reflex_saturation",
-    "clasp_knife",
-    "release_angle",
-    "release_width",
-    "release_fraction",
-    "max_torque",
+    "stretch_direction", "rest_angle", "passive_stiffness", "passive_damping", "threshold",
+    "velocity_sensitivity", "reflex_stiffness", "reflex_saturation", "clasp_knife",
+    "release_angle", "release_width", "release_fraction", "max_torque",
 )
 
 

@@ -65,7 +65,7 @@ def parse_document(data: object, source: str) -> list[AdaptiveRecord]:
     from backend.study.adaptive.threshold import ThresholdState
 
     if not isinstance(data, Mapping) or data.get("format") != FORMAT:
-        raise DesignError(f'{source}: not an adaptive export (expected "format": "{FORMAT}")')
+        raise DesignError(f"{source}: not an adaptive export (expected \"format\": \"{FORMAT}\")")
     sessions = data.get("sessions")
     if not isinstance(sessions, list):
         raise DesignError(f"{source}: sessions: must be a list of sessions")

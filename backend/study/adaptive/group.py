@@ -28,7 +28,9 @@ def session_state(state: optimize.OptimizeState, own: int) -> optimize.OptimizeS
         ValueError: ``own`` is negative or more than the pool's answers.
     """
     if not 0 <= own <= len(state.history):
-        raise ValueError(f"own answers {own} must be between 0 and the pool's {len(state.history)}")
+        raise ValueError(
+            f"own answers {own} must be between 0 and the pool's {len(state.history)}"
+        )
     others = len(state.history) - own
     if others == 0:
         return state

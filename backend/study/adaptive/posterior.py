@@ -79,7 +79,9 @@ def posterior_grid(
     if x == y:
         raise InvalidInput("y", f"must differ from x ({x})", f"another of {accepted}")
     if not MIN_POINTS <= points <= MAX_POINTS:
-        raise InvalidInput("points", f"{points} is out of range", f"{MIN_POINTS} to {MAX_POINTS}")
+        raise InvalidInput(
+            "points", f"{points} is out of range", f"{MIN_POINTS} to {MAX_POINTS}"
+        )
     if not state.history:
         raise InvalidTransition("no rating yet: the surrogate is shown after the first answer")
     incumbent = optimize.recommend(state, participant)

@@ -149,7 +149,6 @@ class OptimizeOptions(_Strict):
             raise ValueError("average_length_scales has repeated values; list each once")
         return self
 
-
 class OptimizeSpec(_Common):
     """``kind = "optimize"``: find the best-rated stimulus in a continuous box.
 
@@ -220,7 +219,9 @@ class ThresholdOptions(_Strict):
                 f"parameter: unknown {self.parameter!r}; accepted: {_ACCEPTED_SYMBOLS}"
             )
         if not self.slope_min < self.slope_max:
-            raise ValueError(f"slope_min ({self.slope_min}) must be < slope_max ({self.slope_max})")
+            raise ValueError(
+                f"slope_min ({self.slope_min}) must be < slope_max ({self.slope_max})"
+            )
         return self
 
 
@@ -243,7 +244,9 @@ _ADAPTER: TypeAdapter[OptimizeSpec | ThresholdSpec] = TypeAdapter(AdaptiveSpec)
 def _check_symbols(searched: Mapping[str, object], fixed: Mapping[str, float]) -> None:
     for symbol in [*searched, *fixed]:
         if symbol not in SYMBOLS:
-            raise ValueError(f"unknown model parameter {symbol!r}; accepted: {_ACCEPTED_SYMBOLS}")
+            raise ValueError(
+                f"unknown model parameter {symbol!r}; accepted: {_ACCEPTED_SYMBOLS}"
+            )
     for symbol, value in fixed.items():
         if not math.isfinite(value):
             raise ValueError(f"fixed {symbol} must be a finite number in {UNITS[symbol]}")

@@ -130,19 +130,17 @@ def simulate_optimize(
         true = surface.mean(recommendation.stimulus)
         cell, cell_true = grid_session(spec, surface, noise_sd, np.random.default_rng([seed, i, 1]))
         baseline.append(best - cell_true)
-        per_session.append(
-            {
-                "session": i,
-                "trials": trials,
-                "recommendation": recommendation.stimulus,
-                "posterior_mean": recommendation.mean,
-                "credible_interval": [recommendation.lower, recommendation.upper],
-                "true_mean": true,
-                "regret": best - true,
-                "baseline_recommendation": cell,
-                "baseline_true_mean": cell_true,
-            }
-        )
+        per_session.append({
+            "session": i,
+            "trials": trials,
+            "recommendation": recommendation.stimulus,
+            "posterior_mean": recommendation.mean,
+            "credible_interval": [recommendation.lower, recommendation.upper],
+            "true_mean": true,
+            "regret": best - true,
+            "baseline_recommendation": cell,
+            "baseline_true_mean": cell_true,
+        })
     regrets = [s["regret"] for s in per_session]
     return {
         "kind": "optimize",
@@ -153,7 +151,8 @@ def simulate_optimize(
         "median_regret": statistics.median(regrets),
         "baseline_grid_trials": 2 * int(np.prod([len(v) for v in baseline_levels(spec).values()])),
         "baseline_grid_median_regret": statistics.median(baseline),
-        "baseline_grid_recovered": sum(r <= REGRET_TOLERANCE + 1e-12 for r in baseline) / sessions,
+        "baseline_grid_recovered": sum(r <= REGRET_TOLERANCE + 1e-12 for r in baseline)
+        / sessions,
         "per_session": per_session,
     }
 
@@ -178,18 +177,16 @@ def simulate_threshold(
     for i in range(sessions):
         estimate = threshold_session(spec, observer, np.random.default_rng([seed, i]))
         error = abs(estimate.threshold - observer.threshold) / observer.threshold
-        per_session.append(
-            {
-                "session": i,
-                "trials": estimate.trials,
-                "threshold": estimate.threshold,
-                "threshold_interval": [estimate.threshold_lower, estimate.threshold_upper],
-                "slope": estimate.slope,
-                "true_threshold": observer.threshold,
-                "true_slope": observer.slope,
-                "relative_error": error,
-            }
-        )
+        per_session.append({
+            "session": i,
+            "trials": estimate.trials,
+            "threshold": estimate.threshold,
+            "threshold_interval": [estimate.threshold_lower, estimate.threshold_upper],
+            "slope": estimate.slope,
+            "true_threshold": observer.threshold,
+            "true_slope": observer.slope,
+            "relative_error": error,
+        })
     errors = [s["relative_error"] for s in per_session]
     return {
         "kind": "threshold",

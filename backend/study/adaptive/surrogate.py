@@ -217,7 +217,9 @@ class Averaged:
             second += weight * (sd**2 + m**2)
         return mean, np.sqrt(np.clip(second - mean**2, 0.0, None))
 
-    def sample(self, u: FloatArray, draws: int, seed: int, participant: int = -1) -> FloatArray:
+    def sample(
+        self, u: FloatArray, draws: int, seed: int, participant: int = -1
+    ) -> FloatArray:
         """Joint posterior draws of the mixture at ``u``: (len(u), draws), seeded.
 
         The number of draws from each member is multinomial(draws, w) from

@@ -7,10 +7,8 @@ import pytest
 from analysis.training.answers import Answers, validate_answers
 from analysis.training.synthetic import Generated, TrainingStudy, generate_answers
 
-MINIMAL_HEADER = (
-    "participant,session_id,mode,case,question,question_type,truth,answer,"
-    "correct,answer_time,levels"
-)
+MINIMAL_HEADER = ("participant,session_id,mode,case,question,question_type,truth,answer,"
+                  "correct,answer_time,levels")
 
 
 @pytest.fixture(scope="session")

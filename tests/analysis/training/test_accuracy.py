@@ -45,9 +45,7 @@ def test_counts_are_exactly_the_drawn_ones(answers: Answers, generated: Generate
     assert set(by_question) == {"symptom", "mas"}  # the text note is not scored
     for question, rows in scored.groupby("question"):
         assert (by_question[str(question)].n, by_question[str(question)].correct) == (
-            len(rows),
-            int(rows["drawn"].sum()),
-        )
+            len(rows), int(rows["drawn"].sum()))
     per_truth = {(t.question, t.truth): t.proportion for t in result.per_truth}
     expected = scored.groupby(["question", "truth"])["drawn"].agg(["size", "sum"])
     assert len(per_truth) == len(expected)

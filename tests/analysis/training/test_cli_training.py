@@ -70,9 +70,8 @@ def test_ratings_csv_has_no_training_key(tmp_path: Path) -> None:
     assert "training" not in summary and summary["n_participants"] == 5
 
 
-def test_bad_answers_are_one_line_exit_2(
-    tmp_path: Path, generated: Generated, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_bad_answers_are_one_line_exit_2(tmp_path: Path, generated: Generated,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
     frame = generated.frame.copy()
     row = int(frame.index[frame["question"] == "symptom"][3])
     frame.loc[row, "answer"] = "tendinitis"
@@ -85,9 +84,8 @@ def test_bad_answers_are_one_line_exit_2(
     assert err.count("\n") == 1 and "Traceback" not in err
 
 
-def test_mixing_answers_and_ratings_is_refused(
-    tmp_path: Path, generated: Generated, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_mixing_answers_and_ratings_is_refused(tmp_path: Path, generated: Generated,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
     from analysis.synthetic import generate
 
     answers, ratings = tmp_path / "a.csv", tmp_path / "r.csv"
@@ -95,5 +93,6 @@ def test_mixing_answers_and_ratings_is_refused(
     generate().to_csv(ratings, index=False)
     assert main(["analyze", str(answers), str(ratings), "--out", str(tmp_path / "o")]) == 2
     assert "not both" in capsys.readouterr().err
-    assert main(["analyze", str(answers), "--out", str(tmp_path / "o"), "--factors", "T_k"]) == 2
+    assert main(["analyze", str(answers), "--out", str(tmp_path / "o"),
+                 "--factors", "T_k"]) == 2
     assert "apply to ratings" in capsys.readouterr().err

@@ -15,10 +15,10 @@ from analysis.training.synthetic import Generated, TrainingStudy, generate_answe
 
 
 def _crosstab(frame: pd.DataFrame, question: str, levels: tuple[str, ...]) -> np.ndarray:
-    rows = frame[(frame["question"] == question) & (frame["truth"] != "") & (frame["answer"] != "")]
+    rows = frame[(frame["question"] == question) & (frame["truth"] != "")
+                 & (frame["answer"] != "")]
     table = pd.crosstab(rows["truth"], rows["answer"]).reindex(
-        index=list(levels), columns=list(levels), fill_value=0
-    )
+        index=list(levels), columns=list(levels), fill_value=0)
     return table.to_numpy()
 
 
@@ -61,15 +61,10 @@ def _pairwise_kappa(x: np.ndarray, y: np.ndarray, power: int) -> float:
 
 def _grade_codes(answers: Answers, question: str) -> tuple[np.ndarray, np.ndarray]:
     levels = answers.questions[question].levels
-    rows = answers.frame[
-        (answers.frame["question"] == question)
-        & (answers.frame["truth"] != "")
-        & (answers.frame["answer"] != "")
-    ]
-    return (
-        np.array([levels.index(t) for t in rows["truth"]], dtype=np.float64),
-        np.array([levels.index(a) for a in rows["answer"]], dtype=np.float64),
-    )
+    rows = answers.frame[(answers.frame["question"] == question)
+                         & (answers.frame["truth"] != "") & (answers.frame["answer"] != "")]
+    return (np.array([levels.index(t) for t in rows["truth"]], dtype=np.float64),
+            np.array([levels.index(a) for a in rows["answer"]], dtype=np.float64))
 
 
 def test_kappa_matches_an_independent_implementation(answers: Answers) -> None:
@@ -86,7 +81,8 @@ def test_kappa_matches_an_independent_implementation(answers: Answers) -> None:
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_kappa_on_other_classes(seed: int) -> None:
-    generated = generate_answers(TrainingStudy(n_trainees=3, n_sessions=2, p_first=0.3, seed=seed))
+    generated = generate_answers(TrainingStudy(n_trainees=3, n_sessions=2, p_first=0.3,
+                                               seed=seed))
     answers = validate_answers(generated.frame, "class")
     truth, answer = _grade_codes(answers, "mas")
     kappa = weighted_kappa(answers, "mas")
@@ -95,22 +91,10 @@ def test_kappa_on_other_classes(seed: int) -> None:
 
 
 def _one_question(pairs: list[tuple[str, str]]) -> Answers:
-    rows = [
-        {
-            "participant": "T1",
-            "session_id": "S1",
-            "mode": "exam",
-            "case": f"c{i}",
-            "question": "mas",
-            "question_type": "ordinal_grade",
-            "truth": t,
-            "answer": a,
-            "correct": int(t == a),
-            "answer_time": f"2026-12-13T10:{i:02d}:00Z",
-            "levels": "0|1|1+|2|3|4",
-        }
-        for i, (t, a) in enumerate(pairs)
-    ]
+    rows = [{"participant": "T1", "session_id": "S1", "mode": "exam", "case": f"c{i}",
+             "question": "mas", "question_type": "ordinal_grade", "truth": t, "answer": a,
+             "correct": int(t == a), "answer_time": f"2026-12-13T10:{i:02d}:00Z",
+             "levels": "0|1|1+|2|3|4"} for i, (t, a) in enumerate(pairs)]
     return validate_answers(pd.DataFrame(rows), "hand-made")
 
 
@@ -129,3 +113,4 @@ def test_kappa_undefined_is_a_reason() -> None:
     assert math.isnan(same.linear) and same.n == 4
     single = weighted_kappa(_one_question([("2", "3")]), "mas")
     assert single.skipped_reason == "needs at least two answers with a truth"
+

@@ -29,13 +29,8 @@ def _icc21_by_anova(table: np.ndarray) -> float:
     from statsmodels.stats.anova import anova_lm
 
     n, k = table.shape
-    long = pd.DataFrame(
-        {
-            "y": table.reshape(-1),
-            "case": np.repeat(np.arange(n), k),
-            "rater": np.tile(np.arange(k), n),
-        }
-    )
+    long = pd.DataFrame({"y": table.reshape(-1), "case": np.repeat(np.arange(n), k),
+                         "rater": np.tile(np.arange(k), n)})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         anova = anova_lm(smf.ols("y ~ C(case) + C(rater)", data=long).fit())
@@ -45,9 +40,8 @@ def _icc21_by_anova(table: np.ndarray) -> float:
 
 def _grading_table(answers: Answers, question: str) -> np.ndarray:
     levels = answers.questions[question].levels
-    rows = answers.frame[
-        (answers.frame["mode"] == "grading") & (answers.frame["question"] == question)
-    ]
+    rows = answers.frame[(answers.frame["mode"] == "grading")
+                         & (answers.frame["question"] == question)]
     wide = rows.pivot(index="case", columns="participant", values="answer")
     return wide.map(levels.index).to_numpy(dtype=np.float64)
 
@@ -62,41 +56,24 @@ def test_fleiss_and_icc_match_independent_computations(answers: Answers) -> None
         assert result.fleiss_kappa == pytest.approx(_fleiss_by_hand(table, levels), abs=1e-9)
     assert results["symptom"].icc2_1 is None  # symptoms have no order
     assert results["mas"].icc2_1 == pytest.approx(
-        _icc21_by_anova(_grading_table(answers, "mas")), abs=1e-9
-    )
+        _icc21_by_anova(_grading_table(answers, "mas")), abs=1e-9)
 
 
 def _grading(rows: list[tuple[str, str, str]], question_type: str = "ordinal_grade") -> Answers:
-    frame = pd.DataFrame(
-        [
-            {
-                "participant": rater,
-                "session_id": f"G-{rater}",
-                "mode": "grading",
-                "case": case,
-                "question": "q",
-                "question_type": question_type,
-                "truth": "",
-                "answer": answer,
-                "correct": "",
-                "answer_time": f"2026-12-13T10:{i:02d}:00Z",
-                "levels": "0|1|2" if question_type == "ordinal_grade" else "",
-            }
-            for i, (rater, case, answer) in enumerate(rows)
-        ]
-    )
+    frame = pd.DataFrame([
+        {"participant": rater, "session_id": f"G-{rater}", "mode": "grading", "case": case,
+         "question": "q", "question_type": question_type, "truth": "", "answer": answer,
+         "correct": "", "answer_time": f"2026-12-13T10:{i:02d}:00Z",
+         "levels": "0|1|2" if question_type == "ordinal_grade" else ""}
+        for i, (rater, case, answer) in enumerate(rows)
+    ])
     return validate_answers(frame, "grading")
 
 
 def test_first_answer_counts_and_incomplete_cases_are_left_out() -> None:
-    rows = [
-        ("A", "c1", "0"),
-        ("B", "c1", "0"),
-        ("A", "c2", "2"),
-        ("B", "c2", "2"),
-        ("A", "c1", "2"),  # A's repeat of c1: a retest, not counted
-        ("A", "c3", "1"),
-    ]  # B never graded c3
+    rows = [("A", "c1", "0"), ("B", "c1", "0"), ("A", "c2", "2"), ("B", "c2", "2"),
+            ("A", "c1", "2"),  # A's repeat of c1: a retest, not counted
+            ("A", "c3", "1")]  # B never graded c3
     (result,) = consistencies(_grading(rows))
     assert (result.n_cases, result.n_raters, result.n_cases_incomplete) == (2, 2, 1)
     assert result.fleiss_kappa == pytest.approx(1.0)
@@ -104,14 +81,8 @@ def test_first_answer_counts_and_incomplete_cases_are_left_out() -> None:
 
 
 def test_numeric_ratings_get_fleiss_and_icc() -> None:
-    rows = [
-        ("A", "c1", "1"),
-        ("B", "c1", "1.5"),
-        ("A", "c2", "3"),
-        ("B", "c2", "3"),
-        ("A", "c3", "2"),
-        ("B", "c3", "2"),
-    ]
+    rows = [("A", "c1", "1"), ("B", "c1", "1.5"), ("A", "c2", "3"), ("B", "c2", "3"),
+            ("A", "c3", "2"), ("B", "c3", "2")]
     (result,) = consistencies(_grading(rows, "rating"))
     table = np.array([[1, 1.5], [3, 3], [2, 2]])
     assert result.icc2_1 == pytest.approx(_icc21_by_anova(table), abs=1e-9)
@@ -133,20 +104,8 @@ def test_too_little_is_a_reason(rows: list[tuple[str, str, str]], reason: str) -
 
 
 def test_no_grading_study_gives_no_entries() -> None:
-    frame = pd.DataFrame(
-        [
-            {
-                "participant": "T1",
-                "session_id": "S1",
-                "mode": "practice",
-                "case": "c1",
-                "question": "q",
-                "question_type": "direction",
-                "truth": "both",
-                "answer": "both",
-                "correct": 1,
-                "answer_time": "2026-12-13T10:00:00Z",
-            }
-        ]
-    )
+    frame = pd.DataFrame([{"participant": "T1", "session_id": "S1", "mode": "practice",
+                           "case": "c1", "question": "q", "question_type": "direction",
+                           "truth": "both", "answer": "both", "correct": 1,
+                           "answer_time": "2026-12-13T10:00:00Z"}])
     assert consistencies(validate_answers(frame, "practice only")) == ()

@@ -22,8 +22,7 @@ def test_confusion_figure_plots_the_crosstab(answers: Answers) -> None:
         ax = figure.axes[0]
         rows = frame[frame["question"] == matrix.question]
         expected = pd.crosstab(rows["truth"], rows["answer"]).reindex(
-            index=list(matrix.levels), columns=list(matrix.levels), fill_value=0
-        )
+            index=list(matrix.levels), columns=list(matrix.levels), fill_value=0)
         assert (np.asarray(ax.images[0].get_array()) == expected.to_numpy()).all()
         assert [t.get_text() for t in ax.get_yticklabels()] == list(expected.index)
         assert [t.get_text() for t in ax.get_xticklabels()] == list(expected.columns)
@@ -36,9 +35,8 @@ def test_learning_figure_plots_each_trainee_and_the_class(answers: Answers) -> N
     result = learning(answers)
     figure = learning_figure(result)
     lines = {line.get_label(): line for line in figure.axes[0].get_lines()}
-    scored = answers.frame[
-        answers.frame["correct"].notna() & answers.frame["mode"].isin(["practice", "exam"])
-    ]
+    scored = answers.frame[answers.frame["correct"].notna()
+                           & answers.frame["mode"].isin(["practice", "exam"])]
     per_trainee = scored.groupby(["participant", "session_index"])["correct"].mean()
     for trainee, series in per_trainee.groupby(level=0):
         line = lines[str(trainee)]
@@ -50,7 +48,6 @@ def test_learning_figure_plots_each_trainee_and_the_class(answers: Answers) -> N
     model = result.model
     dashed = lines["mixed model, average trainee"]
     x = np.asarray(dashed.get_xdata())
-    assert np.allclose(
-        dashed.get_ydata(), expit(model.intercept + model.slope_per_session * (x - 1))
-    )
+    assert np.allclose(dashed.get_ydata(),
+                       expit(model.intercept + model.slope_per_session * (x - 1)))
     assert png_bytes(figure).startswith(PNG)

@@ -49,20 +49,16 @@ def test_no_gain_gives_a_slope_near_zero() -> None:
 
 
 def _rows(correct: list[int], trainees: list[str], sessions: list[int]) -> pd.DataFrame:
-    return pd.DataFrame(
-        {
-            "participant": trainees,
-            "session_index": sessions,
-            "correct": np.asarray(correct, dtype=np.float64),
-        }
-    )
+    return pd.DataFrame({"participant": trainees, "session_index": sessions,
+                         "correct": np.asarray(correct, dtype=np.float64)})
 
 
 @pytest.mark.parametrize(
     ("rows", "reason"),
     [
         (_rows([], [], []), "no scored practice or exam answers"),
-        (_rows([1, 1, 1, 1], ["a", "a", "b", "b"], [1, 2, 1, 2]), "every scored answer is correct"),
+        (_rows([1, 1, 1, 1], ["a", "a", "b", "b"], [1, 2, 1, 2]),
+         "every scored answer is correct"),
         (_rows([0, 0, 0], ["a", "b", "b"], [1, 1, 2]), "every scored answer is wrong"),
         (_rows([0, 1, 1, 0], ["a", "a", "b", "b"], [1, 1, 1, 1]), "at least two session"),
         (_rows([0, 1, 1, 0], ["a", "a", "a", "a"], [1, 2, 1, 2]), "at least two trainees"),

@@ -34,9 +34,8 @@ def test_participant_and_unknown_tokens_are_refused(client: TestClient) -> None:
     sid = create_session(client)["id"]
     participant = pair_participant(client, sid)
     for headers, code in ((participant, 4403), ({"Authorization": "Bearer bogus"}, 4401)):
-        with (
-            pytest.raises(WebSocketDisconnect) as closed,
-            client.websocket_connect("/api/live", headers=headers) as ws,
-        ):
+        with pytest.raises(WebSocketDisconnect) as closed, client.websocket_connect(
+            "/api/live", headers=headers
+        ) as ws:
             ws.receive_json()
         assert closed.value.code == code

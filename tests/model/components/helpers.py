@@ -64,7 +64,9 @@ def run(model: RenderModel, motion: Motion, dt: float, duration: float) -> Run:
     return Run(out[:, 0], out[:, 1], out[:, 2], out[:, 3], parts, out[:, 4])
 
 
-def spectrum_peak(signal: npt.NDArray[np.float64], dt: float, low: float = 0.5) -> float:
+def spectrum_peak(
+    signal: npt.NDArray[np.float64], dt: float, low: float = 0.5
+) -> float:
     """The frequency [Hz] of the largest spectral peak above ``low`` Hz (Hann, zero-padded)."""
     x = signal - signal.mean()
     x = x * np.hanning(len(x))

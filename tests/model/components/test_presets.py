@@ -9,17 +9,9 @@ from backend.model.render import RenderModelError
 from backend.study.presets import load_preset, preset_document, preset_names
 
 REQUIRED = (
-    "crepitus-paper-best",
-    "crepitus-flexion-mid-range",
-    "crepitus-grinding",
-    "spasticity-mas0",
-    "spasticity-mas1",
-    "spasticity-mas1plus",
-    "spasticity-mas2",
-    "spasticity-mas3",
-    "rigidity-lead-pipe",
-    "rigidity-cogwheel",
-    "contracture-firm",
+    "crepitus-paper-best", "crepitus-flexion-mid-range", "crepitus-grinding",
+    "spasticity-mas0", "spasticity-mas1", "spasticity-mas1plus", "spasticity-mas2",
+    "spasticity-mas3", "rigidity-lead-pipe", "rigidity-cogwheel", "contracture-firm",
     "contracture-hard",
 )
 

@@ -45,10 +45,8 @@ def test_toml_model_sums_its_components_and_names_them() -> None:
 
 
 def test_repeated_kinds_get_unique_names() -> None:
-    text = (
-        '[[component]]\nkind = "rigidity"\n' * 2 + '[[component]]\nkind = "rigidity"\n'
+    text = '[[component]]\nkind = "rigidity"\n' * 2 + '[[component]]\nkind = "rigidity"\n' \
         'name = "rigidity_2"\n'
-    )
     model = render.from_toml(text)
     assert model.names == ("rigidity", "rigidity_3", "rigidity_2")
     assert len(set(model.columns)) == 3
@@ -67,20 +65,13 @@ def test_as_dict_round_trips() -> None:
     [
         ("", r"needs at least one \[\[component\]\] table with a kind \(crepitus, roughness"),
         ('[[component]]\nkind = "magic"\n', r"component 1: kind must be one of crepitus, "),
-        (
-            '[[component]]\nkind = "rigidity"\ntorq = 1\n',
-            r"component 1 \(rigidity\): rigidity: unknown parameter torq \(accepted: torque,",
-        ),
+        ('[[component]]\nkind = "rigidity"\ntorq = 1\n',
+         r"component 1 \(rigidity\): rigidity: unknown parameter torq \(accepted: torque,"),
         ('[[component]]\nkind = "rigidity"\ncogwheel = 3\n', r"cogwheel must be one of"),
-        (
-            '[[component]]\nkind = "slip_transient"\ntrigger = "crepitus"\n',
-            r"trigger 'crepitus' is not an earlier crepitus or roughness component",
-        ),
-        (
-            '[[component]]\nkind = "rigidity"\nname = "a"\n[[component]]\nkind = "rigidity"\n'
-            'name = "a"\n',
-            r"component names must be unique, repeated: a",
-        ),
+        ('[[component]]\nkind = "slip_transient"\ntrigger = "crepitus"\n',
+         r"trigger 'crepitus' is not an earlier crepitus or roughness component"),
+        ('[[component]]\nkind = "rigidity"\nname = "a"\n[[component]]\nkind = "rigidity"\n'
+         'name = "a"\n', r"component names must be unique, repeated: a"),
         ('[[component]]\nkind = "rigidity"\nname = "A b"\n', r"component name must be lower-case"),
         ("title = 1\n[[component]]\nkind = 'rigidity'\n", r"unknown key title \(accepted: comp"),
         ("[[component]\n", r"not valid TOML"),
@@ -93,11 +84,9 @@ def test_loader_errors_say_where_and_what_is_accepted(text: str, message: str) -
 
 def test_stiffness_beyond_the_sampled_spring_bound_is_refused_at_1khz_not_10khz() -> None:
     stiff = render.from_toml('[[component]]\nkind = "rigidity"\npresliding_stiffness = 900\n')
-    with pytest.raises(
-        RenderModelError,
-        match=r"'rigidity' \(rigidity\): presliding_stiffness is too stiff for dt = "
-        r"0.001 s: .* b > K·dt/2 = 0.45 N·m·s/rad",
-    ):
+    with pytest.raises(RenderModelError,
+                       match=r"'rigidity' \(rigidity\): presliding_stiffness is too stiff for dt = "
+                       r"0.001 s: .* b > K·dt/2 = 0.45 N·m·s/rad"):
         render.validate(stiff, 1e-3)
     render.validate(stiff, 1e-4)
     with pytest.raises(RenderModelError, match=r"k_r is too stiff"):
@@ -120,69 +109,44 @@ def test_torque_beyond_the_device_is_refused() -> None:
 
 stick_slips = st.builds(
     lambda inertia, k_r, t_smax, ratio: StickSlipParams(inertia, k_r, ratio * t_smax, t_smax),
-    st.floats(1e-3, 0.01),
-    st.floats(20.0, 200.0),
-    st.floats(0.1, 0.5),
-    st.floats(0.05, 0.6),
+    st.floats(1e-3, 0.01), st.floats(20.0, 200.0), st.floats(0.1, 0.5), st.floats(0.05, 0.6),
 )
 windows = st.one_of(
-    st.none(),
-    st.tuples(st.floats(-0.2, 0.8), st.floats(0.4, 1.2)).map(lambda w: (w[0], w[0] + w[1])),
+    st.none(), st.tuples(st.floats(-0.2, 0.8), st.floats(0.4, 1.2)).map(
+        lambda w: (w[0], w[0] + w[1])
+    )
 )
 crepitus = st.builds(
-    lambda model, window, direction: CrepitusParams(
-        model=model, window=window, taper=0.1, direction=direction
-    ),
-    stick_slips,
-    windows,
-    st.sampled_from(["both", "flexion", "extension"]),
+    lambda model, window, direction: CrepitusParams(model=model, window=window, taper=0.1,
+                                                    direction=direction),
+    stick_slips, windows, st.sampled_from(["both", "flexion", "extension"]),
 )
 BUILDERS = {
     "crepitus": crepitus,
     "roughness": st.builds(
-        lambda m, g, d, s: RoughnessParams(
-            model=m, grains_per_radian=g, depth=d, seed=s, modulate_kinetic=True
-        ),
-        stick_slips,
-        st.floats(1.0, 20.0),
-        st.floats(0.0, 0.6),
-        st.integers(0, 99),
+        lambda m, g, d, s: RoughnessParams(model=m, grains_per_radian=g, depth=d, seed=s,
+                                           modulate_kinetic=True),
+        stick_slips, st.floats(1.0, 20.0), st.floats(0.0, 0.6), st.integers(0, 99),
     ),
     "slip_transient": st.builds(
         lambda trigger, a, tau, f: SlipTransientParams(trigger, a, tau, f, 0.1),
-        crepitus,
-        st.floats(0.0, 0.3),
-        st.floats(0.003, 0.03),
-        st.floats(60.0, 120.0),
+        crepitus, st.floats(0.0, 0.3), st.floats(0.003, 0.03), st.floats(60.0, 120.0),
     ),
     "spasticity": st.builds(
         lambda k, b, lam, mu, kr, sat: SpasticityParams(
-            passive_stiffness=k,
-            passive_damping=b,
-            threshold=lam,
-            velocity_sensitivity=mu,
-            reflex_stiffness=kr,
-            reflex_saturation=sat,
-            max_torque=0.5,
-        ),
-        st.floats(0.0, 0.3),
-        st.floats(0.0, 0.05),
-        st.floats(0.2, 1.6),
-        st.floats(0.0, 0.3),
-        st.floats(0.0, 2.0),
-        st.floats(0.05, 0.2),
+            passive_stiffness=k, passive_damping=b, threshold=lam, velocity_sensitivity=mu,
+            reflex_stiffness=kr, reflex_saturation=sat, max_torque=0.5),
+        st.floats(0.0, 0.3), st.floats(0.0, 0.05), st.floats(0.2, 1.6), st.floats(0.0, 0.3),
+        st.floats(0.0, 2.0), st.floats(0.05, 0.2),
     ),
     "rigidity": st.builds(
         lambda t, k, cog, m: RigidityParams(t, k, cog, m),
-        st.floats(0.05, 0.5),
-        st.floats(5.0, 100.0),
-        st.sampled_from(["none", "tremor", "detents"]),
-        st.floats(0.0, 0.9),
+        st.floats(0.05, 0.5), st.floats(5.0, 100.0),
+        st.sampled_from(["none", "tremor", "detents"]), st.floats(0.0, 0.9),
     ),
     "contracture": st.builds(
         lambda lim, side, feel: ContractureParams(lim, side, feel, max_torque=0.5),
-        st.floats(0.3, 1.6),
-        st.sampled_from(["flexion", "extension"]),
+        st.floats(0.3, 1.6), st.sampled_from(["flexion", "extension"]),
         st.sampled_from(["soft", "firm", "hard"]),
     ),
 }
@@ -193,9 +157,8 @@ components = st.sampled_from(sorted(BUILDERS)).flatmap(
 
 
 def compose(parts: list[tuple[str, object]]) -> RenderModel:
-    return RenderModel(
-        tuple(Component(f"{kind}_{i}", kind, p) for i, (kind, p) in enumerate(parts))
-    )
+    return RenderModel(tuple(Component(f"{kind}_{i}", kind, p) for i, (kind, p) in
+                             enumerate(parts)))
 
 
 def periodic(a1: float, a2: float, f: float, center: float, sign: float = 1.0) -> Motion:
@@ -211,11 +174,11 @@ def periodic(a1: float, a2: float, f: float, center: float, sign: float = 1.0) -
     return motion
 
 
-motions = st.tuples(
-    st.floats(0.1, 0.7), st.floats(0.0, 0.2), st.floats(0.5, 1.5), st.floats(0.4, 1.2)
-)
+motions = st.tuples(st.floats(0.1, 0.7), st.floats(0.0, 0.2), st.floats(0.5, 1.5),
+                    st.floats(0.4, 1.2))
 periods = st.sampled_from([1e-3, 1e-4])
-SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(max_examples=25, deadline=None,
+                    suppress_health_check=[HealthCheck.too_slow])
 
 
 @SETTINGS
@@ -246,23 +209,13 @@ def test_composed_models_are_bounded_finite_and_passive_over_cycles(parts, motio
 
 symmetric = st.one_of(
     st.builds(lambda m: ("crepitus", CrepitusParams(model=m)), stick_slips),
-    st.builds(
-        lambda m, half: ("crepitus", CrepitusParams(model=m, window=(-half, half))),
-        stick_slips,
-        st.floats(0.3, 1.0),
-    ),
-    st.builds(
-        lambda t, k, cog, m: ("rigidity", RigidityParams(t, k, cog, m)),
-        st.floats(0.05, 0.5),
-        st.floats(5.0, 100.0),
-        st.sampled_from(["none", "tremor", "detents"]),
-        st.floats(0.0, 0.9),
-    ),
-    st.builds(
-        lambda m, a: ("slip_transient", SlipTransientParams(CrepitusParams(model=m), a)),
-        stick_slips,
-        st.floats(0.0, 0.3),
-    ),
+    st.builds(lambda m, half: ("crepitus", CrepitusParams(model=m, window=(-half, half))),
+              stick_slips, st.floats(0.3, 1.0)),
+    st.builds(lambda t, k, cog, m: ("rigidity", RigidityParams(t, k, cog, m)),
+              st.floats(0.05, 0.5), st.floats(5.0, 100.0),
+              st.sampled_from(["none", "tremor", "detents"]), st.floats(0.0, 0.9)),
+    st.builds(lambda m, a: ("slip_transient", SlipTransientParams(CrepitusParams(model=m), a)),
+              stick_slips, st.floats(0.0, 0.3)),
 )
 
 

@@ -20,9 +20,8 @@ def test_lead_pipe_is_nearly_velocity_independent_and_equal_both_ways(
 ) -> None:
     levels = []
     for speed in (0.1, 0.5, 1.5, 4.0):
-        result = run(
-            one("rigidity", "rigidity", LEAD_PIPE), constant(direction * speed), dt, 0.3 / speed
-        )
+        result = run(one("rigidity", "rigidity", LEAD_PIPE), constant(direction * speed), dt,
+                     0.3 / speed)
         levels.append(result.torque[-1])
     assert np.allclose(levels, direction * 0.8, rtol=0.01)
 
@@ -39,7 +38,7 @@ def test_reversal_passes_through_zero_without_chatter(dt: float) -> None:
 def test_cogwheel_tremor_shows_the_ratchet_frequency(dt: float) -> None:
     params = RigidityParams(cogwheel="tremor", tremor_frequency=6.0, modulation=0.6)
     result = run(one("rigidity", "rigidity", params), constant(0.5), dt, 4.0)
-    assert spectrum_peak(result.torque[round(0.1 / dt) :], dt, low=1.0) == pytest.approx(
+    assert spectrum_peak(result.torque[round(0.1 / dt):], dt, low=1.0) == pytest.approx(
         6.0, abs=0.1
     )
     assert result.torque.min() < 0.5 * 0.8 < 0.8 - 1e-3 < result.torque.max() + 2e-3
@@ -48,42 +47,25 @@ def test_cogwheel_tremor_shows_the_ratchet_frequency(dt: float) -> None:
 def test_cogwheel_detents_ratchet_at_velocity_over_pitch(dt: float) -> None:
     params = RigidityParams(cogwheel="detents", detent_pitch=0.1, modulation=0.5)
     result = run(one("rigidity", "rigidity", params), constant(0.5), dt, 4.0)
-    assert spectrum_peak(result.torque[round(0.1 / dt) :], dt, low=1.0) == pytest.approx(
+    assert spectrum_peak(result.torque[round(0.1 / dt):], dt, low=1.0) == pytest.approx(
         0.5 / 0.1, abs=0.1
     )
 
 
 @settings(max_examples=30, deadline=None)
 @given(
-    st.floats(0.05, 2.0),
-    st.floats(5.0, 200.0),
-    st.sampled_from(["none", "tremor", "detents"]),
-    st.floats(0.0, 0.95),
-    st.floats(0.05, 1.0),
-    st.floats(0.1, 3.0),
-    st.floats(0.05, 0.5),
+    st.floats(0.05, 2.0), st.floats(5.0, 200.0), st.sampled_from(["none", "tremor", "detents"]),
+    st.floats(0.0, 0.95), st.floats(0.05, 1.0), st.floats(0.1, 3.0), st.floats(0.05, 0.5),
     st.sampled_from([1e-3, 1e-4]),
 )
 def test_any_rigidity_never_returns_more_than_it_took(
-    torque: float,
-    stiffness: float,
-    cogwheel: str,
-    depth: float,
-    amplitude: float,
-    frequency: float,
-    pitch: float,
-    dt: float,
+    torque: float, stiffness: float, cogwheel: str, depth: float, amplitude: float,
+    frequency: float, pitch: float, dt: float,
 ) -> None:
-    params = RigidityParams(
-        torque=torque,
-        presliding_stiffness=stiffness,
-        cogwheel=cogwheel,
-        modulation=depth,
-        detent_pitch=pitch,
-    )
-    result = run(
-        one("r", "rigidity", params), sine(amplitude, frequency, 0.5), dt, min(2.0, 1500 * dt)
-    )
+    params = RigidityParams(torque=torque, presliding_stiffness=stiffness, cogwheel=cogwheel,
+                            modulation=depth, detent_pitch=pitch)
+    result = run(one("r", "rigidity", params), sine(amplitude, frequency, 0.5), dt,
+                 min(2.0, 1500 * dt))
     # Work so far ≥ −(stored elastic energy now) ≥ −T²/(2K), up to the trapezoid's error.
     stored = result.torque**2 / (2 * stiffness)
     slack = torque * np.abs(np.diff(result.phi, prepend=result.phi[0]))

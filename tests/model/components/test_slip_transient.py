@@ -21,10 +21,8 @@ TRIGGER = CrepitusParams()  # the paper's best, everywhere
 def model(**kwargs: float) -> RenderModel:
     transient = SlipTransientParams(trigger=TRIGGER, **kwargs)
     return RenderModel(
-        (
-            Component("crepitus", "crepitus", TRIGGER),
-            Component("slip_transient", "slip_transient", transient),
-        )
+        (Component("crepitus", "crepitus", TRIGGER),
+         Component("slip_transient", "slip_transient", transient))
     )
 
 
@@ -73,12 +71,8 @@ def test_energy_per_event_is_taken_from_the_wearer_at_constant_velocity(dt: floa
 
 
 def test_model_with_a_transient_stays_passive_over_each_cycle(dt: float) -> None:
-    result = run(
-        model(amplitude=0.15, decay=0.015, frequency=90.0, max_torque=0.25),
-        sine(0.6, 0.5, 0.6),
-        dt,
-        6.0,
-    )
+    result = run(model(amplitude=0.15, decay=0.015, frequency=90.0, max_torque=0.25),
+                 sine(0.6, 0.5, 0.6), dt, 6.0)
     work = result.work()
     ends = [round(k * 2.0 / dt) for k in (1, 2, 3)]
     assert np.all(np.diff(np.concatenate(([0.0], work[ends]))) > 0.0)

@@ -18,12 +18,8 @@ PEI_LADDER = {"mas0": 0.9, "mas1": 3.5, "mas1plus": 4.2, "mas2": 6.9, "mas3": 9.
 SCALE = 0.25
 
 REFLEX = SpasticityParams(
-    passive_stiffness=0.2,
-    passive_damping=0.04,
-    threshold=2.2,
-    velocity_sensitivity=0.3,
-    reflex_stiffness=3.0,
-    reflex_saturation=0.6,
+    passive_stiffness=0.2, passive_damping=0.04, threshold=2.2, velocity_sensitivity=0.3,
+    reflex_stiffness=3.0, reflex_saturation=0.6,
 )
 
 
@@ -90,9 +86,8 @@ def test_every_grade_is_passive_over_each_cycle(dt: float, grade: str) -> None:
 
 def test_extension_stretch_mirrors_flexion(dt: float) -> None:
     flexion = SpasticityParams(rest_angle=0.0, threshold=1.0, reflex_stiffness=2.0)
-    extension = SpasticityParams(
-        stretch_direction="extension", rest_angle=0.0, threshold=-1.0, reflex_stiffness=2.0
-    )
+    extension = SpasticityParams(stretch_direction="extension", rest_angle=0.0, threshold=-1.0,
+                                 reflex_stiffness=2.0)
     forward = run(one("s", "spasticity", flexion), sine(1.5, 0.5), dt, 2.0)
     mirrored = run(one("s", "spasticity", extension), sine(-1.5, 0.5), dt, 2.0)
     assert np.allclose(forward.torque, -mirrored.torque, atol=1e-12)

@@ -113,20 +113,18 @@ def test_group_mode_shares_the_surface_and_separates_offsets(best_spec: Optimize
 
 
 def test_stopping_rule_ends_a_session_early_on_a_flat_surface(best_spec: OptimizeSpec) -> None:
-    eager = OptimizeSpec.model_validate(
-        {
-            **best_spec.model_dump(),
-            "optimize": {
-                **best_spec.optimize.model_dump(),
-                "stop_probability": 0.5,
-                "stop_tolerance": 0.3,
-                "signal_sd": 0.2,
-                # EI spreads its trials over a flat surface (also to the box's corners, which the
-                # stopping probability weighs); KG stays where the recommendation could move.
-                "acquisition": "ei",
-            },
-        }
-    )
+    eager = OptimizeSpec.model_validate({
+        **best_spec.model_dump(),
+        "optimize": {
+            **best_spec.optimize.model_dump(),
+            "stop_probability": 0.5,
+            "stop_tolerance": 0.3,
+            "signal_sd": 0.2,
+            # EI spreads its trials over a flat surface (also to the box's corners, which the
+            # stopping probability weighs); KG stays where the recommendation could move.
+            "acquisition": "ei",
+        },
+    })
     state = optimize.start(eager)
     while not optimize.finished(state):
         state = optimize.update(state, optimize.Answer(optimize.next_trial(state), 2.0))

@@ -29,12 +29,8 @@ def test_multilinear_between_grid_points(tmp_path: Path) -> None:
 def test_paper_surface_holds_the_papers_best_cell() -> None:
     surface = load_surface(SURFACES / "paper.csv", ("T_k", "T_smax", "J"))
     assert surface.mean({"T_k": 0.1, "T_smax": 0.8, "J": 0.0025}) == pytest.approx(2.5)
-    grid = [
-        surface.mean({"T_k": a, "T_smax": b, "J": c})
-        for a in (0.1, 0.15, 0.25)
-        for b in (0.5, 0.65, 0.8)
-        for c in (0.0025, 0.01, 0.03)
-    ]
+    grid = [surface.mean({"T_k": a, "T_smax": b, "J": c})
+            for a in (0.1, 0.15, 0.25) for b in (0.5, 0.65, 0.8) for c in (0.0025, 0.01, 0.03)]
     assert max(grid) == pytest.approx(2.5)
     assert surface.best({"T_k": (0.08, 0.3), "T_smax": (0.45, 1.0), "J": (0.002, 0.04)}) > 2.8
 

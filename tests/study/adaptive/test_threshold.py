@@ -21,9 +21,8 @@ def _run(spec: ThresholdSpec, answers: int, seed: int = 4) -> threshold.Threshol
     for _ in range(answers):
         trial = threshold.next_trial(state)
         correct = rng.random() < observer.p_correct(trial.difference)
-        state = threshold.update(
-            state, trial, "first" if correct == trial.comparison_first else "second"
-        )
+        state = threshold.update(state, trial, "first" if correct == trial.comparison_first
+                                 else "second")
     return state
 
 
@@ -45,18 +44,13 @@ def test_posterior_equals_questplus_sequential_updates(threshold_spec: Threshold
     ours = threshold._quest(state)
     differences, thresholds, slopes = threshold._domains(threshold_spec.model_dump_json())
     reference = questplus.QuestPlusWeibull(
-        intensities=differences,
-        thresholds=thresholds,
-        slopes=slopes,
-        lower_asymptotes=[0.5],
-        lapse_rates=[threshold_spec.threshold.lapse_rate],
-        responses=["Correct", "Incorrect"],
+        intensities=differences, thresholds=thresholds, slopes=slopes, lower_asymptotes=[0.5],
+        lapse_rates=[threshold_spec.threshold.lapse_rate], responses=["Correct", "Incorrect"],
         stim_scale="linear",
     )
     for answer in state.history:
-        reference.update(
-            intensity=answer.difference, response="Correct" if answer.correct else "Incorrect"
-        )
+        reference.update(intensity=answer.difference,
+                         response="Correct" if answer.correct else "Incorrect")
     np.testing.assert_allclose(ours.posterior.values, reference.posterior.values, atol=1e-12)
     assert ours.next_intensity == reference.next_intensity
 
@@ -70,8 +64,7 @@ def test_state_round_trips_and_replays(threshold_spec: ThresholdSpec) -> None:
     for answer in state.history:
         trial = threshold.next_trial(rebuilt)
         assert (trial.difference, trial.comparison_first) == (
-            answer.difference,
-            answer.comparison_first,
+            answer.difference, answer.comparison_first
         )
         rebuilt = threshold.update(rebuilt, trial, answer.chosen)
     assert rebuilt == state
@@ -86,9 +79,8 @@ def test_answer_must_name_an_interval(threshold_spec: ThresholdSpec) -> None:
 def test_forty_trials_recover_the_threshold(threshold_spec: ThresholdSpec) -> None:
     errors = []
     for seed in range(5):
-        estimate = threshold_session(
-            threshold_spec, Observer(0.05, 3.5), np.random.default_rng(seed)
-        )
+        estimate = threshold_session(threshold_spec, Observer(0.05, 3.5),
+                                     np.random.default_rng(seed))
         assert estimate.trials == 40
         assert estimate.threshold_lower <= estimate.threshold <= estimate.threshold_upper
         errors.append(abs(estimate.threshold - 0.05) / 0.05)
