@@ -45,6 +45,7 @@ from backend.study.adaptive.simulate import (
     REGRET_TOLERANCE,
     Observer,
     _box,
+    baseline_levels,
     grid_session,
     rater,
     simulate_threshold,
@@ -88,16 +89,24 @@ def random_surface(seed: int, space: ParameterSpace) -> Callable[[np.ndarray], f
 FAMILY_TUNING = 1
 #: Held out: family 2 was generated and run once after the first chooser was fixed, and then
 #: seen (it was the record the additive kernel was chosen against, on family 1); family 3 was
-#: added, unseen, once the additive kernel was fixed (docs/adaptive.md, "Benchmark").
-FAMILY_HELD_OUT = (2, 3)
+#: added, unseen, once the additive kernel was fixed, and seen in that record; families 4 (the
+#: same generator) and 5 (``shaped_surface``: other shapes) were added, unseen, before the
+#: recommendation rule of session 6 was studied (docs/adaptive.md, "Benchmark").
+FAMILY_HELD_OUT = (2, 3, 4, 5)
+#: Family 5's shapes, by ``index % 4``.
+SHAPES = ("ridge", "plateau", "near_cell", "two_peaks")
 #: Where a family surface's optimum lies, in turn: inside the box, on a face, on an edge, at a
 #: corner (the paper's best cell lay on the grid's edge).
 PLACES = ("interior", "face", "edge", "corner")
 
 
-def family_surface(family: int, index: int, dimension: int) -> Callable[[np.ndarray], float]:
+def family_surface(
+    family: int, index: int, dimension: int, cells: np.ndarray | None = None
+) -> Callable[[np.ndarray], float]:
     """Surface ``index`` of the seeded family ``family``: a smooth rating surface over the
     normalized box (ratings 1–3), drawn from ``default_rng([20261213, family, index])``.
+    Family 5 is :func:`shaped_surface` (it needs ``cells``, the paper grid's cells in
+    normalized coordinates, ``paper_cells``); every other family is drawn as follows.
 
     Its optimum is aimed ``PLACES[index % 4]``: for a face, edge or corner, the peak's centre
     lies up to 0.25 outside the box on 1, 2 or 3 axes, so the box's best is on its boundary
@@ -109,6 +118,10 @@ def family_surface(family: int, index: int, dimension: int) -> Callable[[np.ndar
     so that its best over the box is 2.4–2.9 and its range 0.7–1.4 rating points (the paper
     surface: best 2.94, range 1.5; its 27 cells span 1.0). Nothing here reads the chooser.
     """
+    if family == 5:
+        if cells is None:
+            raise ValueError("family 5 needs the paper grid's cells (paper_cells)")
+        return shaped_surface(index, dimension, cells)
     rng = np.random.default_rng([20261213, family, index])
     d = dimension
     place = PLACES[index % 4]
@@ -154,6 +167,109 @@ def family_surface(family: int, index: int, dimension: int) -> Callable[[np.ndar
     return mean
 
 
+def _rescaled(
+    rng: np.random.Generator, d: int, core: Callable[[np.ndarray], np.ndarray]
+) -> Callable[[np.ndarray], float]:
+    """``core`` (vectorised over rows of u) plus a small random cosine ripple (≤ 8 % of its
+    range), rescaled so that its best over the box is 2.4–2.9 and its range 0.7–1.4, clipped
+    to 1–3 (as ``family_surface``)."""
+    ripple_k = rng.normal(0.0, 1.0 / 0.35, (4, d))
+    ripple_phase = rng.uniform(0.0, 2 * np.pi, 4)
+    ripple_w = rng.normal(0.0, 1.0, 4)
+
+    def ripple(u: np.ndarray) -> np.ndarray:
+        return np.asarray(np.cos(np.atleast_2d(u) @ ripple_k.T + ripple_phase) @ ripple_w)
+
+    corners = np.array(list(itertools.product((0.0, 1.0), repeat=d)))
+    probe = np.vstack([np.random.default_rng(0).uniform(0.0, 1.0, (20000, d)), corners])
+    c, r = core(probe), ripple(probe)
+    span = float(c.max() - c.min())
+    scale = rng.uniform(0.0, 0.08) * span / max(float(np.abs(r).max()), 1e-12)
+    values = c + scale * r
+    low, high = float(values.min()), float(values.max())
+    top = rng.uniform(2.4, 2.9)
+    spread = rng.uniform(0.7, 1.4)
+
+    def mean(u: np.ndarray) -> float:
+        v = float((core(np.atleast_2d(u)) + scale * ripple(u))[0])
+        return float(np.clip((v - high) / (high - low) * spread + top, 1.0, 3.0))
+
+    return mean
+
+
+def paper_cells(spec: OptimizeSpec) -> np.ndarray:
+    """The paper grid's 27 cells (``baseline_levels``) in the box's normalized coordinates."""
+    space = ParameterSpace.of(spec)
+    levels = baseline_levels(spec)
+    return np.array(
+        [
+            space.to_unit(dict(zip(levels, cell, strict=True)))
+            for cell in itertools.product(*levels.values())
+        ]
+    )
+
+
+def shaped_surface(index: int, dimension: int, cells: np.ndarray) -> Callable[[np.ndarray], float]:
+    """Family 5, surface ``index``: shapes families 1–4 do not have, drawn from
+    ``default_rng([20261213, 5, index])``, by ``SHAPES[index % 4]``:
+
+    * ``ridge``: a long ridge, narrow (width 0.08–0.2) across one random direction and rising
+      gently (a linear slope) along another, its crest through a random point of the box;
+    * ``plateau``: a flat top (a logistic of an anisotropic distance, radius 0.2–0.45,
+      edge 0.03–0.08) with a slight random tilt across it, centred anywhere in [−0.1, 1.1]^d;
+    * ``near_cell``: a broad anisotropic bump (widths 0.4–0.9) centred within about 0.05 of a
+      random cell of the paper grid (``cells``): the class on which the grid is very good;
+    * ``two_peaks``: two Gaussian bumps (widths 0.15–0.4) centred in [−0.1, 1.1]^d, the second
+      0.7–0.95 of the first's height.
+
+    Each then has the ripple and rescaling of ``family_surface`` (best 2.4–2.9, range 0.7–1.4).
+    Defined before any chooser was run on it; nothing here reads the chooser.
+    """
+    rng = np.random.default_rng([20261213, 5, index])
+    d = dimension
+    shape = SHAPES[index % 4]
+    rotation, _ = np.linalg.qr(rng.normal(size=(d, d)))
+    if shape == "ridge":
+        through = rng.uniform(0.1, 0.9, d)
+        width = rng.uniform(0.08, 0.2)
+        slope = rng.uniform(0.1, 0.4)
+
+        def core(u: np.ndarray) -> np.ndarray:
+            z = (u - through) @ rotation
+            return np.asarray(np.exp(-0.5 * (z[:, 0] / width) ** 2) + slope * z[:, 1])
+
+    elif shape == "plateau":
+        centre = rng.uniform(-0.1, 1.1, d)
+        axes = rng.uniform(0.6, 1.4, d)
+        radius = rng.uniform(0.2, 0.45)
+        edge = rng.uniform(0.03, 0.08)
+        tilt = rng.normal(0.0, 0.05, d)
+
+        def core(u: np.ndarray) -> np.ndarray:
+            r = np.sqrt(np.sum((((u - centre) @ rotation) / axes) ** 2, axis=1))
+            return np.asarray(1.0 / (1.0 + np.exp((r - radius) / edge)) + (u - centre) @ tilt)
+
+    elif shape == "near_cell":
+        centre = cells[rng.integers(len(cells))] + rng.normal(0.0, 0.03, d)
+        width = rng.uniform(0.4, 0.9, d)
+
+        def core(u: np.ndarray) -> np.ndarray:
+            z = ((u - centre) @ rotation) / width
+            return np.asarray(np.exp(-0.5 * np.sum(z**2, axis=1)))
+
+    else:
+        centres = rng.uniform(-0.1, 1.1, (2, d))
+        widths = rng.uniform(0.15, 0.4, (2, d))
+        second = rng.uniform(0.7, 0.95)
+
+        def core(u: np.ndarray) -> np.ndarray:
+            a = np.exp(-0.5 * np.sum(((u - centres[0]) / widths[0]) ** 2, axis=1))
+            b = np.exp(-0.5 * np.sum(((u - centres[1]) / widths[1]) ** 2, axis=1))
+            return np.asarray(a + second * b)
+
+    return _rescaled(rng, d, core)
+
+
 def write_surface(path: Path, space: ParameterSpace, mean: Callable[[np.ndarray], float]) -> None:
     """The surface on a 9-point-per-axis grid of the box, as SURFACE.csv."""
     axis = np.linspace(0.0, 1.0, 9)
@@ -167,9 +283,15 @@ def write_surface(path: Path, space: ParameterSpace, mean: Callable[[np.ndarray]
 
 
 def sessions_at(
-    spec: OptimizeSpec, surface: Surface, budgets: list[int], sessions: int
+    spec: OptimizeSpec,
+    surface: Surface,
+    budgets: list[int],
+    sessions: int,
+    histories: list[list[dict[str, object]]] | None = None,
 ) -> dict[int, list[float]]:
     """Per budget, every session's regret (true best − true mean at the recommendation).
+    ``histories``, if given, receives each session's answers (``OptimizeState.to_dict``'s
+    ``history``), so other recommendation rules can be replayed on the same sessions.
 
     Each session runs to the largest budget, and the recommendation is also taken after each
     smaller one: with ``final_trials = 0`` and ``stop_probability = 1`` (the shipped design)
@@ -193,6 +315,8 @@ def sessions_at(
             if len(state.history) in out:
                 chosen = optimize.recommend(state).stimulus
                 out[len(state.history)].append(best - surface.mean(chosen))
+        if histories is not None:
+            histories.append(state.to_dict()["history"])
     return out
 
 
@@ -353,7 +477,8 @@ def main(argv: list[str] | None = None) -> int:
             for family, index in itertools.product(families, range(args.family_surfaces)):
                 key = f"family_{family}_{index}"
                 path = Path(folder) / f"{key}.csv"
-                write_surface(path, space, family_surface(family, index, space.dimension))
+                surface = family_surface(family, index, space.dimension, paper_cells(best))
+                write_surface(path, space, surface)
                 jobs.append((key, str(path), args.family_sessions))
             if wanted is not None:
                 jobs = [job for job in jobs if job[0] in wanted]

@@ -32,6 +32,7 @@ from benchmarks.adaptive import (
     ROOT,
     family_surface,
     grid_regrets,
+    paper_cells,
     random_surface,
     sessions_at,
     write_surface,
@@ -46,6 +47,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sessions", type=int, default=20)
     parser.add_argument("--budgets", default="20,54")
     parser.add_argument("--variant", action="append", default=[], help="NAME=JSON options")
+    parser.add_argument(
+        "--histories", default=None,
+        help="write every session's answers here (JSON lines: surface, variant, session, "
+        "history), to replay other recommendation rules on the same sessions",
+    )
     args = parser.parse_args(argv)
     best = load_adaptive(ROOT / "experiments/adaptive/adaptive_best.toml", LIMITS)
     assert isinstance(best, OptimizeSpec)
@@ -70,14 +76,21 @@ def main(argv: list[str] | None = None) -> int:
         for index in filter(None, args.surfaces.split(",")):
             key = f"family_{args.family}_{index}"
             path = Path(folder) / f"{key}.csv"
-            write_surface(path, space, family_surface(args.family, int(index), space.dimension))
+            mean = family_surface(args.family, int(index), space.dimension, paper_cells(best))
+            write_surface(path, space, mean)
             surfaces.append((key, path))
         for key, path in surfaces:
             surface = load_surface(path, tuple(best.parameters))
             grid = statistics.median(grid_regrets(best, surface, args.sessions))
             for name, spec in variants:
                 t0 = time.perf_counter()
-                regrets = sessions_at(spec, surface, budgets, args.sessions)
+                kept: list[list[dict[str, object]]] = []
+                regrets = sessions_at(spec, surface, budgets, args.sessions, kept)
+                if args.histories is not None:
+                    with Path(args.histories).open("a", encoding="utf-8") as out:
+                        for i, history in enumerate(kept):
+                            row = {"surface": key, "variant": name, "session": i}
+                            out.write(json.dumps({**row, "history": history}) + "\n")
                 line: dict[str, object] = {"surface": key, "variant": name, "grid": round(grid, 4)}
                 for b in budgets:
                     line[f"median_{b}"] = round(statistics.median(regrets[b]), 4)

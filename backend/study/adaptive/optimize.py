@@ -182,8 +182,16 @@ def _participants(state: OptimizeState) -> dict[str, int]:
 Model = surrogate.Surrogate | surrogate.Averaged
 
 
-def _fit(state: OptimizeState, space: ParameterSpace) -> Model:
+def _fit(
+    state: OptimizeState, space: ParameterSpace, length_scale: float | None = None
+) -> Model:
+    """The surrogate of the design's prior conditioned on every answer; ``length_scale``, if
+    given, replaces the design's ℓ (the recommendation's own, ``recommend_length_scale``)."""
     options = state.spec.optimize
+    if length_scale is not None:
+        options = options.model_copy(
+            update={"length_scale": length_scale, "average_length_scales": []}
+        )
     who = _participants(state)
     u = np.array([space.to_unit(dict(a.stimulus)) for a in state.history])
     ratings = np.array([a.rating for a in state.history])
@@ -218,6 +226,14 @@ def _fit(state: OptimizeState, space: ParameterSpace) -> Model:
         ]
     members = [(one(a, v), pa * pv) for a, pa in shares for v, pv in lengths]
     return surrogate.average(tuple(m for m, _ in members), tuple(p for _, p in members))
+
+
+def _recommendation_model(state: OptimizeState, space: ParameterSpace, chooser: Model) -> Model:
+    """The surrogate the recommendation is read from: the chooser's own (``chooser``), or,
+    with ``recommend_length_scale`` set, the same prior with that smoother ℓ
+    (docs/adaptive.md, "Recommendation")."""
+    scale = state.spec.optimize.recommend_length_scale
+    return chooser if scale is None else _fit(state, space, scale)
 
 
 def fit_surrogate(state: OptimizeState) -> Model:
@@ -258,9 +274,7 @@ def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float
     who = _participants(state).get(participant, -1)
     if n >= spec.budget - spec.optimize.final_trials:
         # the last trials measure the current recommendation (the posterior-mean argmax)
-        candidates = _recommend_candidates(state, space, model, who)
-        mean, _ = model.predict(candidates, who)
-        return space.from_unit(candidates[int(np.argmax(mean))])
+        return space.from_unit(_recommended(state, space, model, who))
     presented = _presented(state, space)
     rng = np.random.default_rng([spec.seed, n])
     base = _sobol(space.dimension, spec.seed + 1, ACQUISITION_CANDIDATES)
@@ -305,6 +319,25 @@ def _recommend_candidates(
     return np.vstack([coarse, local, _projections(best)])
 
 
+def _best_of(
+    state: OptimizeState, model: Model, candidates: FloatArray, who: int
+) -> FloatArray:
+    """The candidate of largest posterior mean − ``recommend_lcb`` × posterior SD (0, the
+    default: the posterior-mean argmax)."""
+    mean, sd = model.predict(candidates, who)
+    penalty = state.spec.optimize.recommend_lcb
+    score = mean - penalty * sd if penalty > 0 else mean
+    return np.asarray(candidates[int(np.argmax(score))], dtype=np.float64)
+
+
+def _recommended(
+    state: OptimizeState, space: ParameterSpace, chooser: Model, who: int
+) -> FloatArray:
+    """The recommendation now (normalized; before snapping), from the chooser's fitted model."""
+    model = _recommendation_model(state, space, chooser)
+    return _best_of(state, model, _recommend_candidates(state, space, model, who), who)
+
+
 def _probability_best(
     state: OptimizeState,
     model: Model,
@@ -332,11 +365,10 @@ def recommend(state: OptimizeState, participant: str | None = None) -> Recommend
     if not state.history:
         raise ValueError("no ratings yet: nothing to recommend")
     space = ParameterSpace.of(state.spec)
-    model = _fit(state, space)
+    model = _recommendation_model(state, space, _fit(state, space))
     who = -1 if participant is None else _participants(state).get(participant, -1)
     candidates = _recommend_candidates(state, space, model, who)
-    mean, _ = model.predict(candidates, who)
-    chosen = space.snap(candidates[int(np.argmax(mean))])
+    chosen = space.snap(_best_of(state, model, candidates, who))
     chosen_mean, chosen_sd = model.predict(chosen[None, :], who)
     probability = _probability_best(state, model, candidates, chosen, who)
     m, s = float(chosen_mean[0]), float(chosen_sd[0])

@@ -25,6 +25,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
 from backend.model.params import SYMBOLS, UNITS, StickSlipParams
+from backend.study.adaptive.options import OptimizeOptions
 from backend.study.errors import DesignError
 from backend.study.schema import ScaleSpec
 
@@ -90,64 +91,6 @@ class _Common(_Strict):
     trial_seconds: float = Field(default=60.0, gt=0, le=3600, description="per stimulus [s]")
     fixed: dict[str, float] = Field(default_factory=dict)
 
-
-class OptimizeOptions(_Strict):
-    """How the Gaussian-process search runs (docs/adaptive.md gives the reasons for each default).
-
-    Attributes:
-        initial_trials: seeded scrambled-Sobol trials before the surrogate chooses.
-        acquisition: ``ei`` (expected improvement over the best posterior mean), ``ucb``, or
-            ``kg`` (the default; the knowledge gradient: the expected gain of the posterior-mean
-            argmax; docs/adaptive.md, "Benchmark").
-        ucb_beta: the UCB multiplier of the posterior SD (only for ``ucb``).
-        stop_probability: stop early once P(incumbent within ``stop_tolerance`` of the best)
-            exceeds this; 1.0 never stops early.
-        stop_tolerance: rating points (the issue: 0.1).
-        noise_sd: the rating noise SD (the paper's SD at the best cell: 0.33).
-        signal_sd: prior SD of the rating surface about its mean (rating points).
-        length_scale: prior correlation length in normalized units (the box is 0…1 per axis).
-        participant_sd: prior SD of a participant's offset in group mode (rating points).
-        final_trials: the last trials of the budget present the current recommendation (the
-            posterior-mean argmax) again, so the stimulus finally recommended has been measured
-            (0: none; docs/adaptive.md, "random 5").
-        surrogate: the prior of f. ``matern`` (the default, so that a design or a stored state
-            that does not name it replays as before): s²·Matérn-5/2 over the whole box;
-            ``additive``: s²·(a·mean of 1-D Matérns per axis + (1 − a)·Matérn over the box),
-            a = ``additive_share`` (main effects plus interactions, the paper's ANOVA form);
-            ``average``: the Bayesian model average of those two, weighted by their marginal
-            likelihood and the prior ``additive_prior`` of the additive one
-            (docs/adaptive.md, "Surrogate").
-        additive_share: a, the additive part's share of the prior variance s² (``additive``
-            and ``average``).
-        additive_prior: the additive model's prior probability (``average``).
-        average_length_scales: if given, each kernel above is averaged over these length
-            scales instead of using ``length_scale`` alone (Bayesian model averaging, weights
-            ∝ marginal likelihood × a log-normal prior centred on ``length_scale`` with a
-            factor-2 SD); empty (the default): ``length_scale`` alone.
-    """
-
-    initial_trials: int = Field(default=8, ge=1, le=100)
-    final_trials: int = Field(default=0, ge=0, le=100)
-    acquisition: Literal["ei", "ucb", "kg"] = "kg"
-    ucb_beta: float = Field(default=1.0, gt=0, le=10)
-    stop_probability: float = Field(default=0.95, gt=0, le=1)
-    stop_tolerance: float = Field(default=0.1, gt=0)
-    noise_sd: float = Field(default=0.3, gt=0, le=2)
-    signal_sd: float = Field(default=0.6, gt=0, le=5)
-    length_scale: float = Field(default=0.5, gt=0.02, le=10)
-    participant_sd: float = Field(default=0.25, ge=0, le=2)
-    surrogate: Literal["matern", "additive", "average"] = "matern"
-    additive_share: float = Field(default=0.7, ge=0, le=1)
-    additive_prior: float = Field(default=0.5, gt=0, lt=1)
-    average_length_scales: list[Annotated[float, Field(gt=0.02, le=10)]] = Field(
-        default_factory=list, max_length=5
-    )
-
-    @model_validator(mode="after")
-    def _length_scales(self) -> OptimizeOptions:
-        if len(set(self.average_length_scales)) != len(self.average_length_scales):
-            raise ValueError("average_length_scales has repeated values; list each once")
-        return self
 
 class OptimizeSpec(_Common):
     """``kind = "optimize"``: find the best-rated stimulus in a continuous box.
