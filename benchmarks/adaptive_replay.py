@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rule", action="append", default=[], help="NAME=JSON options")
     parser.add_argument("--surfaces", default="", help="only these (comma-separated)")
     args = parser.parse_args(argv)
-    best = load_adaptive(ROOT / "experiments/adaptive/adaptive_best.toml", LIMITS)
+    best = load_adaptive(ROOT / "experiments/adaptive_best.toml", LIMITS)
     assert isinstance(best, OptimizeSpec)
     budgets = [int(b) for b in args.budgets.split(",")]
     rules: list[tuple[str, OptimizeSpec]] = []
