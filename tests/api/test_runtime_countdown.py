@@ -22,6 +22,9 @@ from tests.utils.factories import BASE_URL, create_session, make_settings, wait_
 TRIAL_S = 0.3
 STALL_S = 0.25  # most of the trial: without the catch-up its recording would be ~0.05 s
 
+# The subject is the countdown on the real clock against a loop thread held up on it.
+pytestmark = pytest.mark.realtime
+
 
 class StallingDevice(SimulatedDevice):
     """The simulated device, whose next read can be made to stall the loop thread once."""
@@ -62,7 +65,6 @@ def stalled(tmp_path: Path) -> Iterator[TestClient]:
         controller.stop()
 
 
-@pytest.mark.realtime
 def test_a_trial_whose_first_tick_is_late_still_runs_its_whole_length(
     stalled: TestClient,
 ) -> None:
@@ -75,7 +77,6 @@ def test_a_trial_whose_first_tick_is_late_still_runs_its_whole_length(
     assert t[-1] - t[0] >= TRIAL_S - 0.002, t[-1] - t[0]
 
 
-@pytest.mark.realtime
 def test_a_loop_that_does_not_run_the_trial_does_not_hold_the_countdown_past_its_cap(
     tmp_path: Path,
 ) -> None:
