@@ -28,7 +28,7 @@ def _session(client: TestClient, mode: str | None = None, participant: str = "T0
 
 def _run_trial(client: TestClient, sid: str) -> dict[str, Any]:
     """Start the next trial and wait for it to await answers; a trial the loaded machine cut
-    (re-queued by the experiment's policy) is started again."""
+    (re-queued by the experiment's policy) is started again, after its fault is cleared."""
     for _ in range(5):
         started = client.post(f"/api/sessions/{sid}/trials/start")
         assert started.status_code == 200, started.text
@@ -41,6 +41,10 @@ def _run_trial(client: TestClient, sid: str) -> dict[str, Any]:
         assert wait_for(settled, 10.0, poll_s=0.02)
         if _trial(client, sid, trial["id"])["status"] == "awaiting_rating":
             return trial
+        # a stall long enough for the device's watchdog latches a fault: clear it, as the
+        # experimenter does, before the trial is run again
+        assert client.post("/api/device/faults/clear").status_code == 200
+        assert wait_for(lambda: not client.get("/api/device").json()["faults"], 10.0, 0.02)
     raise AssertionError("five trials in a row were cut")
 
 
