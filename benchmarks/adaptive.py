@@ -133,38 +133,18 @@ def family_surface(
     shape = (index // 4) % 3
     width = rng.uniform(0.3, 0.8, d)
     rotation, _ = np.linalg.qr(rng.normal(size=(d, d)))
-    ripple_k = rng.normal(0.0, 1.0 / 0.35, (4, d))
-    ripple_phase = rng.uniform(0.0, 2 * np.pi, 4)
-    ripple_w = rng.normal(0.0, 1.0, 4)
 
-    def raw(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def core(u: np.ndarray) -> np.ndarray:
         x = np.atleast_2d(u) - centre
         if shape == 0:
             z = (x @ rotation) / width
-            core = np.exp(-0.5 * np.sum(z**2, axis=1))
-        elif shape == 1:
-            core = np.sum(np.exp(-0.5 * (x / (width + 0.2)) ** 2), axis=1) / d
-        else:
-            core = -np.sum(((x @ rotation) / width) ** 2, axis=1)
-        ripple = np.cos(np.atleast_2d(u) @ ripple_k.T + ripple_phase) @ ripple_w
-        return np.asarray(core, dtype=np.float64), np.asarray(ripple, dtype=np.float64)
+            return np.asarray(np.exp(-0.5 * np.sum(z**2, axis=1)), dtype=np.float64)
+        if shape == 1:
+            peaks = np.sum(np.exp(-0.5 * (x / (width + 0.2)) ** 2), axis=1) / d
+            return np.asarray(peaks, dtype=np.float64)
+        return np.asarray(-np.sum(((x @ rotation) / width) ** 2, axis=1), dtype=np.float64)
 
-    corners = np.array(list(itertools.product((0.0, 1.0), repeat=d)))
-    probe = np.vstack([np.random.default_rng(0).uniform(0.0, 1.0, (20000, d)), corners])
-    core, ripple = raw(probe)
-    span = float(core.max() - core.min())
-    ripple_scale = rng.uniform(0.0, 0.08) * span / max(float(np.abs(ripple).max()), 1e-12)
-    values = core + ripple_scale * ripple
-    low, high = float(values.min()), float(values.max())
-    top = rng.uniform(2.4, 2.9)
-    rng_range = rng.uniform(0.7, 1.4)
-
-    def mean(u: np.ndarray) -> float:
-        c, r = raw(u)
-        v = (float((c + ripple_scale * r)[0]) - high) / (high - low) * rng_range + top
-        return float(np.clip(v, 1.0, 3.0))
-
-    return mean
+    return _rescaled(rng, d, core)
 
 
 def _rescaled(

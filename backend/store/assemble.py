@@ -114,4 +114,5 @@ def experiment_summary(design: ExperimentDesign) -> ExperimentSummary:
         early_end=spec.protocol.early_end,
         interrupted_policy=spec.protocol.interrupted,
         scale=design.scale,
+        kind=design.kind,
     )

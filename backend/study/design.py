@@ -86,6 +86,11 @@ class ExperimentDesign:
         return self.spec.protocol.sets
 
     @property
+    def kind(self) -> str:
+        """The design's ``kind``: ``"grid"`` here; the adaptive designs say their own."""
+        return "grid"
+
+    @property
     def trial_count(self) -> int:
         """Planned trials: combinations × sets (27 × 2 = 54 for the paper)."""
         return (len(self.models) or len(self.combinations)) * self.sets

@@ -175,3 +175,4 @@ class ExperimentSummary:
     early_end: bool
     interrupted_policy: str
     scale: RatingScale
+    kind: str = "grid"  # the design's kind: grid, optimize or threshold

@@ -26,7 +26,7 @@ def experiment_list(service: SessionService, torque_limit_nm: float) -> list[Exp
     out = []
     adaptive: set[str] = set()  # names of the adaptive design files
     for s in service.list_experiments():
-        if is_adaptive_file(Path(s.source)):
+        if s.kind != "grid":
             adaptive.add(s.name)
         problem = torque_problem(s, torque_limit_nm)
         out.append(

@@ -63,6 +63,10 @@ class AdaptiveDesign(ExperimentDesign):
     adaptive: OptimizeSpec = field(kw_only=True)
 
     @property
+    def kind(self) -> str:
+        return "optimize"
+
+    @property
     def trial_count(self) -> int:
         """The budget: the most answers the chooser asks for."""
         return self.adaptive.budget

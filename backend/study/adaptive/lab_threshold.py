@@ -49,6 +49,10 @@ class ThresholdDesign(ExperimentDesign):
     threshold: ThresholdSpec = field(kw_only=True)
 
     @property
+    def kind(self) -> str:
+        return "threshold"
+
+    @property
     def trial_count(self) -> int:
         """The budget: the number of two-interval answers."""
         return self.threshold.budget
