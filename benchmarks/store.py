@@ -9,6 +9,10 @@ floor. ``rating_during_telemetry_ms`` repeats the rating timing while another th
 ``answer_commit_ms`` times ``SessionService.submit_answers`` of ``training_crepitus`` (four
 questions: a choice, a range, a direction and a note, one row each in the same transaction),
 beside the rating commit of the same run (``answer_vs_rating_p50``; issue 13).
+``session_read_ms`` times ``SessionService.get_session`` (what the console polls every 0.3 s)
+of a 54-trial grid session and of the ``training_mixed`` case set, beside the same read with
+every trial's render model built afresh, as before the store kept built models
+(``session_read_unshared_ms``; the ratio is this run's).
 Target: rating commit p99 ≤ 20 ms.
 
 Usage: ``python benchmarks/store.py [--dir DIR] [--sessions N]``.
@@ -31,6 +35,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from backend.store import assemble  # noqa: E402
 from backend.store.database import connect  # noqa: E402
 from backend.store.public import DB_FILENAME  # noqa: E402
 from backend.store.service import SessionService  # noqa: E402
@@ -130,6 +135,29 @@ def telemetry_saves(directory: Path, count: int, compressed: bool) -> list[float
     return samples
 
 
+def session_reads(service: SessionService, reads: int) -> dict[str, object]:
+    """Median ms of a session read per experiment, with models shared and built afresh."""
+    result: dict[str, object] = {}
+    for experiment in ("crepitus_rating", "training_mixed"):
+        sid = service.create_session(experiment, "Bread", "experimenter").session_id
+        shared: list[float] = []
+        unshared: list[float] = []
+        for _ in range(reads):  # alternately, so both see the same moments of the machine
+            start = time.perf_counter()
+            service.get_session(sid)
+            shared.append(time.perf_counter() - start)
+            assemble._built_model.cache_clear()
+            start = time.perf_counter()
+            service.get_session(sid)
+            unshared.append(time.perf_counter() - start)
+        result[experiment] = {
+            "session_read_ms": round(statistics.median(shared) * 1e3, 2),
+            "session_read_unshared_ms": round(statistics.median(unshared) * 1e3, 2),
+            "ratio": round(statistics.median(shared) / statistics.median(unshared), 3),
+        }
+    return result
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dir", type=Path, default=None, help="scratch folder (default: temp)")
@@ -141,6 +169,7 @@ def main() -> int:
         base = baseline(root / "baseline.sqlite3", 54 * args.sessions)
         ratings = rate_sessions(service, args.sessions, "a")
         answers = answer_sessions(service, max(1, 54 * args.sessions // 10))
+        reads = session_reads(service, 21)
 
         view = service.create_session("crepitus_rating", "Btele", "experimenter")
         trial_ids = [t.trial_id for t in view.trials]
@@ -181,6 +210,7 @@ def main() -> int:
         "telemetry_write_npz_ms": summary(uncompressed),
         "telemetry_write_npz_compressed_ms": summary(compressed),
         "telemetry_file_bytes": trace_bytes,
+        "session_read": reads,
         "meets_target": bool(np.percentile(ratings, 99) * 1e3 <= 20.0),
         "sqlite_version": sqlite3.sqlite_version,
     }

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import sqlite3
 from collections.abc import Sequence
 from dataclasses import replace
-from typing import TypeGuard
+from functools import lru_cache
+from typing import Final, TypeGuard
 
 from backend.model import render
 from backend.model.params import StickSlipParams
@@ -17,6 +19,22 @@ from backend.study.snapshots import ExperimentSummary, Note, SessionView, TrialV
 from backend.study.states import TrialStatus
 
 _OPEN = {TrialStatus.RUNNING, TrialStatus.AWAITING_RATING}
+#: Distinct stored render models kept built (a grid design has 27, a case set tens; a grinding
+#: component's angle table is about 80 kB).
+MODELS_KEPT: Final = 128
+
+
+@lru_cache(maxsize=MODELS_KEPT)
+def _built_model(stored: str) -> render.RenderModel:
+    """The render model of a trial's stored ``model_json``, built once per distinct text:
+    models are immutable, and building one (a grinding component's angle table of some 800
+    parameter sets) took most of a session read, which the console repeats every 0.3 s."""
+    return render.from_dict(json.loads(stored))
+
+
+def _trial_model(record: TrialRecord) -> render.RenderModel:
+    stored = record.row.model_json
+    return _built_model(stored) if stored is not None else render.from_dict(record.model)
 
 
 def trial_view(record: TrialRecord, notes: tuple[Note, ...]) -> TrialView:
@@ -40,7 +58,7 @@ def trial_view(record: TrialRecord, notes: tuple[Note, ...]) -> TrialView:
         trace_missing=record.trace_missing,
         quality=record.quality,
         notes=notes,
-        model=render.from_dict(record.model),
+        model=_trial_model(record),
     )
 
 

@@ -174,3 +174,22 @@ def test_the_model_migration_is_one_appended_column(tmp_path: Path) -> None:
     names = [row[1] for row in connection.execute("PRAGMA table_info(trials)")]
     assert names[-1] == "model_json"
     connection.close()
+
+
+def test_a_session_read_builds_each_stored_model_once_and_as_stored(tmp_path: Path) -> None:
+    # training_mixed has grinding cases, whose angle tables made a session read ~25 ms.
+    service = SessionService(tmp_path / "lab.sqlite3", EXPERIMENTS, clock=StepClock())
+    sid = service.create_session("training_mixed", "T01", "experimenter", seed=2).session_id
+    first = service.get_session(sid).trials
+    again = service.get_session(sid).trials
+    service.close()
+    with sqlite3.connect(tmp_path / "lab.sqlite3") as raw:
+        stored = dict(raw.execute("SELECT trial_id, model_json FROM trials"))
+    assert len(first) == len(stored) > 1
+    for before, after in zip(first, again, strict=True):
+        expected = render.from_dict(json.loads(stored[before.trial_id]))
+        assert before.model == expected and before.model is not None
+        assert before.model.name == expected.name
+        assert after.model is before.model  # built once, then shared (models are immutable)
+    distinct = {id(t.model) for t in first}
+    assert len(distinct) == len(set(stored.values()))
