@@ -180,7 +180,7 @@ class ControlLoop:
         self.last_device_us = device_us
         if self.phase_lock is not None:
             self.scheduler.shift(self.phase_lock.correction(now - host_time))
-        velocity, acceleration = self.estimator.update(angle, dt_device)
+        velocity, acceleration = self.estimator.rates(angle, dt_device)
         # Measured(now, t, phi, phi_dot, phi_ddot, new_sample, sample), built as the tuple it is
         self.measured = measured = _new_tuple(
             Measured, (now, device_us * 1e-6, angle, velocity, acceleration, True, sample)

@@ -64,6 +64,8 @@ class Output(NamedTuple):
 
 _new_tuple = tuple.__new__
 _STICK = stick_slip.Phase.STICK
+_stick_slip_step = stick_slip.step
+_tanh = math.tanh
 
 #: Nothing commanded, nothing presented.
 ZERO_OUTPUT = Output()
@@ -126,7 +128,7 @@ class HostRender:
         self._theta_phase = render.theta_phase
 
     def update(self, measured: Measured, period: float) -> Output:
-        phi, phi_dot = measured.phi, measured.phi_dot
+        _, _, phi, phi_dot, phi_ddot, _, _ = measured
         paper = self.paper
         torques: tuple[float, ...] = ()
         if paper is not None:
@@ -135,9 +137,10 @@ class HostRender:
                 plain = stick_slip.initial_state(
                     phi if math.isfinite(phi) else 0.0, phi_dot if math.isfinite(phi_dot) else 0.0
                 )
-            plain, torque = stick_slip.step(paper, plain, phi, phi_dot, measured.phi_ddot, period)
+            plain, torque = _stick_slip_step(paper, plain, phi, phi_dot, phi_ddot, period)
             self.paper_state = plain
-            theta, phase = plain.theta, 1 if plain.phase is _STICK else 0
+            # θ and the phase by index (a NamedTuple field is a slower lookup on this path)
+            theta, phase = plain[0], 1 if plain[2] is _STICK else 0
         else:
             model = self.model
             state = self.state
@@ -147,13 +150,13 @@ class HostRender:
                     phi if math.isfinite(phi) else 0.0,
                     phi_dot if math.isfinite(phi_dot) else 0.0,
                 )
-            state, torque = render.step(model, state, phi, phi_dot, measured.phi_ddot, period)
+            state, torque = render.step(model, state, phi, phi_dot, phi_ddot, period)
             self.state = state
             theta, phase = self._theta_phase(model, state)
             torques = state.torques
         # The actuator chain written out (ActuatorChain.joint_torque, then the conversion):
         # −T + gain·friction·tanh(φ̇/v_s) → ±limit (NaN → 0) → ÷ N·k_t·η, the same operations.
-        compensation = self._friction * math.tanh(phi_dot / self._smoothing)
+        compensation = self._friction * _tanh(phi_dot / self._smoothing)
         joint = -torque + compensation
         limit = self.limit
         if joint != joint:  # NaN

@@ -38,6 +38,10 @@ class MotionEstimator:
         self._angle: float | None = None
         self._velocity = 0.0
         self._acceleration = 0.0
+        #: The period [s] the gains below are for (NaN: none yet).
+        self._dt = math.nan
+        self._gain_v = 0.0
+        self._gain_a = 0.0
 
     def reset(self, angle: float | None = None) -> None:
         """Forget the history; the next sample (or ``angle`` [rad] now) starts at rest."""
@@ -47,17 +51,27 @@ class MotionEstimator:
 
     def update(self, angle: float, dt: float) -> MotionEstimate:
         """Feed the angle [rad] measured ``dt`` [s] after the previous one."""
+        return MotionEstimate(*self.rates(angle, dt))
+
+    def rates(self, angle: float, dt: float) -> tuple[float, float]:
+        """:meth:`update` as a plain tuple (φ̇ [rad/s], φ̈ [rad/s²]): the control loop's call.
+
+        The filters' gains 1 − e^(−ω·dt) are kept for the last ``dt`` (the loop's period
+        repeats), the same values as computed anew."""
         previous = self._angle
         self._angle = angle
         if previous is None or not dt > 0.0:
-            return MotionEstimate(self._velocity, self._acceleration)
-        raw_velocity = (angle - previous) / dt
+            return self._velocity, self._acceleration
+        if dt != self._dt:
+            self._dt = dt
+            self._gain_v = 1.0 - math.exp(-self._w_v * dt)
+            self._gain_a = 1.0 - math.exp(-self._w_a * dt)
         old_velocity = self._velocity
-        velocity = old_velocity + (raw_velocity - old_velocity) * (1.0 - math.exp(-self._w_v * dt))
-        raw_acceleration = (velocity - old_velocity) / dt
-        acceleration = self._acceleration + (raw_acceleration - self._acceleration) * (
-            1.0 - math.exp(-self._w_a * dt)
+        velocity = old_velocity + ((angle - previous) / dt - old_velocity) * self._gain_v
+        old_acceleration = self._acceleration
+        acceleration = (
+            old_acceleration + ((velocity - old_velocity) / dt - old_acceleration) * self._gain_a
         )
         self._velocity = velocity
         self._acceleration = acceleration
-        return MotionEstimate(velocity, acceleration)
+        return velocity, acceleration

@@ -64,6 +64,13 @@ class StickSlipState(NamedTuple):
     phi_dot: float
 
 
+_STICK = Phase.STICK
+_SLIP = Phase.SLIP
+_INF = math.inf
+# States are built as the tuples they are: the NamedTuple's constructor is a Python call.
+_new_tuple = tuple.__new__
+
+
 class PhaseEvent(NamedTuple):
     """A phase change inside a step: ``offset`` [s] after the step's start, into ``phase``."""
 
@@ -78,9 +85,9 @@ def initial_state(phi: float = 0.0, phi_dot: float = 0.0) -> StickSlipState:
 
 def presented_torque(params: StickSlipParams, state: StickSlipState) -> float:
     """T [N·m] for a state: eq. 1 (k_r·θ, within ±T_smax) sticking, eq. 2 (s·T_k) slipping."""
-    if state.phase is Phase.SLIP:
-        return state.slip_direction * params.kinetic_torque
-    torque = params.rotary_stiffness * state.theta
+    if state[2] is _SLIP:
+        return state[3] * params.kinetic_torque
+    torque = params.rotary_stiffness * state[0]
     limit = params.max_static_torque
     # k_r·θ alone can pass T_smax only when the inertial term J·θ̈ of eq. 3 opposes it.
     return limit if torque > limit else -limit if torque < -limit else torque
@@ -108,7 +115,20 @@ def step(
     Returns:
         The state at the end of the period and the torque T [N·m] presented there.
     """
+    # _advance's first case (stuck through the whole step) and eq. 1, written out here: the
+    # same operations, without the two calls (the 1 kHz loop steps this every tick).
+    if state[2] is _STICK and 0.0 < dt < _INF:
+        theta_end = state[0] + (phi - state[4])
+        k_r = params.rotary_stiffness
+        friction_end = k_r * theta_end + params.inertia * phi_ddot
+        limit = params.max_static_torque
+        if -limit < friction_end < limit:
+            torque = k_r * theta_end
+            torque = limit if torque > limit else -limit if torque < -limit else torque
+            return _new_tuple(StickSlipState, (theta_end, phi_dot, _STICK, 0, phi, phi_dot)), torque
     new_state = _advance(params, state, phi, phi_dot, phi_ddot, dt, None)
+    if new_state[2] is _SLIP:  # eq. 2, as presented_torque gives it
+        return new_state, new_state[3] * params.kinetic_torque
     return new_state, presented_torque(params, new_state)
 
 
@@ -135,35 +155,30 @@ def _advance(
     dt: float,
     events: list[PhaseEvent] | None,
 ) -> StickSlipState:
-    if not 0.0 < dt < math.inf:
+    if not 0.0 < dt < _INF:
         raise ValueError(f"dt must be a finite period > 0 s, got {dt!r}")
+    # (The state's fields by index, and states built as tuples: the 1 kHz loop's path.)
     k_r = params.rotary_stiffness
-    if state.phase is Phase.STICK:  # fast path: stays stuck through the whole step
-        theta_end = state.theta + (phi - state.phi)
+    if state[2] is _STICK:  # fast path: stays stuck through the whole step
+        theta_end = state[0] + (phi - state[4])
         friction_end = k_r * theta_end + params.inertia * phi_ddot
         if -params.max_static_torque < friction_end < params.max_static_torque:
-            return StickSlipState(theta_end, phi_dot, Phase.STICK, 0, phi, phi_dot)
+            return _new_tuple(StickSlipState, (theta_end, phi_dot, _STICK, 0, phi, phi_dot))
     inertia = params.inertia
     t_smax = params.max_static_torque
     t_k = params.kinetic_torque
     inertial = inertia * phi_ddot
-    phi0 = state.phi
-    v0 = state.phi_dot
+    theta, theta_dot, phase, direction, phi0, v0 = state
     dphi_rate = (phi - phi0) / dt  # shaft angle linear inside the step [rad/s]
-
-    theta = state.theta
-    theta_dot = state.theta_dot
-    phase = state.phase
-    direction = state.slip_direction
     tau = 0.0  # time into the step [s]
     onset = False  # the current slip segment began at zero relative velocity
 
     for _ in range(MAX_TRANSITIONS_PER_STEP):
-        if phase is Phase.STICK:
+        if phase is _STICK:
             theta_end = theta + dphi_rate * (dt - tau)
             friction_end = k_r * theta_end + inertial
             if -t_smax < friction_end < t_smax:
-                return StickSlipState(theta_end, phi_dot, Phase.STICK, 0, phi, phi_dot)
+                return _new_tuple(StickSlipState, (theta_end, phi_dot, _STICK, 0, phi, phi_dot))
             # Eq. 3 reached inside the step: find the instant, linear in τ.
             direction = 1 if friction_end > 0.0 else -1
             friction_start = k_r * theta + inertial
@@ -176,10 +191,10 @@ def _advance(
             tau = crossing
             theta = (threshold - inertial) / k_r  # eq. 6
             theta_dot = v0 + phi_ddot * tau  # eq. 5
-            phase = Phase.SLIP
+            phase = _SLIP
             onset = True
             if events is not None:
-                events.append(PhaseEvent(tau, Phase.SLIP))
+                events.append(PhaseEvent(tau, _SLIP))
             continue
 
         # Slip: x = θ − s·T_k/k_r is a free harmonic oscillator (eqs. 7–8).
@@ -188,26 +203,46 @@ def _advance(
         x0 = theta - offset
         v_obj0 = theta_dot
         v_shaft0 = v0 + phi_ddot * tau
-        end = _slip_end(omega, x0, v_obj0, v_shaft0, phi_ddot, direction, dt - tau, onset)
+        span = dt - tau
+        # _slip_end's first tests written out, for the common case at 1 kHz (the slip goes on
+        # through the step), with the sine and cosine at the step's end shared with θ.
+        g0 = direction * (v_shaft0 - v_obj0)
+        starts = onset or (
+            abs(g0) <= 1e-12 * (abs(v_shaft0) + abs(v_obj0) + 1.0)
+            and direction * (phi_ddot + x0 * omega * omega) > 0.0
+        )
+        if not starts and g0 <= 0.0:
+            end: float | None = 0.0
+        else:
+            if span <= (math.pi / 4.0) / omega:
+                s = math.sin(omega * span)
+                c = math.cos(omega * span)
+                g_span = direction * (v_shaft0 + phi_ddot * span + x0 * omega * s - v_obj0 * c)
+                if g_span - (g0 if starts else 0.0) > 0.0:
+                    theta = offset + x0 * c + (v_obj0 / omega) * s
+                    theta_dot = -x0 * omega * s + v_obj0 * c
+                    return _new_tuple(
+                        StickSlipState, (theta, theta_dot, _SLIP, direction, phi, phi_dot)
+                    )
+            end = _slip_end(omega, x0, v_obj0, v_shaft0, phi_ddot, direction, span, onset)
         if end is None:
-            span = dt - tau
             c = math.cos(omega * span)
             s = math.sin(omega * span)
             theta = offset + x0 * c + (v_obj0 / omega) * s
             theta_dot = -x0 * omega * s + v_obj0 * c
-            return StickSlipState(theta, theta_dot, Phase.SLIP, direction, phi, phi_dot)
+            return _new_tuple(StickSlipState, (theta, theta_dot, _SLIP, direction, phi, phi_dot))
         c = math.cos(omega * end)
         s = math.sin(omega * end)
         theta = offset + x0 * c + (v_obj0 / omega) * s
         tau += end
         theta_dot = v0 + phi_ddot * tau  # eq. 4: the object has caught the shaft
-        phase = Phase.STICK
+        phase = _STICK
         direction = 0
         onset = False
         if events is not None:
-            events.append(PhaseEvent(tau, Phase.STICK))
+            events.append(PhaseEvent(tau, _STICK))
         if tau >= dt:
-            return StickSlipState(theta, phi_dot, Phase.STICK, 0, phi, phi_dot)
+            return _new_tuple(StickSlipState, (theta, phi_dot, _STICK, 0, phi, phi_dot))
     # Unreachable for physical parameters; stop safely in the slip phase (T = ±T_k).
     return StickSlipState(theta, theta_dot, phase, direction or 1, phi, phi_dot)
 
@@ -239,7 +274,9 @@ def _slip_end(
     chunk = (math.pi / 4.0) / omega
     if span <= chunk:  # the common case at 1 kHz: does the slip go on through this step?
         g_span = direction * (
-            v_shaft0 + shaft_accel * span + x0 * omega * math.sin(omega * span)
+            v_shaft0
+            + shaft_accel * span
+            + x0 * omega * math.sin(omega * span)
             - v_obj0 * math.cos(omega * span)
         )
         if g_span - (g0 if onset else 0.0) > 0.0:
@@ -247,7 +284,9 @@ def _slip_end(
 
     def raw(t: float) -> float:
         return direction * (
-            v_shaft0 + shaft_accel * t + x0 * omega * math.sin(omega * t)
+            v_shaft0
+            + shaft_accel * t
+            + x0 * omega * math.sin(omega * t)
             - v_obj0 * math.cos(omega * t)
         )
 
@@ -270,9 +309,7 @@ def _slip_end(
     return None
 
 
-def _illinois(
-    f: Callable[[float], float], lo: float, hi: float, f_lo: float, f_hi: float
-) -> float:
+def _illinois(f: Callable[[float], float], lo: float, hi: float, f_lo: float, f_hi: float) -> float:
     """Root of f in [lo, hi] with f(lo) > 0 ≥ f(hi): regula falsi, Illinois variant."""
     if f_hi == 0.0:
         return hi
@@ -297,4 +334,3 @@ def _illinois(
         if hi - lo <= 1e-15 + 1e-13 * hi:
             break
     return hi
-

@@ -54,3 +54,33 @@ def test_first_sample_reads_as_rest_and_bad_cutoff_is_refused() -> None:
     assert est.update(1.0, 1e-3) == (0.0, 0.0)
     with pytest.raises(ValueError, match="velocity_cutoff_hz"):
         MotionEstimator(velocity_cutoff_hz=0.0)
+
+
+def test_the_gains_kept_for_a_repeated_period_give_the_values_computed_anew() -> None:
+    """The first-order filters written with their gains 1 − e^(−ω·dt) computed every sample,
+    against the estimator, which keeps them while dt repeats: equal to the bit, through
+    changes of dt, a gap (dt = 0) and a reset."""
+    w_v, w_a = 2.0 * math.pi * 50.0, 2.0 * math.pi * 20.0
+    periods = [1e-3] * 5 + [2e-3, 1e-3, 0.0, 1e-3, 7e-4, 7e-4, 1e-3] * 3
+    estimator, named = MotionEstimator(50.0, 20.0), MotionEstimator(50.0, 20.0)
+    previous: float | None = None
+    velocity = acceleration = 0.0
+    for i, dt in enumerate(periods):
+        if i == 20:
+            estimator.reset()
+            named.reset()
+            previous, velocity, acceleration = None, 0.0, 0.0
+        angle = 0.4 * math.sin(0.37 * i) + 0.01 * i
+        got = estimator.rates(angle, dt)
+        estimate = named.update(angle, dt)  # the same, as a MotionEstimate
+        assert (estimate.velocity, estimate.acceleration) == got
+        if previous is not None and dt > 0.0:
+            new_velocity = velocity + ((angle - previous) / dt - velocity) * (
+                1.0 - math.exp(-w_v * dt)
+            )
+            acceleration = acceleration + ((new_velocity - velocity) / dt - acceleration) * (
+                1.0 - math.exp(-w_a * dt)
+            )
+            velocity = new_velocity
+        previous = angle
+        assert (got[0].hex(), got[1].hex()) == (velocity.hex(), acceleration.hex()), i
