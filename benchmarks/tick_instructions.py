@@ -1,7 +1,7 @@
 """Instructions per control tick, counted by valgrind (callgrind): robust to the machine's load.
 
-Three workloads, each in virtual time and each run for two tick counts (500 and 500 + ``--ticks``) so
-that start-up (imports, the device's opening) cancels out of the difference:
+Three workloads, each in virtual time and each run for two tick counts (500 and 500 +
+``--ticks``) so that start-up (imports, the device's opening) cancels out of the difference:
 
 * ``device``: the simulated device alone, read and write at 1 kHz (the bench's device-alone).
 * ``device_model``: the same, with the motion estimator and the host render model (the paper's
@@ -61,7 +61,9 @@ def workload(mode: str, ticks: int) -> None:
     device = SimulatedDevice(clock=clock)
     device.open()
     model = mode == "device_model"
-    host = HostRender(render.from_stick_slip(PAPER_BEST), actuator_for(device.profile, None), device.profile.motor_sign)
+    profile = device.profile
+    model_only = render.from_stick_slip(PAPER_BEST)
+    host = HostRender(model_only, actuator_for(profile, None), profile.motor_sign)
     estimator = MotionEstimator(50.0, 20.0)
     last_us = -1
     for seq in range(1, WARM_TICKS + ticks + 1):
@@ -96,12 +98,14 @@ def count(tree: Path, mode: str, ticks: int) -> int:
         return int(match.group(1))
 
 
-def per_tick(tree: Path, ticks: int) -> dict[str, float]:
-    """Instructions per tick of each mode, and by part."""
+def per_tick(tree: Path, ticks: int, modes: tuple[str, ...] = MODES) -> dict[str, float]:
+    """Instructions per tick of each mode, and by part (all modes measured)."""
     each = {}
-    for mode in MODES:
+    for mode in modes:
         short, long = count(tree, mode, SHORT_TICKS), count(tree, mode, SHORT_TICKS + ticks)
         each[mode] = (long - short) / ticks
+    if modes != MODES:
+        return {mode: round(value) for mode, value in each.items()}
     return {
         "trial": round(each["trial"]),
         "device": round(each["device"]),
@@ -114,6 +118,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--ticks", type=int, default=10_000, help="ticks measured")
     parser.add_argument("--baseline", type=Path, default=None, metavar="CHECKOUT")
+    parser.add_argument("--only", default=None, help="comma-separated modes (no parts then)")
     parser.add_argument("--run", choices=MODES, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--tree", type=Path, default=ROOT, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -121,9 +126,10 @@ def main() -> None:
         sys.path.insert(0, str(args.tree.resolve()))
         workload(args.run, args.ticks)
         return
-    result: dict[str, object] = {"ticks": args.ticks, "this": per_tick(ROOT, args.ticks)}
+    modes = tuple(args.only.split(",")) if args.only else MODES
+    result: dict[str, object] = {"ticks": args.ticks, "this": per_tick(ROOT, args.ticks, modes)}
     if args.baseline is not None:
-        base = per_tick(args.baseline.resolve(), args.ticks)
+        base = per_tick(args.baseline.resolve(), args.ticks, modes)
         result["baseline"] = base
         this = result["this"]
         assert isinstance(this, dict)

@@ -305,28 +305,41 @@ class FirmwareBoard:
         return self._reading(ticks, exchange.read(ticks, self._current, self.estop_input))
 
     def command_read_at(
-        self, command: tuple[int, float, int, int], command_us: int, now_us: int
+        self, command: tuple[tuple[int, float, int, int], int], now_us: int
     ) -> tuple[int, int, int, float, int, int, int] | None:
-        """:meth:`command_at` of ``command`` (seq, set-point [A], flags, sample_seq) at
-        ``command_us``, then :meth:`read_at` at ``now_us``, in one library call; None (and
+        """:meth:`command_at` of ``command`` ((seq, set-point [A], flags, sample_seq), its
+        device time [µs]), then :meth:`read_at` at ``now_us``, in one library call; None (and
         nothing done) where the two calls are needed: the plant in Python, a long catch-up
-        or a number beyond the C fields."""
+        or a number beyond the C fields. (The simulated device's read, 1000 times a second:
+        :meth:`_reading` written out.)"""
         exchange = self._exchange
         if exchange is None:
             return None
+        (seq, setpoint, flags, sample_seq), command_us = command
         tick_us = self.tick_us
-        ticks = (command_us - self.time_us) // tick_us
+        time_us = self.time_us
+        ticks = (command_us - time_us) // tick_us
         if ticks < 0:
             ticks = 0
-        read_ticks = (now_us - self.time_us) // tick_us - ticks
+        read_ticks = (now_us - time_us) // tick_us - ticks
         if ticks > _COLLECT_TICKS or read_ticks > _COLLECT_TICKS:
             return None
-        estop = self.estop_input
         try:
-            reading = exchange.command_read(ticks, self._current, estop, command, read_ticks)
+            current, status, faults, count, last_command, pending, measured = (
+                exchange.command_read(
+                    ticks, self._current, self.estop_input, flags, seq, setpoint, sample_seq,
+                    read_ticks,
+                )
+            )  # fmt: skip
         except (OverflowError, struct.error):
             return None
-        return self._reading(ticks + read_ticks, reading)
+        self._current = current
+        self.time_us = time_us = time_us + (ticks + read_ticks) * tick_us
+        if pending > _DRAIN_BYTES:
+            self._collect()
+            self._outgoing.clear()
+        self._sample_seq = seq = (self._sample_seq + 1) & 0xFFFFFFFF
+        return seq, time_us, count, measured, status, faults, last_command
 
     def _reading(
         self, ticks: int, reading: tuple[float, int, int, int, int, int, float]

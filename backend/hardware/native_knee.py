@@ -265,14 +265,18 @@ class SimExchange:
         ticks: int,
         current: float,
         estop: bool,
-        command: tuple[int, float, int, int],
+        flags: int,
+        seq: int,
+        setpoint: float,
+        sample_seq: int,
         read_ticks: int,
     ) -> tuple[float, int, int, int, int, int, float]:
-        """:meth:`command`, then :meth:`read` after ``read_ticks`` more board periods, in one
+        """:meth:`command` of the COMMAND's ``flags``, ``seq``, ``setpoint`` [A] and
+        ``sample_seq``, then :meth:`read` after ``read_ticks`` more board periods, in one
         library call; returns what :meth:`read` does (the same errors as :meth:`command`)."""
         io = self._io
-        seq, setpoint, flags, sample_seq = command
-        pack = _COMMAND_IN.pack_into
-        pack(io, self._in, ticks, current, estop, flags, seq, setpoint, sample_seq, read_ticks)
+        _COMMAND_IN.pack_into(
+            io, self._in, ticks, current, estop, flags, seq, setpoint, sample_seq, read_ticks
+        )
         self._command_read(self._ref)
         return _OUT.unpack_from(io, self._out)

@@ -17,6 +17,7 @@ anyone sees is what applying each command when written would give, to the bit
 
 from __future__ import annotations
 
+import math
 import threading
 from collections import deque
 from typing import Final
@@ -36,6 +37,7 @@ _ENABLE: Final = int(CommandFlag.ENABLE)
 _ESTOP: Final = int(CommandFlag.ESTOP)
 _CLEAR_FAULTS: Final = int(CommandFlag.CLEAR_FAULTS)
 _new_tuple: Final = tuple.__new__
+_PI: Final = math.pi
 # read_sample builds a Sample as the tuple it is, with the defaults of the fields after
 # host_time (the device-rendering ones) written out: a field added to Sample goes there too.
 if Sample._fields[9:] != ("torque", "phase", "slip_events", "theta") or tuple(
@@ -77,6 +79,7 @@ class SimulatedDevice:
         self._pending: deque[tuple[tuple[int, float, int, int], int]] = deque()
         self._lock = threading.Lock()
         self._t0_ns = 0
+        self._angle: tuple[int, float, float] = (1, 1.0, 0.0)
         self._open = False
 
     @property
@@ -128,6 +131,13 @@ class SimulatedDevice:
             self._board = build_firmware(self.profile, self._drive, self._truth)
             self._pending.clear()
             self._t0_ns = self.clock.monotonic_ns()
+            profile = self.profile
+            # counts_to_angle's constants: encoder sign, counts per joint turn, joint zero [rad]
+            self._angle = (
+                profile.encoder_sign,
+                profile.counts_per_rev * profile.gear_ratio,
+                profile.joint_zero,
+            )
             self._open = True
             hello = self._board.handle_hello_request(HelloRequest(0, self.profile.watchdog_ms), 0)
         return DeviceInfo(
@@ -177,8 +187,7 @@ class SimulatedDevice:
             fields = None
             # The loop's case: one command since the last read, neither needing a catch-up.
             if len(pending) == 1 and now_us - board.time_us <= MAX_CATCH_UP_US:
-                command, at_us = pending[0]
-                fields = board.command_read_at(command, at_us, now_us)
+                fields = board.command_read_at(pending[0], now_us)
                 if fields is not None:
                     pending.popleft()
             if fields is None:
@@ -186,7 +195,9 @@ class SimulatedDevice:
                 self._catch_up(now_us)
                 fields = board.read_at(now_us)
         seq, time_us, count, current, status, faults, last_command = fields
-        angle = self.profile.counts_to_angle(count)
+        # DeviceProfile.counts_to_angle written out, with its constants taken at open()
+        sign, counts_per_turn, zero = self._angle
+        angle = sign * (count / counts_per_turn) * 2.0 * _PI - zero
         # Sample(seq, device_time_us, encoder_count, joint_angle, current, status, faults,
         # last_command_seq, host_time, torque, phase, slip_events, theta), built as the tuple it
         # is (the NamedTuple's keyword-taking constructor costs a microsecond a read).

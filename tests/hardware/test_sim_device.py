@@ -154,3 +154,28 @@ def test_queued_commands_give_the_samples_of_commands_applied_when_written() -> 
     assert len({s[2] for s in seen}) > 100  # the knee moved
     assert any(s[5] & DeviceFault.ESTOP for s in seen)  # the e-stop latched
     assert not seen[-1][5] & DeviceFault.ESTOP  # and was cleared
+
+
+def test_the_sample_angle_is_the_profile_s_conversion_of_its_count_to_the_bit() -> None:
+    """read_sample converts the count as DeviceProfile.counts_to_angle does (written out), for
+    another encoder direction, gear ratio and joint zero too."""
+    for profile in (
+        load_profile(),
+        load_profile().with_updates(encoder_sign=-1, gear_ratio=51.0, joint_zero=0.37),
+    ):
+        clock = VirtualClock()
+        device = SimulatedDevice(profile, clock=clock)
+        device.open()
+        try:
+            angles = []
+            for seq in range(1, 400):
+                clock.advance(0.001)
+                sample = device.read_sample()
+                assert sample is not None
+                expected = profile.counts_to_angle(sample.encoder_count)
+                assert sample.joint_angle.hex() == expected.hex()
+                angles.append(sample.joint_angle)
+                device.write_command(Command(seq, 0.3, enable=True, estop=False))
+        finally:
+            device.close()
+        assert len(set(angles)) > 50  # the knee moved through many counts
