@@ -15,8 +15,8 @@ Save from the previous version, then compare after each change of the hot path:
 Floats are compared as their bit patterns (``float.hex``; NaN equals NaN of the same bits).
 Scenarios: a host-rendered trial (the paper's model), a device-rendered trial (a rendering
 fake), a two-interval trial, a multi-component symptom trial, trials cut by an e-stop and by
-a host stall (stale samples, the device's watchdog, the catch-up cap, a clear), and a
-calibration sweep.
+a host stall (stale samples, the device's watchdog, the catch-up cap, a clear), a
+calibration sweep, and a trial past its recording's capacity.
 """
 
 from __future__ import annotations
@@ -88,12 +88,14 @@ class LoggedDevice(SimulatedDevice):
 
 
 def _run(
-    device: SimulatedDevice, body: Callable[[Controller, VirtualClock], list[object]]
+    device: SimulatedDevice,
+    body: Callable[[Controller, VirtualClock], list[object]],
+    settings: ControlSettings | None = None,
 ) -> dict[str, object]:
     """``body`` on a stepped controller of ``device`` with the live stream subscribed."""
     clock = device.clock
     assert isinstance(clock, VirtualClock)
-    controller = Controller(device, ControlSettings(), clock=clock)
+    controller = Controller(device, settings or ControlSettings(), clock=clock)
     controller.start(thread=False)
     live = controller.subscribe(max_batches=1_000_000)
     try:
@@ -131,10 +133,21 @@ def _recording(recording: object) -> dict[str, object]:
 def _host(controller: Controller, clock: VirtualClock) -> list[object]:
     controller.run_for(0.1)
     controller.start_trial(PAPER_BEST, "host")
-    controller.run_for(6.0)
+    controller.run_for(12.0)  # past the timing ring's 10 000 ticks
     first = controller.end_trial()
     controller.run_for(0.05)
     return [first]
+
+
+def _truncated(controller: Controller, clock: VirtualClock) -> list[object]:
+    """A trial past its capacity (1 s), with the recorded time asked on the way."""
+    controller.run_for(0.1)
+    controller.start_trial(PAPER_BEST, "long")
+    seen: list[object] = []
+    for seconds in (0.0, 0.001, 0.002, 0.3337, 0.5, 0.4, 0.3):
+        controller.run_for(seconds)
+        seen.append(controller.status().trial_recorded_s)
+    return [controller.end_trial(), seen]
 
 
 def _components(controller: Controller, clock: VirtualClock) -> list[object]:
@@ -218,6 +231,8 @@ def scenario(name: str) -> dict[str, object]:
         ]
         out["calls"] = rendering.calls
         return out
+    if name == "truncated":
+        return _run(SimulatedDevice(clock=clock), _truncated, ControlSettings(max_trial_s=1.0))
     bodies = {"host": _host, "components": _components, "two_interval": _two_interval,
               "cut": _cut}  # fmt: skip
     body = bodies[name]
@@ -227,7 +242,9 @@ def scenario(name: str) -> dict[str, object]:
     return {"plain": plain, "logged": logged, "exchange": logged_device.exchange}
 
 
-SCENARIOS = ("host", "device_render", "two_interval", "components", "cut", "calibration")
+SCENARIOS = (
+    "host", "device_render", "two_interval", "components", "cut", "calibration", "truncated",
+)  # fmt: skip
 
 
 def differences(saved: Any, now: Any, where: str, out: list[str]) -> None:

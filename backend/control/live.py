@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import math
 import threading
 from collections import deque
 from typing import NamedTuple
@@ -141,18 +142,25 @@ class LiveDecimator:
         self.batch_size = max(1, batch_size)
         self.fanout = fanout
         self._next_s: float | None = None
+        #: ``due`` is False (and changes nothing) for any ``now_s`` in [quiet_from, quiet_until):
+        #: the loop tests this first and skips the call on the ticks between kept ones.
+        self.quiet_from = math.inf
+        self.quiet_until = -math.inf
         self._batch: list[LiveSample] = []
 
     def due(self, now_s: float) -> bool:
         """True if the tick whose sample was taken at ``now_s`` [s] feeds the live stream."""
         due = self._next_s
         if due is None or now_s >= due + self.period_s or now_s < due - 1.0:
-            self._next_s = now_s + self.period_s
-            return True
-        if now_s >= due - self._slack_s:
-            self._next_s = due + self.period_s
-            return True
-        return False
+            due = now_s + self.period_s
+        elif now_s >= due - self._slack_s:
+            due += self.period_s
+        else:
+            return False
+        self._next_s = due
+        self.quiet_from = due - 1.0
+        self.quiet_until = due - self._slack_s
+        return True
 
     def offer(self, sample: LiveSample) -> None:
         """Add one kept sample; publish when a batch is full."""

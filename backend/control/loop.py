@@ -22,6 +22,7 @@ from backend.control.requests import LoopRequests, Trial
 from backend.control.scheduler import DeadlineScheduler, SamplePhaseLock
 from backend.control.settings import ControlSettings
 from backend.control.supervisor import ControlFlag, SafetySupervisor
+from backend.control.telemetry import TrialRecorder
 from backend.control.timing import LoopTiming
 from backend.control.update import ZERO_OUTPUT, Measured, Output
 from backend.hardware.device import Command, Device, DeviceFault, Sample
@@ -108,8 +109,17 @@ class ControlLoop:
         # value passes, leaves every test to the supervisor.)
         self._joint_min = _finite_or_nan(supervisor.joint_min)
         self._joint_max = _finite_or_nan(supervisor.joint_max)
-        self._velocity_limit = _finite_or_nan(supervisor.velocity_limit)
+        self._velocity_max = _finite_or_nan(supervisor.velocity_limit)
+        self._velocity_min = -self._velocity_max
         self._current_max = _finite_or_nan(supervisor.current_limit * (1.0 + 1e-9))
+        self._current_min = -self._current_max
+        #: The trial in the slot at the last read, whether the device renders it, and the
+        #: stale limit that applies then (looked up again only when the slot changes).
+        self._read_trial: Trial | None = None
+        self._device_rendering = False
+        self._stale_limit = self._stale_s[False]
+        #: The recorder of ``self.trial`` (None without a trial or recording).
+        self._recorder: TrialRecorder | None = None
 
     def start(self) -> None:
         """Put deadline 0 one period from now."""
@@ -126,14 +136,14 @@ class ControlLoop:
             self.write(measured, output, enable, flags)
         except Exception as error:  # the loop must never die holding a torque command
             self.requests.latch(f"internal_error: {type(error).__name__}: {error}")
-            self.send(0.0, enable=False, sample_seq=0)
+            self.send(0.0, False, 0)
 
     def close(self) -> None:
         """Zero, disabled command; the current trial (if any) is closed."""
-        self.send(0.0, enable=False, sample_seq=0)
+        self.send(0.0, False, 0)
         if self.trial is not None:
             self.close_trial(self.trial)
-            self.trial = None
+            self._set_trial(None)
 
     # -- read ---------------------------------------------------------------------------------
 
@@ -150,11 +160,15 @@ class ControlLoop:
             flags |= _CLEARING
         sample = self.device.read_sample()
         trial = requests.trial
-        # While the device renders, its render watchdog, not the host's 15 ms, bounds a gap.
-        device_rendering = trial is not None and trial.update.renderer == "device"
+        if trial is not self._read_trial:
+            # While the device renders, its render watchdog, not the host's 15 ms, bounds a gap.
+            self._read_trial = trial
+            rendering = trial is not None and trial.update.renderer == "device"
+            self._device_rendering = rendering
+            self._stale_limit = self._stale_s[rendering]
         # check_sample's own test, made here first: only a stale or missing sample costs the call
-        if sample is None or now - sample.host_time > self._stale_s[device_rendering]:
-            stale = self.supervisor.check_sample(sample, now, device_rendering)
+        if sample is None or now - sample[8] > self._stale_limit:  # sample.host_time
+            stale = self.supervisor.check_sample(sample, now, self._device_rendering)
             if stale is not None:
                 flags |= _STALE
                 # During a trial a stale link zeroes the command and latches a fault. Between
@@ -213,7 +227,7 @@ class ControlLoop:
         # check_motion's limits tested here first: only a motion outside them costs the call
         if not (
             self._joint_min <= phi <= self._joint_max
-            and -self._velocity_limit <= phi_dot <= self._velocity_limit
+            and self._velocity_min <= phi_dot <= self._velocity_max
             and -_INF < phi_ddot < _INF
         ):
             fault = self.supervisor.check_motion(phi, phi_dot, phi_ddot)
@@ -223,7 +237,7 @@ class ControlLoop:
         if trial is not self.trial:
             if self.trial is not None:
                 self.close_trial(self.trial)
-            self.trial = trial
+            self._set_trial(trial)
             if trial is not None:
                 self.open_trial(trial)
         output, enable = ZERO_OUTPUT, False
@@ -233,7 +247,7 @@ class ControlLoop:
             else:
                 output = trial.update.update(measured, period)
                 current, torque = output[0], output[1]
-                if -self._current_max <= current <= self._current_max and -_INF < torque < _INF:
+                if self._current_min <= current <= self._current_max and -_INF < torque < _INF:
                     enable = True  # check_command's limits, tested here first
                 else:
                     enable = self._command_checked(trial, torque, current)
@@ -248,6 +262,11 @@ class ControlLoop:
         if enable:
             flags |= _TORQUE_ENABLED
         return output, enable, flags
+
+    def _set_trial(self, trial: Trial | None) -> None:
+        """The trial the loop runs from now (and its recorder)."""
+        self.trial = trial
+        self._recorder = trial.recorder if trial is not None else None
 
     def _command_checked(self, trial: Trial, torque: float, current: float) -> bool:
         """The supervisor's command check; a fault latches and cuts ``trial`` (False)."""
@@ -285,7 +304,7 @@ class ControlLoop:
 
     # -- write --------------------------------------------------------------------------------
 
-    def send(self, current: float, *, enable: bool, sample_seq: int) -> bool:
+    def send(self, current: float, enable: bool, sample_seq: int) -> bool:
         """Send one command; False (and a latched fault) if the device refused it."""
         requests = self.requests
         self.seq = seq = self.seq + 1
@@ -311,7 +330,7 @@ class ControlLoop:
         """Command, record the row, feed the live stream."""
         now, t, phi, phi_dot, _, new_sample, sample = measured
         current, torque, commanded, theta, phase, saturated, torques = output
-        if not self.send(current, enable=enable, sample_seq=sample[0] if sample is not None else 0):
+        if not self.send(current, enable, sample[0] if sample is not None else 0):
             enable = False
             trial = self.trial
             if trial is not None and self.requests.trial is trial:
@@ -321,20 +340,26 @@ class ControlLoop:
             current = commanded = 0.0
         if sample is None:
             t = 0.0
-        trial = self.trial
-        if trial is not None and trial.recorder is not None:
-            recorder = trial.recorder
-            recorder.count(now, new_sample, saturated)
-            # t, phi, phi_dot, theta, torque, torque_commanded, command, phase, flags
-            row = (t, phi, phi_dot, theta, torque, commanded, current, phase, flags)
-            recorder.row(row, torques)
+        recorder = self._recorder
+        if recorder is not None:
+            # t, phi, phi_dot, theta, torque, torque_commanded, command, phase, flags; then
+            # the loop time, new sample and saturated for the quality counts
+            row = (t, phi, phi_dot, theta, torque, commanded, current, phase, flags, now,
+                   new_sample, saturated)  # fmt: skip
+            recorder.record(row, torques)
         live = self.live
         # Decimated on the device's time (which follows the loop's clock for the simulated
-        # device), so browsers see samples evenly spaced in the time they were measured.
-        if live is not None and sample is not None and live.due(t):
+        # device), so browsers see samples evenly spaced in the time they were measured. The
+        # decimator's quiet window is tested first: the ticks between kept ones skip the call.
+        if (
+            live is not None
+            and sample is not None
+            and not live.quiet_from <= t < live.quiet_until
+            and live.due(t)
+        ):
             # No trial, no crepitus: nothing is sticking (the model's idle state is a relaxed
             # stick, which a live view would otherwise shade).
-            if trial is None:
+            if self.trial is None:
                 phase = 0
             wall = self.clock.wall_time()
             live.offer(LiveSample(t, phi, phi_dot, torque, current, phase, wall))

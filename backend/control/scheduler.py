@@ -56,24 +56,27 @@ class DeadlineScheduler:
         """:meth:`wait` as a plain tuple (now [s], lateness [s], skipped): the loop's call."""
         clock = self.clock
         deadline = self._next_ns
-        spin_ns = self.spin_ns
-        if not spin_ns:
+        if not self.spin_ns:
             clock.sleep_until(deadline)  # at once if the deadline has passed
         else:
-            if deadline - spin_ns > clock.monotonic_ns():
-                clock.sleep_until(deadline - spin_ns)
-            while clock.monotonic_ns() < deadline:
-                pass
+            self._spin_until(deadline)
         now = clock.monotonic_ns()
         late = now - deadline
         period_ns = self.period_ns
-        skipped = 0
-        if late >= period_ns:
-            skipped = int(late // period_ns)
-            self._next_ns = deadline + (skipped + 1) * period_ns
-        else:
+        if late < period_ns:
             self._next_ns = deadline + period_ns
+            return now / 1e9, late / 1e9, 0
+        skipped = int(late // period_ns)
+        self._next_ns = deadline + (skipped + 1) * period_ns
         return now / 1e9, late / 1e9, skipped
+
+    def _spin_until(self, deadline: int) -> None:
+        """Sleep to ``spin_s`` before ``deadline`` [ns], then busy-wait to it."""
+        clock = self.clock
+        if deadline - self.spin_ns > clock.monotonic_ns():
+            clock.sleep_until(deadline - self.spin_ns)
+        while clock.monotonic_ns() < deadline:
+            pass
 
 
 class SamplePhaseLock:

@@ -12,15 +12,22 @@ named after it (``torque_<name>``, N·m).
 
 from __future__ import annotations
 
+import itertools
 import struct
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from backend.hardware.device import LinkCounters
 from backend.model.trace import TRACE_DTYPES
+
+#: Ticks :meth:`TrialRecorder.record` queues before it packs and counts them in one go.
+RECORD_BATCH = 256
+#: A queued tick's fields after the trace columns (then the component torques).
+_QUEUED_NAMES = (*TRACE_DTYPES, "now", "new_sample", "saturated")
 
 
 @dataclass(frozen=True)
@@ -53,6 +60,31 @@ class TrialRecording:
 
     def __len__(self) -> int:
         return len(self.columns["t"])
+
+
+def _queued_layout(
+    types: list[np.dtype[Any]], names: list[str], component_columns: tuple[str, ...]
+) -> tuple[str, np.dtype[Any], np.dtype[Any]]:
+    """How :meth:`TrialRecorder.record` queues a tick: the trace columns, then the loop time
+    [s] and the new-sample and saturated marks, then the component torques. Returns its
+    ``struct`` format (no byte order), its numpy dtype, and the dtype of its row fields where
+    they lie in it (``names``, the recording's fields: a view that copies rows in one go)."""
+    trace = len(TRACE_DTYPES)
+    chars = [t.char for t in types]
+    fmt = "".join(chars[:trace]) + "d??" + "d" * len(component_columns)
+    queued = [*types[:trace], np.dtype(np.float64), *[np.dtype(np.bool_)] * 2]
+    dtype = np.dtype(
+        [(n, t.newbyteorder("<")) for n, t in zip(_QUEUED_NAMES, queued, strict=True)]
+        + [(n, np.dtype("<f8")) for n in component_columns]
+    )
+    fields: Mapping[str, tuple[Any, ...]] = dtype.fields or {}
+    view: Any = {
+        "names": names,
+        "formats": [dtype[n] for n in names],
+        "offsets": [fields[n][1] for n in names],
+        "itemsize": dtype.itemsize,
+    }
+    return fmt, dtype, np.dtype(view)
 
 
 class TrialRecorder:
@@ -100,6 +132,12 @@ class TrialRecorder:
         )
         self._buffer = bytearray(self._row.size * capacity)
         self._no_torques = (0.0,) * len(component_columns)
+        self._components = len(component_columns)
+        self._queued_format, self._queued_dtype, self._queued_rows = _queued_layout(
+            types, names, component_columns
+        )
+        self._queue: list[tuple[float | int | bool, ...]] = []
+        self._batches: dict[int, struct.Struct] = {}
         self.rows = 0
         self.truncated = False
         self.ticks = 0
@@ -112,6 +150,7 @@ class TrialRecorder:
 
     def count(self, now_s: float, new_sample: bool, saturated: bool) -> None:
         """Count one tick at loop time ``now_s`` [s] for the quality summary."""
+        self.flush()
         self.ticks += 1
         if saturated:
             self.saturated_ticks += 1
@@ -139,8 +178,8 @@ class TrialRecorder:
         self.row((t, phi, phi_dot, theta, torque, torque_commanded, command, phase, flags), torques)
 
     def row(self, values: tuple[float | int, ...], torques: tuple[float, ...] = ()) -> None:
-        """:meth:`append` with the trace columns as one tuple, in schema order (the loop's
-        call: the row is packed into the preallocated buffer in one call)."""
+        """:meth:`append` with the trace columns as one tuple, in schema order."""
+        self.flush()
         i = self.rows
         if i >= self.capacity:
             self.truncated = True
@@ -156,8 +195,65 @@ class TrialRecorder:
             row.pack_into(self._buffer, i * row.size, *values, *self._no_torques)
         self.rows = i + 1
 
+    def record(
+        self, values: tuple[float | int | bool, ...], torques: tuple[float, ...] = ()
+    ) -> None:
+        """One tick, the loop's call: :meth:`count` and :meth:`row` in one. ``values`` are the
+        trace columns in schema order, then the loop time [s], whether the sample is new and
+        whether the command saturated; ``torques`` the component torques [N·m] (none: 0
+        each). Queued, and packed and counted in batches (:meth:`flush`)."""
+        if torques:
+            if len(torques) != self._components:
+                raise ValueError(f"{len(torques)} component torques for {self._components} columns")
+            values += torques
+        elif self._components:
+            values += self._no_torques
+        queue = self._queue
+        queue.append(values)
+        if len(queue) >= RECORD_BATCH:
+            self.flush()
+
+    def flush(self) -> None:
+        """Pack and count the ticks :meth:`record` queued (the loop's thread, or a caller
+        once the loop has stopped writing)."""
+        queue = self._queue
+        if not queue:
+            return
+        self._queue = []
+        n = len(queue)
+        batch = self._batches.get(n)
+        if batch is None:
+            batch = self._batches[n] = struct.Struct("<" + self._queued_format * n)
+        packed = bytearray(batch.size)
+        batch.pack_into(packed, 0, *itertools.chain.from_iterable(queue))
+        ticks = np.frombuffer(packed, self._queued_dtype)
+        self._count(ticks)
+        take = min(n, self.capacity - self.rows)
+        if take < n:
+            self.truncated = True
+        if take > 0:
+            rows = np.frombuffer(self._buffer, self._dtype)
+            rows[self.rows : self.rows + take] = ticks.view(self._queued_rows)[:take]
+            self.rows += take
+
+    def _count(self, ticks: npt.NDArray[np.void]) -> None:
+        """:meth:`count` for a batch of queued ticks."""
+        self.ticks += len(ticks)
+        self.saturated_ticks += int(np.count_nonzero(ticks["saturated"]))
+        new = ticks["now"][ticks["new_sample"]]
+        if not len(new):
+            return
+        self.new_samples += len(new)
+        if self._last_new_s is not None:
+            new = np.concatenate(([self._last_new_s], new))
+        if len(new) > 1:
+            self.longest_gap_s = max(self.longest_gap_s, float(np.diff(new).max()))
+        self._last_new_s = float(new[-1])
+
     def quality(self, link_now: LinkCounters | None = None) -> dict[str, float]:
-        """The quality summary so far (``link_now`` stands in for a missing end count)."""
+        """The quality summary so far (``link_now`` stands in for a missing end count; call
+        once the loop has stopped writing, as it counts what is queued)."""
+        self.flush()
         start = self.link_start or LinkCounters()
         end = self.link_end or link_now or start
         fraction = self.new_samples / self.ticks if self.ticks else 0.0
@@ -172,15 +268,22 @@ class TrialRecorder:
         }
 
     def recorded_seconds(self) -> float:
-        """Time [s] from the first row to the last so far; any thread may ask."""
-        rows = self.rows  # the loop writes a row before it counts it
-        if rows < 2:
-            return 0.0
+        """Time [s] from the first row to the last so far (queued ones too); any thread may
+        ask."""
+        queue = self._queue  # (a flush swaps in a new list and leaves this one whole)
+        rows = self.rows
         t = np.frombuffer(self._buffer, self._dtype, count=rows)["t"]
-        return float(t[rows - 1] - t[0])
+        times = [*t[:1].tolist(), *t[rows - 1 :].tolist()] if rows else []
+        if rows < self.capacity:
+            queued = queue[: self.capacity - rows]
+            times += [queued[0][0], queued[-1][0]] if queued else []
+        if len(times) < 2:
+            return 0.0
+        return float(times[-1] - times[0])
 
     def recording(self, link_now: LinkCounters | None = None) -> TrialRecording:
         """Copies of the filled rows (call once the loop has stopped writing)."""
+        self.flush()
         rows = np.frombuffer(self._buffer, self._dtype, count=self.rows)
         columns = {
             name: rows[name].astype(rows.dtype[name].newbyteorder("="))

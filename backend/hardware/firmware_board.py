@@ -254,10 +254,9 @@ class FirmwareBoard:
         self, seq: int, current_setpoint: float, flags: int, sample_seq: int, now_us: int
     ) -> None:
         """:meth:`handle_command` with the fields: the ticks up to ``now_us``, then the COMMAND
-        frame (encoded and polled in C; with the plant in C, both in one library call). What
-        the core sends stays queued until a read drains it (:meth:`read_at`) or fault reports
-        are taken; in-process the samples are read with :meth:`read_at`, so the sent stream
-        is dropped, not kept for :meth:`transmit`."""
+        frame (encoded and polled in C; with the plant in C, both in one library call). What the
+        core sends stays queued until a read drains it (:meth:`read_at`) or fault reports are
+        taken; in-process samples are read with :meth:`read_at`: the sent stream is dropped."""
         ticks = (now_us - self.time_us) // self.tick_us
         exchange = self._exchange
         if exchange is not None and ticks <= _COLLECT_TICKS:
@@ -302,7 +301,15 @@ class FirmwareBoard:
             ticks = (now_us - self.time_us) // tick_us
         if ticks < 0:
             ticks = 0
-        return self._reading(ticks, exchange.read(ticks, self._current, self.estop_input))
+        reading = exchange.read(ticks, self._current, self.estop_input)
+        current, status, faults, count, last_command, pending, measured = reading
+        self._current = current
+        self.time_us = time_us = self.time_us + ticks * tick_us
+        if pending > _DRAIN_BYTES:  # (in command_read_at too, the simulated device's read)
+            self._collect()
+            self._outgoing.clear()
+        self._sample_seq = seq = (self._sample_seq + 1) & 0xFFFFFFFF
+        return seq, time_us, count, measured, status, faults, last_command
 
     def command_read_at(
         self, command: tuple[tuple[int, float, int, int], int], now_us: int
@@ -310,8 +317,7 @@ class FirmwareBoard:
         """:meth:`command_at` of ``command`` ((seq, set-point [A], flags, sample_seq), its
         device time [µs]), then :meth:`read_at` at ``now_us``, in one library call; None (and
         nothing done) where the two calls are needed: the plant in Python, a long catch-up
-        or a number beyond the C fields. (The simulated device's read, 1000 times a second:
-        :meth:`_reading` written out.)"""
+        or a number beyond the C fields."""
         exchange = self._exchange
         if exchange is None:
             return None
@@ -325,29 +331,14 @@ class FirmwareBoard:
         if ticks > _COLLECT_TICKS or read_ticks > _COLLECT_TICKS:
             return None
         try:
-            current, status, faults, count, last_command, pending, measured = (
-                exchange.command_read(
-                    ticks, self._current, self.estop_input, flags, seq, setpoint, sample_seq,
-                    read_ticks,
-                )
-            )  # fmt: skip
+            reading = exchange.command_read(
+                ticks, self._current, self.estop_input, flags, seq, setpoint, sample_seq, read_ticks
+            )
         except (OverflowError, struct.error):
             return None
-        self._current = current
-        self.time_us = time_us = time_us + (ticks + read_ticks) * tick_us
-        if pending > _DRAIN_BYTES:
-            self._collect()
-            self._outgoing.clear()
-        self._sample_seq = seq = (self._sample_seq + 1) & 0xFFFFFFFF
-        return seq, time_us, count, measured, status, faults, last_command
-
-    def _reading(
-        self, ticks: int, reading: tuple[float, int, int, int, int, int, float]
-    ) -> tuple[int, int, int, float, int, int, int]:
-        """After ``ticks`` board periods and a read: the clock, the UART drain, the sample."""
         current, status, faults, count, last_command, pending, measured = reading
         self._current = current
-        self.time_us = time_us = self.time_us + ticks * self.tick_us
+        self.time_us = time_us = time_us + (ticks + read_ticks) * tick_us
         if pending > _DRAIN_BYTES:
             self._collect()
             self._outgoing.clear()
@@ -401,12 +392,8 @@ class FirmwareBoard:
         """The measurement now, as the core would report it; increments the sequence."""
         s = self.core.status()
         self._sample_seq = (self._sample_seq + 1) & 0xFFFFFFFF
+        plant = self.plant
         return SampleMessage(
-            seq=self._sample_seq,
-            time_us=self.time_us,
-            encoder_count=int(self.plant.encoder_count),
-            current=float(self.plant.motor_current),
-            status=int(s.status),
-            faults=int(s.faults),
-            last_command_seq=int(s.last_command_seq),
-        )
+            self._sample_seq, self.time_us, int(plant.encoder_count), float(plant.motor_current),
+            int(s.status), int(s.faults), int(s.last_command_seq),
+        )  # fmt: skip

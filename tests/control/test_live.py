@@ -76,3 +76,23 @@ def test_closed_subscription_stops_receiving() -> None:
     subscription.close()
     fanout.publish((live(1),))
     assert subscription.poll(0.0) == [] and fanout.subscriber_count == 0
+
+
+def test_the_quiet_window_is_exactly_where_due_says_no() -> None:
+    """The loop skips ``due`` for a time in [quiet_from, quiet_until): there ``due`` is False
+    and changes nothing, and everywhere else it is True (jitter, stalls, a clock gone back)."""
+    rng = np.random.default_rng(11)
+    decimator = LiveDecimator(200.0, 4, LiveFanout(), tick_s=0.001)
+    t = 100.0
+    kept = 0
+    for i in range(5000):
+        t += 0.001 + rng.uniform(-0.0006, 0.0006)
+        t += 0.3 if i % 997 == 0 else -2.0 if i == 2500 else 0.0
+        quiet = decimator.quiet_from <= t < decimator.quiet_until
+        before = (decimator.quiet_from, decimator.quiet_until)
+        due = decimator.due(t)
+        assert due is not quiet, (i, t)
+        if quiet:
+            assert (decimator.quiet_from, decimator.quiet_until) == before
+        kept += due
+    assert 900 < kept < 1100  # about one tick in five kept

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from backend.control.telemetry import TrialRecorder
+from backend.control.telemetry import RECORD_BATCH, TrialRecorder
 from backend.hardware.device import LinkCounters
 from backend.model.trace import QUALITY_KEYS, TRACE_DTYPES
 
@@ -80,3 +80,42 @@ def test_a_row_with_the_wrong_number_of_component_torques_is_refused() -> None:
     recorder = TrialRecorder("k", capacity=10, component_columns=("torque_a",))
     with pytest.raises(ValueError, match="2 component torques for 1 columns"):
         recorder.row((0.0,) * 7 + (0, 0), (1.0, 2.0))
+
+
+@pytest.mark.parametrize("components", [(), ("torque_a", "torque_b")])
+def test_queued_ticks_give_what_counting_and_packing_each_tick_gives(
+    components: tuple[str, ...],
+) -> None:
+    """record() queues ticks and packs and counts them in batches: the columns (bit for bit),
+    the quality, the truncation and, at every tick, the recorded time equal those of count()
+    then row() each tick, across batches and past the capacity (with gaps between new samples,
+    saturated ticks, NaN and rows without component torques)."""
+    capacity = 3 * RECORD_BATCH + 17
+    queued = TrialRecorder("k", capacity, component_columns=components)
+    direct = TrialRecorder("k", capacity, component_columns=components)
+    rng = np.random.default_rng(8)
+    now = 50.0
+    for i in range(capacity + RECORD_BATCH + 5):
+        now += 0.05 if i == RECORD_BATCH else 0.001 if i % 41 else 0.0137  # (the longest gap
+        # spans the first two batches)
+        new_sample, saturated = bool(i % 7), i % 13 == 0
+        values = (now - 49.0, *rng.standard_normal(6).tolist(), i % 2, i * 977 % (1 << 32))
+        if i == 100:
+            values = (values[0], math.nan, *values[2:])
+        torques = tuple(rng.standard_normal(len(components)).tolist()) if i % 5 else ()
+        queued.record((*values, now, new_sample, saturated), torques)
+        direct.count(now, new_sample, saturated)
+        direct.row(values, torques)
+        assert queued.recorded_seconds() == direct.recorded_seconds(), i
+    a, b = queued.recording(), direct.recording()
+    assert a.truncated and b.truncated and len(a) == len(b) == capacity
+    assert list(a.columns) == list(b.columns)
+    for name, column in b.columns.items():
+        assert a.columns[name].tobytes() == column.tobytes(), name
+    assert a.quality == b.quality and a.quality["saturated_ticks"] > 0
+
+
+def test_a_queued_tick_with_the_wrong_number_of_component_torques_is_refused() -> None:
+    recorder = TrialRecorder("k", capacity=10, component_columns=("torque_a",))
+    with pytest.raises(ValueError, match="2 component torques for 1 columns"):
+        recorder.record((0.0,) * 7 + (0, 0) + (0.0, True, False), (1.0, 2.0))

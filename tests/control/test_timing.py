@@ -1,8 +1,10 @@
+import bisect
 import math
+import random
 
 import pytest
 
-from backend.control.timing import LoopTiming
+from backend.control.timing import PERIOD_BIN_FACTORS, LoopTiming
 
 
 def test_percentiles_rate_and_histogram_from_known_ticks() -> None:
@@ -48,3 +50,26 @@ def test_a_period_on_a_bin_edge_falls_in_the_bin_it_closes() -> None:
             timing.record(measured, 0.0, 0)  # one period: exactly ``measured``
             histogram = dict(timing.snapshot().period_histogram)
             assert histogram[bin_edge] == 1 and sum(histogram.values()) == 1, (factor, measured)
+
+
+def test_the_histogram_binned_in_batches_counts_each_period_where_a_search_puts_it() -> None:
+    """Periods binned when the ring fills and, for a snapshot, since: at every snapshot the
+    histogram equals each period so far put in its bin by ``bisect`` over the edges (periods
+    on the edges, on time, late, early and far overrun), across several fillings."""
+    period = 0.001
+    edges = [factor * period for factor in PERIOD_BIN_FACTORS]
+    timing = LoopTiming(period, window=37)
+    rng = random.Random(5)
+    expected = [0] * len(edges)
+    now = 12.5
+    for i in range(500):
+        step = rng.choice([period, edges[3], edges[4], math.nextafter(edges[4], 1.0), 0.0004,
+                           0.0031, 0.012, rng.uniform(0.0002, 0.004)])  # fmt: skip
+        previous, now = now, now + step
+        assert timing.record(now, 0.0, 0) == (period if i == 0 else now - previous)
+        if i:
+            expected[bisect.bisect_left(edges, now - previous)] += 1
+        if i % 23 == 0 or i % 37 in (0, 36):
+            counts = [count for _, count in timing.snapshot().period_histogram]
+            assert counts == expected, i
+    assert sum(expected) == 499
