@@ -41,6 +41,7 @@ _FAULTED = int(ControlFlag.FAULTED)
 _TORQUE_ENABLED = int(ControlFlag.TORQUE_ENABLED)
 
 _INF = float("inf")
+_NEG_INF = -_INF
 _new_tuple = tuple.__new__
 
 
@@ -228,7 +229,7 @@ class ControlLoop:
         if not (
             self._joint_min <= phi <= self._joint_max
             and self._velocity_min <= phi_dot <= self._velocity_max
-            and -_INF < phi_ddot < _INF
+            and _NEG_INF < phi_ddot < _INF
         ):
             fault = self.supervisor.check_motion(phi, phi_dot, phi_ddot)
             if fault is not None:
@@ -247,7 +248,7 @@ class ControlLoop:
             else:
                 output = trial.update.update(measured, period)
                 current, torque = output[0], output[1]
-                if self._current_min <= current <= self._current_max and -_INF < torque < _INF:
+                if self._current_min <= current <= self._current_max and _NEG_INF < torque < _INF:
                     enable = True  # check_command's limits, tested here first
                 else:
                     enable = self._command_checked(trial, torque, current)

@@ -121,7 +121,11 @@ class FirmwareBoard:
         self._core = core
         plant = self.plant
         #: The one-argument calls of the in-process read and command, with the plant in C.
-        self._exchange = plant.exchange(core) if isinstance(plant, NativeKnee) else None
+        self._exchange = (
+            plant.exchange(core, core.tick_us, _COLLECT_TICKS)
+            if isinstance(plant, NativeKnee)
+            else None
+        )
 
     # -- time -----------------------------------------------------------------------------------
 
@@ -315,34 +319,28 @@ class FirmwareBoard:
         self, command: tuple[tuple[int, float, int, int], int], now_us: int
     ) -> tuple[int, int, int, float, int, int, int] | None:
         """:meth:`command_at` of ``command`` ((seq, set-point [A], flags, sample_seq), its
-        device time [µs]), then :meth:`read_at` at ``now_us``, in one library call; None (and
-        nothing done) where the two calls are needed: the plant in Python, a long catch-up
-        or a number beyond the C fields."""
+        device time [µs]), then :meth:`read_at` at ``now_us``, in one library call (which
+        counts the ticks and moves the clock); None (and nothing done) where the two calls
+        are needed: the plant in Python, a long catch-up or a number beyond the C fields."""
         exchange = self._exchange
         if exchange is None:
             return None
-        (seq, setpoint, flags, sample_seq), command_us = command
-        tick_us = self.tick_us
-        time_us = self.time_us
-        ticks = (command_us - time_us) // tick_us
-        if ticks < 0:
-            ticks = 0
-        read_ticks = (now_us - time_us) // tick_us - ticks
-        if ticks > _COLLECT_TICKS or read_ticks > _COLLECT_TICKS:
-            return None
         try:
-            reading = exchange.command_read(
-                ticks, self._current, self.estop_input, flags, seq, setpoint, sample_seq, read_ticks
+            current, status, faults, count, last_command, pending, measured, time_us, seq, ok = (
+                exchange.step(
+                    self.time_us, self._sample_seq, self._current, self.estop_input, command, now_us
+                )
             )
         except (OverflowError, struct.error):
             return None
-        current, status, faults, count, last_command, pending, measured = reading
+        if not ok:
+            return None
         self._current = current
-        self.time_us = time_us = time_us + (ticks + read_ticks) * tick_us
+        self.time_us = time_us
+        self._sample_seq = seq
         if pending > _DRAIN_BYTES:
             self._collect()
             self._outgoing.clear()
-        self._sample_seq = seq = (self._sample_seq + 1) & 0xFFFFFFFF
         return seq, time_us, count, measured, status, faults, last_command
 
     def take_fault_reports(self) -> list[FaultReport]:

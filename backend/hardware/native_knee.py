@@ -43,6 +43,28 @@ _READ_IN: Final = struct.Struct("<IfB")
 _COMMAND_IN: Final = struct.Struct("<IfBBxxIfII")
 #: current, status, faults, encoder_count, last_command_seq, tx_pending, measured: the outputs.
 _OUT: Final = struct.Struct("<f20xHHiII4xd")
+#: SimStepIo from the block's ticks to sample_seq: a command's inputs (the ticks and read_ticks
+#: left 0: the library counts them), then over the outputs to command_us, now_us, time_us and
+#: sample_seq.
+_STEP_IN: Final = struct.Struct("<IfBBxxIfII28xqqqI")
+#: SimStepIo from the block's current to its end: the outputs, then time_us, sample_seq, ok.
+_STEP_OUT: Final = struct.Struct("<f20xHHiII4xd16xqII")
+
+
+class SimStepIo(ctypes.Structure):
+    """``cr_sim_step_io`` (``ports/host/host_port.c``): the exchange block with the board's
+    clock, for :func:`cr_sim_step` (the simulated device's read, with its tick counts)."""
+
+    _fields_ = [
+        ("tick_us", ctypes.c_uint32),
+        ("max_ticks", ctypes.c_uint32),
+        ("io", SimIo),
+        ("command_us", ctypes.c_int64),
+        ("now_us", ctypes.c_int64),
+        ("time_us", ctypes.c_int64),
+        ("sample_seq", ctypes.c_uint32),
+        ("ok", ctypes.c_uint32),
+    ]
 
 
 def supports(plant: KneePlant) -> bool:
@@ -158,9 +180,10 @@ class NativeKnee:
         self._read(core.handle, self._ref, ticks, current, estop, self._reading_ref)
         return self._reading
 
-    def exchange(self, core: HostCore) -> SimExchange:
-        """The one-argument calls of the simulated device's read and command on ``core``."""
-        return SimExchange(core, self)
+    def exchange(self, core: HostCore, tick_us: int, max_ticks: int) -> SimExchange:
+        """The one-argument calls of the simulated device's read and command on ``core``,
+        whose tick is ``tick_us`` [µs], in runs of at most ``max_ticks`` ticks."""
+        return SimExchange(core, self, tick_us, max_ticks)
 
     @property
     def address(self) -> int:
@@ -204,29 +227,45 @@ class SimExchange:
             (a stale build).
     """
 
-    def __init__(self, core: HostCore, knee: NativeKnee) -> None:
+    def __init__(self, core: HostCore, knee: NativeKnee, tick_us: int, max_ticks: int) -> None:
         lib = library()
-        io = SimIo()
+        step = SimStepIo()
+        base = SimStepIo.io.offset
         layout = (
             _COMMAND_IN.size == SimIo.status.offset - SimIo.ticks.offset
             and _OUT.size == ctypes.sizeof(SimIo) - SimIo.current.offset
             and SimIo.measured.offset + 8 == ctypes.sizeof(SimIo)
+            and _STEP_IN.size == SimStepIo.ok.offset - base - SimIo.ticks.offset
+            and _STEP_OUT.size == ctypes.sizeof(SimStepIo) - base - SimIo.current.offset
         )
-        if not layout or int(lib.cr_sim_io_size()) != ctypes.sizeof(SimIo):
+        lib.cr_sim_io_size.restype = lib.cr_sim_step_io_size.restype = ctypes.c_size_t
+        lib.cr_sim_step.restype = None
+        if (
+            not layout
+            or int(lib.cr_sim_io_size()) != ctypes.sizeof(SimIo)
+            or int(lib.cr_sim_step_io_size()) != ctypes.sizeof(SimStepIo)
+        ):
             raise FirmwareLibraryError(
-                "the host library's cr_sim_io does not match SimIo; rebuild it with "
-                "make -C firmware host"
+                "the host library's cr_sim_io or cr_sim_step_io does not match SimIo or "
+                "SimStepIo; rebuild it with make -C firmware host"
             )
+        step.tick_us, step.max_ticks = tick_us, max_ticks
+        io = step.io  # (a view of the block inside the step block)
         io.host = core.handle.value
         io.knee = knee.address
+        self._step = step
         self._io = io
         self._keep = (core, knee)  # the block points into both
-        self._ref = ctypes.byref(io)
+        self._ref = ctypes.byref(step, base)
+        self._step_ref = ctypes.byref(step)
         self._read = lib.cr_sim_read
         self._command = lib.cr_sim_command
         self._command_read = lib.cr_sim_command_read
+        self._sim_step = lib.cr_sim_step
         self._in = SimIo.ticks.offset
         self._out = SimIo.current.offset
+        self._step_in = base + SimIo.ticks.offset
+        self._step_out = base + SimIo.current.offset
 
     def read(
         self, ticks: int, current: float, estop: bool
@@ -260,23 +299,26 @@ class SimExchange:
         self._command(self._ref)
         return io.current, io.tx_pending
 
-    def command_read(
+    def step(
         self,
-        ticks: int,
+        time_us: int,
+        sample_seq: int,
         current: float,
         estop: bool,
-        flags: int,
-        seq: int,
-        setpoint: float,
-        sample_seq: int,
-        read_ticks: int,
-    ) -> tuple[float, int, int, int, int, int, float]:
-        """:meth:`command` of the COMMAND's ``flags``, ``seq``, ``setpoint`` [A] and
-        ``sample_seq``, then :meth:`read` after ``read_ticks`` more board periods, in one
-        library call; returns what :meth:`read` does (the same errors as :meth:`command`)."""
-        io = self._io
-        _COMMAND_IN.pack_into(
-            io, self._in, ticks, current, estop, flags, seq, setpoint, sample_seq, read_ticks
-        )
-        self._command_read(self._ref)
-        return _OUT.unpack_from(io, self._out)
+        command: tuple[tuple[int, float, int, int], int],
+        now_us: int,
+    ) -> tuple[float, int, int, int, int, int, float, int, int, int]:
+        """:meth:`command` of ``command`` ((seq, set-point [A], flags, sample_seq), its device
+        time [µs]), then :meth:`read` at ``now_us`` [µs], in one library call that counts the
+        ticks of each from the board's clock ``time_us`` [µs] as the board does and moves it
+        on. Returns what :meth:`read` does, then the clock after [µs], ``sample_seq`` + 1
+        (mod 2³²) and 1, or 0 (and nothing done) where a run would be longer than the
+        exchange's ``max_ticks`` (the same errors as :meth:`command`)."""
+        (seq, setpoint, flags, command_seq), command_us = command
+        step = self._step
+        _STEP_IN.pack_into(
+            step, self._step_in, 0, current, estop, flags, seq, setpoint, command_seq, 0,
+            command_us, now_us, time_us, sample_seq,
+        )  # fmt: skip
+        self._sim_step(self._step_ref)
+        return _STEP_OUT.unpack_from(step, self._step_out)

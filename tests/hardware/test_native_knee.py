@@ -173,3 +173,28 @@ def test_the_simulated_device_runs_the_c_knee() -> None:
 class _Ramp:
     def kinematics(self, t: float) -> tuple[float, float, float]:
         return 0.1 * t, 0.1, 0.0
+
+
+def test_the_one_call_command_and_read_counts_the_ticks_as_the_two_calls_do() -> None:
+    """command_read_at (cr_sim_step: the ticks counted and the clock moved in C) against
+    command_at then read_at on a twin board: the same samples, clock and sequence, for
+    commands written before the board's clock (no ticks), reads within the same tick, and
+    runs past the longest one call does (then it does nothing and says so)."""
+    fast, twin = build_firmware(PROFILE), build_firmware(PROFILE)
+    rng = random.Random(4)
+    now_us = 0
+    refused = 0
+    for seq in range(1, 3000):
+        command_us = now_us - rng.choice([0, 0, 130, 400, 2000])  # written a while ago
+        now_us += rng.choice([0, 90, 250, 1000, 1000, 1000, 1730, 7000, 30_000])
+        flags = int(CommandFlag.ENABLE) if 200 < seq < 2600 else 0
+        command = ((seq, 0.7 * math.sin(seq / 30.0), flags, 0), command_us)
+        fields = fast.command_read_at(command, now_us)
+        if fields is None:  # the two-call path instead, as the simulated device takes it
+            refused += 1
+            fast.command_at(*command[0], max(command_us, fast.time_us))
+            fields = fast.read_at(now_us)
+        twin.command_at(*command[0], max(command_us, twin.time_us))
+        assert fields == twin.read_at(now_us), seq
+        assert (fast.time_us, fast._sample_seq) == (twin.time_us, twin._sample_seq)
+    assert 0 < refused < 600  # some runs were too long for one call

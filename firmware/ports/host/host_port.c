@@ -299,6 +299,53 @@ CR_EXPORT void cr_sim_command_read(cr_sim_io *io)
     cr_sim_read(io);
 }
 
+/* The simulated device's read (backend/hardware/firmware_board.py, command_read_at): the
+ * command written at command_us and the reading at now_us, with the board's clock kept here
+ * too. From the board time time_us [µs], in ticks of tick_us [µs] (floor divisions, as the
+ * Python board computes them): the ticks up to the command (none if it is older), then those
+ * up to now_us; each run at most max_ticks, else nothing is done and ok is 0 (the caller
+ * takes the two-call path, which drains the UART between runs). Otherwise cr_sim_command_read
+ * with those ticks, time_us moves on by them, sample_seq counts the sample (mod 2^32) and ok
+ * is 1. */
+typedef struct {
+    uint32_t tick_us;          /* in: the board tick [µs] */
+    uint32_t max_ticks;        /* in: the longest run of ticks done in one call */
+    cr_sim_io io;              /* the exchange (its ticks and read_ticks are set here) */
+    int64_t command_us;        /* in: device time the command was written at [µs] */
+    int64_t now_us;            /* in: device time of the read [µs] */
+    int64_t time_us;           /* in/out: the board's clock [µs] */
+    uint32_t sample_seq;       /* in/out: the last sample's sequence number */
+    uint32_t ok;               /* out: 1 done, 0 nothing done */
+} cr_sim_step_io;
+
+CR_EXPORT size_t cr_sim_step_io_size(void) { return sizeof(cr_sim_step_io); }
+
+static int64_t floor_div(int64_t a, int64_t b)
+{
+    int64_t q = a / b;
+    return (a % b != 0 && (a < 0) != (b < 0)) ? q - 1 : q;
+}
+
+CR_EXPORT void cr_sim_step(cr_sim_step_io *s)
+{
+    int64_t tick_us = (int64_t)s->tick_us;
+    int64_t ticks = floor_div(s->command_us - s->time_us, tick_us);
+    if (ticks < 0) {
+        ticks = 0;
+    }
+    int64_t read_ticks = floor_div(s->now_us - s->time_us, tick_us) - ticks;
+    if (ticks > (int64_t)s->max_ticks || read_ticks > (int64_t)s->max_ticks || read_ticks < 0) {
+        s->ok = 0u;
+        return;
+    }
+    s->io.ticks = (uint32_t)ticks;
+    s->io.read_ticks = (uint32_t)read_ticks;
+    cr_sim_command_read(&s->io);
+    s->time_us += (ticks + read_ticks) * tick_us;
+    s->sample_seq += 1u;
+    s->ok = 1u;
+}
+
 /* -- HAL ---------------------------------------------------------------------------------- */
 
 int32_t hal_encoder_count(cr_board *b) { return b->encoder; }
