@@ -126,6 +126,24 @@ def step(
             torque = k_r * theta_end
             torque = limit if torque > limit else -limit if torque < -limit else torque
             return _new_tuple(StickSlipState, (theta_end, phi_dot, _STICK, 0, phi, phi_dot)), torque
+    elif state[2] is _SLIP and 0.0 < dt < _INF:
+        # _advance's slip case at τ = 0 when the slip plainly goes on through the step (not at
+        # its onset: g0 above the tolerance), eqs. 7–8 and eq. 2, the same operations.
+        k_r = params.rotary_stiffness
+        direction, v_obj0 = state[3], state[1]
+        omega = math.sqrt(k_r / params.inertia)
+        offset = direction * params.kinetic_torque / k_r
+        x0 = state[0] - offset
+        v_shaft0 = state[5] + phi_ddot * 0.0
+        g0 = direction * (v_shaft0 - v_obj0)
+        if g0 > 1e-12 * (abs(v_shaft0) + abs(v_obj0) + 1.0) and dt <= (math.pi / 4.0) / omega:
+            s = math.sin(omega * dt)
+            c = math.cos(omega * dt)
+            if direction * (v_shaft0 + phi_ddot * dt + x0 * omega * s - v_obj0 * c) > 0.0:
+                theta = offset + x0 * c + (v_obj0 / omega) * s
+                theta_dot = -x0 * omega * s + v_obj0 * c
+                new = (theta, theta_dot, _SLIP, direction, phi, phi_dot)
+                return _new_tuple(StickSlipState, new), direction * params.kinetic_torque
     new_state = _advance(params, state, phi, phi_dot, phi_ddot, dt, None)
     if new_state[2] is _SLIP:  # eq. 2, as presented_torque gives it
         return new_state, new_state[3] * params.kinetic_torque
