@@ -40,6 +40,10 @@ process of its own benchmark, alternately; prints both medians (CPU and wall), t
 each run's reference (target: a median of at most 0.5 s of CPU for the 60 s trial).
 
     .venv/bin/python benchmarks/loop.py --virtual-trial 60 --repeat 5 --baseline /path/to/main
+
+The same trial's instructions per tick, by part and robust to the machine's load, are counted
+by ``benchmarks/tick_instructions.py`` (callgrind); ``benchmarks/trace_parity.py`` checks that
+a change of the hot path leaves every trace, live batch and device exchange bit for bit.
 """
 
 from __future__ import annotations
