@@ -12,7 +12,7 @@ import numpy as np
 from backend.store.service import SessionService
 from backend.study.design import load_design
 from backend.study.questions import truth_label
-from tests.store.helpers import EXPERIMENTS, StepClock, run_to_rating
+from tests.store.helpers import EXPERIMENTS, StepClock
 
 
 @dataclass(frozen=True)
@@ -52,10 +52,11 @@ def seed_class(
                     experiment, code, "experimenter", 100 * t + number, mode
                 ).session_id
                 for _ in range(design.trial_count):
-                    trial_id = run_to_rating(service, sid)
-                    (trial,) = [
-                        x for x in service.get_session(sid).trials if x.trial_id == trial_id
-                    ]
+                    # Started and ended as run_to_rating does; the started trial names its case
+                    # (reading the session again would rebuild every trial's model).
+                    trial = service.start_trial(sid, "experimenter")
+                    service.end_trial(sid, "experimenter")
+                    trial_id = trial.trial_id
                     case = design.spec.cases[trial.combination]
                     answers: dict[str, object] = {}
                     for question in design.spec.questions:
