@@ -11,7 +11,7 @@ from fastapi.testclient import TestClient
 
 from backend.store.public import read_answers
 from backend.study.design import load_design
-from tests.utils.factories import REPO, pair_participant
+from tests.utils.factories import REPO, pair_participant, trial_running
 from tests.utils.waiting import wait_for
 
 CREPITUS = load_design(REPO / "experiments" / "training_crepitus.toml")
@@ -35,6 +35,8 @@ def _run_trial(client: TestClient, sid: str) -> dict[str, Any]:
         trial: dict[str, Any] = started.json()["current_trial"]
 
         def settled(trial_id: str = trial["id"]) -> bool:
+            if trial_running(client, sid):  # its end cannot have been stored yet
+                return False
             status = _trial(client, sid, trial_id)["status"]
             return bool(status in ("awaiting_rating", "interrupted"))
 

@@ -95,17 +95,30 @@ def pair_participant(
     return {"Authorization": f"Bearer {paired.json()['token']}"}
 
 
+def trial_running(client: TestClient, session_id: str) -> bool:
+    """True while the app's runtime holds a trial of the session (a look at its memory).
+
+    Waits check this before they read the session: a read builds every trial's model (tens of
+    ms), and reads back to back hold the GIL from the app's 1 kHz loop thread.
+    """
+    active = client.app.state.runtime.active  # type: ignore[attr-defined]
+    return active is not None and active.session_id == session_id
+
+
 def wait_for_phase(
     client: TestClient, session_id: str, phase: str, timeout_s: float = 10.0
 ) -> Any:
-    """Poll the session until it reaches ``phase`` (e.g. after the countdown ran out)."""
+    """Poll the session until it reaches ``phase`` (e.g. after the countdown ran out); while a
+    trial of it runs, only ``running`` can be reached, so it is read only then."""
     seen: list[Any] = []
 
     def reached() -> bool:
+        if phase != "running" and trial_running(client, session_id):
+            return False
         seen.append(client.get(f"/api/sessions/{session_id}").json())
         return bool(seen[-1]["phase"] == phase)
 
-    assert wait_for(reached, timeout_s, poll_s=0.02), (
-        f"session stayed {seen[-1]['phase']}, wanted {phase}"
-    )
+    if not wait_for(reached, timeout_s, poll_s=0.02):
+        last = seen[-1]["phase"] if seen else "running (its trial never ended)"
+        raise AssertionError(f"session stayed {last}, wanted {phase}")
     return seen[-1]
