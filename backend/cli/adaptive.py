@@ -17,15 +17,11 @@ import argparse
 import json
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from backend.cli import CliError
 from backend.hardware.profile import DEFAULT_PROFILE_PATH, ProfileError, load_profile
 from backend.model.knee import KneeConfig
 from backend.study.errors import DesignError
-
-if TYPE_CHECKING:
-    from backend.study.adaptive.simulate import Observer
 
 NAME = "adaptive"
 HELP = "Adaptive designs (optimize, threshold): simulate sessions offline."
@@ -58,9 +54,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     export.add_argument("--out", type=Path, required=True, help="the .adaptive.json to write")
 
 
-def parse_observer(text: str) -> Observer:
-    """``threshold=0.05,slope=3.5[,lapse=0.0]``; raises CliError with one line."""
-    from backend.study.adaptive.simulate import Observer
+def observer_values(text: str) -> tuple[float, float, float]:
+    """The threshold, slope and lapse of ``--observer``, checked, without importing the
+    simulation (seconds of scikit-learn and questplus); raises CliError with one line."""
     values: dict[str, float] = {}
     for item in filter(None, (part.strip() for part in text.split(","))):
         key, sep, raw = item.partition("=")
@@ -80,7 +76,7 @@ def parse_observer(text: str) -> Observer:
     lapse = values.get("lapse", 0.0)
     if not 0 <= lapse < 0.5:
         raise CliError("--observer: lapse must be in [0, 0.5)")
-    return Observer(values["threshold"], values["slope"], lapse)
+    return values["threshold"], values["slope"], lapse
 
 
 def run(args: argparse.Namespace) -> int:
@@ -113,12 +109,11 @@ def _export(args: argparse.Namespace) -> int:
 
 def _simulate(args: argparse.Namespace) -> int:
     # Imported here: every crepitus command imports this module at start, and scikit-learn,
-    # questplus and xarray take seconds to import.
+    # questplus and xarray take seconds to import: the simulation is imported only once the
+    # arguments and the design are checked, so that bad input is told at once.
     from pydantic import ValidationError
 
     from backend.study.adaptive.schema import DeviceLimits, OptimizeSpec, load_adaptive
-    from backend.study.adaptive.simulate import simulate_optimize, simulate_threshold
-    from backend.study.adaptive.surface import load_surface
 
     if args.sessions < 1:
         raise CliError(f"--sessions must be ≥ 1, got {args.sessions}")
@@ -143,8 +138,12 @@ def _simulate(args: argparse.Namespace) -> int:
             raise CliError(
                 f"{args.experiment} is an optimize design: give --surface, not --observer"
             )
+        from backend.study.adaptive.surface import load_surface
+
         try:
             surface = load_surface(args.surface, tuple(spec.parameters))
+            from backend.study.adaptive.simulate import simulate_optimize
+
             result = simulate_optimize(spec, surface, args.noise_sd, args.sessions, args.seed)
         except (DesignError, ValueError) as error:
             raise CliError(str(error)) from None
@@ -158,7 +157,10 @@ def _simulate(args: argparse.Namespace) -> int:
             raise CliError(
                 f"{args.experiment} is a threshold design: give --observer, not --surface"
             )
-        result = simulate_threshold(spec, parse_observer(args.observer), args.sessions, args.seed)
+        observer = observer_values(args.observer)
+        from backend.study.adaptive.simulate import Observer, simulate_threshold
+
+        result = simulate_threshold(spec, Observer(*observer), args.sessions, args.seed)
         summary = f"median threshold error {result['median_threshold_error']:.1%}"
     try:
         args.out.write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")

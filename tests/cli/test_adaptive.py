@@ -142,3 +142,24 @@ def test_analyze_on_a_data_folder_separates_adaptive_from_grid_sessions(tmp_path
     grid = json.loads((tmp_path / "r/summary.json").read_text())
     text = json.dumps(grid)
     assert "P02" in text and "P01" not in text  # the grid analysis saw the grid session only
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--experiment", str(LIMEN), "--observer", "alpha=1"],
+        ["--experiment", str(BEST), "--observer", "threshold=0.05,slope=3.5"],
+        ["--experiment", str(BEST), "--surface", str(PAPER), "--damping", "0.01"],
+    ],
+)
+def test_bad_input_is_told_before_the_simulation_is_loaded(args: list[str]) -> None:
+    # The simulation imports scikit-learn and questplus (seconds); bad input needs neither.
+    probe = (
+        "import sys\n"
+        "from backend.cli import main\n"
+        f"code = main(['adaptive', 'simulate', *{args!r}, '--out', 'unused.json'])\n"
+        "print(code, 'sklearn' in sys.modules, 'questplus' in sys.modules)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                            timeout=300, cwd=ROOT)
+    assert result.stdout.split() == ["2", "False", "False"], result.stdout + result.stderr
