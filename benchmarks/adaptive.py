@@ -91,8 +91,10 @@ FAMILY_TUNING = 1
 #: seen (it was the record the additive kernel was chosen against, on family 1); family 3 was
 #: added, unseen, once the additive kernel was fixed, and seen in that record; families 4 (the
 #: same generator) and 5 (``shaped_surface``: other shapes) were added, unseen, before the
-#: recommendation rule of session 6 was studied (docs/adaptive.md, "Benchmark").
-FAMILY_HELD_OUT = (2, 3, 4, 5)
+#: recommendation rule of session 6 was studied (docs/adaptive.md, "Benchmark"); family 6
+#: (``mixed_surface``: mixtures of shapes) was added, unseen, and run once with the shipped
+#: chooser before anything of session 7 was tried, and is not tuned on.
+FAMILY_HELD_OUT = (2, 3, 4, 5, 6)
 #: Family 5's shapes, by ``index % 4``.
 SHAPES = ("ridge", "plateau", "near_cell", "two_peaks")
 #: Where a family surface's optimum lies, in turn: inside the box, on a face, on an edge, at a
@@ -106,7 +108,8 @@ def family_surface(
     """Surface ``index`` of the seeded family ``family``: a smooth rating surface over the
     normalized box (ratings 1–3), drawn from ``default_rng([20261213, family, index])``.
     Family 5 is :func:`shaped_surface` (it needs ``cells``, the paper grid's cells in
-    normalized coordinates, ``paper_cells``); every other family is drawn as follows.
+    normalized coordinates, ``paper_cells``), family 6 :func:`mixed_surface`; every other
+    family is drawn as follows.
 
     Its optimum is aimed ``PLACES[index % 4]``: for a face, edge or corner, the peak's centre
     lies up to 0.25 outside the box on 1, 2 or 3 axes, so the box's best is on its boundary
@@ -122,6 +125,8 @@ def family_surface(
         if cells is None:
             raise ValueError("family 5 needs the paper grid's cells (paper_cells)")
         return shaped_surface(index, dimension, cells)
+    if family == 6:
+        return mixed_surface(index, dimension)
     rng = np.random.default_rng([20261213, family, index])
     d = dimension
     place = PLACES[index % 4]
@@ -148,11 +153,15 @@ def family_surface(
 
 
 def _rescaled(
-    rng: np.random.Generator, d: int, core: Callable[[np.ndarray], np.ndarray]
+    rng: np.random.Generator,
+    d: int,
+    core: Callable[[np.ndarray], np.ndarray],
+    top_range: tuple[float, float] = (2.4, 2.9),
+    spread_range: tuple[float, float] = (0.7, 1.4),
 ) -> Callable[[np.ndarray], float]:
     """``core`` (vectorised over rows of u) plus a small random cosine ripple (≤ 8 % of its
-    range), rescaled so that its best over the box is 2.4–2.9 and its range 0.7–1.4, clipped
-    to 1–3 (as ``family_surface``)."""
+    range), rescaled so that its best over the box is uniform in ``top_range`` (2.4–2.9) and
+    its range uniform in ``spread_range`` (0.7–1.4), clipped to 1–3 (as ``family_surface``)."""
     ripple_k = rng.normal(0.0, 1.0 / 0.35, (4, d))
     ripple_phase = rng.uniform(0.0, 2 * np.pi, 4)
     ripple_w = rng.normal(0.0, 1.0, 4)
@@ -167,8 +176,8 @@ def _rescaled(
     scale = rng.uniform(0.0, 0.08) * span / max(float(np.abs(r).max()), 1e-12)
     values = c + scale * r
     low, high = float(values.min()), float(values.max())
-    top = rng.uniform(2.4, 2.9)
-    spread = rng.uniform(0.7, 1.4)
+    top = rng.uniform(*top_range)
+    spread = rng.uniform(*spread_range)
 
     def mean(u: np.ndarray) -> float:
         v = float((core(np.atleast_2d(u)) + scale * ripple(u))[0])
@@ -248,6 +257,61 @@ def shaped_surface(index: int, dimension: int, cells: np.ndarray) -> Callable[[n
             return np.asarray(a + second * b)
 
     return _rescaled(rng, d, core)
+
+
+def mixed_surface(index: int, dimension: int) -> Callable[[np.ndarray], float]:
+    """Family 6, surface ``index``: mixtures of the other families' shapes, drawn from
+    ``default_rng([20261213, 6, index])`` (held out: defined and run once with the shipped
+    chooser before session 7 tried anything; never tuned on).
+
+    The main peak is a rotated anisotropic Gaussian, sharper than families 1–4 (widths
+    0.12–0.5), its centre aimed ``PLACES[index % 4]`` as in ``family_surface`` (up to 0.3
+    outside the box on 1, 2 or 3 axes). To it are added, each with probability 1/2: a second
+    peak (0.5–0.9 of the first's height, widths 0.15–0.5, centred anywhere in [−0.1, 1.1]^d);
+    a rotated ridge (width 0.08–0.25 across a random direction, height 0.3–0.8 of the peak's);
+    a linear tilt (up to 0.3 across the box). Then the ripple of ``family_surface``, and a
+    rescaling to a best of 2.3–2.95 and a range of 0.5–1.5 rating points (wider than the
+    other families' 0.7–1.4, both ways). Nothing here reads the chooser.
+    """
+    rng = np.random.default_rng([20261213, 6, index])
+    d = dimension
+    on_bound = {"interior": 0, "face": 1, "edge": 2, "corner": 3}[PLACES[index % 4]]
+    centre = rng.uniform(0.1, 0.9, d)
+    for axis in rng.permutation(d)[: min(on_bound, d)]:
+        outside = rng.uniform(0.0, 0.3)
+        centre[axis] = -outside if rng.random() < 0.5 else 1.0 + outside
+    width = rng.uniform(0.12, 0.5, d)
+    rotation, _ = np.linalg.qr(rng.normal(size=(d, d)))
+    second = rng.random() < 0.5
+    centre_2 = rng.uniform(-0.1, 1.1, d)
+    width_2 = rng.uniform(0.15, 0.5, d)
+    height_2 = rng.uniform(0.5, 0.9)
+    ridge = rng.random() < 0.5
+    ridge_through = rng.uniform(0.1, 0.9, d)
+    ridge_direction = rng.normal(size=d)
+    ridge_direction /= np.linalg.norm(ridge_direction)
+    ridge_width = rng.uniform(0.08, 0.25)
+    ridge_height = rng.uniform(0.3, 0.8)
+    tilted = rng.random() < 0.5
+    tilt = rng.normal(0.0, 1.0, d)
+    tilt *= rng.uniform(0.0, 0.3) / max(float(np.sum(np.abs(tilt))), 1e-12)
+
+    def core(u: np.ndarray) -> np.ndarray:
+        x = np.atleast_2d(u)
+        z = ((x - centre) @ rotation) / width
+        total = np.exp(-0.5 * np.sum(z**2, axis=1))
+        if second:
+            total = total + height_2 * np.exp(
+                -0.5 * np.sum(((x - centre_2) / width_2) ** 2, axis=1)
+            )
+        if ridge:
+            across = (x - ridge_through) @ ridge_direction
+            total = total + ridge_height * np.exp(-0.5 * (across / ridge_width) ** 2)
+        if tilted:
+            total = total + (x - 0.5) @ tilt
+        return np.asarray(total, dtype=np.float64)
+
+    return _rescaled(rng, d, core, top_range=(2.3, 2.95), spread_range=(0.5, 1.5))
 
 
 def write_surface(path: Path, space: ParameterSpace, mean: Callable[[np.ndarray], float]) -> None:

@@ -120,3 +120,21 @@ def test_family_5_surfaces_have_their_shape(best_spec: OptimizeSpec, index: int)
     assert any(abs(family_surface(5, index + 4, 3, cells)(u) - mean(u)) > 0.05 for u in grid)
     with pytest.raises(ValueError, match="paper grid"):
         family_surface(5, index, 3)
+
+
+def test_family_6_mixes_shapes_with_its_own_ranges() -> None:
+    grid = np.array(list(itertools.product(np.linspace(0.0, 1.0, 11), repeat=3)))
+    tops, spreads, on_boundary = [], [], 0
+    for index in range(8):
+        mean = family_surface(6, index, 3)
+        values = np.array([mean(u) for u in grid])
+        assert values.min() >= 1.0 and values.max() <= 3.0
+        tops.append(values.max())
+        spreads.append(values.max() - values.min())
+        best = grid[int(np.argmax(values))]
+        on_boundary += bool(np.any((best == 0.0) | (best == 1.0)))
+        # another seed (family 4, the same index) is another surface
+        assert any(abs(family_surface(4, index, 3)(u) - mean(u)) > 0.05 for u in grid)
+    assert all(2.25 <= t <= 3.0 for t in tops)
+    assert min(spreads) < 0.7 or max(spreads) > 1.4  # its ranges go beyond families 1-5's
+    assert on_boundary >= 4  # faces, edges and corners: 3 of every 4 are aimed outside
