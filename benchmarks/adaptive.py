@@ -6,9 +6,11 @@
   run. Surfaces: the two shipped ones and ``--random`` random smooth surfaces drawn here (bumps,
   quadratic bowls, sums of random cosines; optima inside and on the box), and ``--family-surfaces``
   of each seeded family in ``--family`` (``family_surface``; family 1 is the one choices were
-  compared on; families 2 and 3, the default, are held out). Surfaces run in ``--jobs``
-  processes. Each session runs 54 trials; its 20-trial regret is the recommendation after its
-  first 20 (``sessions_at``: the same as a 20-trial session).
+  compared on; families 2–6, the default, are held out). Surfaces run in ``--jobs``
+  processes. Each session runs once to 54 trials; its 20-trial regret is the recommendation of
+  a copy that branched off at trial 20's ``branch_point`` (20 − ``final_trials`` −
+  ``replicate_trials``) and ran a 20-trial budget's last trials (``sessions_at``: the same as a
+  20-trial session).
   Targets: 20-trial median regret ≤ the grid's, 54-trial ≤ half of it.
 * ``threshold``: recovery (estimate within 25 %) of ``threshold_t_smax.toml`` in 40 trials,
   observer α = 0.05 N·m, β = 3.5; target ≥ 80 %.
@@ -26,6 +28,7 @@ Run: ``.venv/bin/python benchmarks/adaptive.py [--sessions 200] [--random 6]
 from __future__ import annotations
 
 import argparse
+import copy
 import csv
 import itertools
 import json
@@ -326,6 +329,32 @@ def write_surface(path: Path, space: ParameterSpace, mean: Callable[[np.ndarray]
             writer.writerow([*stimulus.values(), f"{mean(space.to_unit(stimulus)):.4f}"])
 
 
+def branch_point(spec: OptimizeSpec, budget: int) -> int:
+    """The trial from which a session of ``budget`` trials depends on its budget: its last
+    ``final_trials`` and ``replicate_trials`` (before them the chooser reads no budget)."""
+    options = spec.optimize
+    return max(0, budget - options.final_trials - options.replicate_trials)
+
+
+def run_trials(
+    spec: OptimizeSpec,
+    surface: Surface,
+    state: optimize.OptimizeState,
+    rng: np.random.Generator,
+    until: int,
+) -> optimize.OptimizeState:
+    """``state`` continued with ``spec``'s chooser to ``until`` answers, the simulated rater
+    (noise SD ``NOISE_SD``) drawing from ``rng`` (one normal per trial)."""
+    rate = rater(spec, NOISE_SD)
+    state = optimize.OptimizeState(spec, state.history)
+    while len(state.history) < until:
+        stimulus = optimize.next_trial(state)
+        state = optimize.update(
+            state, optimize.Answer(stimulus, rate(surface.mean(stimulus), rng))
+        )
+    return state
+
+
 def sessions_at(
     spec: OptimizeSpec,
     surface: Surface,
@@ -334,33 +363,35 @@ def sessions_at(
     histories: list[list[dict[str, object]]] | None = None,
 ) -> dict[int, list[float]]:
     """Per budget, every session's regret (true best − true mean at the recommendation).
-    ``histories``, if given, receives each session's answers (``OptimizeState.to_dict``'s
-    ``history``), so other recommendation rules can be replayed on the same sessions.
+    ``histories``, if given, receives each session's answers at the largest budget
+    (``OptimizeState.to_dict``'s ``history``), so other recommendation rules can be replayed
+    on the same sessions.
 
-    Each session runs to the largest budget, and the recommendation is also taken after each
-    smaller one: with ``final_trials = 0`` and ``stop_probability = 1`` (the shipped design)
-    a session's first n trials do not depend on its budget, so this equals a run with budget n
-    (same rater, same seeds as ``simulate_optimize``: ``default_rng([1, i])`` for session i).
+    A session's trials before its ``branch_point`` do not depend on its budget (with
+    ``stop_probability = 1``, the shipped design), so each session runs once to the largest
+    branch point, and from each budget's branch point a copy (its state and its rater's random
+    generator) runs that budget's last trials: the same as a run with budget n (same rater,
+    same seeds as ``simulate_optimize``: ``default_rng([1, i])`` for session i), at a fraction
+    of the cost.
     """
-    top = max(budgets)
-    long = OptimizeSpec.model_validate({**spec.model_dump(), "budget": top})
-    assert long.optimize.final_trials == 0 and long.optimize.stop_probability >= 1.0
-    best = surface.best(_box(long))
-    rate = rater(long, NOISE_SD)
+    assert spec.optimize.stop_probability >= 1.0
+    best = surface.best(_box(spec))
     out: dict[int, list[float]] = {b: [] for b in budgets}
+    specs = {b: OptimizeSpec.model_validate({**spec.model_dump(), "budget": b}) for b in budgets}
+    branches = sorted((branch_point(specs[b], b), b) for b in budgets)
+    common = specs[max(budgets)]
     for i in range(sessions):
         rng = np.random.default_rng([1, i])
-        state = optimize.start(long)
-        while len(state.history) < top:
-            stimulus = optimize.next_trial(state)
-            state = optimize.update(
-                state, optimize.Answer(stimulus, rate(surface.mean(stimulus), rng))
-            )
-            if len(state.history) in out:
-                chosen = optimize.recommend(state).stimulus
-                out[len(state.history)].append(best - surface.mean(chosen))
-        if histories is not None:
-            histories.append(state.to_dict()["history"])
+        state = optimize.start(common)
+        last: optimize.OptimizeState | None = None
+        for point, b in branches:
+            state = run_trials(common, surface, state, rng, point)
+            final = run_trials(specs[b], surface, state, copy.deepcopy(rng), b)
+            out[b].append(best - surface.mean(optimize.recommend(final).stimulus))
+            if b == max(budgets):
+                last = final
+        if histories is not None and last is not None:
+            histories.append(last.to_dict()["history"])
     return out
 
 

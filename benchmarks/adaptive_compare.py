@@ -2,13 +2,13 @@
 
 Each variant is ``experiments/adaptive_best.toml`` with some ``[optimize]`` options
 replaced (``--variant NAME='{"surrogate": "additive"}'``). Every session runs to the largest
-budget in ``--budgets``, and the recommendation is taken after each smaller budget as well:
-with ``final_trials = 0`` and ``stop_probability = 1`` (the shipped design) a session's first
-n trials do not depend on its budget, so this equals a run with budget n, at a fraction of the
-cost (``benchmarks.adaptive.sessions_at``). The simulated rater, its seeds (``default_rng([1,
-i])`` for session i) and the grid baseline are those of ``benchmarks/adaptive.py`` and
-``crepitus adaptive simulate``, so the numbers are comparable with its record.
-Prints one JSON line per (variant, surface) to stdout.
+budget in ``--budgets``, and each smaller budget branches off it where its own last trials
+(``final_trials``, ``replicate_trials``) begin: with ``stop_probability = 1`` (the shipped
+design) the trials before do not depend on the budget, so this equals a run with budget n, at a
+fraction of the cost (``benchmarks.adaptive.sessions_at``). The simulated rater, its seeds
+(``default_rng([1, i])`` for session i) and the grid baseline are those of
+``benchmarks/adaptive.py`` and ``crepitus adaptive simulate``, so the numbers are comparable
+with its record. Prints one JSON line per (variant, surface) to stdout.
 
 Run: ``nice -n 19 .venv/bin/python benchmarks/adaptive_compare.py --family 1 --surfaces 4,5,6
 --sessions 20 --variant base='{}' --variant add='{"surrogate": "additive"}'``.

@@ -89,3 +89,26 @@ def averaged_knowledge_gradient(
     score = np.full(len(candidates), -np.inf)
     score[shortlist] = total
     return score
+
+
+def set_gain(
+    model: surrogate.Surrogate | surrogate.Averaged,
+    points: FloatArray,
+    who: int,
+    noise_sd: float,
+) -> FloatArray:
+    """The knowledge gradient over a small finite set: for each of ``points`` (n × d, n ≤
+    ``KG_REFERENCE``), the expected gain of the best posterior mean among ``points`` from one
+    more rating there (a ranking-and-selection rule: which of a few top stimuli to measure
+    again). Under a model average, Σ_m w_m times each member's own gain."""
+    every = np.arange(len(points))
+    if isinstance(model, surrogate.Surrogate):
+        mean, sd = model.predict(points, who)
+        return gain_at(model, points, every, mean, sd, who, noise_sd)
+    total = np.zeros(len(points))
+    for member, weight in zip(model.members, model.weights, strict=True):
+        if weight < KG_MIN_WEIGHT:
+            continue
+        mean, sd = member.predict(points, who)
+        total += weight * gain_at(member, points, every, mean, sd, who, noise_sd)
+    return total

@@ -55,6 +55,9 @@ RECOMMEND_CANDIDATES = 4096
 #: Joint posterior draws for the stopping probability.
 STOP_DRAWS = 256
 STOP_CANDIDATES = 256
+#: The replication stage's candidates lie at least this far apart (normalized units; a step
+#: of the paper's grid is 0.2–0.4): nearer ones are nearly the same stimulus.
+REPLICATE_SPACING = 0.1
 
 
 P = ParamSpec("P")
@@ -275,6 +278,8 @@ def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float
     if n >= spec.budget - spec.optimize.final_trials:
         # the last trials measure the current recommendation (the posterior-mean argmax)
         return space.from_unit(_recommended(state, space, model, who))
+    if n >= spec.budget - spec.optimize.final_trials - spec.optimize.replicate_trials:
+        return space.from_unit(_replicate(state, space, model, who))
     presented = _presented(state, space)
     rng = np.random.default_rng([spec.seed, n])
     base = _sobol(space.dimension, spec.seed + 1, ACQUISITION_CANDIDATES)
@@ -336,6 +341,36 @@ def _recommended(
     """The recommendation now (normalized; before snapping), from the chooser's fitted model."""
     model = _recommendation_model(state, space, chooser)
     return _best_of(state, model, _recommend_candidates(state, space, model, who), who)
+
+
+def top_candidates(
+    state: OptimizeState, space: ParameterSpace, model: Model, who: int
+) -> FloatArray:
+    """The replication stage's candidates (normalized, snapped): the current recommendation,
+    then the presented stimuli in order of posterior mean, each kept if it lies at least
+    ``REPLICATE_SPACING`` from every one kept before, up to ``replicate_candidates``."""
+    kept = [space.snap(_recommended(state, space, model, who))]
+    presented = _presented(state, space)
+    mean, _ = model.predict(presented, who)
+    limit = state.spec.optimize.replicate_candidates
+    for index in np.argsort(-mean, kind="stable"):
+        if len(kept) >= limit:
+            break
+        point = presented[index]
+        if min(float(np.linalg.norm(point - other)) for other in kept) >= REPLICATE_SPACING:
+            kept.append(point)
+    return np.array(kept)
+
+
+def _replicate(
+    state: OptimizeState, space: ParameterSpace, model: Model, who: int
+) -> FloatArray:
+    """The replication stage's next stimulus: among :func:`top_candidates`, the one whose
+    rating has the largest knowledge gradient over that set (the expected gain of the best
+    posterior mean among them; ties: the recommendation, listed first)."""
+    points = top_candidates(state, space, model, who)
+    score = kg.set_gain(model, points, who, state.spec.optimize.noise_sd)
+    return np.asarray(points[int(np.argmax(score))], dtype=np.float64)
 
 
 def _probability_best(

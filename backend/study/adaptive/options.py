@@ -56,6 +56,13 @@ class OptimizeOptions(_Strict):
             (docs/adaptive.md, "Recommendation").
         recommend_lcb: the recommendation maximises posterior mean − this × posterior SD
             (0, the default: the posterior-mean argmax).
+        replicate_trials: the trials before the last ``final_trials`` (these many) re-present
+            the top candidates: the current recommendation and the presented stimuli of best
+            posterior mean (``replicate_candidates`` in all, at least ``REPLICATE_SPACING``
+            apart), whichever one more rating of would most raise the expected true mean of
+            the choice among them (the knowledge gradient over that set); 0, the default:
+            none (docs/adaptive.md, "Replication").
+        replicate_candidates: how many top candidates the replication stage chooses among.
     """
 
     initial_trials: int = Field(default=8, ge=1, le=100)
@@ -76,6 +83,8 @@ class OptimizeOptions(_Strict):
     )
     recommend_length_scale: float | None = Field(default=None, gt=0.02, le=10)
     recommend_lcb: float = Field(default=0.0, ge=0, le=5)
+    replicate_trials: int = Field(default=0, ge=0, le=100)
+    replicate_candidates: int = Field(default=3, ge=2, le=10)
 
     @model_validator(mode="after")
     def _length_scales(self) -> OptimizeOptions:

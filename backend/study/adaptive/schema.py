@@ -121,11 +121,17 @@ class OptimizeSpec(_Common):
                 f"optimize.initial_trials ({self.optimize.initial_trials}) must not exceed "
                 f"budget ({self.budget})"
             )
-        planned = self.optimize.initial_trials + self.optimize.final_trials
+        options = self.optimize
+        planned = options.initial_trials + options.final_trials
         if planned > self.budget:
             raise ValueError(
                 f"optimize.initial_trials + optimize.final_trials ({planned}) must not exceed "
                 f"budget ({self.budget})"
+            )
+        if options.replicate_trials and planned + options.replicate_trials > self.budget:
+            raise ValueError(
+                "optimize.initial_trials + optimize.final_trials + optimize.replicate_trials "
+                f"({planned + options.replicate_trials}) must not exceed budget ({self.budget})"
             )
         return self
 
