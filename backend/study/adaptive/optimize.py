@@ -17,6 +17,9 @@ The procedure (docs/adaptive.md):
    projections onto every face, edge and corner of the box: the knowledge gradient (``kg``, the
    default: the expected gain of the posterior-mean argmax from one more rating), expected
    improvement over the best posterior mean at a presented stimulus (``ei``), or UCB μ + β·σ.
+   With ``replicate_trials`` (off by default), the trials before the last ``final_trials``
+   instead re-present one of the top candidates (:func:`top_candidates`), by the knowledge
+   gradient over that set; the last ``final_trials`` present the recommendation.
 3. The session stops at the budget, or once the posterior probability that the incumbent is
    within ``stop_tolerance`` of the best exceeds ``stop_probability``.
 4. The recommendation is the argmax of the posterior mean over a dense candidate set (with the

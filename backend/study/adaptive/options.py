@@ -61,7 +61,7 @@ class OptimizeOptions(_Strict):
             posterior mean (``replicate_candidates`` in all, at least ``REPLICATE_SPACING``
             apart), whichever one more rating of would most raise the expected true mean of
             the choice among them (the knowledge gradient over that set); 0, the default:
-            none (docs/adaptive.md, "Replication").
+            none (docs/adaptive.md, "Session 7").
         replicate_candidates: how many top candidates the replication stage chooses among.
     """
 

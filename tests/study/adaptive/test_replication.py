@@ -5,6 +5,9 @@ replays to the same trial; a design without the option replays as before. And th
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.stats import norm
@@ -14,6 +17,7 @@ from backend.study.adaptive import optimize
 from backend.study.adaptive.schema import OptimizeOptions, OptimizeSpec
 from backend.study.adaptive.space import ParameterSpace
 from backend.study.adaptive.surface import load_surface
+from benchmarks import adaptive_continue
 from benchmarks.adaptive import branch_point, run_trials, sessions_at
 from tests.study.adaptive.conftest import SURFACES
 from tests.study.adaptive.test_knowledge_gradient import with_options
@@ -98,3 +102,20 @@ def test_sessions_at_equals_full_runs_of_each_budget(best_spec: OptimizeSpec) ->
             state = run_trials(alone, surface, optimize.start(alone), rng, b)
             expected = best - surface.mean(optimize.recommend(state).stimulus)
             assert regrets[b][i] == pytest.approx(expected, abs=1e-12)
+
+
+def test_a_continued_stored_session_equals_a_full_run_of_the_rule(
+    best_spec: OptimizeSpec, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    surface = load_surface(SURFACES / "interior.csv", tuple(best_spec.parameters))
+    stored: list[list[dict[str, object]]] = []
+    sessions_at(best_spec, surface, [14, 16], 1, stored)  # the shipped rule, 16 trials
+    histories = tmp_path / "histories.jsonl"
+    row = {"surface": "interior", "variant": "base", "session": 0, "history": stored[0]}
+    histories.write_text(json.dumps(row) + "\n", encoding="utf-8")
+    rule = 'r3={"replicate_trials": 3}'
+    adaptive_continue.main(["--histories", str(histories), "--budgets", "14,16", "--rule", rule])
+    line = json.loads(capsys.readouterr().out.strip())
+    full = sessions_at(with_options(best_spec, replicate_trials=3), surface, [14, 16], 1)
+    assert line["median_14"] == round(full[14][0], 4)
+    assert line["median_16"] == round(full[16][0], 4)
