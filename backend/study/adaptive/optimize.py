@@ -281,7 +281,8 @@ def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float
     if n >= spec.budget - spec.optimize.final_trials:
         # the last trials measure the current recommendation (the posterior-mean argmax)
         return space.from_unit(_recommended(state, space, model, who))
-    if n >= spec.budget - spec.optimize.final_trials - spec.optimize.replicate_trials:
+    staged = n >= spec.budget - spec.optimize.final_trials - spec.optimize.replicate_trials
+    if staged and _replication_due(state, space, model, who):
         return space.from_unit(_replicate(state, space, model, who))
     presented = _presented(state, space)
     rng = np.random.default_rng([spec.seed, n])
@@ -374,6 +375,21 @@ def _replicate(
     points = top_candidates(state, space, model, who)
     score = kg.set_gain(model, points, who, state.spec.optimize.noise_sd)
     return np.asarray(points[int(np.argmax(score))], dtype=np.float64)
+
+
+def _replication_due(
+    state: OptimizeState, space: ParameterSpace, chooser: Model, who: int
+) -> bool:
+    """Whether a trial of the replication stage re-presents a top candidate: always, or with
+    ``replicate_confidence`` > 0 only once P(the recommendation is within ``stop_tolerance``
+    of the best) has reached it (else the trial is the acquisition's, as before the stage)."""
+    gate = state.spec.optimize.replicate_confidence
+    if gate <= 0:
+        return True
+    model = _recommendation_model(state, space, chooser)
+    candidates = _recommend_candidates(state, space, model, who)
+    chosen = space.snap(_best_of(state, model, candidates, who))
+    return _probability_best(state, model, candidates, chosen, who) >= gate
 
 
 def _probability_best(

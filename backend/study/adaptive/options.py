@@ -63,6 +63,9 @@ class OptimizeOptions(_Strict):
             the choice among them (the knowledge gradient over that set); 0, the default:
             none (docs/adaptive.md, "Session 7").
         replicate_candidates: how many top candidates the replication stage chooses among.
+        replicate_confidence: if above 0, a trial of the replication stage re-presents a top
+            candidate only once P(the recommendation is within ``stop_tolerance`` of the best)
+            has reached this; before, it is the acquisition's trial. 0 (the default): always.
     """
 
     initial_trials: int = Field(default=8, ge=1, le=100)
@@ -85,6 +88,7 @@ class OptimizeOptions(_Strict):
     recommend_lcb: float = Field(default=0.0, ge=0, le=5)
     replicate_trials: int = Field(default=0, ge=0, le=100)
     replicate_candidates: int = Field(default=3, ge=2, le=10)
+    replicate_confidence: float = Field(default=0.0, ge=0, lt=1)
 
     @model_validator(mode="after")
     def _length_scales(self) -> OptimizeOptions:

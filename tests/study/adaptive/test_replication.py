@@ -119,3 +119,25 @@ def test_a_continued_stored_session_equals_a_full_run_of_the_rule(
     full = sessions_at(with_options(best_spec, replicate_trials=3), surface, [14, 16], 1)
     assert line["median_14"] == round(full[14][0], 4)
     assert line["median_16"] == round(full[16][0], 4)
+
+
+def test_a_confidence_gate_replicates_only_once_the_recommendation_is_likely_best(
+    best_spec: OptimizeSpec,
+) -> None:
+    state = _run(best_spec, best_spec.budget - 4)  # the first trial of a 4-trial stage
+    probability = optimize.recommend(state).probability_best
+    assert 0.0 < probability < 0.99
+    shipped = optimize.next_trial(state)
+    always = optimize.next_trial(
+        optimize.OptimizeState(with_options(best_spec, replicate_trials=4), state.history)
+    )
+    assert always != shipped
+
+    def gated(level: float) -> dict[str, float]:
+        spec = with_options(best_spec, replicate_trials=4, replicate_confidence=level)
+        return optimize.next_trial(optimize.OptimizeState(spec, state.history))
+
+    assert gated(0.99) == shipped  # not yet likely best: the acquisition's trial
+    assert gated(probability / 2) == always  # likely enough: a top candidate again
+    with pytest.raises(ValueError):
+        OptimizeOptions(replicate_confidence=1.0)
