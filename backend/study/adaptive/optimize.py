@@ -17,9 +17,8 @@ The procedure (docs/adaptive.md):
    projections onto every face, edge and corner of the box: the knowledge gradient (``kg``, the
    default: the expected gain of the posterior-mean argmax from one more rating), expected
    improvement over the best posterior mean at a presented stimulus (``ei``), or UCB μ + β·σ.
-   With ``replicate_trials`` (off by default), the trials before the last ``final_trials``
-   instead re-present one of the top candidates (:func:`top_candidates`), by the knowledge
-   gradient over that set; the last ``final_trials`` present the recommendation.
+   The ``replicate_trials`` before the last ``final_trials`` (which present the
+   recommendation) re-present a top candidate (:mod:`.replication`; off by default).
 3. The session stops at the budget, or once the posterior probability that the incumbent is
    within ``stop_tolerance`` of the best exceeds ``stop_probability``.
 4. The recommendation is the argmax of the posterior mean over a dense candidate set (with the
@@ -32,20 +31,19 @@ Group mode: answers carry a participant code; all participants share f, each has
 from __future__ import annotations
 
 import functools
-import itertools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ParamSpec, TypeVar
 
 import numpy as np
-from scipy.stats import norm, qmc
+from scipy.stats import norm
 from threadpoolctl import ThreadpoolController
 
 from backend.study.adaptive import knowledge_gradient as kg
-from backend.study.adaptive import surrogate
+from backend.study.adaptive import replication, surrogate
 from backend.study.adaptive.schema import OptimizeSpec
-from backend.study.adaptive.space import FloatArray, ParameterSpace
+from backend.study.adaptive.space import FloatArray, ParameterSpace, projections, sobol
 from backend.study.errors import RatingRejected
 from backend.study.scale import RatingScale
 
@@ -58,9 +56,6 @@ RECOMMEND_CANDIDATES = 4096
 #: Joint posterior draws for the stopping probability.
 STOP_DRAWS = 256
 STOP_CANDIDATES = 256
-#: The replication stage's candidates lie at least this far apart (normalized units; a step
-#: of the paper's grid is 0.2–0.4): nearer ones are nearly the same stimulus.
-REPLICATE_SPACING = 0.1
 
 
 P = ParamSpec("P")
@@ -169,15 +164,6 @@ def update(state: OptimizeState, answer: Answer) -> OptimizeState:
     return OptimizeState(state.spec, (*state.history, kept))
 
 
-@functools.lru_cache(maxsize=64)
-def _sobol(dimension: int, seed: int, count: int) -> FloatArray:
-    """The first ``count`` points of a scrambled Sobol sequence (cached; read-only)."""
-    sampler = qmc.Sobol(dimension, scramble=True, seed=seed)
-    points = sampler.random(1 << max(0, (count - 1).bit_length()))[:count]
-    points.setflags(write=False)
-    return points
-
-
 def _participants(state: OptimizeState) -> dict[str, int]:
     index: dict[str, int] = {}
     for answer in state.history:
@@ -252,19 +238,6 @@ def _presented(state: OptimizeState, space: ParameterSpace) -> FloatArray:
     return np.array([space.to_unit(dict(a.stimulus)) for a in state.history])
 
 
-def _projections(point: FloatArray) -> FloatArray:
-    """``point`` moved onto every face, edge and corner of the box (3^d − 1 points: each axis
-    kept, set to 0 or set to 1). Optima on the box's boundary are common (the paper's best cell
-    lay on its grid's edge), and a random candidate set almost never holds the boundary."""
-    d = point.shape[0]
-    rows = []
-    for choice in itertools.product((None, 0.0, 1.0), repeat=d):
-        if all(c is None for c in choice):
-            continue
-        rows.append([point[i] if c is None else c for i, c in enumerate(choice)])
-    return np.array(rows, dtype=np.float64)
-
-
 @_one_blas_thread
 def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float]:
     """The stimulus (paper symbol → value) to present next to ``participant``.
@@ -275,18 +248,19 @@ def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float
     space = ParameterSpace.of(spec)
     n = len(state.history)
     if n < spec.optimize.initial_trials:
-        return space.from_unit(_sobol(space.dimension, spec.seed, spec.optimize.initial_trials)[n])
+        return space.from_unit(sobol(space.dimension, spec.seed, spec.optimize.initial_trials)[n])
     model = _fit(state, space)
     who = _participants(state).get(participant, -1)
     if n >= spec.budget - spec.optimize.final_trials:
         # the last trials measure the current recommendation (the posterior-mean argmax)
         return space.from_unit(_recommended(state, space, model, who))
-    staged = n >= spec.budget - spec.optimize.final_trials - spec.optimize.replicate_trials
-    if staged and _replication_due(state, space, model, who):
-        return space.from_unit(_replicate(state, space, model, who))
+    if n >= spec.budget - spec.optimize.final_trials - spec.optimize.replicate_trials:
+        again = _replication_trial(state, space, model, who)
+        if again is not None:
+            return space.from_unit(again)
     presented = _presented(state, space)
     rng = np.random.default_rng([spec.seed, n])
-    base = _sobol(space.dimension, spec.seed + 1, ACQUISITION_CANDIDATES)
+    base = sobol(space.dimension, spec.seed + 1, ACQUISITION_CANDIDATES)
     mean_base, _ = model.predict(base, who)
     local = np.clip(
         base[int(np.argmax(mean_base))]
@@ -294,7 +268,7 @@ def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float
         0.0,
         1.0,
     )
-    candidates = np.vstack([base, local, presented, _projections(base[int(np.argmax(mean_base))])])
+    candidates = np.vstack([base, local, presented, projections(base[int(np.argmax(mean_base))])])
     mean, sd = model.predict(candidates, who)
     options = spec.optimize
     if options.acquisition == "kg":
@@ -317,7 +291,7 @@ def next_trial(state: OptimizeState, participant: str = "P1") -> dict[str, float
 def _recommend_candidates(
     state: OptimizeState, space: ParameterSpace, model: Model, who: int
 ) -> FloatArray:
-    base = _sobol(space.dimension, state.spec.seed + 2, RECOMMEND_CANDIDATES)
+    base = sobol(space.dimension, state.spec.seed + 2, RECOMMEND_CANDIDATES)
     presented = _presented(state, space)
     coarse = np.vstack([base, presented])
     best = coarse[int(np.argmax(model.predict(coarse, who)[0]))]
@@ -325,7 +299,7 @@ def _recommend_candidates(
     local = np.clip(
         best + rng.normal(0.0, LOCAL_SPREAD / 2, (LOCAL_CANDIDATES, space.dimension)), 0.0, 1.0
     )
-    return np.vstack([coarse, local, _projections(best)])
+    return np.vstack([coarse, local, projections(best)])
 
 
 def _best_of(
@@ -347,49 +321,22 @@ def _recommended(
     return _best_of(state, model, _recommend_candidates(state, space, model, who), who)
 
 
-def top_candidates(
-    state: OptimizeState, space: ParameterSpace, model: Model, who: int
-) -> FloatArray:
-    """The replication stage's candidates (normalized, snapped): the current recommendation,
-    then the presented stimuli in order of posterior mean, each kept if it lies at least
-    ``REPLICATE_SPACING`` from every one kept before, up to ``replicate_candidates``."""
-    kept = [space.snap(_recommended(state, space, model, who))]
-    presented = _presented(state, space)
-    mean, _ = model.predict(presented, who)
-    limit = state.spec.optimize.replicate_candidates
-    for index in np.argsort(-mean, kind="stable"):
-        if len(kept) >= limit:
-            break
-        point = presented[index]
-        if min(float(np.linalg.norm(point - other)) for other in kept) >= REPLICATE_SPACING:
-            kept.append(point)
-    return np.array(kept)
-
-
-def _replicate(
-    state: OptimizeState, space: ParameterSpace, model: Model, who: int
-) -> FloatArray:
-    """The replication stage's next stimulus: among :func:`top_candidates`, the one whose
-    rating has the largest knowledge gradient over that set (the expected gain of the best
-    posterior mean among them; ties: the recommendation, listed first)."""
-    points = top_candidates(state, space, model, who)
-    score = kg.set_gain(model, points, who, state.spec.optimize.noise_sd)
-    return np.asarray(points[int(np.argmax(score))], dtype=np.float64)
-
-
-def _replication_due(
+def _replication_trial(
     state: OptimizeState, space: ParameterSpace, chooser: Model, who: int
-) -> bool:
-    """Whether a trial of the replication stage re-presents a top candidate: always, or with
-    ``replicate_confidence`` > 0 only once P(the recommendation is within ``stop_tolerance``
-    of the best) has reached it (else the trial is the acquisition's, as before the stage)."""
-    gate = state.spec.optimize.replicate_confidence
-    if gate <= 0:
-        return True
+) -> FloatArray | None:
+    """The replication stage's trial (:mod:`.replication`), or None (the acquisition's trial)
+    while P(the recommendation within ``stop_tolerance`` of the best) < ``replicate_confidence``."""
+    options = state.spec.optimize
     model = _recommendation_model(state, space, chooser)
     candidates = _recommend_candidates(state, space, model, who)
-    chosen = space.snap(_best_of(state, model, candidates, who))
-    return _probability_best(state, model, candidates, chosen, who) >= gate
+    best = space.snap(_best_of(state, model, candidates, who))
+    gate = options.replicate_confidence
+    if gate > 0 and _probability_best(state, model, candidates, best, who) < gate:
+        return None
+    top = replication.top_candidates(
+        best, _presented(state, space), chooser, who, options.replicate_candidates
+    )
+    return replication.choose(top, chooser, who, options.noise_sd)
 
 
 def _probability_best(

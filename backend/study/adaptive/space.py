@@ -3,16 +3,20 @@
 A linear parameter maps as u = (x − min)/(max − min), a log one as u = (ln x − ln min)/(ln max −
 ln min). A parameter given by ``levels`` is continuous in u for the surrogate but every stimulus
 is snapped to its nearest level. Stimuli are rounded to 6 significant digits, so a stimulus stored
-as JSON and read back is the same float. Pure and thread-safe.
+as JSON and read back is the same float. :func:`sobol` and :func:`projections` give the
+chooser's candidate points in those coordinates. Pure and thread-safe.
 """
 
 from __future__ import annotations
 
+import functools
+import itertools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from scipy.stats import qmc
 
 from backend.model.params import StickSlipParams
 from backend.study.adaptive.schema import OptimizeSpec, ParameterSpec
@@ -75,3 +79,25 @@ class ParameterSpace:
     def params(self, stimulus: dict[str, float]) -> StickSlipParams:
         """The full model (J, k_r, T_k, T_smax) of a stimulus."""
         return StickSlipParams.from_symbols({**self.fixed, **stimulus})
+
+
+def projections(point: FloatArray) -> FloatArray:
+    """``point`` moved onto every face, edge and corner of the box (3^d − 1 points: each axis
+    kept, set to 0 or set to 1). Optima on the box's boundary are common (the paper's best cell
+    lay on its grid's edge), and a random candidate set almost never holds the boundary."""
+    d = point.shape[0]
+    rows = []
+    for choice in itertools.product((None, 0.0, 1.0), repeat=d):
+        if all(c is None for c in choice):
+            continue
+        rows.append([point[i] if c is None else c for i, c in enumerate(choice)])
+    return np.array(rows, dtype=np.float64)
+
+
+@functools.lru_cache(maxsize=64)
+def sobol(dimension: int, seed: int, count: int) -> FloatArray:
+    """The first ``count`` points of a scrambled Sobol sequence (cached; read-only)."""
+    sampler = qmc.Sobol(dimension, scramble=True, seed=seed)
+    points = sampler.random(1 << max(0, (count - 1).bit_length()))[:count]
+    points.setflags(write=False)
+    return points

@@ -9,7 +9,7 @@ import pytest
 
 from backend.study.adaptive import optimize
 from backend.study.adaptive.schema import OptimizeOptions, OptimizeSpec
-from backend.study.adaptive.space import ParameterSpace
+from backend.study.adaptive.space import ParameterSpace, projections
 from benchmarks.adaptive import PLACES, family_surface
 from tests.study.adaptive.test_knowledge_gradient import with_options
 from tests.study.adaptive.test_optimize import _run
@@ -17,7 +17,7 @@ from tests.study.adaptive.test_optimize import _run
 
 def test_projections_put_a_point_on_every_face_edge_and_corner() -> None:
     point = np.array([0.3, 0.6, 0.8])
-    rows = optimize._projections(point)
+    rows = projections(point)
     assert len({tuple(r) for r in rows}) == 3**3 - 1
     for row in rows:
         moved = [i for i in range(3) if row[i] != point[i]]

@@ -13,7 +13,7 @@ import pytest
 from scipy.stats import norm
 
 from backend.study.adaptive import knowledge_gradient as kg
-from backend.study.adaptive import optimize
+from backend.study.adaptive import optimize, replication
 from backend.study.adaptive.schema import OptimizeOptions, OptimizeSpec
 from backend.study.adaptive.space import ParameterSpace
 from backend.study.adaptive.surface import load_surface
@@ -35,15 +35,20 @@ def test_the_replication_stage_re_presents_a_top_candidate(best_spec: OptimizeSp
     state = _run(best_spec, spec.budget - 5)
     staged = optimize.OptimizeState(spec, state.history)
     model = optimize.fit_surrogate(staged)
-    top = optimize.top_candidates(staged, space, model, -1)
+    recommended = space.to_unit(optimize.recommend(staged).stimulus)
+    presented = np.array([space.to_unit(dict(a.stimulus)) for a in state.history])
+    top = replication.top_candidates(recommended, presented, model, -1, 3)
     # the recommendation first, then presented stimuli in order of posterior mean, spread out
     assert len(top) == 3
-    assert space.from_unit(top[0]) == optimize.recommend(staged).stimulus
-    presented = [space.to_unit(dict(a.stimulus)) for a in state.history]
+    assert np.array_equal(top[0], recommended)
     for point in top[1:]:
         assert any(np.allclose(point, p) for p in presented)
     distances = [np.linalg.norm(a - b) for i, a in enumerate(top) for b in top[i + 1 :]]
-    assert min(distances) >= optimize.REPLICATE_SPACING
+    assert min(distances) >= replication.REPLICATE_SPACING
+    # the first presented stimulus kept is the one of best posterior mean
+    best_presented = presented[int(np.argmax(model.predict(presented, -1)[0]))]
+    assert np.linalg.norm(best_presented - recommended) >= replication.REPLICATE_SPACING
+    assert np.array_equal(top[1], best_presented)
     means, _ = model.predict(top[1:], -1)
     assert list(means) == sorted(means, reverse=True)
     # the trial is the candidate of largest knowledge gradient over that set
@@ -51,6 +56,7 @@ def test_the_replication_stage_re_presents_a_top_candidate(best_spec: OptimizeSp
     gains = kg.set_gain(model, top, -1, spec.optimize.noise_sd)
     assert np.all(gains >= -1e-9)
     assert chosen == space.from_unit(top[int(np.argmax(gains))])
+    assert chosen == space.from_unit(replication.choose(top, model, -1, spec.optimize.noise_sd))
     # a stored state (kill -9, restart) gives the same trial
     assert optimize.next_trial(optimize.OptimizeState.from_dict(staged.to_dict())) == chosen
 
