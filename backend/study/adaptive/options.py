@@ -58,10 +58,10 @@ class OptimizeOptions(_Strict):
             (0, the default: the posterior-mean argmax).
         replicate_trials: the trials before the last ``final_trials`` (these many) re-present
             the top candidates: the current recommendation and the presented stimuli of best
-            posterior mean (``replicate_candidates`` in all, at least ``REPLICATE_SPACING``
-            apart), whichever one more rating of would most raise the expected true mean of
-            the choice among them (the knowledge gradient over that set); 0, the default:
-            none (docs/adaptive.md, "Session 7").
+            posterior mean (``replicate_candidates`` in all, at least
+            ``replication.REPLICATE_SPACING`` apart), whichever one more rating of would most
+            raise the expected true mean of the choice among them (the knowledge gradient over
+            that set); 0, the default: none (docs/adaptive.md, "Session 7").
         replicate_candidates: how many top candidates the replication stage chooses among.
         replicate_confidence: if above 0, a trial of the replication stage re-presents a top
             candidate only once P(the recommendation is within ``stop_tolerance`` of the best)
