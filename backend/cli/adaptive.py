@@ -17,11 +17,15 @@ import argparse
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from backend.cli import CliError
 from backend.hardware.profile import DEFAULT_PROFILE_PATH, ProfileError, load_profile
 from backend.model.knee import KneeConfig
 from backend.study.errors import DesignError
+
+if TYPE_CHECKING:
+    from backend.study.adaptive.schema import OptimizeSpec, ThresholdSpec
 
 NAME = "adaptive"
 HELP = "Adaptive designs (optimize, threshold): simulate sessions offline."
@@ -107,13 +111,12 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _simulate(args: argparse.Namespace) -> int:
-    # Imported here: every crepitus command imports this module at start, and scikit-learn,
-    # questplus and xarray take seconds to import: the simulation is imported only once the
-    # arguments and the design are checked, so that bad input is told at once.
+def _checked_spec(args: argparse.Namespace) -> OptimizeSpec | ThresholdSpec:
+    """The design of ``--experiment`` with ``--trials`` applied, and the numeric arguments,
+    checked against the device; raises CliError with one line."""
     from pydantic import ValidationError
 
-    from backend.study.adaptive.schema import DeviceLimits, OptimizeSpec, load_adaptive
+    from backend.study.adaptive.schema import DeviceLimits, load_adaptive
 
     if args.sessions < 1:
         raise CliError(f"--sessions must be ≥ 1, got {args.sessions}")
@@ -133,6 +136,16 @@ def _simulate(args: argparse.Namespace) -> int:
     except ValidationError as error:
         first = error.errors(include_url=False)[0]
         raise CliError(f"--trials: {first['msg'].removeprefix('Value error, ')}") from None
+    return spec
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    # Imported here: every crepitus command imports this module at start, and scikit-learn,
+    # questplus and xarray take seconds to import: the simulation is imported only once the
+    # arguments and the design are checked, so that bad input is told at once.
+    from backend.study.adaptive.schema import OptimizeSpec
+
+    spec = _checked_spec(args)
     if isinstance(spec, OptimizeSpec):
         if args.surface is None or args.observer is not None:
             raise CliError(
