@@ -4,13 +4,15 @@ Runs a set of scenarios on a :class:`~backend.clock.VirtualClock` and records, f
 trace column (as bytes), the recording's quality, the live stream's batches, every sample the
 loop read and every command it wrote (the device exchange), the loop's timing snapshot and
 the faults, e-stop and cut reasons. ``--save FILE`` writes them (pickled); ``--compare FILE``
-runs the scenarios again and names every difference from the saved run (exit 1 if any).
+runs the scenarios again and prints, as JSON, whether each is identical and its first
+differences from the saved run (exit 1 if any).
 
-Save from the previous version, then compare after each change of the hot path:
+Save from the previous version (a checkout of it at PREVIOUS), then compare after each change
+of the hot path:
 
-    PYTHONPATH=/work/main .venv/bin/python benchmarks/trace_parity.py --tree /work/main \\
-        --save /tmp/parity_main.pickle
-    .venv/bin/python benchmarks/trace_parity.py --compare /tmp/parity_main.pickle
+    PYTHONPATH=PREVIOUS .venv/bin/python benchmarks/trace_parity.py --tree PREVIOUS \\
+        --save /tmp/parity_previous.pickle
+    .venv/bin/python benchmarks/trace_parity.py --compare /tmp/parity_previous.pickle
 
 Floats are compared as their bit patterns (``float.hex``; NaN equals NaN of the same bits).
 Scenarios: a host-rendered trial (the paper's model), a device-rendered trial (a rendering
@@ -22,6 +24,7 @@ calibration sweep, and a trial past its recording's capacity.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import pickle
 import sys
@@ -278,16 +281,13 @@ def main() -> None:
         print(f"saved {len(results)} scenarios to {ARGS.save}")
         return
     saved = pickle.loads(ARGS.compare.read_bytes())
-    failed = False
+    report: dict[str, dict[str, object]] = {}
     for name in names:
         found: list[str] = []
         differences(saved[name], results[name], name, found)
-        status = "identical" if not found else f"{len(found)} difference(s)"
-        print(f"{name}: {status}")
-        for line in found[:12]:
-            print(f"  {line}")
-        failed = failed or bool(found)
-    sys.exit(1 if failed else 0)
+        report[name] = {"identical": not found, "differences": found[:12]}
+    print(json.dumps({"benchmark": "trace_parity", "scenarios": report}, indent=2))
+    sys.exit(0 if all(r["identical"] for r in report.values()) else 1)
 
 
 if __name__ == "__main__":
