@@ -21,14 +21,8 @@ from backend.model.stick_slip import (
     step,
     step_with_events,
 )
+from tests.model.strategies import params_strategy
 
-params_strategy = st.builds(
-    lambda inertia, k_r, t_smax, ratio: StickSlipParams(inertia, k_r, ratio * t_smax, t_smax),
-    st.floats(1e-4, 0.1),
-    st.floats(5.0, 500.0),
-    st.floats(0.05, 2.0),
-    st.floats(0.0, 0.95),
-)
 state_strategy = st.builds(
     lambda theta, theta_dot, phase, direction, phi, phi_dot: StickSlipState(
         theta, theta_dot, phase, direction if phase is Phase.SLIP else 0, phi, phi_dot

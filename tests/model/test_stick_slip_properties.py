@@ -11,14 +11,8 @@ from hypothesis import strategies as st
 
 from backend.model.params import StickSlipParams
 from backend.model.stick_slip import Phase, initial_state, step
+from tests.model.strategies import params_strategy
 
-params_strategy = st.builds(
-    lambda inertia, k_r, t_smax, ratio: StickSlipParams(inertia, k_r, ratio * t_smax, t_smax),
-    st.floats(1e-4, 0.1),
-    st.floats(5.0, 500.0),
-    st.floats(0.05, 2.0),
-    st.floats(0.0, 0.95),
-)
 # A shaft motion: a sum of two sinusoids plus a drift, sampled at a random period.
 motion_strategy = st.tuples(
     st.floats(0.0, 1.0), st.floats(0.1, 5.0),

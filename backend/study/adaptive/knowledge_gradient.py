@@ -80,15 +80,24 @@ def averaged_knowledge_gradient(
     mixture mean + 2 SD (−∞ elsewhere). Members of weight below ``KG_MIN_WEIGHT`` are left
     out (their share of the gain is at most that fraction of theirs)."""
     shortlist = _shortlist(mean, sd)
-    total = np.zeros(len(shortlist))
+    score = np.full(len(candidates), -np.inf)
+    score[shortlist] = _weighted_gain(model, candidates, shortlist, who, noise_sd)
+    return score
+
+
+def _weighted_gain(
+    model: surrogate.Averaged, points: FloatArray, chosen: npt.NDArray[np.intp], who: int,
+    noise_sd: float,
+) -> FloatArray:
+    """Σ_m w_m · (member m's gain at ``points[chosen]``, that member being the truth), over
+    the members of weight ≥ ``KG_MIN_WEIGHT``."""
+    total = np.zeros(len(chosen))
     for member, weight in zip(model.members, model.weights, strict=True):
         if weight < KG_MIN_WEIGHT:
             continue
-        m, s = member.predict(candidates, who)
-        total += weight * gain_at(member, candidates, shortlist, m, s, who, noise_sd)
-    score = np.full(len(candidates), -np.inf)
-    score[shortlist] = total
-    return score
+        mean, sd = member.predict(points, who)
+        total += weight * gain_at(member, points, chosen, mean, sd, who, noise_sd)
+    return total
 
 
 def set_gain(
@@ -105,10 +114,4 @@ def set_gain(
     if isinstance(model, surrogate.Surrogate):
         mean, sd = model.predict(points, who)
         return gain_at(model, points, every, mean, sd, who, noise_sd)
-    total = np.zeros(len(points))
-    for member, weight in zip(model.members, model.weights, strict=True):
-        if weight < KG_MIN_WEIGHT:
-            continue
-        mean, sd = member.predict(points, who)
-        total += weight * gain_at(member, points, every, mean, sd, who, noise_sd)
-    return total
+    return _weighted_gain(model, points, every, who, noise_sd)
