@@ -1,6 +1,6 @@
 # The two commands of the README:  `make lab`  and  `make test`.
 PY := .venv/bin/python
-.PHONY: lab test setup setup-test lint firmware
+.PHONY: lab test setup setup-test lint firmware compiled
 
 setup:
 	bash scripts/setup.sh
@@ -18,3 +18,7 @@ test: firmware
 # (firmware/build/stm32f4/crepitus.elf), plus the QEMU build (firmware/build/qemu/).
 firmware: setup-test
 	$(MAKE) -C firmware all
+
+# The compiled control path (backend/compiled.py), rebuilt when a source it was built from changed.
+compiled:
+	$(PY) scripts/build_compiled.py

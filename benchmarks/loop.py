@@ -41,6 +41,12 @@ each run's reference (target: a median of at most 0.5 s of CPU for the 60 s tria
 
     .venv/bin/python benchmarks/loop.py --virtual-trial 60 --repeat 5 --baseline /path/to/main
 
+``--pure-baseline`` instead takes this checkout's sources as the baseline
+(``CREPITUS_PURE_PYTHON=1``: the loop not compiled, ``backend/compiled.py``); each run's JSON
+says whether it ran compiled.
+
+    .venv/bin/python benchmarks/loop.py --virtual-trial 60 --repeat 5 --pure-baseline
+
 The same trial's instructions per tick, by part and robust to the machine's load, are counted
 by ``benchmarks/tick_instructions.py`` (callgrind); ``benchmarks/trace_parity.py`` checks that
 a change of the hot path leaves every trace, live batch and device exchange bit for bit.
@@ -65,6 +71,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from backend.clock import VirtualClock  # noqa: E402
+from backend.compiled import PURE_ENV  # noqa: E402
 from backend.control import (  # noqa: E402
     Controller,
     ControllerError,
@@ -435,6 +442,7 @@ def virtual_trial(seconds: float, repeat: int) -> dict[str, object]:
     return {
         "virtual_seconds": seconds,
         "repeat": repeat,
+        "compiled": _compiled(),
         "target_wall_s": "well under 1",
         "trial_wall_s_median": _median(trial),
         "trial_cpu_s_median": _median(trial_cpu),
@@ -446,25 +454,33 @@ def virtual_trial(seconds: float, repeat: int) -> dict[str, object]:
     }
 
 
-def _trial_in_process(tree: Path, seconds: float) -> dict[str, object]:
+def _trial_in_process(tree: Path, seconds: float, pure: bool = False) -> dict[str, object]:
     """One repeat of ``--virtual-trial`` by the benchmark of checkout ``tree``, in a fresh
-    process (its own code and host library: ``tree`` may be the previous version)."""
+    process (its own code and host library: ``tree`` may be the previous version); with
+    ``pure``, from the sources even where the compiled control path is built."""
     command = [sys.executable, str(tree / "benchmarks" / "loop.py")]
     command += ["--virtual-trial", str(seconds), "--repeat", "1"]
     env = {**os.environ, "PYTHONPATH": str(tree), "PYTHONDONTWRITEBYTECODE": "1"}
+    env.pop(PURE_ENV, None)
+    if pure:
+        env[PURE_ENV] = "1"
     done = subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True, check=True)
     result: dict[str, object] = json.loads(done.stdout)
     return result
 
 
-def virtual_trial_against(seconds: float, repeat: int, baseline: Path) -> dict[str, object]:
-    """The virtual-time trial of this checkout and of ``baseline`` (the previous version),
-    each repeat a fresh process of each, alternately, so the machine's drifting load hits
-    both; medians of the trial's CPU and wall seconds and of each run's Python reference."""
+def virtual_trial_against(seconds: float, repeat: int, baseline: Path | None) -> dict[str, object]:
+    """The virtual-time trial of this checkout and of ``baseline`` (the previous version; None:
+    this checkout's sources, not compiled), each repeat a fresh process of each, alternately,
+    so the machine's drifting load hits both; medians of the trial's CPU and wall seconds and
+    of each run's Python reference."""
     runs: dict[str, list[dict[str, object]]] = {"this": [], "baseline": []}
     for _ in range(repeat):
         runs["this"].append(_trial_in_process(ROOT, seconds))
-        runs["baseline"].append(_trial_in_process(baseline, seconds))
+        if baseline is None:
+            runs["baseline"].append(_trial_in_process(ROOT, seconds, pure=True))
+        else:
+            runs["baseline"].append(_trial_in_process(baseline, seconds))
 
     def med(name: str, key: str) -> float:
         return _median([float(r[key]) for r in runs[name]])  # type: ignore[arg-type]
@@ -473,7 +489,9 @@ def virtual_trial_against(seconds: float, repeat: int, baseline: Path) -> dict[s
     return {
         "virtual_seconds": seconds,
         "repeat": repeat,
-        "baseline": str(baseline),
+        "baseline": str(baseline) if baseline is not None else f"the sources ({PURE_ENV}=1)",
+        "compiled": runs["this"][0].get("compiled"),
+        "baseline_compiled": runs["baseline"][0].get("compiled"),
         "target_cpu_s": 0.5,
         "trial_cpu_s_median": cpu,
         "trial_wall_s_median": med("this", "trial_wall_s_median"),
@@ -488,6 +506,15 @@ def virtual_trial_against(seconds: float, repeat: int, baseline: Path) -> dict[s
         "trial_cpu_s_each": [r["trial_cpu_s_median"] for r in runs["this"]],
         "baseline_trial_cpu_s_each": [r["trial_cpu_s_median"] for r in runs["baseline"]],
     }
+
+
+def _compiled() -> bool | None:
+    """Whether this process runs the compiled control path (None: a tree from before it)."""
+    try:
+        from backend import compiled
+    except ImportError:
+        return None
+    return compiled.status().active
 
 
 def _median(values: list[float]) -> float:
@@ -545,6 +572,11 @@ def main() -> None:
         help="time a trial of SECONDS in virtual time instead (see the docstring)",
     )
     parser.add_argument(
+        "--pure-baseline",
+        action="store_true",
+        help="with --virtual-trial: time this checkout's sources too (not compiled), alternately",
+    )
+    parser.add_argument(
         "--baseline",
         type=Path,
         default=None,
@@ -553,7 +585,7 @@ def main() -> None:
     )
     args = parser.parse_args()
     if args.virtual_trial is not None:
-        if args.baseline is not None:
+        if args.baseline is not None or args.pure_baseline:
             result = virtual_trial_against(args.virtual_trial, args.repeat, args.baseline)
         else:
             result = virtual_trial(args.virtual_trial, args.repeat)

@@ -273,12 +273,21 @@ def differences(saved: Any, now: Any, where: str, out: list[str]) -> None:
         out.append(f"{where}: {saved!r:.120} → {now!r:.120}")
 
 
+def _compiled() -> bool | None:
+    """Whether this run used the compiled control path (None: a tree from before it)."""
+    try:
+        from backend import compiled
+    except ImportError:
+        return None
+    return compiled.status().active
+
+
 def main() -> None:
     names = ARGS.only.split(",") if ARGS.only else list(SCENARIOS)
     results = {name: canonical(scenario(name)) for name in names}
     if ARGS.save is not None:
         ARGS.save.write_bytes(pickle.dumps(results))
-        print(f"saved {len(results)} scenarios to {ARGS.save}")
+        print(f"saved {len(results)} scenarios to {ARGS.save} (compiled: {_compiled()})")
         return
     saved = pickle.loads(ARGS.compare.read_bytes())
     report: dict[str, dict[str, object]] = {}
@@ -286,7 +295,11 @@ def main() -> None:
         found: list[str] = []
         differences(saved[name], results[name], name, found)
         report[name] = {"identical": not found, "differences": found[:12]}
-    print(json.dumps({"benchmark": "trace_parity", "scenarios": report}, indent=2))
+    print(
+        json.dumps(
+            {"benchmark": "trace_parity", "compiled": _compiled(), "scenarios": report}, indent=2
+        )
+    )
     sys.exit(0 if all(r["identical"] for r in report.values()) else 1)
 
 

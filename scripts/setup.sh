@@ -45,3 +45,9 @@ if [ "${#missing[@]}" -gt 0 ]; then
     apt_install "${missing[@]}"
 fi
 make -s -C firmware host
+
+# The compiled control path (backend/compiled.py): the 1 kHz loop's modules built by mypyc
+# (the pinned mypy) into build/compiled/. Where the build fails or a source has changed since,
+# the lab runs the sources, which give the same traces to the bit.
+.venv/bin/python scripts/build_compiled.py \
+    || echo "setup: the compiled control path was not built; the lab runs its sources" >&2

@@ -147,6 +147,10 @@ def _serve(args: argparse.Namespace, settings: Settings, app: FastAPI) -> int:
         f"data {settings.data_dir}",
         flush=True,
     )
+    from backend import compiled
+
+    path = compiled.status()
+    print(f"  control path: {'compiled' if path.active else 'sources'} ({path.reason})")
     print(f"  experimenter console: {base}/{key}", flush=True)
     print(f"  participant tablet:   {base}/participant  (pair with the code on the console)")
     if settings.auth_required:

@@ -61,6 +61,13 @@ class TrialRecording:
     def __len__(self) -> int:
         return len(self.columns["t"])
 
+    def __reduce__(self) -> tuple[type[TrialRecording], tuple[object, ...]]:
+        """Pickled as its fields, given again to the constructor: it crosses the controller
+        process's pipe, and a frozen class compiled by mypyc cannot be restored field by
+        field (``backend/compiled.py``)."""
+        fields = (self.trial_key, self.columns, self.truncated, self.quality)
+        return (TrialRecording, (*fields, self.renderer, self.render_rate_hz))
+
 
 def _queued_layout(
     types: list[np.dtype[Any]], names: list[str], component_columns: tuple[str, ...]

@@ -22,6 +22,8 @@ import threading
 from collections import deque
 from typing import Final
 
+from mypy_extensions import mypyc_attr
+
 from backend.clock import REAL_CLOCK, Clock
 from backend.hardware.device import Command, DeviceError, DeviceInfo, LinkCounters, Sample
 from backend.hardware.firmware_board import FirmwareBoard
@@ -48,6 +50,7 @@ if Sample._fields[9:] != ("torque", "phase", "slip_events", "theta") or tuple(
 _MAX_PENDING: Final = 64
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)  # tests and benchmarks wrap it
 class SimulatedDevice:
     """A :class:`~backend.hardware.device.Device` backed by the simulated knee.
 

@@ -1,6 +1,7 @@
 """The trial recorder (columns of the one trace schema, truncation, quality)."""
 
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -21,6 +22,24 @@ def test_recorder_keeps_rows_then_truncates() -> None:
     np.testing.assert_allclose(recording.columns["torque_commanded"], [0.4] * 3)
     assert recording.columns["phase"].tolist() == [0, 1, 0]
     assert all(recording.columns[n].dtype == d for n, d in TRACE_DTYPES.items())
+
+
+def test_a_recording_crosses_a_pickle_with_every_field() -> None:
+    """The controller process sends recordings through a pipe (pickled), compiled or not."""
+    recorder = TrialRecorder("k", capacity=3, renderer="device", render_rate_hz=4000.0)
+    for i in range(2):
+        recorder.append(i * 0.001, 0.1 * i, 1.0, 0.01, 0.5, 0.4, 0.2, i % 2, 7)
+    recording = recorder.recording()
+    back = pickle.loads(pickle.dumps(recording))
+    assert type(back) is type(recording)
+    assert (back.trial_key, back.truncated, back.renderer, back.render_rate_hz) == (
+        "k", False, "device", 4000.0,
+    )  # fmt: skip
+    assert dict(back.quality) == dict(recording.quality) and back.quality
+    assert list(back.columns) == list(recording.columns)
+    for name, column in recording.columns.items():
+        assert back.columns[name].dtype == column.dtype
+        assert back.columns[name].tobytes() == column.tobytes()
 
 
 def test_quality_counts_new_samples_gaps_saturation_and_the_link() -> None:

@@ -171,7 +171,7 @@ def _stiffness(params: ContractureParams) -> float:
     return params.k0 + params.max_torque / params.delta
 
 
-KIND_SPEC = ComponentKind(
+KIND_SPEC: ComponentKind = ComponentKind(
     kind=KIND,
     params_type=ContractureParams,
     from_table=from_table,

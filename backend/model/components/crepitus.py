@@ -235,7 +235,7 @@ def theta_phase(state: CrepitusState | StickSlipState) -> tuple[float, int]:
     return first.theta, int(first.phase)
 
 
-KIND_SPEC = ComponentKind(
+KIND_SPEC: ComponentKind = ComponentKind(
     kind=KIND,
     params_type=CrepitusParams,
     from_table=from_table,

@@ -130,7 +130,7 @@ def as_table(params: RigidityParams) -> dict[str, Any]:
     return {name: getattr(params, name) for name in _FIELDS}
 
 
-KIND_SPEC = ComponentKind(
+KIND_SPEC: ComponentKind = ComponentKind(
     kind=KIND,
     params_type=RigidityParams,
     from_table=from_table,

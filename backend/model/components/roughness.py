@@ -178,7 +178,7 @@ def as_table(params: RoughnessParams) -> dict[str, Any]:
     }
 
 
-KIND_SPEC = ComponentKind(
+KIND_SPEC: ComponentKind = ComponentKind(
     kind=KIND,
     params_type=RoughnessParams,
     from_table=from_table,

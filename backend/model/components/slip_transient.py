@@ -199,7 +199,7 @@ def as_table(params: SlipTransientParams) -> dict[str, Any]:
     }
 
 
-KIND_SPEC = ComponentKind(
+KIND_SPEC: ComponentKind = ComponentKind(
     kind=KIND,
     params_type=SlipTransientParams,
     from_table=from_table,

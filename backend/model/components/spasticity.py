@@ -182,7 +182,7 @@ def as_table(params: SpasticityParams) -> dict[str, Any]:
     return {name: getattr(params, name) for name in _FIELDS}
 
 
-KIND_SPEC = ComponentKind(
+KIND_SPEC: ComponentKind = ComponentKind(
     kind=KIND,
     params_type=SpasticityParams,
     from_table=from_table,
