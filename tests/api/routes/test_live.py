@@ -24,10 +24,14 @@ def test_live_batches_carry_velocity_torque_phase_and_wall_time(client: TestClie
         assert set(message["phase"]) <= {0, 1}
         assert abs(message["wall_time"][-1] - time.time()) < 5.0
     times = [t for m in messages for t in m["t"]]
-    assert times == sorted(times)
-    gaps = [b - a for a, b in itertools.pairwise(times)]
-    # Decimated to 200 Hz: no two samples closer than 3/4 of 5 ms of device time.
-    assert min(gaps) >= 0.75 * 0.005 - 1e-6
+    assert all(b > a for a, b in itertools.pairwise(times))
+    # Decimated to 200 Hz on a grid (tests/control/test_live.py, in virtual time): whatever
+    # this loaded machine's real clock does to the loop, each kept tick takes its own 5 ms
+    # cell, up to a tick accepted 0.5 ms early, so n samples span more than (n - 2) cells.
+    # (A tick kept late on the grid may lie closer than 5 ms to the next one.)
+    period_s, early_s = 0.005, 0.0005
+    assert len(times) >= 10
+    assert len(times) - 1 < (times[-1] - times[0] + early_s) / period_s + 1
 
 
 def test_participant_and_unknown_tokens_are_refused(client: TestClient) -> None:
