@@ -109,7 +109,7 @@ def check_build(build_dir: Path, root: Path = ROOT) -> tuple[dict[str, Path] | N
     missing = sorted(name for name, path in paths.items() if not path.is_file())
     if missing or not set(MODULES) <= set(paths):
         return None, "the build is incomplete; run make compiled"
-    return paths, f"built from this tree ({build_dir})"
+    return paths, f"built from this tree, in {build_dir}"
 
 
 class _BuiltFinder:
