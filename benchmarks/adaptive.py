@@ -6,7 +6,7 @@
   run. Surfaces: the two shipped ones and ``--random`` random smooth surfaces drawn here (bumps,
   quadratic bowls, sums of random cosines; optima inside and on the box), and ``--family-surfaces``
   of each seeded family in ``--family`` (``family_surface``; family 1 is the one choices were
-  compared on; families 2–6, the default, are held out). Surfaces run in ``--jobs``
+  compared on; families 2–7, the default, are held out). Surfaces run in ``--jobs``
   processes. Each session runs once to 54 trials; its 20-trial regret is the recommendation of
   a copy that branched off at trial 20's ``branch_point`` (20 − ``final_trials`` −
   ``replicate_trials``) and ran a 20-trial budget's last trials (``sessions_at``: the same as a
@@ -96,8 +96,13 @@ FAMILY_TUNING = 1
 #: same generator) and 5 (``shaped_surface``: other shapes) were added, unseen, before the
 #: recommendation rule of session 6 was studied (docs/adaptive.md, "Benchmark"); family 6
 #: (``mixed_surface``: mixtures of shapes) was added, unseen, and run once with the shipped
-#: chooser before anything of session 7 was tried, and is not tuned on.
-FAMILY_HELD_OUT = (2, 3, 4, 5, 6)
+#: chooser before anything of session 7 was tried; family 7 (``held_out_surface``: plateaus
+#: with a narrow top, skewed peaks, optima near but off a paper cell, multiplicative
+#: interactions) was added, unseen, and run once with the shipped chooser before anything of
+#: session 8 was tried, and is not tuned on (session 8 tuned on families 1, 5 and 6).
+FAMILY_HELD_OUT = (2, 3, 4, 5, 6, 7)
+#: Family 7's shapes, by ``index % 4``.
+SHAPES_7 = ("plateau_top", "skewed", "off_cell", "product")
 #: Family 5's shapes, by ``index % 4``.
 SHAPES = ("ridge", "plateau", "near_cell", "two_peaks")
 #: Where a family surface's optimum lies, in turn: inside the box, on a face, on an edge, at a
@@ -111,7 +116,8 @@ def family_surface(
     """Surface ``index`` of the seeded family ``family``: a smooth rating surface over the
     normalized box (ratings 1–3), drawn from ``default_rng([20261213, family, index])``.
     Family 5 is :func:`shaped_surface` (it needs ``cells``, the paper grid's cells in
-    normalized coordinates, ``paper_cells``), family 6 :func:`mixed_surface`; every other
+    normalized coordinates, ``paper_cells``), family 6 :func:`mixed_surface`, family 7
+    :func:`held_out_surface` (it needs ``cells`` too); every other
     family is drawn as follows.
 
     Its optimum is aimed ``PLACES[index % 4]``: for a face, edge or corner, the peak's centre
@@ -130,6 +136,10 @@ def family_surface(
         return shaped_surface(index, dimension, cells)
     if family == 6:
         return mixed_surface(index, dimension)
+    if family == 7:
+        if cells is None:
+            raise ValueError("family 7 needs the paper grid's cells (paper_cells)")
+        return held_out_surface(index, dimension, cells)
     rng = np.random.default_rng([20261213, family, index])
     d = dimension
     place = PLACES[index % 4]
@@ -315,6 +325,79 @@ def mixed_surface(index: int, dimension: int) -> Callable[[np.ndarray], float]:
         return np.asarray(total, dtype=np.float64)
 
     return _rescaled(rng, d, core, top_range=(2.3, 2.95), spread_range=(0.5, 1.5))
+
+
+def held_out_surface(
+    index: int, dimension: int, cells: np.ndarray
+) -> Callable[[np.ndarray], float]:
+    """Family 7, surface ``index``: shapes of another character than families 1–6, drawn from
+    ``default_rng([20261213, 7, index])`` by ``SHAPES_7[index % 4]`` (held out: defined and run
+    once with the shipped chooser before session 8 tried anything; never tuned on):
+
+    * ``plateau_top``: a broad flat plateau (a logistic of an anisotropic distance, radius
+      0.3–0.5, edge 0.04–0.1, centred in [0.1, 0.9]^d) at 0.6–0.85 of the height, with a
+      narrow peak (widths 0.07–0.15) somewhere on it: the best region is small, the near-best
+      one large;
+    * ``skewed``: an asymmetric (split-normal) rotated peak, on each axis steep on one side
+      (width 0.08–0.2) and shallow on the other (0.4–0.9), centred in [−0.15, 1.15]^d;
+    * ``off_cell``: a bump (widths 0.25–0.5, rotated) centred 0.1–0.2 (normalized distance)
+      from a random cell of the paper grid (``cells``), in a random direction: near a cell
+      but not on it;
+    * ``product``: a product of 1-D bumps, ∏_i (b_i + (1 − b_i)·exp(−½((u_i − c_i)/w_i)²)),
+      floors b_i 0–0.5, widths 0.2–0.6, centres in [−0.1, 1.1]: multiplicative interactions
+      (a high rating only where every factor is right), which the additive prior lacks.
+
+    Each then has the ripple and rescaling of ``family_surface`` (best 2.4–2.9, range
+    0.7–1.4). Nothing here reads the chooser.
+    """
+    rng = np.random.default_rng([20261213, 7, index])
+    d = dimension
+    shape = SHAPES_7[index % 4]
+    rotation, _ = np.linalg.qr(rng.normal(size=(d, d)))
+    if shape == "plateau_top":
+        centre = rng.uniform(0.1, 0.9, d)
+        axes = rng.uniform(0.7, 1.3, d)
+        radius, edge = rng.uniform(0.3, 0.5), rng.uniform(0.04, 0.1)
+        level = rng.uniform(0.6, 0.85)
+        peak = np.clip(centre + rng.uniform(-0.25, 0.25, d), 0.0, 1.0)
+        peak_width = rng.uniform(0.07, 0.15, d)
+
+        def core(u: np.ndarray) -> np.ndarray:
+            r = np.sqrt(np.sum((((u - centre) @ rotation) / axes) ** 2, axis=1))
+            spike = np.exp(-0.5 * np.sum(((u - peak) / peak_width) ** 2, axis=1))
+            return np.asarray(level / (1.0 + np.exp((r - radius) / edge)) + (1 - level) * spike)
+
+    elif shape == "skewed":
+        centre = rng.uniform(-0.15, 1.15, d)
+        steep, shallow = rng.uniform(0.08, 0.2, d), rng.uniform(0.4, 0.9, d)
+        steep_above = rng.random(d) < 0.5
+
+        def core(u: np.ndarray) -> np.ndarray:
+            z = (u - centre) @ rotation
+            above = z > 0
+            width = np.where(above == steep_above, steep, shallow)
+            return np.asarray(np.exp(-0.5 * np.sum((z / width) ** 2, axis=1)))
+
+    elif shape == "off_cell":
+        direction = rng.normal(size=d)
+        direction /= np.linalg.norm(direction)
+        centre = cells[rng.integers(len(cells))] + rng.uniform(0.1, 0.2) * direction
+        width = rng.uniform(0.25, 0.5, d)
+
+        def core(u: np.ndarray) -> np.ndarray:
+            z = ((u - centre) @ rotation) / width
+            return np.asarray(np.exp(-0.5 * np.sum(z**2, axis=1)))
+
+    else:
+        centre = rng.uniform(-0.1, 1.1, d)
+        floor = rng.uniform(0.0, 0.5, d)
+        width = rng.uniform(0.2, 0.6, d)
+
+        def core(u: np.ndarray) -> np.ndarray:
+            factors = floor + (1.0 - floor) * np.exp(-0.5 * ((u - centre) / width) ** 2)
+            return np.asarray(np.prod(factors, axis=1))
+
+    return _rescaled(rng, d, core)
 
 
 def write_surface(path: Path, space: ParameterSpace, mean: Callable[[np.ndarray], float]) -> None:
