@@ -175,15 +175,21 @@ Model = surrogate.Surrogate | surrogate.Averaged
 
 
 def _fit(
-    state: OptimizeState, space: ParameterSpace, length_scale: float | None = None
+    state: OptimizeState,
+    space: ParameterSpace,
+    length_scale: float | None = None,
+    noise_sd: float | None = None,
 ) -> Model:
-    """The surrogate of the design's prior conditioned on every answer; ``length_scale``, if
-    given, replaces the design's ℓ (the recommendation's own, ``recommend_length_scale``)."""
+    """The surrogate of the design's prior conditioned on every answer; ``length_scale`` and
+    ``noise_sd``, if given, replace the design's ℓ and σ (the recommendation's own,
+    ``recommend_length_scale`` and ``recommend_noise_sd``)."""
     options = state.spec.optimize
     if length_scale is not None:
         options = options.model_copy(
             update={"length_scale": length_scale, "average_length_scales": []}
         )
+    if noise_sd is not None:
+        options = options.model_copy(update={"noise_sd": noise_sd})
     who = _participants(state)
     u = np.array([space.to_unit(dict(a.stimulus)) for a in state.history])
     ratings = np.array([a.rating for a in state.history])
@@ -191,15 +197,9 @@ def _fit(
 
     def one(share: float, length_scale: float) -> surrogate.Surrogate:
         return surrogate.fit(
-            u,
-            ratings,
-            participants,
-            signal_sd=options.signal_sd,
-            length_scale=length_scale,
-            noise_sd=options.noise_sd,
-            participant_sd=options.participant_sd,
-            additive_share=share,
-        )
+            u, ratings, participants, signal_sd=options.signal_sd, length_scale=length_scale,
+            noise_sd=options.noise_sd, participant_sd=options.participant_sd, additive_share=share,
+        )  # fmt: skip
 
     shares = {
         "matern": ((0.0, 1.0),),
@@ -222,10 +222,11 @@ def _fit(
 
 def _recommendation_model(state: OptimizeState, space: ParameterSpace, chooser: Model) -> Model:
     """The surrogate the recommendation is read from: the chooser's own (``chooser``), or,
-    with ``recommend_length_scale`` set, the same prior with that smoother ℓ
-    (docs/adaptive.md, "Recommendation")."""
-    scale = state.spec.optimize.recommend_length_scale
-    return chooser if scale is None else _fit(state, space, scale)
+    with ``recommend_length_scale`` or ``recommend_noise_sd`` set, the same prior with that ℓ
+    or σ (docs/adaptive.md, "Recommendation", "Session 8")."""
+    options = state.spec.optimize
+    scale, noise = options.recommend_length_scale, options.recommend_noise_sd
+    return chooser if scale is None and noise is None else _fit(state, space, scale, noise)
 
 
 def fit_surrogate(state: OptimizeState) -> Model:
@@ -306,10 +307,13 @@ def _best_of(
     state: OptimizeState, model: Model, candidates: FloatArray, who: int
 ) -> FloatArray:
     """The candidate of largest posterior mean − ``recommend_lcb`` × posterior SD (0, the
-    default: the posterior-mean argmax)."""
+    default: the posterior-mean argmax), among those of posterior SD ≤ ``recommend_sd_ratio``
+    × the smallest candidate SD, if set (the well-measured ones)."""
     mean, sd = model.predict(candidates, who)
-    penalty = state.spec.optimize.recommend_lcb
-    score = mean - penalty * sd if penalty > 0 else mean
+    options = state.spec.optimize
+    score = mean - options.recommend_lcb * sd if options.recommend_lcb > 0 else mean
+    if options.recommend_sd_ratio is not None:
+        score = np.where(sd <= options.recommend_sd_ratio * float(np.min(sd)), score, -np.inf)
     return np.asarray(candidates[int(np.argmax(score))], dtype=np.float64)
 
 

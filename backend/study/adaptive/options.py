@@ -56,6 +56,13 @@ class OptimizeOptions(_Strict):
             (docs/adaptive.md, "Recommendation").
         recommend_lcb: the recommendation maximises posterior mean − this × posterior SD
             (0, the default: the posterior-mean argmax).
+        recommend_noise_sd: if given, the recommendation (as ``recommend_length_scale``)
+            reads a surrogate of the same prior with this rating noise SD instead of
+            ``noise_sd``: a larger one shrinks the posterior more where fewer ratings lie
+            (docs/adaptive.md, "Session 8"). None (the default): ``noise_sd``.
+        recommend_sd_ratio: if given, the recommendation is chosen among the candidates of
+            posterior SD ≤ this × the smallest candidate SD (the well-measured ones; 1: the
+            best-measured alone). None (the default): every candidate.
         replicate_trials: the trials before the last ``final_trials`` (these many) re-present
             the top candidates: the current recommendation and the presented stimuli of best
             posterior mean (``replicate_candidates`` in all, at least
@@ -86,6 +93,8 @@ class OptimizeOptions(_Strict):
     )
     recommend_length_scale: float | None = Field(default=None, gt=0.02, le=10)
     recommend_lcb: float = Field(default=0.0, ge=0, le=5)
+    recommend_noise_sd: float | None = Field(default=None, gt=0, le=2)
+    recommend_sd_ratio: float | None = Field(default=None, ge=1, le=10)
     replicate_trials: int = Field(default=0, ge=0, le=100)
     replicate_candidates: int = Field(default=3, ge=2, le=10)
     replicate_confidence: float = Field(default=0.0, ge=0, lt=1)
