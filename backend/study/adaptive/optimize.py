@@ -3,19 +3,17 @@
 The state is data, not an object with a life: :class:`OptimizeState` holds the design and the
 answer history and converts to and from JSON-serialisable dicts (``to_dict``/``from_dict``), so
 the lab can persist it after every answer. Every function here is pure: ``next_trial(state)``
-depends only on the state (random choices are seeded by the design's seed and the trial number),
-so a state rebuilt from the stored answers gives exactly the same next trial as one that never
-left memory. Thread-safe (nothing is shared).
+depends only on the state (random choices seeded by the design's seed and the trial number), so
+a state rebuilt from the stored answers gives the same next trial as one never out of memory.
 
 The procedure (docs/adaptive.md):
 1. ``initial_trials`` stimuli of a scrambled Sobol sequence (``scipy.stats.qmc``, design seed).
-2. Then, for each trial, the GP surrogate (:mod:`.surrogate`; its prior is the design's
-   ``surrogate``: the full Matérn, the additive-plus-interaction kernel, or a model average of
-   GPs) is conditioned on every rating and
-   the stimulus maximising the acquisition is chosen among a fixed Sobol candidate set, points
-   around the current best posterior mean, the stimuli already presented and that best point's
-   projections onto every face, edge and corner of the box: the knowledge gradient (``kg``, the
-   default: the expected gain of the posterior-mean argmax from one more rating), expected
+2. Then, for each trial, the GP surrogate (:mod:`.surrogate`, the design's prior) is conditioned
+   on every rating (those at the scale's ends as censored, with ``censored_ends``) and the
+   stimulus maximising the acquisition is chosen among a fixed Sobol candidate set, points
+   around the current best posterior mean, the presented stimuli and that best point's
+   projections onto every face, edge and corner of the box: the knowledge gradient (``kg``,
+   the default: the expected gain of the posterior-mean argmax from one more rating), expected
    improvement over the best posterior mean at a presented stimulus (``ei``), or UCB μ + β·σ.
    The ``replicate_trials`` before the last ``final_trials`` (which present the
    recommendation) re-present a top candidate (:mod:`.replication`; off by default).
@@ -195,7 +193,7 @@ def _fit(
     ratings = np.array([a.rating for a in state.history])
     participants = np.array([who[a.participant] for a in state.history], dtype=np.int64)
 
-    def one(share: float, length_scale: float) -> surrogate.Surrogate:
+    def one(ratings: FloatArray, share: float, length_scale: float) -> surrogate.Surrogate:
         return surrogate.fit(
             u, ratings, participants, signal_sd=options.signal_sd, length_scale=length_scale,
             noise_sd=options.noise_sd, participant_sd=options.participant_sd, additive_share=share,
@@ -207,17 +205,22 @@ def _fit(
         "average": ((0.0, 1.0 - options.additive_prior),
                     (options.additive_share, options.additive_prior)),
     }[options.surrogate]  # fmt: skip
-    if not options.average_length_scales:
-        if len(shares) == 1:
-            return one(shares[0][0], options.length_scale)
-        lengths = [(options.length_scale, 1.0)]
-    else:
-        lengths = [
-            (v, math.exp(-0.5 * (math.log(v / options.length_scale) / math.log(2.0)) ** 2))
-            for v in options.average_length_scales
-        ]
-    members = [(one(a, v), pa * pv) for a, pa in shares for v, pv in lengths]
-    return surrogate.average(tuple(m for m, _ in members), tuple(p for _, p in members))
+    lengths = [  # ℓ alone (prior weight 1) or the average's log-normal prior about it
+        (v, math.exp(-0.5 * (math.log(v / options.length_scale) / math.log(2.0)) ** 2))
+        for v in options.average_length_scales or [options.length_scale]
+    ]
+
+    def build(ratings: FloatArray) -> Model:
+        if not options.average_length_scales and len(shares) == 1:
+            return one(ratings, shares[0][0], options.length_scale)
+        members = [(one(ratings, a, v), pa * pv) for a, pa in shares for v, pv in lengths]
+        return surrogate.average(tuple(m for m, _ in members), tuple(p for _, p in members))
+
+    if options.censored_ends:  # ratings at the scale's ends as censored (docs/adaptive.md)
+        scale = state.spec.scale
+        ends, sd = (scale.min, scale.max, scale.step / 2), options.noise_sd
+        ratings = surrogate.censored_ratings(build, u, ratings, participants, ends, sd)
+    return build(ratings)
 
 
 def _recommendation_model(state: OptimizeState, space: ParameterSpace, chooser: Model) -> Model:

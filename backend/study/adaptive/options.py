@@ -73,6 +73,12 @@ class OptimizeOptions(_Strict):
         replicate_confidence: if above 0, a trial of the replication stage re-presents a top
             candidate only once P(the recommendation is within ``stop_tolerance`` of the best)
             has reached this; before, it is the acquisition's trial. 0 (the default): always.
+        censored_ends: a rating at the scale's maximum (minimum) is taken as censored, "the
+            latent rating was ≥ max − step/2" (≤ min + step/2), not as exact: every surrogate
+            (the chooser's and the recommendation's) is fitted with such ratings replaced by
+            the mean of their leave-one-out predictive distribution truncated there, in
+            ``surrogate.CENSORED_ROUNDS`` fixed rounds (:func:`.surrogate.censored_ratings`;
+            docs/adaptive.md, "Session 8, censored ratings"). False (the default): exact.
     """
 
     initial_trials: int = Field(default=8, ge=1, le=100)
@@ -98,6 +104,7 @@ class OptimizeOptions(_Strict):
     replicate_trials: int = Field(default=0, ge=0, le=100)
     replicate_candidates: int = Field(default=3, ge=2, le=10)
     replicate_confidence: float = Field(default=0.0, ge=0, lt=1)
+    censored_ends: bool = False
 
     @model_validator(mode="after")
     def _length_scales(self) -> OptimizeOptions:

@@ -24,11 +24,13 @@ in normalized units and the ratings change smoothly over two or three such steps
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 from scipy.linalg import solve_triangular
+from scipy.stats import truncnorm
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import Hyperparameter, Kernel, Matern
@@ -242,3 +244,60 @@ def average(members: tuple[Surrogate, ...], prior: tuple[float, ...]) -> Average
     )
     w = np.exp(log_w - log_w.max())
     return Averaged(members, tuple(float(v) for v in w / w.sum()))
+
+
+#: Rounds of imputation of the censored ratings (fixed, so a fit is deterministic).
+CENSORED_ROUNDS = 3
+
+
+def _training_posterior(
+    model: Surrogate | Averaged, u: FloatArray, participants: npt.NDArray[np.int64]
+) -> tuple[FloatArray, FloatArray]:
+    """Posterior mean and SD of f + b_p at the training points, each with its own participant."""
+    mean = np.empty(u.shape[0])
+    sd = np.empty(u.shape[0])
+    for p in sorted(set(participants.tolist())):
+        rows = participants == p
+        mean[rows], sd[rows] = model.predict(u[rows], int(p))
+    return mean, sd
+
+
+def censored_ratings(
+    fit_model: Callable[[FloatArray], Surrogate | Averaged],
+    u: FloatArray,
+    ratings: FloatArray,
+    participants: npt.NDArray[np.int64],
+    ends: tuple[float, float, float],
+    noise_sd: float,
+) -> FloatArray:
+    """The ratings with those at the scale's ends replaced by an expectation of their latent
+    value (rating points), as censored observations.
+
+    ``ends`` is (low, high, half_step): the scale's minimum, maximum and half its step. A
+    rating at ``high`` is taken as "the latent rating yᵢ ≥ high − half_step" (one at
+    ``low``: "yᵢ ≤ low + half_step"; ``half_step`` is half the scale's step). Each of
+    ``CENSORED_ROUNDS`` rounds fits ``fit_model`` to the current ratings, forms each censored
+    rating's leave-one-out predictive distribution N(μ₋ᵢ, s₋ᵢ² + σ²) from the fitted
+    posterior N(μᵢ, sᵢ²) of f there (1/s₋ᵢ² = 1/sᵢ² − 1/σ², μ₋ᵢ = s₋ᵢ²·(μᵢ/sᵢ² − yᵢ/σ²);
+    exact for one GP, a moment approximation for a model average) and replaces yᵢ by that
+    distribution's mean truncated to [high − half_step, ∞) (or (−∞, low + half_step]): an
+    EM-style imputation, deterministic.
+    """
+    low, high, half_step = ends
+    top = ratings >= high - 1e-9
+    bottom = ratings <= low + 1e-9
+    if not (np.any(top) or np.any(bottom)):
+        return ratings
+    y = ratings.astype(np.float64).copy()
+    var_noise = noise_sd**2
+    censored = top | bottom
+    for _ in range(CENSORED_ROUNDS):
+        mean, sd = _training_posterior(fit_model(y), u[censored], participants[censored])
+        precision = np.maximum(1.0 / np.maximum(sd**2, 1e-12) - 1.0 / var_noise, 1e-9)
+        loo_var = 1.0 / precision
+        loo_mean = loo_var * (mean / np.maximum(sd**2, 1e-12) - y[censored] / var_noise)
+        scale = np.sqrt(loo_var + var_noise)
+        lower = np.where(top[censored], (high - half_step - loo_mean) / scale, -np.inf)
+        upper = np.where(top[censored], np.inf, (low + half_step - loo_mean) / scale)
+        y[censored] = truncnorm.mean(lower, upper, loc=loo_mean, scale=scale)
+    return y

@@ -1,0 +1,130 @@
+"""``censored_ends``: ratings at the scale's ends as censored observations (docs/adaptive.md,
+"Session 8, censored ratings"): the imputation against an independent leave-one-out fit, its
+effect on the posterior, replay of a persisted state, and the default (off) unchanged."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy.stats import norm
+from sklearn.gaussian_process import GaussianProcessRegressor
+
+from backend.study.adaptive import optimize, surrogate
+from backend.study.adaptive.schema import OptimizeOptions, OptimizeSpec
+from backend.study.adaptive.space import ParameterSpace
+from tests.study.adaptive.test_knowledge_gradient import with_options
+from tests.study.adaptive.test_optimize import _run
+
+NOISE_SD = 0.3
+
+
+def _ratings_at_the_top(spec: OptimizeSpec, answers: int) -> optimize.OptimizeState:
+    """A real session (interior surface) with its best-rated answers set to the scale's top."""
+    state = _run(spec, answers)
+    ratings = np.array([a.rating for a in state.history])
+    top = set(np.argsort(-ratings)[:3].tolist())
+    history = tuple(
+        optimize.Answer(a.stimulus, spec.scale.max if i in top else a.rating, a.participant)
+        for i, a in enumerate(state.history)
+    )
+    return optimize.OptimizeState(spec, history)
+
+
+def test_one_round_imputes_the_truncated_leave_one_out_predictive_mean(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    rng = np.random.default_rng(5)
+    u = rng.uniform(0.0, 1.0, (12, 3))
+    y = np.round(np.clip(2.4 + 0.5 * u[:, 1] + rng.normal(0, NOISE_SD, 12), 1, 3) / 0.05) * 0.05
+    y[4] = 3.0  # the one censored rating
+    who = np.zeros(12, dtype=np.int64)
+
+    def build(ratings: np.ndarray) -> surrogate.Surrogate:
+        return surrogate.fit(
+            u, ratings, who, signal_sd=0.6, length_scale=0.5, noise_sd=NOISE_SD,
+            participant_sd=0.25,
+        )  # fmt: skip
+
+    monkeypatch.setattr(surrogate, "CENSORED_ROUNDS", 1)
+    imputed = surrogate.censored_ratings(build, u, y, who, (1.0, 3.0, 0.025), NOISE_SD)
+    # independently: a GP of the same prior fitted without rating 4 (same prior mean)
+    full = build(y)
+    rest = np.arange(12) != 4
+    X = np.hstack([u, who[:, None].astype(float)])
+    loo = GaussianProcessRegressor(full.model.kernel_, alpha=NOISE_SD**2, optimizer=None)
+    loo.fit(X[rest], y[rest] - full.prior_mean)
+    m, s = loo.predict(X[4:5], return_std=True)
+    mu, sd = float(m[0]) + full.prior_mean, float(np.hypot(s[0], NOISE_SD))
+    alpha = (3.0 - 0.025 - mu) / sd
+    expected = mu + sd * norm.pdf(alpha) / norm.sf(alpha)
+    assert imputed[4] == pytest.approx(expected, abs=1e-6)
+    assert imputed[4] > 3.0 - 0.025
+    assert np.array_equal(imputed[rest], y[rest])  # uncensored ratings are left alone
+
+
+def test_a_rating_clipped_at_the_top_raises_the_posterior_mean_there(
+    best_spec: OptimizeSpec,
+) -> None:
+    state = _ratings_at_the_top(best_spec, 16)
+    censored = optimize.OptimizeState(with_options(best_spec, censored_ends=True), state.history)
+    space = ParameterSpace.of(best_spec)
+    at_top = np.array(
+        [space.to_unit(dict(a.stimulus)) for a in state.history if a.rating == 3.0]
+    )
+    assert len(at_top) >= 3
+    exact, _ = optimize.fit_surrogate(state).predict(at_top)
+    latent, _ = optimize.fit_surrogate(censored).predict(at_top)
+    assert np.all(latent > exact + 0.01)
+
+
+def test_a_rating_clipped_at_the_bottom_lowers_the_posterior_mean_there(
+    best_spec: OptimizeSpec,
+) -> None:
+    state = _run(best_spec, 12)
+    history = (*state.history[:-1], optimize.Answer(state.history[-1].stimulus, 1.0))
+    low = optimize.OptimizeState(best_spec, history)
+    censored = optimize.OptimizeState(with_options(best_spec, censored_ends=True), history)
+    point = ParameterSpace.of(best_spec).to_unit(dict(history[-1].stimulus))[None, :]
+    exact, _ = optimize.fit_surrogate(low).predict(point)
+    latent, _ = optimize.fit_surrogate(censored).predict(point)
+    assert float(latent[0]) < float(exact[0]) - 0.01
+
+
+def test_a_persisted_censored_state_replays_the_same_next_trial_and_recommendation(
+    best_spec: OptimizeSpec,
+) -> None:
+    spec = with_options(best_spec, censored_ends=True, surrogate="average")
+    state = optimize.OptimizeState(spec, _ratings_at_the_top(best_spec, 14).history)
+    restored = optimize.OptimizeState.from_dict(json.loads(json.dumps(state.to_dict())))
+    assert restored == state
+    assert optimize.next_trial(restored) == optimize.next_trial(state)
+    assert optimize.recommend(restored) == optimize.recommend(state)
+    # and the option changed the search: the same answers without it choose otherwise
+    plain = optimize.OptimizeState(with_options(spec, censored_ends=False), state.history)
+    assert optimize.recommend(plain).mean < optimize.recommend(state).mean
+
+
+def test_off_by_default_and_a_state_stored_without_it_replays_as_before(
+    best_spec: OptimizeSpec,
+) -> None:
+    assert OptimizeOptions().censored_ends is False
+    assert best_spec.optimize.censored_ends is False
+    state = _ratings_at_the_top(best_spec, 12)
+    stored = state.to_dict()
+    del stored["design"]["optimize"]["censored_ends"]  # persisted before the option existed
+    old = optimize.OptimizeState.from_dict(stored)
+    assert optimize.next_trial(old) == optimize.next_trial(state)
+    assert optimize.recommend(old) == optimize.recommend(state)
+
+
+def test_without_ratings_at_the_ends_the_option_changes_nothing(best_spec: OptimizeSpec) -> None:
+    inside = tuple(
+        optimize.Answer(a.stimulus, min(max(a.rating, 1.05), 2.95))
+        for a in _run(best_spec, 12).history
+    )
+    state = optimize.OptimizeState(best_spec, inside)
+    censored = optimize.OptimizeState(with_options(best_spec, censored_ends=True), state.history)
+    assert optimize.next_trial(censored) == optimize.next_trial(state)
+    assert optimize.recommend(censored) == optimize.recommend(state)
