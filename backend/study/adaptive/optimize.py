@@ -193,9 +193,9 @@ def _fit(
     ratings = np.array([a.rating for a in state.history])
     participants = np.array([who[a.participant] for a in state.history], dtype=np.int64)
 
-    def one(ratings: FloatArray, share: float, length_scale: float) -> surrogate.Surrogate:
+    def one(y: FloatArray, share: float, ls: float, sites: surrogate.Sites) -> surrogate.Surrogate:
         return surrogate.fit(
-            u, ratings, participants, signal_sd=options.signal_sd, length_scale=length_scale,
+            u, y, participants, signal_sd=options.signal_sd, length_scale=ls, sites=sites,
             noise_sd=options.noise_sd, participant_sd=options.participant_sd, additive_share=share,
         )  # fmt: skip
 
@@ -210,16 +210,16 @@ def _fit(
         for v in options.average_length_scales or [options.length_scale]
     ]
 
-    def build(ratings: FloatArray) -> Model:
+    def build(ratings: FloatArray, sites: surrogate.Sites = None) -> Model:
         if not options.average_length_scales and len(shares) == 1:
-            return one(ratings, shares[0][0], options.length_scale)
-        members = [(one(ratings, a, v), pa * pv) for a, pa in shares for v, pv in lengths]
+            return one(ratings, shares[0][0], options.length_scale, sites)
+        members = [(one(ratings, a, v, sites), pa * pv) for a, pa in shares for v, pv in lengths]
         return surrogate.average(tuple(m for m, _ in members), tuple(p for _, p in members))
 
     if options.censored_ends:  # ratings at the scale's ends as censored (docs/adaptive.md)
-        scale = state.spec.scale
+        scale, how = state.spec.scale, options.censored_method
         ends, sd = (scale.min, scale.max, scale.step / 2), options.noise_sd
-        ratings = surrogate.censored_ratings(build, u, ratings, participants, ends, sd)
+        return surrogate.fit_censored(build, u, ratings, participants, ends, sd, how)
     return build(ratings)
 
 

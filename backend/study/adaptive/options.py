@@ -79,6 +79,9 @@ class OptimizeOptions(_Strict):
             the mean of their leave-one-out predictive distribution truncated there, in
             ``surrogate.CENSORED_ROUNDS`` fixed rounds (:func:`.surrogate.censored_ratings`;
             docs/adaptive.md, "Session 8, censored ratings"). False (the default): exact.
+        censored_method: how ``censored_ends`` treats them: ``impute`` (above) or ``ep``
+            (expectation propagation of the censored likelihood: each becomes a Gaussian
+            pseudo-rating with its own, larger noise variance; :func:`.surrogate.censored_fit`).
     """
 
     initial_trials: int = Field(default=8, ge=1, le=100)
@@ -105,6 +108,7 @@ class OptimizeOptions(_Strict):
     replicate_candidates: int = Field(default=3, ge=2, le=10)
     replicate_confidence: float = Field(default=0.0, ge=0, lt=1)
     censored_ends: bool = False
+    censored_method: Literal["impute", "ep"] = "impute"
 
     @model_validator(mode="after")
     def _length_scales(self) -> OptimizeOptions:

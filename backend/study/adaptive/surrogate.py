@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 from scipy.linalg import solve_triangular
-from scipy.stats import truncnorm
+from scipy.stats import norm, truncnorm
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import Hyperparameter, Kernel, Matern
@@ -170,11 +170,14 @@ def fit(
     noise_sd: float,
     participant_sd: float,
     additive_share: float = 0.0,
+    sites: tuple[FloatArray, float] | None = None,
 ) -> Surrogate:
     """Condition the GP on normalized stimuli ``u`` (n × d), their ratings and participants.
 
     ``additive_share`` a splits the prior variance s² of f: a·s² to its additive part (one 1-D
     Matérn per axis), (1 − a)·s² to the full Matérn (the interactions); 0 is the full kernel.
+    ``sites`` (EP of censored ratings, :func:`censored_fit`): each rating's own noise variance
+    and the prior mean m, instead of σ² for all and the ratings' mean.
     """
     dimension = u.shape[1]
     grouped = len(set(participants.tolist())) > 1
@@ -187,8 +190,8 @@ def fit(
         tau2,
         variance * additive_share,
     )
-    model = GaussianProcessRegressor(kernel, alpha=noise_sd**2, optimizer=None)
-    prior_mean = float(np.mean(ratings))
+    alpha, prior_mean = sites if sites is not None else (noise_sd**2, float(np.mean(ratings)))
+    model = GaussianProcessRegressor(kernel, alpha=alpha, optimizer=None)
     X = np.hstack([u, participants.astype(np.float64)[:, None]])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
@@ -246,8 +249,10 @@ def average(members: tuple[Surrogate, ...], prior: tuple[float, ...]) -> Average
     return Averaged(members, tuple(float(v) for v in w / w.sum()))
 
 
-#: Rounds of imputation of the censored ratings (fixed, so a fit is deterministic).
+#: Rounds of imputation (or EP) of the censored ratings (fixed, so a fit is deterministic).
 CENSORED_ROUNDS = 3
+#: EP sites of :func:`fit`: every rating's noise variance and the prior mean (None: σ², mean).
+Sites = tuple[FloatArray, float] | None
 
 
 def _training_posterior(
@@ -301,3 +306,78 @@ def censored_ratings(
         upper = np.where(top[censored], np.inf, (low + half_step - loo_mean) / scale)
         y[censored] = truncnorm.mean(lower, upper, loc=loo_mean, scale=scale)
     return y
+
+
+def _tilted(
+    mean: FloatArray, var: FloatArray, bound: FloatArray, sign: FloatArray, noise_sd: float
+) -> tuple[FloatArray, FloatArray]:
+    """Mean and variance of N(f; mean, var)·Φ(sign·(f − bound)/σ) (normalised): f's cavity
+    times the censored likelihood P(y ≥ bound | f) (sign +1) or P(y ≤ bound | f) (sign −1)."""
+    total = np.sqrt(var + noise_sd**2)
+    z = sign * (mean - bound) / total
+    ratio = np.exp(norm.logpdf(z) - norm.logcdf(z))
+    return mean + sign * var * ratio / total, var - var**2 * ratio * (z + ratio) / total**2
+
+
+def censored_fit(
+    fit_model: Callable[[FloatArray, Sites], Surrogate | Averaged],
+    u: FloatArray,
+    ratings: FloatArray,
+    participants: npt.NDArray[np.int64],
+    ends: tuple[float, float, float],
+    noise_sd: float,
+) -> Surrogate | Averaged:
+    """The surrogate with the ratings at the scale's ends as censored, by expectation
+    propagation (``ends`` as in :func:`censored_ratings`).
+
+    A censored rating's likelihood, P(y ≥ high − half_step | f) = Φ((f − high + half_step)/σ)
+    (at the bottom P(y ≤ low + half_step | f)), is replaced by a Gaussian site, a pseudo-rating
+    with its own noise variance, fitted by ``CENSORED_ROUNDS`` parallel EP rounds (from the
+    rating itself with σ²): cavity from the fitted posterior, moments of the tilted
+    distribution, new site. A weak site (the latent value far inside its censored range) has a
+    large variance, so it pulls the surface less than an exact rating would. The prior mean m
+    is the ratings' mean, as without censoring. For a model average the fitted posterior is
+    the mixture's moments (an approximation), and its weights read the sites' evidence.
+    """
+    low, high, half_step = ends
+    top = ratings >= high - 1e-9
+    bottom = ratings <= low + 1e-9
+    censored = top | bottom
+    if not np.any(censored):
+        return fit_model(ratings, None)
+    prior_mean = float(np.mean(ratings))
+    y = ratings.astype(np.float64).copy()
+    alpha = np.full(len(y), noise_sd**2)
+    bound = np.where(top, high - half_step, low + half_step)[censored]
+    sign = np.where(top, 1.0, -1.0)[censored]
+    for _ in range(CENSORED_ROUNDS):
+        mean, sd = _training_posterior(
+            fit_model(y, (alpha, prior_mean)), u[censored], participants[censored]
+        )
+        site_precision, site_shift = 1.0 / alpha[censored], y[censored] / alpha[censored]
+        cavity_var = 1.0 / np.maximum(1.0 / np.maximum(sd**2, 1e-12) - site_precision, 1e-9)
+        cavity_mean = cavity_var * (mean / np.maximum(sd**2, 1e-12) - site_shift)
+        t_mean, t_var = _tilted(cavity_mean, cavity_var, bound, sign, noise_sd)
+        precision = np.clip(1.0 / t_var - 1.0 / cavity_var, 1e-4, 1e4)
+        shift = t_mean / t_var - cavity_mean / cavity_var
+        alpha[censored], y[censored] = 1.0 / precision, shift / precision
+    return fit_model(y, (alpha, prior_mean))
+
+
+def fit_censored(
+    fit_model: Callable[[FloatArray, Sites], Surrogate | Averaged],
+    u: FloatArray,
+    ratings: FloatArray,
+    participants: npt.NDArray[np.int64],
+    ends: tuple[float, float, float],
+    noise_sd: float,
+    method: str,
+) -> Surrogate | Averaged:
+    """The surrogate with the ratings at the scale's ends as censored: ``method`` ``ep``
+    (:func:`censored_fit`) or ``impute`` (:func:`censored_ratings`, then one fit)."""
+    if method == "ep":
+        return censored_fit(fit_model, u, ratings, participants, ends, noise_sd)
+    imputed = censored_ratings(
+        lambda y: fit_model(y, None), u, ratings, participants, ends, noise_sd
+    )
+    return fit_model(imputed, None)
