@@ -444,6 +444,7 @@ def sessions_at(
     budgets: list[int],
     sessions: int,
     histories: list[list[dict[str, object]]] | None = None,
+    first: int = 0,
 ) -> dict[int, list[float]]:
     """Per budget, every session's regret (true best − true mean at the recommendation).
     ``histories``, if given, receives each session's answers at the largest budget
@@ -455,7 +456,8 @@ def sessions_at(
     branch point, and from each budget's branch point a copy (its state and its rater's random
     generator) runs that budget's last trials: the same as a run with budget n (same rater,
     same seeds as ``simulate_optimize``: ``default_rng([1, i])`` for session i), at a fraction
-    of the cost.
+    of the cost. ``first``: the first session's index (sessions ``first`` … ``first +
+    sessions − 1``).
     """
     assert spec.optimize.stop_probability >= 1.0
     best = surface.best(_box(spec))
@@ -463,7 +465,7 @@ def sessions_at(
     specs = {b: OptimizeSpec.model_validate({**spec.model_dump(), "budget": b}) for b in budgets}
     branches = sorted((branch_point(specs[b], b), b) for b in budgets)
     common = specs[max(budgets)]
-    for i in range(sessions):
+    for i in range(first, first + sessions):
         rng = np.random.default_rng([1, i])
         state = optimize.start(common)
         last: optimize.OptimizeState | None = None
@@ -478,13 +480,15 @@ def sessions_at(
     return out
 
 
-def grid_regrets(spec: OptimizeSpec, surface: Surface, sessions: int) -> list[float]:
+def grid_regrets(
+    spec: OptimizeSpec, surface: Surface, sessions: int, first: int = 0
+) -> list[float]:
     """The paper's 27 × 2 grid with the same rater, session i seeded ``[1, i, 1]`` (as in
-    ``simulate_optimize``): each session's regret."""
+    ``simulate_optimize``): each session's regret, sessions ``first`` … ``first + sessions − 1``."""
     best = surface.best(_box(spec))
     return [
         best - grid_session(spec, surface, NOISE_SD, np.random.default_rng([1, i, 1]))[1]
-        for i in range(sessions)
+        for i in range(first, first + sessions)
     ]
 
 

@@ -46,6 +46,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--named", default="", help="paper, interior, random_N (comma-separated)")
     parser.add_argument("--sessions", type=int, default=20)
     parser.add_argument("--budgets", default="20,54")
+    parser.add_argument(
+        "--first-session", type=int, default=0,
+        help="index of the first session (its seeds); 20 with --sessions 20: sessions 20-39",
+    )
     parser.add_argument("--variant", action="append", default=[], help="NAME=JSON options")
     parser.add_argument(
         "--histories", default=None,
@@ -81,11 +85,15 @@ def main(argv: list[str] | None = None) -> int:
             surfaces.append((key, path))
         for key, path in surfaces:
             surface = load_surface(path, tuple(best.parameters))
-            grid = statistics.median(grid_regrets(best, surface, args.sessions))
+            grid = statistics.median(
+                grid_regrets(best, surface, args.sessions, args.first_session)
+            )
             for name, spec in variants:
                 t0 = time.perf_counter()
                 kept: list[list[dict[str, object]]] = []
-                regrets = sessions_at(spec, surface, budgets, args.sessions, kept)
+                regrets = sessions_at(
+                    spec, surface, budgets, args.sessions, kept, args.first_session
+                )
                 if args.histories is not None:
                     with Path(args.histories).open("a", encoding="utf-8") as out:
                         for i, history in enumerate(kept):
