@@ -18,7 +18,9 @@ in normalized units and the ratings change smoothly over two or three such steps
 
 :func:`average` forms the Bayesian model average of several such GPs fitted to the same ratings
 (weights ∝ prior × marginal likelihood), :class:`Averaged`, with the same ``predict`` and
-``sample`` as one :class:`Surrogate`.
+``sample`` as one :class:`Surrogate`. :func:`fit_censored` fits with the ratings at the scale's
+ends as censored (``censored_ends``): imputed (:func:`censored_ratings`) or by expectation
+propagation (:func:`censored_fit`).
 """
 
 from __future__ import annotations
