@@ -70,6 +70,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from backend import compiled  # noqa: E402
 from backend.clock import VirtualClock  # noqa: E402
 from backend.compiled import PURE_ENV  # noqa: E402
 from backend.control import (  # noqa: E402
@@ -442,7 +443,7 @@ def virtual_trial(seconds: float, repeat: int) -> dict[str, object]:
     return {
         "virtual_seconds": seconds,
         "repeat": repeat,
-        "compiled": _compiled(),
+        "compiled": compiled.status().active,
         "target_wall_s": "well under 1",
         "trial_wall_s_median": _median(trial),
         "trial_cpu_s_median": _median(trial_cpu),
@@ -506,15 +507,6 @@ def virtual_trial_against(seconds: float, repeat: int, baseline: Path | None) ->
         "trial_cpu_s_each": [r["trial_cpu_s_median"] for r in runs["this"]],
         "baseline_trial_cpu_s_each": [r["trial_cpu_s_median"] for r in runs["baseline"]],
     }
-
-
-def _compiled() -> bool | None:
-    """Whether this process runs the compiled control path (None: a tree from before it)."""
-    try:
-        from backend import compiled
-    except ImportError:
-        return None
-    return compiled.status().active
 
 
 def _median(values: list[float]) -> float:

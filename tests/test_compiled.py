@@ -3,6 +3,8 @@ to the sources to the bit."""
 
 from __future__ import annotations
 
+import hashlib
+import importlib
 import json
 import os
 import shutil
@@ -32,10 +34,7 @@ def test_the_suite_runs_the_control_path_as_compiled_from_this_tree() -> None:
     state = compiled.status()
     assert state.active, f"the compiled control path is not in use: {state.reason}"
     for name in compiled.MODULES:
-        file = Path(sys.modules[name].__file__ or "") if name in sys.modules else None
-        if file is None:
-            __import__(name)
-            file = Path(sys.modules[name].__file__ or "")
+        file = Path(importlib.import_module(name).__file__ or "")
         assert file.suffix == ".so" and compiled.BUILD_DIR in file.parents, (name, file)
 
 
@@ -61,12 +60,11 @@ def _fake_build(tmp_path: Path, digest_of: bytes) -> tuple[Path, Path]:
     for name in compiled.MODULES:
         (build / f"{name}.so").write_bytes(b"")
         modules[name] = f"{name}.so"
-    (tmp_path / "probe").write_bytes(digest_of)
     manifest = {
         "format": compiled.MANIFEST_FORMAT,
         "python": sys.version,
         "modules": modules,
-        "sources": {"a.py": compiled.file_digests(tmp_path, ["probe"])["probe"]},
+        "sources": {"a.py": hashlib.sha256(digest_of).hexdigest()},
     }
     (build / compiled.MANIFEST_NAME).write_text(json.dumps(manifest))
     return root, build

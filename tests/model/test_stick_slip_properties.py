@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from backend.model.params import StickSlipParams
 from backend.model.stick_slip import Phase, initial_state, step
-from tests.model.strategies import params_strategy
+from tests.model.strategies import paper_params, params_strategy
 
 # A shaft motion: a sum of two sinusoids plus a drift, sampled at a random period.
 motion_strategy = st.tuples(
@@ -63,13 +63,7 @@ def test_mirrored_motion_gives_mirrored_torque(params, motion, dt) -> None:
 
 
 #: Kinetic friction of at least 1 % of T_smax: see :func:`test_model_is_passive`.
-dissipating_params = st.builds(
-    lambda inertia, k_r, t_smax, ratio: StickSlipParams(inertia, k_r, ratio * t_smax, t_smax),
-    st.floats(1e-4, 0.1),
-    st.floats(5.0, 500.0),
-    st.floats(0.05, 2.0),
-    st.floats(0.01, 0.95),
-)
+dissipating_params = paper_params(min_ratio=0.01)
 
 
 @settings(max_examples=40, deadline=None)

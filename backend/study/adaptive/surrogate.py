@@ -269,6 +269,27 @@ def _training_posterior(
     return mean, sd
 
 
+def _censored(
+    ratings: FloatArray, ends: tuple[float, float, float]
+) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    """Which ratings are at the scale's top, and which at either end (``ends`` as in
+    :func:`censored_ratings`)."""
+    low, high, _ = ends
+    top = ratings >= high - 1e-9
+    return top, top | (ratings <= low + 1e-9)
+
+
+def _cavity(
+    mean: FloatArray, sd: FloatArray, site_var: FloatArray | float, site_y: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Mean and variance of f at a rating with the rating's own Gaussian site (its value
+    ``site_y``, its noise variance ``site_var``) taken out of the fitted posterior N(mean, sd²):
+    the leave-one-out (cavity) distribution."""
+    posterior_var = np.maximum(sd**2, 1e-12)
+    var = 1.0 / np.maximum(1.0 / posterior_var - 1.0 / site_var, 1e-9)
+    return var * (mean / posterior_var - site_y / site_var), var
+
+
 def censored_ratings(
     fit_model: Callable[[FloatArray], Surrogate | Averaged],
     u: FloatArray,
@@ -291,18 +312,14 @@ def censored_ratings(
     EM-style imputation, deterministic.
     """
     low, high, half_step = ends
-    top = ratings >= high - 1e-9
-    bottom = ratings <= low + 1e-9
-    if not (np.any(top) or np.any(bottom)):
+    top, censored = _censored(ratings, ends)
+    if not np.any(censored):
         return ratings
     y = ratings.astype(np.float64).copy()
     var_noise = noise_sd**2
-    censored = top | bottom
     for _ in range(CENSORED_ROUNDS):
         mean, sd = _training_posterior(fit_model(y), u[censored], participants[censored])
-        precision = np.maximum(1.0 / np.maximum(sd**2, 1e-12) - 1.0 / var_noise, 1e-9)
-        loo_var = 1.0 / precision
-        loo_mean = loo_var * (mean / np.maximum(sd**2, 1e-12) - y[censored] / var_noise)
+        loo_mean, loo_var = _cavity(mean, sd, var_noise, y[censored])
         scale = np.sqrt(loo_var + var_noise)
         lower = np.where(top[censored], (high - half_step - loo_mean) / scale, -np.inf)
         upper = np.where(top[censored], np.inf, (low + half_step - loo_mean) / scale)
@@ -342,9 +359,7 @@ def censored_fit(
     the mixture's moments (an approximation), and its weights read the sites' evidence.
     """
     low, high, half_step = ends
-    top = ratings >= high - 1e-9
-    bottom = ratings <= low + 1e-9
-    censored = top | bottom
+    top, censored = _censored(ratings, ends)
     if not np.any(censored):
         return fit_model(ratings, None)
     prior_mean = float(np.mean(ratings))
@@ -356,9 +371,7 @@ def censored_fit(
         mean, sd = _training_posterior(
             fit_model(y, (alpha, prior_mean)), u[censored], participants[censored]
         )
-        site_precision, site_shift = 1.0 / alpha[censored], y[censored] / alpha[censored]
-        cavity_var = 1.0 / np.maximum(1.0 / np.maximum(sd**2, 1e-12) - site_precision, 1e-9)
-        cavity_mean = cavity_var * (mean / np.maximum(sd**2, 1e-12) - site_shift)
+        cavity_mean, cavity_var = _cavity(mean, sd, alpha[censored], y[censored])
         t_mean, t_var = _tilted(cavity_mean, cavity_var, bound, sign, noise_sd)
         precision = np.clip(1.0 / t_var - 1.0 / cavity_var, 1e-4, 1e4)
         shift = t_mean / t_var - cavity_mean / cavity_var

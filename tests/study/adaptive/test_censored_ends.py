@@ -14,7 +14,7 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from backend.study.adaptive import optimize, surrogate
 from backend.study.adaptive.schema import OptimizeOptions, OptimizeSpec
 from backend.study.adaptive.space import ParameterSpace
-from tests.study.adaptive.test_knowledge_gradient import with_options
+from tests.study.adaptive.test_knowledge_gradient import stored_without, with_options
 from tests.study.adaptive.test_optimize import _run
 
 NOISE_SD = 0.3
@@ -32,15 +32,23 @@ def _ratings_at_the_top(spec: OptimizeSpec, answers: int) -> optimize.OptimizeSt
     return optimize.OptimizeState(spec, history)
 
 
+def _one_censored(
+    seed: int, axis: int, index: int
+) -> tuple[np.random.Generator, np.ndarray, np.ndarray, np.ndarray]:
+    """12 stimuli, ratings rising along ``axis`` (rounded to 0.05, below 3.00) but the one at
+    ``index``, which is 3.00 (censored), one participant; and the generator, for more draws."""
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(0.0, 1.0, (12, 3))
+    y = np.round(np.clip(2.4 + 0.5 * u[:, axis] + rng.normal(0, NOISE_SD, 12), 1, 3) / 0.05) * 0.05
+    y = np.minimum(y, 2.95)
+    y[index] = 3.0
+    return rng, u, y, np.zeros(12, dtype=np.int64)
+
+
 def test_one_round_imputes_the_truncated_leave_one_out_predictive_mean(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    rng = np.random.default_rng(5)
-    u = rng.uniform(0.0, 1.0, (12, 3))
-    y = np.round(np.clip(2.4 + 0.5 * u[:, 1] + rng.normal(0, NOISE_SD, 12), 1, 3) / 0.05) * 0.05
-    y = np.minimum(y, 2.95)
-    y[4] = 3.0  # the one censored rating
-    who = np.zeros(12, dtype=np.int64)
+    _, u, y, who = _one_censored(seed=5, axis=1, index=4)
 
     def build(ratings: np.ndarray) -> surrogate.Surrogate:
         return surrogate.fit(
@@ -68,12 +76,7 @@ def test_one_round_imputes_the_truncated_leave_one_out_predictive_mean(
 def test_one_ep_round_fits_the_site_of_the_tilted_leave_one_out_distribution(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    rng = np.random.default_rng(6)
-    u = rng.uniform(0.0, 1.0, (12, 3))
-    y = np.round(np.clip(2.4 + 0.5 * u[:, 0] + rng.normal(0, NOISE_SD, 12), 1, 3) / 0.05) * 0.05
-    y = np.minimum(y, 2.95)
-    y[7] = 3.0  # the one censored rating
-    who = np.zeros(12, dtype=np.int64)
+    rng, u, y, who = _one_censored(seed=6, axis=0, index=7)
 
     def build(ratings: np.ndarray, sites: surrogate.Sites = None) -> surrogate.Surrogate:
         return surrogate.fit(
@@ -161,10 +164,7 @@ def test_off_by_default_and_a_state_stored_without_it_replays_as_before(
     assert OptimizeOptions().censored_method == "impute"
     assert best_spec.optimize.censored_ends is False
     state = _ratings_at_the_top(best_spec, 12)
-    stored = state.to_dict()
-    for key in ("censored_ends", "censored_method"):  # persisted before the options existed
-        del stored["design"]["optimize"][key]
-    old = optimize.OptimizeState.from_dict(stored)
+    old = stored_without(state, "censored_ends", "censored_method")
     assert optimize.next_trial(old) == optimize.next_trial(state)
     assert optimize.recommend(old) == optimize.recommend(state)
 

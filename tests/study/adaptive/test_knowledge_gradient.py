@@ -18,6 +18,15 @@ def with_options(spec: OptimizeSpec, **options: object) -> OptimizeSpec:
     )
 
 
+def stored_without(state: optimize.OptimizeState, *keys: str) -> optimize.OptimizeState:
+    """``state`` as persisted before its design's ``[optimize]`` options ``keys`` existed,
+    read back."""
+    stored = state.to_dict()
+    for key in keys:
+        del stored["design"]["optimize"][key]
+    return optimize.OptimizeState.from_dict(stored)
+
+
 def test_cross_covariance_is_the_gps_posterior_covariance(best_spec: OptimizeSpec) -> None:
     state = _run(best_spec, 12)
     model = optimize.fit_surrogate(state)

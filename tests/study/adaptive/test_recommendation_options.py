@@ -13,7 +13,7 @@ from backend.study.adaptive import optimize
 from backend.study.adaptive.schema import OptimizeOptions, OptimizeSpec
 from backend.study.adaptive.space import ParameterSpace
 from benchmarks.adaptive import SHAPES, family_surface, paper_cells
-from tests.study.adaptive.test_knowledge_gradient import with_options
+from tests.study.adaptive.test_knowledge_gradient import stored_without, with_options
 from tests.study.adaptive.test_optimize import _run
 
 
@@ -23,10 +23,7 @@ def test_a_stored_state_without_the_recommendation_options_replays_as_before(
     defaults = OptimizeOptions()
     assert defaults.recommend_length_scale is None and defaults.recommend_lcb == 0.0
     state = _run(best_spec, 12)
-    stored = state.to_dict()
-    for key in ("recommend_length_scale", "recommend_lcb"):
-        del stored["design"]["optimize"][key]  # a state persisted before these options existed
-    old = optimize.OptimizeState.from_dict(stored)
+    old = stored_without(state, "recommend_length_scale", "recommend_lcb")
     assert optimize.next_trial(old) == optimize.next_trial(state)
     assert optimize.recommend(old) == optimize.recommend(state)
     # the default recommendation is the chooser's own posterior-mean argmax over its candidates

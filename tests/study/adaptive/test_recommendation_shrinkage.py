@@ -10,7 +10,7 @@ import pytest
 from backend.study.adaptive import optimize
 from backend.study.adaptive.schema import OptimizeOptions, OptimizeSpec
 from backend.study.adaptive.space import ParameterSpace
-from tests.study.adaptive.test_knowledge_gradient import with_options
+from tests.study.adaptive.test_knowledge_gradient import stored_without, with_options
 from tests.study.adaptive.test_optimize import _run
 
 
@@ -20,10 +20,7 @@ def test_a_stored_state_without_the_session_8_options_replays_as_before(
     defaults = OptimizeOptions()
     assert defaults.recommend_noise_sd is None and defaults.recommend_sd_ratio is None
     state = _run(best_spec, 13)
-    stored = state.to_dict()
-    for key in ("recommend_noise_sd", "recommend_sd_ratio"):
-        del stored["design"]["optimize"][key]  # a state persisted before these options existed
-    old = optimize.OptimizeState.from_dict(stored)
+    old = stored_without(state, "recommend_noise_sd", "recommend_sd_ratio")
     assert optimize.next_trial(old) == optimize.next_trial(state)
     assert optimize.recommend(old) == optimize.recommend(state)
 

@@ -20,7 +20,7 @@ from backend.study.adaptive.surface import load_surface
 from benchmarks import adaptive_continue
 from benchmarks.adaptive import branch_point, run_trials, sessions_at
 from tests.study.adaptive.conftest import SURFACES
-from tests.study.adaptive.test_knowledge_gradient import with_options
+from tests.study.adaptive.test_knowledge_gradient import stored_without, with_options
 from tests.study.adaptive.test_optimize import _run
 
 
@@ -87,12 +87,8 @@ def test_replication_must_fit_the_budget_and_defaults_to_none(best_spec: Optimiz
     with pytest.raises(ValueError):
         OptimizeOptions(replicate_candidates=1)
     state = _run(best_spec, 15)
-    stored = state.to_dict()
-    for key in ("replicate_trials", "replicate_candidates"):
-        del stored["design"]["optimize"][key]  # persisted before the option existed
-    assert optimize.next_trial(optimize.OptimizeState.from_dict(stored)) == (
-        optimize.next_trial(state)
-    )
+    old = stored_without(state, "replicate_trials", "replicate_candidates")
+    assert optimize.next_trial(old) == optimize.next_trial(state)
 
 
 def test_sessions_at_equals_full_runs_of_each_budget(best_spec: OptimizeSpec) -> None:

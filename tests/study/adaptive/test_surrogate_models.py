@@ -9,7 +9,7 @@ import pytest
 from backend.study.adaptive import knowledge_gradient as kg
 from backend.study.adaptive import optimize, surrogate
 from backend.study.adaptive.schema import OptimizeOptions, OptimizeSpec
-from tests.study.adaptive.test_knowledge_gradient import with_options
+from tests.study.adaptive.test_knowledge_gradient import stored_without, with_options
 from tests.study.adaptive.test_optimize import _run
 
 
@@ -133,10 +133,7 @@ def test_a_stored_state_that_names_no_surrogate_replays_as_the_full_kernel(
     assert OptimizeOptions().surrogate == "matern"  # the default is the behaviour before
     matern = with_options(best_spec, surrogate="matern")
     state = _run(matern, 11)
-    stored = state.to_dict()
-    for key in ("surrogate", "additive_share", "additive_prior"):
-        del stored["design"]["optimize"][key]  # a state persisted before these options existed
-    old = optimize.OptimizeState.from_dict(stored)
+    old = stored_without(state, "surrogate", "additive_share", "additive_prior")
     assert old.spec.optimize.surrogate == "matern"
     assert optimize.next_trial(old) == optimize.next_trial(state)
     assert optimize.recommend(old) == optimize.recommend(state)
